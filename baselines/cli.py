@@ -10,6 +10,7 @@
     python train.py reproduce quad [--out DIR]
     python train.py reproduce hierarchy [--out DIR]
     python train.py bench [all|arm|fjr|quad] [--steps N]
+    python train.py soak [--steps N] [--env ID ...] [--seed S]
 
 Values in ``k=v`` are parsed as Python literals (numbers, tuples, True/False,
 strings) with ``ast.literal_eval``; nothing is ever passed to ``eval``. Bad
@@ -103,6 +104,14 @@ def _build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="physics rate with controller vs raw mj_step")
     b.add_argument("target", nargs="?", default="all", choices=["all", "arm", "fjr", "quad"])
     b.add_argument("--steps", type=int, default=20000)
+
+    s = sub.add_parser("soak", help="random and adversarial actions for many steps; "
+                                    "exit 1 on any violation (non-finite value, memory growth)")
+    s.add_argument("--steps", type=int, default=1_000_000,
+                   help="steps per env id in total across resets (default 1000000)")
+    s.add_argument("--env", action="append", default=None, metavar="ID",
+                   help="env id (repeat; default: every registered env)")
+    s.add_argument("--seed", type=int, default=0)
     return p
 
 
@@ -191,6 +200,25 @@ def cmd_bench(target: str, steps: int) -> int:
     return 0
 
 
+def cmd_soak(steps: int, env_ids, seed: int) -> int:
+    from .. import ENV_IDS
+    from . import soak
+
+    if steps < 100:
+        raise UsageError(f"--steps must be >= 100, got {steps}")
+    env_ids = list(env_ids or ENV_IDS)
+    for env_id in env_ids:
+        if env_id not in ENV_IDS:
+            raise UsageError(f"unknown env {env_id!r}; known: {list(ENV_IDS)}")
+    report = soak.soak(steps=steps, env_ids=env_ids, seed=seed, progress=_progress)
+    print(soak.format_soak(report))
+    bad = soak.violations(report)
+    for line in bad:
+        print(f"VIOLATION: {line}")
+    print("soak: " + ("FAILED" if bad else "passed"))
+    return 1 if bad else 0
+
+
 def cmd_default() -> int:
     job = DEFAULT_JOB
     print(f"ctrlgym default job: evaluate {', '.join(job['policies'])} on {job['env']} "
@@ -218,6 +246,8 @@ def main(argv=None) -> int:
             return cmd_reproduce(args.experiment, args.out, args.seconds)
         if args.command == "bench":
             return cmd_bench(args.target, args.steps)
+        if args.command == "soak":
+            return cmd_soak(args.steps, args.env, args.seed)
     except (UsageError, ValueError, TypeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
