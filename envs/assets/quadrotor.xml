@@ -34,7 +34,8 @@
     <material name="rotor" rgba="0.2 0.45 0.8 0.7"/>
   </asset>
   <worldbody>
-    <light pos="0 0 6" dir="0 0 -1" diffuse="0.6 0.6 0.6"/>
+    <!-- no shadow map: it made each software-rendered (EGL/llvmpipe) frame 3.4x slower -->
+    <light pos="0 0 6" dir="0 0 -1" diffuse="0.6 0.6 0.6" castshadow="false"/>
     <!-- the notes' origin is 2 m above the floor (the builder sets the height) -->
     <geom name="floor" type="plane" pos="0 0 -2" size="30 30 0.1" material="grid"/>
     <body name="quad" pos="0 0 0">
