@@ -41,7 +41,10 @@ Reward (terms in ``info``): -w_pos ||e_x||^2 - w_vel ||e_v||^2 - w_att (1 -
 b3 . e3) - w_rate ||Omega||^2 - w_thrust ||(f - f_hover) / f_hover||^2.
 Episodes end on ground contact (``info["ground_contact"]``), on leaving the
 box |p_i| <= ``box`` (``info["out_of_box"]``), or on divergence; truncated
-after ``episode_seconds``.
+after ``episode_seconds``. The step that ends an episode early by floor
+contact or leaving the box also pays ``-crash_penalty`` (default 0), so that
+an RL agent cannot gain by crashing early out of negative per-step rewards
+(``info["reward_crash"]``).
 """
 
 from __future__ import annotations
@@ -147,7 +150,8 @@ class QuadrotorEnv(MujocoControlEnv):
       ``floor_depth`` [m] (2: the floor is this far below the origin).
     - ``hover_radius`` [m] (0.5), ``recovery_angle`` [rad] (178 deg): reset
       ranges; ``w_pos``, ``w_vel``, ``w_att``, ``w_rate``, ``w_thrust``:
-      reward weights.
+      reward weights; ``crash_penalty`` (0): paid once on floor contact or
+      leaving the box.
     - ``max_qvel``, ``render_mode``, ``width``, ``height``.
     """
 
@@ -175,6 +179,7 @@ class QuadrotorEnv(MujocoControlEnv):
         w_att: float = 1.0,
         w_rate: float = 0.01,
         w_thrust: float = 0.01,
+        crash_penalty: float = 0.0,
         max_qvel: float = 1e3,
         render_mode: str | None = None,
         width: int = 480,
@@ -207,6 +212,7 @@ class QuadrotorEnv(MujocoControlEnv):
             raise ValueError(f"{NAME}: recovery_angle must be <= pi, got {recovery_angle!r}")
         self.weights = {k: _nonneg(k, v) for k, v in (("w_pos", w_pos), ("w_vel", w_vel),
                         ("w_att", w_att), ("w_rate", w_rate), ("w_thrust", w_thrust))}
+        self.crash_penalty = _nonneg("crash_penalty", crash_penalty)
         xml = self._xml(sim_dt)
         super().__init__(xml, sim_dt, action_dt, render_mode, width, height, "chase", max_qvel)
         self.params = vehicle_parameters(self.model)
@@ -385,6 +391,7 @@ class QuadrotorEnv(MujocoControlEnv):
             "reward_att": -w["w_att"] * (1.0 - float(up)),
             "reward_rate": -w["w_rate"] * float(om @ om),
             "reward_thrust": -w["w_thrust"] * float(df @ df),
+            "reward_crash": -self.crash_penalty if (ground or out) else 0.0,
         }
         info.update(terms, clipped_fraction=clipped, diverged=diverged, ground_contact=ground,
                     out_of_box=out)

@@ -631,3 +631,25 @@ def test_reward_terms_add_up_and_are_documented():
         assert key in info and f'info["{key}"]' in text
     for key in ("tilt", "thrust", "thrust_cmd", "clipped_fraction", "diverged", "time", "position"):
         assert key in info
+
+
+def test_crash_penalty_is_paid_once_on_the_crashing_step():
+    """With zero thrust the vehicle falls onto the floor; the penalty changes
+    only the reward of the terminating step, by exactly -crash_penalty."""
+    rewards = {}
+    for penalty in (0.0, 50.0):
+        env = gym.make(ID, crash_penalty=penalty)
+        env.reset(seed=3)
+        rs, done = [], False
+        while not done:
+            _, r, term, trunc, info = env.step(np.zeros(4))
+            rs.append(r)
+            done = term or trunc
+        assert term and info["ground_contact"]
+        assert info["reward_crash"] == -penalty
+        rewards[penalty] = np.array(rs)
+    assert len(rewards[0.0]) == len(rewards[50.0]) < 1000
+    assert np.array_equal(rewards[0.0][:-1], rewards[50.0][:-1])
+    assert rewards[50.0][-1] - rewards[0.0][-1] == pytest.approx(-50.0, abs=1e-9)
+    with pytest.raises(ValueError, match="crash_penalty"):
+        gym.make(ID, crash_penalty=-1.0)
