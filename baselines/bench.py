@@ -231,3 +231,67 @@ def format_bench_quad(r: dict) -> str:
         f"env.step:                          {r['env_step_per_s']:10.0f} steps/s  "
         f"({r['realtime_factor']:.0f}x real time)",
     ])
+
+
+RL_ENVS = ("Pendulum-v1", "ctrlgym/RedundantArm-v0", "ctrlgym/FlexibleJointArm-v0",
+           "ctrlgym/Quadrotor-v0")
+
+
+def bench_rl(steps: int = 20480, env_ids=RL_ENVS, threads: int = 1) -> dict:
+    """SB3 PPO training throughput per env, in one process.
+
+    For each env: PPO with the env's entry of ``hyperparams/ppo.yml``
+    (its n_envs, n_steps, network; normalisation as configured) learns for
+    ``steps`` env steps; ``ppo_fps`` is steps per wall-clock second of
+    ``learn``. ``env_fps`` is the same vectorised, wrapped, normalised env
+    stepped with random [-1, 1] actions and nothing else, so
+    ``env_share = ppo_fps / env_fps`` is the fraction of training time spent
+    in the env. Pendulum-v1 (Gymnasium's, pure numpy) is the yardstick.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from . import config as C
+    from .rl import make_train_env, set_threads
+
+    set_threads(threads)
+    out = {"steps": steps, "threads": threads, "envs": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for env_id in env_ids:
+            cfg = C.resolve("ppo", env_id, {"n_timesteps": steps})
+            venv = make_train_env(env_id, cfg, 0, Path(tmp) / env_id.replace("/", "_"), None)
+            nk = C.normalize_kwargs(cfg)
+            if nk is not None:
+                venv = VecNormalize(venv, **nk)
+            rng = np.random.default_rng(0)
+            venv.reset()
+            n_act = venv.action_space.shape[0]
+            t0 = time.perf_counter()
+            for _ in range(steps // venv.num_envs):
+                venv.step(rng.uniform(-1, 1, (venv.num_envs, n_act)).astype(np.float32))
+            env_fps = (steps // venv.num_envs) * venv.num_envs / (time.perf_counter() - t0)
+            model = C.algo_class("ppo")(cfg["policy"], venv, seed=0, device="cpu", verbose=0,
+                                        **C.algo_kwargs("ppo", cfg, n_act))
+            t0 = time.perf_counter()
+            model.learn(steps)
+            ppo_fps = model.num_timesteps / (time.perf_counter() - t0)
+            venv.close()
+            out["envs"][env_id] = {"ppo_fps": ppo_fps, "env_fps": env_fps,
+                                   "env_share": ppo_fps / env_fps, "n_envs": cfg["n_envs"],
+                                   "n_steps": cfg["n_steps"]}
+    return out
+
+
+def format_bench_rl(r: dict) -> str:
+    lines = [f"SB3 PPO training throughput, {r['steps']} steps per env, torch threads "
+             f"{r['threads']} (env_fps: the same wrapped vec env with random actions only)",
+             "| env | PPO steps/s | env-only steps/s | env share of training time | vs Pendulum-v1 |",
+             "|---|---|---|---|---|"]
+    base = r["envs"].get("Pendulum-v1", {}).get("ppo_fps")
+    for env_id, e in r["envs"].items():
+        rel = f"{e['ppo_fps'] / base:.2f}" if base else "-"
+        lines.append(f"| {env_id} | {e['ppo_fps']:.0f} | {e['env_fps']:.0f} | "
+                     f"{100 * e['env_share']:.0f} % | {rel} |")
+    return "\n".join(lines)

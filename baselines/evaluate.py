@@ -6,8 +6,17 @@ from identical initial states (checked: the initial observations are
 compared across policies). Policies are named by a spec:
 
 - ``NAME`` or ``ctrl:NAME``: an analytic controller of the env's registry
-  (gains from ``gains[NAME]``);
+  (gains from ``gains[NAME]``); ``zero`` is the zero action;
+- ``sb3:RUN_DIR``: a trained agent (``baselines/rl.py``), with its saved
+  normalisation statistics frozen and its action mapped to env units by the
+  same ``ActionMap`` it was trained through;
 - ``random``: uniform samples of the action space (seeded).
+
+Success, per episode (``success`` column): the arm has stopped its null
+motion (``||q_dot|| < 0.05 rad/s`` at the end, task error below 1 mm); the
+flexible-joint arm is within 0.01 rad of ``q_d`` at the end; the quadrotor
+is still flying (no floor contact, inside the box, not diverged) within
+5 cm of its reference at the end.
 """
 
 from __future__ import annotations
@@ -68,10 +77,20 @@ ENV_METRICS = {
         "out_of_box": ("-", "fraction of episodes that left the box", "out", "max"),
     },
 }
+#: per env: (final info, metrics) -> success of the episode (see the module docstring)
+SUCCESS = {
+    ARM: lambda info, m: m["final_joint_speed"] < 0.05 and m["final_task_error"] < 1e-3,
+    FJR: lambda info, m: m["final_tracking_error"] < 0.01,
+    QUAD: lambda info, m: not (info["ground_contact"] or info["out_of_box"] or info["diverged"])
+    and m["final_pos_error"] < 0.05,
+}
+#: unit of the action entries
+ACTION_UNIT = {ARM: "N m", FJR: "N m", QUAD: "N"}
 #: metrics of every env: name -> (unit, description)
 COMMON_METRICS = {
     "return": ("-", "sum of rewards"),
-    "rms_action": ("N m", "RMS of the applied action entries (torque effort)"),
+    "success": ("-", "fraction of successful episodes (see the module docstring)"),
+    "rms_action": ("N m", "RMS of the applied action entries (effort)"),
     "saturation": ("-", "fraction of action entries at or beyond the action bounds"),
     "clipped_fraction": ("-", "fraction of action entries the env had to clip"),
     "diverged": ("-", "fraction of episodes that diverged"),
@@ -81,8 +100,12 @@ COMMON_METRICS = {
 def metrics_for(env_id: str) -> dict[str, tuple[str, str]]:
     """name -> (unit, description) of every metric reported for ``env_id``."""
     out = {"return": COMMON_METRICS["return"]}
+    if env_id in SUCCESS:
+        out["success"] = COMMON_METRICS["success"]
     out.update({k: v[:2] for k, v in ENV_METRICS.get(env_id, {}).items()})
-    out.update({k: v for k, v in COMMON_METRICS.items() if k != "return"})
+    out.update({k: v for k, v in COMMON_METRICS.items() if k not in ("return", "success")})
+    if env_id in ACTION_UNIT:
+        out["rms_action"] = (ACTION_UNIT[env_id], out["rms_action"][1])
     return out
 
 
@@ -110,6 +133,12 @@ def make_policy(spec: str, env, gains: dict | None = None, seed: int = 0):
     """Build a policy from its spec (see the module docstring)."""
     if spec == "random":
         return RandomPolicy(env, seed)
+    if spec.startswith("sb3:"):
+        from .rl import load_agent
+
+        if gains:
+            raise ValueError(f"{spec}: a trained agent takes no gains")
+        return load_agent(spec[4:], env)
     name = spec[5:] if spec.startswith("ctrl:") else spec
     return controllers.make(name, env, **dict(gains or {}))
 
@@ -148,6 +177,8 @@ def run_episode(env, policy, seed: int):
         metrics[name] = _REDUCE[how](np.asarray(series[key]))
     metrics.update(rms_action=math.sqrt(sq_action / n), saturation=sat / n,
                    clipped_fraction=clip / n, diverged=float(info["diverged"]))
+    if env_id in SUCCESS:
+        metrics["success"] = float(bool(SUCCESS[env_id](info, metrics)))
     trace = {k: np.asarray(v) for k, v in trace.items()}
     err_key = ERROR_SERIES.get(env_id, (None,))[0]
     trace["error"] = np.asarray(series[err_key]) if err_key else np.zeros(n)
@@ -156,8 +187,12 @@ def run_episode(env, policy, seed: int):
 
 def evaluate(env_id: str, policies: list[str], episodes: int = 10, seed: int = 0,
              env_kwargs: dict | None = None, gains: dict | None = None,
-             out_dir: str | Path | None = None, progress=None) -> dict:
+             out_dir: str | Path | None = None, progress=None, video: bool = False) -> dict:
     """Evaluate each policy spec on ``episodes`` seeded episodes.
+
+    ``video=True`` (needs ``out_dir``) also records the first episode of each
+    policy as ``videos/<policy>-episode-0.mp4`` through Gymnasium's
+    ``RecordVideo`` (offscreen EGL rendering, ``1/action_dt`` frames per second).
 
     Returns ``{"env_id", "env_kwargs", "episodes", "seed", "policies": {spec:
     {"episodes": [metrics...], "mean": {...}, "std": {...}}}}`` and, with
@@ -168,6 +203,9 @@ def evaluate(env_id: str, policies: list[str], episodes: int = 10, seed: int = 0
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if not policies:
         raise ValueError("give at least one policy")
+    dupes = sorted({p for p in policies if policies.count(p) > 1})
+    if dupes:
+        raise ValueError(f"policies given more than once: {dupes}")
     env_kwargs = dict(env_kwargs or {})
     gains = dict(gains or {})
     for key in gains:
@@ -207,12 +245,46 @@ def evaluate(env_id: str, policies: list[str], episodes: int = 10, seed: int = 0
         if hashes != ref:
             raise RuntimeError(f"policy {spec!r} did not start from the same initial states")
     result["same_initial_states"] = True
+    result["initial_obs_sha256"] = first_obs
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         (out / "eval.json").write_text(json.dumps(result, indent=2))
         result["files"] = [str(out / "eval.json")] + _plots(result, traces, out)
+        if video:
+            for spec, (_, policy) in built.items():
+                if progress:
+                    progress(f"{spec}: recording a video of episode seed {seed}")
+                result["files"].append(record_video(env_id, env_kwargs, spec, policy, seed,
+                                                    out / "videos"))
+    elif video:
+        raise ValueError("video=True needs an output directory")
     return result
+
+
+def _safe_name(spec: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in spec).strip("_")[:60]
+
+
+def record_video(env_id, env_kwargs, spec, policy, seed, folder: Path) -> str:
+    """One episode of ``policy`` recorded to an MP4 with ``RecordVideo``."""
+    from gymnasium.wrappers import RecordVideo
+
+    name = _safe_name(spec)
+    env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+    env = RecordVideo(env, str(folder), name_prefix=name, episode_trigger=lambda i: i == 0,
+                      disable_logger=True)
+    try:
+        obs, _ = env.reset(seed=seed)
+        state, start, done = None, True, False
+        while not done:
+            action, state = policy.predict(obs, state=state, episode_start=np.array([start]))
+            start = False
+            obs, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+    finally:
+        env.close()
+    return str(folder / f"{name}-episode-0.mp4")
 
 
 def format_table(result: dict) -> str:

@@ -1,0 +1,39 @@
+# PPO hyperparameters per env, in rl-baselines3-zoo's layout: one entry per
+# env id, merged over `default`. Floats are written with a dot and a signed
+# exponent (3.0e-4, 1.0e+5) because YAML 1.1 (PyYAML) reads 3e-4 as a string.
+# Keys other than the algorithm's constructor arguments are ctrlgym's
+# (see baselines/config.py, META_KEYS). Override any of them with
+#   python train.py train --algo ppo --set key=value [--set policy_kwargs.net_arch=[64,64]]
+default:
+  policy: MlpPolicy
+  n_timesteps: 200000
+  n_envs: 4
+  normalize: {norm_obs: true, norm_reward: true}
+  n_steps: 512
+  batch_size: 128
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
+
+ctrlgym/RedundantArm-v0:
+  n_timesteps: 200000
+
+ctrlgym/FlexibleJointArm-v0:
+  n_timesteps: 1000000
+
+ctrlgym/Quadrotor-v0:
+  n_timesteps: 1000000
+  env_kwargs: {crash_penalty: 100.0}
+
+Pendulum-v1:
+  n_timesteps: 100000
+  gae_lambda: 0.95
+  gamma: 0.9
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: 1.0e-3
+  clip_range: 0.2

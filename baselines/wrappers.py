@@ -1,0 +1,106 @@
+"""The one place where a learner's action becomes an env action.
+
+An RL agent acts in [-1, 1]^k; the env's action is in its own units (τ_null
+or τ_m [N·m], rotor thrusts [N]) inside the Box [low, high]. ``ActionMap``
+holds the affine map and, in residual mode, the analytic controller whose
+action the agent's is added to:
+
+    plain:     u = c + h ⊙ a                          c = (high + low)/2, h = (high - low)/2
+    residual:  u = clip(u_ctrl(obs) + s h ⊙ a, low, high)    s = residual_scale
+
+``LearnerAction`` applies it inside a training env; ``AgentPolicy`` applies
+the same map around a trained model at evaluation time, so an agent and an
+analytic controller are evaluated on the very same, unwrapped env.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+
+class ActionMap:
+    """[-1, 1]^k -> env action, optionally residual on an analytic controller."""
+
+    def __init__(self, env, residual: str | None = None, residual_scale: float = 0.2,
+                 residual_gains: dict | None = None):
+        space = env.unwrapped.action_space
+        if not isinstance(space, gym.spaces.Box) or not np.all(np.isfinite(space.low)) \
+                or not np.all(np.isfinite(space.high)):
+            raise ValueError(f"the learner needs a bounded Box action space, got {space}")
+        self.low, self.high = space.low.astype(float), space.high.astype(float)
+        self.center = 0.5 * (self.high + self.low)
+        self.half = 0.5 * (self.high - self.low)
+        self.residual = residual
+        self.residual_scale = float(residual_scale)
+        self.controller = None
+        if residual is not None:
+            from .. import controllers
+
+            self.controller = controllers.make(residual, env, **dict(residual_gains or {}))
+
+    def __call__(self, obs, a, ctrl_state=None, episode_start=None):
+        """(env action, new controller state) for observation(s) ``obs`` and
+        learner action(s) ``a`` in [-1, 1] (clipped there first)."""
+        a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
+        if self.controller is None:
+            return self.center + self.half * a, None
+        u, ctrl_state = self.controller.predict(obs, state=ctrl_state, episode_start=episode_start,
+                                                deterministic=True)
+        return np.clip(u + self.residual_scale * self.half * a, self.low, self.high), ctrl_state
+
+
+class LearnerAction(gym.Wrapper):
+    """The training env of an agent: action space [-1, 1]^k through ``ActionMap``.
+
+    Observations, rewards and ``info`` are the env's own.
+    """
+
+    def __init__(self, env, residual: str | None = None, residual_scale: float = 0.2,
+                 residual_gains: dict | None = None):
+        super().__init__(env)
+        self.map = ActionMap(env, residual, residual_scale, residual_gains)
+        k = self.map.low.shape
+        self.action_space = gym.spaces.Box(-1.0, 1.0, k, dtype=np.float32)
+        self._obs = None
+        self._ctrl_state = None
+        self._start = True
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._obs, self._ctrl_state, self._start = obs, None, True
+        return obs, info
+
+    def step(self, action):
+        u, self._ctrl_state = self.map(self._obs, action, self._ctrl_state,
+                                       np.array([self._start]))
+        self._start = False
+        obs, reward, terminated, truncated, info = self.env.step(u)
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+class AgentPolicy:
+    """A trained SB3 model behind ctrlgym's ``predict`` protocol.
+
+    ``obs`` (env units) -> observation normalisation with the saved
+    ``VecNormalize`` statistics (frozen) -> ``model.predict`` -> ``ActionMap``
+    -> env action, clipped to the env's Box. ``state`` is the residual
+    controller's state (None without one).
+    """
+
+    def __init__(self, model, action_map: ActionMap, obs_normalizer=None, name: str = "agent"):
+        self.model = model
+        self.map = action_map
+        self.normalizer = obs_normalizer
+        self.name = name
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=float)
+        x = obs if self.normalizer is None else self.normalizer.normalize_obs(obs)
+        a, _ = self.model.predict(x, deterministic=deterministic)
+        if episode_start is None:
+            episode_start = np.ones(1 if obs.ndim == 1 else obs.shape[0], dtype=bool) \
+                if state is None else np.zeros(1 if obs.ndim == 1 else obs.shape[0], dtype=bool)
+        u, state = self.map(obs, a, state, episode_start)
+        return np.clip(u, self.map.low, self.map.high), state

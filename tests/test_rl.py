@@ -1,0 +1,427 @@
+"""RL baselines: hyperparameter tables, the action map, training, checkpoints,
+resume, loading, and evaluation of agents beside analytic controllers.
+
+Budgets are tiny (~1-2k env steps); nothing here measures learning quality,
+which the README's results table does with the command that regenerates it.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+from ctrlgym import ENV_IDS, controllers
+from ctrlgym.baselines import cli, rl
+from ctrlgym.baselines import config as C
+from ctrlgym.baselines.wrappers import ActionMap, LearnerAction
+
+ARM, FJR, QUAD = ENV_IDS
+REPO = Path(__file__).resolve().parents[1]
+
+#: tiny, fast settings per algo; short training episodes so monitors fill
+TINY = {
+    "ppo": {"n_steps": 128, "batch_size": 128, "n_epochs": 2, "policy_kwargs.net_arch": [32, 32]},
+    "sac": {"learning_starts": 200, "batch_size": 64, "buffer_size": 2000,
+            "policy_kwargs.net_arch": [32, 32]},
+    "td3": {"learning_starts": 200, "batch_size": 64, "buffer_size": 2000,
+            "policy_kwargs.net_arch": [32, 32]},
+}
+SHORT_EPISODES = {"env_kwargs.episode_seconds": 1.0}
+QUICK_EVAL = {"eval_episodes": 1, "eval_env_kwargs": {"episode_seconds": 1.0}}
+
+
+def tiny(algo, **extra):
+    out = dict(TINY[algo])
+    out.update(SHORT_EPISODES)
+    out.update(extra)
+    return out
+
+
+# --------------------------------------------------------------------------- tables
+
+def _walk(x):
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from _walk(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from _walk(v)
+    else:
+        yield x
+
+
+@pytest.mark.parametrize("algo", sorted(C.ALGOS))
+def test_yaml_tables_parse_to_numbers_and_resolve_for_every_env(algo):
+    table = C.load_table(algo)
+    assert "default" in table
+    for value in _walk(table):
+        if isinstance(value, str):  # a number PyYAML left as a string would be a bug
+            with pytest.raises(ValueError):
+                float(value)
+    lr = table["default"]["learning_rate"]
+    assert isinstance(lr, float) and 0 < lr < 0.01
+    for env_id in ENV_IDS:
+        cfg = C.resolve(algo, env_id)
+        assert cfg["n_timesteps"] >= 10_000
+        assert set(cfg) <= C.algo_keys(algo) | set(C.META_KEYS)
+
+
+def test_overrides_reach_into_mappings_and_read_1e_minus_3_as_a_float():
+    o = C.parse_overrides(["learning_rate=1e-3", "policy_kwargs.net_arch=[16, 16]",
+                           "env_kwargs.episode_seconds=2", "normalize=false"])
+    assert o["learning_rate"] == 1e-3 and isinstance(o["learning_rate"], float)
+    cfg = C.resolve("ppo", ARM, o)
+    assert cfg["policy_kwargs"]["net_arch"] == [16, 16]
+    assert cfg["policy_kwargs"]["log_std_init"] == -1.0  # the rest of the mapping stays
+    assert cfg["env_kwargs"] == {"episode_seconds": 2}
+    assert cfg["normalize"] is False and C.normalize_kwargs(cfg) is None
+
+
+@pytest.mark.parametrize("override, match", [
+    ({"not_a_key": 1}, "unknown ppo hyperparameter"),
+    ({"learning_rate": -1.0}, "learning_rate"),
+    ({"learning_rate": "fast"}, "learning_rate"),
+    ({"n_steps": "abc"}, "n_steps"),
+    ({"gamma": 1.5}, "gamma"),
+    ({"batch_size": 100}, "multiple of batch_size"),
+    ({"normalize": {"norm_everything": True}}, "normalize"),
+    ({"policy_kwargs.activation_fn": "sigmoid"}, "activation_fn"),
+    ({"noise_type": "normal"}, "off-policy"),
+    ({"residual_scale": 2.0}, "residual_scale"),
+    ({"n_timesteps": 0}, "n_timesteps"),
+    ({"seed.x": 1}, "dotted"),
+])
+def test_bad_hyperparameters_are_refused_by_name(override, match):
+    with pytest.raises(C.ConfigError, match=match):
+        C.resolve("ppo", ARM, override)
+
+
+def test_a_linear_schedule_string_becomes_a_linear_schedule():
+    kw = C.algo_kwargs("ppo", C.resolve("ppo", ARM, {"learning_rate": "lin_1.0e-3"}), 2)
+    lr = kw["learning_rate"]
+    assert lr(1.0) == pytest.approx(1e-3) and lr(0.25) == pytest.approx(2.5e-4) and lr(0.0) == 0.0
+
+
+# --------------------------------------------------------------------------- action map
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_action_map_is_affine_onto_the_box(env_id):
+    env = gym.make(env_id)
+    amap = ActionMap(env)
+    space = env.unwrapped.action_space
+    k = space.shape[0]
+    assert np.array_equal(amap(None, np.ones(k))[0], space.high)
+    assert np.array_equal(amap(None, -np.ones(k))[0], space.low)
+    assert np.allclose(amap(None, np.zeros(k))[0], 0.5 * (space.low + space.high), rtol=0, atol=1e-12)
+    assert np.array_equal(amap(None, 7 * np.ones(k))[0], space.high)  # clipped to [-1, 1] first
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_learner_env_equals_the_plain_env_driven_through_the_map(env_id):
+    """The wrapper changes only the action's units: the same learner actions give
+    bit-identical observations and rewards on the wrapped and the plain env."""
+    wrapped, plain = LearnerAction(gym.make(env_id)), gym.make(env_id)
+    rng = np.random.default_rng(1)
+    o1, _ = wrapped.reset(seed=5)
+    o2, _ = plain.reset(seed=5)
+    amap = ActionMap(plain)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, wrapped.action_space.shape)
+        o1, r1, *_ = wrapped.step(a)
+        o2, r2, *_ = plain.step(amap(o2, a)[0])
+        assert np.array_equal(o1, o2) and r1 == r2
+
+
+@pytest.mark.parametrize("env_id, ctrl", [(ARM, "nullspace-pi"), (FJR, "motor-pd"), (QUAD, "se3")])
+def test_residual_with_zero_agent_action_is_the_controller_itself(env_id, ctrl):
+    """u = u_ctrl(obs) + s h a: with a = 0 the residual env reproduces the analytic
+    controller's closed loop bit for bit (stateful controllers included)."""
+    wrapped = LearnerAction(gym.make(env_id), residual=ctrl, residual_scale=0.3)
+    plain = gym.make(env_id)
+    policy = controllers.make(ctrl, plain)
+    o1, _ = wrapped.reset(seed=2)
+    o2, _ = plain.reset(seed=2)
+    state, start = None, True
+    for _ in range(50):
+        o1, r1, *_ = wrapped.step(np.zeros(wrapped.action_space.shape))
+        u, state = policy.predict(o2, state=state, episode_start=np.array([start]))
+        start = False
+        o2, r2, *_ = plain.step(u)
+        assert np.array_equal(o1, o2) and r1 == r2
+    # and a nonzero action moves the action by s * h * a, clipped to the box
+    amap = wrapped.map
+    a = np.full(wrapped.action_space.shape, 0.5)
+    u0, _ = amap(o1, np.zeros_like(a))
+    u1, _ = amap(o1, a)
+    expect = np.clip(u0 + 0.3 * amap.half * a, amap.low, amap.high)
+    assert np.allclose(u1, expect, rtol=0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- training
+
+EXPECTED_FILES = ["config.yaml", "model.zip", "vecnormalize.pkl", "monitor/0.monitor.csv",
+                  "logs/part0/progress.csv", "checkpoints/latest.json",
+                  "eval/eval.json", "eval/eval_returns.png", "eval/eval_rollout.png"]
+
+
+def _monitor_episodes(run):
+    rows = []
+    for f in sorted((run / "monitor").glob("*.monitor.csv")):
+        lines = f.read_text().splitlines()[1:]  # first line: json header
+        rows += list(csv.DictReader(lines))
+    return rows
+
+
+@pytest.mark.parametrize("algo", sorted(C.ALGOS))
+def test_each_algo_trains_into_a_complete_run_directory(tmp_path, algo):
+    run = tmp_path / algo
+    steps = 1024 if algo == "ppo" else 600
+    record = rl.train(ARM, algo, timesteps=steps, seed=3, run_dir=run, progress=False,
+                      overrides=tiny(algo, **QUICK_EVAL),
+                      log=lambda m: None)
+    for name in EXPECTED_FILES:
+        assert (run / name).is_file() and (run / name).stat().st_size > 0, name
+    assert list((run / "logs/part0").glob("events.out.tfevents.*")), "no TensorBoard events"
+    latest = json.loads((run / "checkpoints/latest.json").read_text())
+    assert latest["step"] == record["num_timesteps"] == steps
+    assert (run / "checkpoints" / latest["model"]).is_file()
+    if algo != "ppo":
+        assert (run / "checkpoints" / latest["replay_buffer"]).is_file()
+    saved = yaml.safe_load((run / "config.yaml").read_text())
+    assert saved["status"] == "done" and saved["num_timesteps"] == steps
+    assert saved["hyperparams"]["env_kwargs"] == {"episode_seconds": 1.0}
+    # 100-step training episodes: the monitors hold every finished one
+    n_envs = saved["hyperparams"]["n_envs"]
+    eps = _monitor_episodes(run)
+    assert len(eps) == n_envs * (steps // n_envs // 100) and all(int(e["l"]) == 100 for e in eps)
+    result = json.loads((run / "eval/eval.json").read_text())
+    assert list(result["policies"]) == [f"sb3:{run}", "ctrl:joint-damping", "zero"]
+    assert result["episodes"] == 1 and result["seed"] == 1000
+
+
+@pytest.mark.parametrize("env_id", [FJR, QUAD])
+@pytest.mark.parametrize("algo", sorted(C.ALGOS))
+def test_each_algo_trains_on_the_other_envs(tmp_path, env_id, algo):
+    steps = 1024 if algo == "ppo" else 500
+    run = tmp_path / "run"
+    record = rl.train(env_id, algo, timesteps=steps, run_dir=run, progress=False,
+                      evaluate_at_end=False, overrides=tiny(algo), log=lambda m: None)
+    assert record["num_timesteps"] == steps and record["status"] == "trained"
+    env = gym.make(env_id)
+    agent = rl.load_agent(run, env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        a, _ = agent.predict(obs)
+        assert np.all(np.isfinite(a)) and env.action_space.contains(a)
+        obs, *_ = env.step(a)
+
+
+def test_loaded_agent_predicts_exactly_what_the_trained_model_did(tmp_path):
+    """In-memory model + its VecNormalize vs load_agent(run_dir): identical
+    deterministic actions on 200 observations (normalisation frozen on load)."""
+    cfg = C.resolve("ppo", FJR, tiny("ppo"))
+    model = rl.build_model(FJR, "ppo", cfg, 0, tmp_path)
+    model.learn(1024)
+    rl._save_final(model, tmp_path)
+    rl._write_record(tmp_path, {"env_id": FJR, "algo": "ppo", "residual": None,
+                                "hyperparams": cfg})
+    venv = model.get_env()
+    env = gym.make(FJR)
+    agent = rl.load_agent(tmp_path, env)
+    amap = ActionMap(env)
+    rng = np.random.default_rng(0)
+    obs = np.array([env.reset(seed=int(s))[0] for s in rng.integers(0, 10**6, 200)])
+    a_mem, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    expect = amap(obs, a_mem)[0]
+    got, _ = agent.predict(obs)
+    assert np.array_equal(got, expect)
+    # one at a time: float32 rounding of a batched vs a single matmul only
+    # (a few ulp of 1 in learner units, scaled by the half-range)
+    single = np.array([agent.predict(o)[0] for o in obs[:20]])
+    assert np.all(np.abs(single - expect[:20]) <= 1e-6 * amap.half)
+    # the normalisation is really used: without it the actions differ
+    a_raw, _ = model.predict(obs, deterministic=True)
+    assert not np.allclose(amap(obs, a_raw)[0], got)
+
+
+def _cli(*args, cwd=None, timeout=240):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, str(REPO / "train.py"), *args], cwd=cwd or REPO,
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def _progress_rows(run, part):
+    with open(run / "logs" / f"part{part}" / "progress.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_killed_run_keeps_a_checkpoint_and_resume_continues_steps_and_schedule(tmp_path, capsys):
+    """SIGKILL mid-run: the newest checkpoint loads; --resume continues the step
+    count, appends to the monitors and keeps the linear learning-rate schedule
+    on the run's total budget (lr = 1e-3 (1 - t / T) at every update)."""
+    run = tmp_path / "run"
+    total = 2048
+    proc = subprocess.Popen(
+        [sys.executable, str(REPO / "train.py"), "train", "--env", FJR, "--algo", "ppo",
+         "--timesteps", str(total), "--run-dir", str(run), "--no-progress",
+         "--set", "checkpoint_freq=512", "--set", "learning_rate=lin_1.0e-3",
+         *[f"--set={k}={json.dumps(v)}" for k, v in tiny("ppo", **QUICK_EVAL).items()]],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    latest = run / "checkpoints" / "latest.json"
+    deadline = time.time() + 180
+    while time.time() < deadline and proc.poll() is None:
+        if latest.exists() and json.loads(latest.read_text())["step"] >= 512:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    killed_at = json.loads(latest.read_text())["step"]
+    assert 512 <= killed_at < total
+    assert not (run / "model.zip").exists()  # never finished: the checkpoint is what is left
+    agent = rl.load_agent(run, gym.make(FJR))  # usable as it is
+    assert np.all(np.isfinite(agent.predict(gym.make(FJR).reset(seed=0)[0])[0]))
+    episodes_before = len(_monitor_episodes(run))
+
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert f"from step {killed_at} of {total}" in capsys.readouterr().out
+    record = yaml.safe_load((run / "config.yaml").read_text())
+    assert record["num_timesteps"] == total and record["status"] == "done"
+    assert len(_monitor_episodes(run)) > episodes_before  # appended, not overwritten
+    rows = _progress_rows(run, 1)
+    assert int(float(rows[0]["time/total_timesteps"])) > killed_at
+    rows = [r for r in rows if r.get("train/learning_rate")]  # rows of an update
+    assert len(rows) >= 2
+    rollout = TINY["ppo"]["n_steps"] * 4  # n_envs = 4
+    for row in rows:
+        # a row holds the time of this rollout and the rate of the previous update,
+        # made at step t - rollout with progress remaining 1 - (t - rollout) / total
+        t = float(row["time/total_timesteps"])
+        expect = 1e-3 * (1 - (t - rollout) / total)
+        assert float(row["train/learning_rate"]) == pytest.approx(expect, rel=1e-6)
+
+
+def test_sigterm_saves_and_exits_130_then_resume_finishes(tmp_path):
+    run = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, str(REPO / "train.py"), "train", "--env", ARM, "--algo", "sac",
+         "--timesteps", "100000", "--run-dir", str(run), "--no-progress",
+         *[f"--set={k}={json.dumps(v)}" for k, v in tiny("sac", **QUICK_EVAL).items()]],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    monitor = run / "monitor" / "0.monitor.csv"
+    deadline = time.time() + 180
+    while time.time() < deadline and proc.poll() is None:
+        if monitor.exists() and len(monitor.read_text().splitlines()) >= 5:  # 3 episodes
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and len(err.strip().splitlines()) == 1
+    record = yaml.safe_load((run / "config.yaml").read_text())
+    assert record["status"] == "interrupted"
+    step = record["num_timesteps"]
+    latest = json.loads((run / "checkpoints/latest.json").read_text())
+    assert latest["step"] == step >= 300 and (run / "model.zip").is_file()
+    with open(run / "checkpoints" / latest["replay_buffer"], "rb") as fh:
+        assert pickle.load(fh).size() == step  # every transition kept
+    assert cli.main(["train", "--resume", str(run), "--timesteps", str(step + 200),
+                     "--no-progress", "--threads", "1"]) == 0
+    assert yaml.safe_load((run / "config.yaml").read_text())["num_timesteps"] == step + 200
+
+
+def test_eval_mixes_agents_controllers_and_zero_on_the_same_seeds(tmp_path):
+    run = tmp_path / "run"
+    rl.train(QUAD, "ppo", timesteps=512, run_dir=run, progress=False, evaluate_at_end=False,
+             overrides=tiny("ppo"), log=lambda m: None)
+    out = tmp_path / "eval"
+    code = cli.main(["eval", "--env", QUAD, "--policy", f"sb3:{run}", "--policy", "ctrl:se3",
+                     "--set", "se3.k_x=50.0", "--policy", "zero", "--episodes", "3",
+                     "--seed", "7", "--env-kw", "episode_seconds=3.0", "--out", str(out)])
+    assert code == 0
+    result = json.loads((out / "eval.json").read_text())
+    env = gym.make(QUAD, episode_seconds=3.0)
+    expect = [hashlib.sha256(env.reset(seed=7 + i)[0].tobytes()).hexdigest() for i in range(3)]
+    hashes = result["initial_obs_sha256"]
+    assert list(hashes) == [f"sb3:{run}", "ctrl:se3", "zero"]
+    assert all(h == expect for h in hashes.values())
+    assert result["policies"]["zero"]["mean"]["success"] == 0.0  # it falls
+    assert result["policies"]["ctrl:se3"]["mean"]["success"] == 1.0
+
+
+def test_eval_video_writes_one_mp4_per_policy(tmp_path):
+    out = tmp_path / "eval"
+    code = cli.main(["eval", "--env", FJR, "--policy", "motor-pd", "--policy", "zero",
+                     "--episodes", "1", "--env-kw", "episode_seconds=0.2", "--out", str(out),
+                     "--video"])
+    assert code == 0
+    for name in ("motor-pd", "zero"):
+        data = (out / "videos" / f"{name}-episode-0.mp4").read_bytes()
+        assert data[4:8] == b"ftyp" and len(data) > 1000  # an MP4 container with frames
+
+
+def test_default_job_trains_evaluates_and_names_its_run_dir(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setitem(cli.DEFAULT_JOB, "overrides", {**tiny("ppo", **QUICK_EVAL),
+                                                       "n_timesteps": 512})
+    assert cli.main([]) == 0
+    out = capsys.readouterr().out
+    assert "| ctrl:joint-damping |" in out and "| zero |" in out and "| sb3:runs/" in out
+    line = next(l for l in out.splitlines() if l.startswith("run directory: "))
+    run = Path(line.split(": ", 1)[1])
+    assert (run / "model.zip").is_file() and run.parent == (tmp_path / "runs").resolve()
+
+
+# --------------------------------------------------------------------------- errors
+
+@pytest.mark.parametrize("argv, match", [
+    (["train", "--env", "ctrlgym/Nope-v0"], "unknown env"),
+    (["train", "--algo", "dqn"], "unknown algo"),
+    (["train", "--set", "colour=blue"], "unknown ppo hyperparameter"),
+    (["train", "--set", "learning_rate=-3"], "learning_rate"),
+    (["train", "--set", "n_steps"], "key=value"),
+    (["train", "--set", "env_kwargs.n_links=0"], "n_links"),
+    (["train", "--threads", "0"], "--threads"),
+    (["train", "--device", "cuda:7"], "cuda"),
+    (["train", "--residual", "se3"], "residual"),
+    (["train", "--resume", "/nonexistent/run"], "not a run directory"),
+    (["eval", "--policy", "sb3:/nonexistent/run"], "not a run directory"),
+])
+def test_config_errors_are_one_line_and_exit_2(argv, match, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and match in err[0], err
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").rglob("config.yaml"))
+
+
+def test_an_existing_run_is_never_overwritten(tmp_path, capsys):
+    run = tmp_path / "run"
+    rl.train(ARM, "ppo", timesteps=256, run_dir=run, progress=False, evaluate_at_end=False,
+             overrides=tiny("ppo"), log=lambda m: None)
+    before = (run / "model.zip").read_bytes()
+    assert cli.main(["train", "--run-dir", str(run)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert (run / "model.zip").read_bytes() == before
+
+
+def test_config_error_from_the_command_line_has_no_traceback():
+    r = _cli("train", "--algo", "ppo", "--set", "gamma=2")
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        "error: gamma must be a number in (0, 1], got 2"]
+    assert "Traceback" not in r.stderr + r.stdout
