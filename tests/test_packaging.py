@@ -68,7 +68,8 @@ def test_wheel_contains_only_ctrlgym(wheel):
     assert {t for t in top if not t.endswith(".dist-info")} == {"ctrlgym"}
     for required in ("ctrlgym/__init__.py", "ctrlgym/envs/redundant_arm.py",
                      "ctrlgym/envs/assets/planar_arm.xml", "ctrlgym/controllers/nullspace.py",
-                     "ctrlgym/baselines/cli.py"):
+                     "ctrlgym/baselines/cli.py", "ctrlgym/baselines/hyperparams/ppo.yml",
+                     "ctrlgym/baselines/hyperparams/sac.yml", "ctrlgym/baselines/hyperparams/td3.yml"):
         assert required in names
     assert not any(n.startswith("ctrlgym/tests") for n in names)
 
@@ -85,7 +86,10 @@ def test_wheel_works_installed_non_editable(wheel, tmp_path):
     zipfile.ZipFile(wheel).extractall(site)  # what pip does for a pure wheel
     code = ("import ctrlgym, gymnasium as gym, numpy as np; print(ctrlgym.__file__);"
             "env = gym.make('ctrlgym/RedundantArm-v0'); env.reset(seed=0);"
-            "o, r, te, tr, i = env.step(np.zeros(2)); print(bool(np.isfinite(o).all()))")
+            "o, r, te, tr, i = env.step(np.zeros(2));"
+            "from ctrlgym.baselines import config;"
+            "n = config.resolve('ppo', 'ctrlgym/RedundantArm-v0')['n_timesteps'];"
+            "print(bool(np.isfinite(o).all()) and n > 0)")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     r = subprocess.run([str(py), "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
