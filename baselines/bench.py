@@ -233,11 +233,16 @@ def format_bench_quad(r: dict) -> str:
     ])
 
 
-RL_ENVS = ("Pendulum-v1", "ctrlgym/RedundantArm-v0", "ctrlgym/FlexibleJointArm-v0",
-           "ctrlgym/Quadrotor-v0")
+#: (label, env id, env keyword arguments) of the RL throughput benchmark
+RL_ENVS = (("Pendulum-v1", "Pendulum-v1", {}),
+           ("ctrlgym/RedundantArm-v0", "ctrlgym/RedundantArm-v0", {}),
+           ("ctrlgym/RedundantArm-v0 backend=compiled", "ctrlgym/RedundantArm-v0",
+            {"backend": "compiled"}),
+           ("ctrlgym/FlexibleJointArm-v0", "ctrlgym/FlexibleJointArm-v0", {}),
+           ("ctrlgym/Quadrotor-v0", "ctrlgym/Quadrotor-v0", {}))
 
 
-def bench_rl(steps: int = 20480, env_ids=RL_ENVS, threads: int = 1) -> dict:
+def bench_rl(steps: int = 20480, envs=RL_ENVS, threads: int = 1) -> dict:
     """SB3 PPO training throughput per env, in one process.
 
     For each env: PPO with the env's entry of ``hyperparams/ppo.yml``
@@ -246,7 +251,9 @@ def bench_rl(steps: int = 20480, env_ids=RL_ENVS, threads: int = 1) -> dict:
     ``learn``. ``env_fps`` is the same vectorised, wrapped, normalised env
     stepped with random [-1, 1] actions and nothing else, so
     ``env_share = ppo_fps / env_fps`` is the fraction of training time spent
-    in the env. Pendulum-v1 (Gymnasium's, pure numpy) is the yardstick.
+    in the env. Pendulum-v1 (Gymnasium's, pure numpy) is the yardstick. The
+    arm is also run with its C substep loop (``backend="compiled"``, skipped
+    when no C compiler is found).
     """
     import tempfile
     from pathlib import Path
@@ -259,9 +266,18 @@ def bench_rl(steps: int = 20480, env_ids=RL_ENVS, threads: int = 1) -> dict:
     set_threads(threads)
     out = {"steps": steps, "threads": threads, "envs": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        for env_id in env_ids:
+        for label, env_id, env_kwargs in envs:
+            if env_kwargs.get("backend") == "compiled":
+                from ..envs import compiled
+
+                try:
+                    compiled.load_arm_loop()
+                except (RuntimeError, OSError) as exc:
+                    out["envs"][label] = {"skipped": str(exc)}
+                    continue
             cfg = C.resolve("ppo", env_id, {"n_timesteps": steps})
-            venv = make_train_env(env_id, cfg, 0, Path(tmp) / env_id.replace("/", "_"), None)
+            cfg["env_kwargs"] = {**cfg["env_kwargs"], **env_kwargs}
+            venv = make_train_env(env_id, cfg, 0, Path(tmp) / label.replace("/", "_"), None)
             nk = C.normalize_kwargs(cfg)
             if nk is not None:
                 venv = VecNormalize(venv, **nk)
@@ -278,7 +294,7 @@ def bench_rl(steps: int = 20480, env_ids=RL_ENVS, threads: int = 1) -> dict:
             model.learn(steps)
             ppo_fps = model.num_timesteps / (time.perf_counter() - t0)
             venv.close()
-            out["envs"][env_id] = {"ppo_fps": ppo_fps, "env_fps": env_fps,
+            out["envs"][label] = {"ppo_fps": ppo_fps, "env_fps": env_fps,
                                    "env_share": ppo_fps / env_fps, "n_envs": cfg["n_envs"],
                                    "n_steps": cfg["n_steps"]}
     return out
@@ -291,6 +307,9 @@ def format_bench_rl(r: dict) -> str:
              "|---|---|---|---|---|"]
     base = r["envs"].get("Pendulum-v1", {}).get("ppo_fps")
     for env_id, e in r["envs"].items():
+        if "skipped" in e:
+            lines.append(f"| {env_id} | skipped: {e['skipped']} | | | |")
+            continue
         rel = f"{e['ppo_fps'] / base:.2f}" if base else "-"
         lines.append(f"| {env_id} | {e['ppo_fps']:.0f} | {e['env_fps']:.0f} | "
                      f"{100 * e['env_share']:.0f} % | {rel} |")
