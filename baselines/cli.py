@@ -158,6 +158,9 @@ def cmd_list() -> int:
             gains = ", ".join(f"{g}={d!r} [{u}]" for g, d, u, _ in rows) or "no gains"
             mark = " (default)" if name == default else ""
             print(f"  {name}{mark}: {gains}")
+    from .config import ALGOS, HYPERPARAMS_DIR
+
+    print(f"RL algorithms (train --algo): {', '.join(ALGOS)}; hyperparameters in {HYPERPARAMS_DIR}")
     return 0
 
 
