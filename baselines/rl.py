@@ -273,6 +273,8 @@ def train(env_id: str, algo: str, *, timesteps: int | None = None, seed: int = 0
               "status": "running", "num_timesteps": 0, "train_seconds": 0.0,
               "versions": _versions()}
     model = build_model(env_id, algo, cfg, seed, run_dir, residual, device)
+    amap = model.get_env().get_attr("map", [0])[0]
+    record["action_bounds"] = [amap.low.tolist(), amap.high.tolist()]  # of the training env
     _write_record(run_dir, record)
     return _learn(model, run_dir, record, progress=progress, evaluate_at_end=evaluate_at_end, log=log)
 
@@ -461,5 +463,8 @@ def load_agent(run_dir: str | Path, env, device: str = "cpu") -> AgentPolicy:
         normalizer.training = False
         normalizer.norm_reward = False
     cfg = record["hyperparams"]
-    amap = ActionMap(env, record["residual"], cfg["residual_scale"], cfg["residual_gains"])
-    return AgentPolicy(model, amap, normalizer, name=f"sb3:{run_dir}")
+    amap = ActionMap(env, record["residual"], cfg["residual_scale"], cfg["residual_gains"],
+                     bounds=record.get("action_bounds"))
+    space = env.unwrapped.action_space
+    return AgentPolicy(model, amap, normalizer, name=f"sb3:{run_dir}",
+                       env_bounds=(space.low.astype(float), space.high.astype(float)))

@@ -23,12 +23,17 @@ class ActionMap:
     """[-1, 1]^k -> env action, optionally residual on an analytic controller."""
 
     def __init__(self, env, residual: str | None = None, residual_scale: float = 0.2,
-                 residual_gains: dict | None = None):
+                 residual_gains: dict | None = None, bounds=None):
+        """``bounds=(low, high)``: the map of a trained agent, as recorded at
+        training time (its env may have had other action bounds than ``env``);
+        default: ``env``'s action Box."""
         space = env.unwrapped.action_space
         if not isinstance(space, gym.spaces.Box) or not np.all(np.isfinite(space.low)) \
                 or not np.all(np.isfinite(space.high)):
             raise ValueError(f"the learner needs a bounded Box action space, got {space}")
-        self.low, self.high = space.low.astype(float), space.high.astype(float)
+        if bounds is None:
+            bounds = (space.low, space.high)
+        self.low, self.high = (np.asarray(b, dtype=float).reshape(space.shape) for b in bounds)
         self.center = 0.5 * (self.high + self.low)
         self.half = 0.5 * (self.high - self.low)
         self.residual = residual
@@ -84,14 +89,18 @@ class AgentPolicy:
     """A trained SB3 model behind ctrlgym's ``predict`` protocol.
 
     ``obs`` (env units) -> observation normalisation with the saved
-    ``VecNormalize`` statistics (frozen) -> ``model.predict`` -> ``ActionMap``
-    -> env action, clipped to the env's Box. ``state`` is the residual
+    ``VecNormalize`` statistics (frozen) -> ``model.predict`` -> the
+    ``ActionMap`` of training -> env action, clipped to the evaluation env's
+    Box (``env_bounds``). ``state`` is the residual
     controller's state (None without one).
     """
 
-    def __init__(self, model, action_map: ActionMap, obs_normalizer=None, name: str = "agent"):
+    def __init__(self, model, action_map: ActionMap, obs_normalizer=None, name: str = "agent",
+                 env_bounds=None):
         self.model = model
         self.map = action_map
+        self.env_low, self.env_high = env_bounds if env_bounds is not None else \
+            (action_map.low, action_map.high)
         self.normalizer = obs_normalizer
         self.name = name
 
@@ -103,4 +112,4 @@ class AgentPolicy:
             episode_start = np.ones(1 if obs.ndim == 1 else obs.shape[0], dtype=bool) \
                 if state is None else np.zeros(1 if obs.ndim == 1 else obs.shape[0], dtype=bool)
         u, state = self.map(obs, a, state, episode_start)
-        return np.clip(u, self.map.low, self.map.high), state
+        return np.clip(u, self.env_low, self.env_high), state

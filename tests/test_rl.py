@@ -425,3 +425,19 @@ def test_config_error_from_the_command_line_has_no_traceback():
     assert r.stderr.strip().splitlines() == [
         "error: gamma must be a number in (0, 1], got 2"]
     assert "Traceback" not in r.stderr + r.stdout
+
+
+def test_an_agent_keeps_its_training_action_map_on_another_env(tmp_path):
+    """Trained with tau_max = 20 N m, evaluated on the default env (50 N m): the
+    agent's a = 1 still means 20 N m, as in training, not 50."""
+    run = tmp_path / "run"
+    rl.train(FJR, "ppo", timesteps=256, run_dir=run, progress=False, evaluate_at_end=False,
+             overrides=tiny("ppo", **{"env_kwargs.tau_max": 20.0}), log=lambda m: None)
+    env = gym.make(FJR)
+    agent = rl.load_agent(run, env)
+    assert np.array_equal(agent.map.high, [20.0, 20.0]) and np.array_equal(agent.map.low, [-20.0, -20.0])
+    assert env.unwrapped.action_space.high[0] == 50.0
+    obs = np.array([env.reset(seed=s)[0] for s in range(50)])
+    a_model, _ = agent.model.predict(agent.normalizer.normalize_obs(obs), deterministic=True)
+    u, _ = agent.predict(obs)
+    assert np.allclose(u, 20.0 * np.clip(a_model.astype(float), -1, 1), rtol=0, atol=1e-12)
