@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -272,8 +273,10 @@ def record_video(env_id, env_kwargs, spec, policy, seed, folder: Path) -> str:
 
     name = _safe_name(spec)
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
-    env = RecordVideo(env, str(folder), name_prefix=name, episode_trigger=lambda i: i == 0,
-                      disable_logger=True)
+    with warnings.catch_warnings():  # one folder for all policies: not an overwrite
+        warnings.filterwarnings("ignore", message=".*Overwriting existing videos.*")
+        env = RecordVideo(env, str(folder), name_prefix=name, episode_trigger=lambda i: i == 0,
+                          disable_logger=True)
     try:
         obs, _ = env.reset(seed=seed)
         state, start, done = None, True, False

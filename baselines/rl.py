@@ -354,10 +354,10 @@ def _learn(model, run_dir: Path, record: dict, *, progress, evaluate_at_end, log
         f"({steps / max(seconds, 1e-9):.0f} steps/s, {_hms(seconds)} this session, "
         f"{_hms(record['train_seconds'])} in total), {ret}; run dir {run_dir}")
     if evaluate_at_end and record["env_id"] != "Pendulum-v1":
-        record["eval"] = evaluate_run(run_dir, cfg["eval_episodes"],
-                                      env_kwargs=cfg["eval_env_kwargs"])
-        record["status"] = "done"
+        result = evaluate_run(run_dir, cfg["eval_episodes"], env_kwargs=cfg["eval_env_kwargs"])
+        record.update(status="done", eval_file="eval/eval.json")
         _write_record(run_dir, record)
+        return {**record, "eval": result}
     return record
 
 
