@@ -6,14 +6,21 @@ A subclass builds its MuJoCo model, defines its spaces and implements
 same way (DESIGN.md §3):
 
 - ``action_dt`` must be an integer multiple of ``sim_dt``;
-- an action of the wrong shape or with NaN/inf raises ``ValueError`` naming
-  the env and the value, before anything is touched; finite out-of-range
+- an action of the wrong shape, of a non-real dtype (strings, complex,
+  booleans, objects; a Python int beyond float64) or with NaN/inf raises
+  ``ValueError`` naming the env and the value, before anything is touched;
+  finite out-of-range
   actions are clipped to the Box and ``info["clipped_fraction"]`` says how
   many entries were;
 - a step whose state becomes non-finite or faster than ``max_qvel``, or
   during which MuJoCo flags an instability (its ``mjWARN_BAD*`` warnings,
   on which it resets the state by itself), is undone and ends the episode with ``terminated=True`` and
-  ``info["diverged"]=True``, so no NaN ever leaves the env;
+  ``info["diverged"]=True``, so no NaN ever leaves the env. Undone means the
+  state and the inputs (time, qpos, qvel, act, ctrl, qfrc_applied,
+  xfrc_applied) are those before the step. The instability counters in
+  ``data.warning`` are cleared at the start of every step (so they count
+  that step's warnings): MuJoCo's own reset clears them too, and comparing
+  with a count from before would miss a second blow-up of the same episode;
 - ``render_mode`` ``"rgb_array"`` (``mujoco.Renderer``, headless via EGL)
   and ``"human"`` (``mujoco.viewer``, needs a display);
 - pickling drops the renderer and re-binds the cached views of ``MjData``.
@@ -22,6 +29,7 @@ same way (DESIGN.md §3):
 from __future__ import annotations
 
 import math
+import numbers
 import os
 
 import gymnasium as gym
@@ -29,12 +37,26 @@ import mujoco
 import numpy as np
 
 
+#: Most physics steps per action: more is a unit slip (action_dt in ms) or a
+#: sim_dt far below what any model here needs, and one ``step`` would run for
+#: minutes inside a single MuJoCo call; refused instead of hanging.
+MAX_SUBSTEPS = 100_000
+
+
 def substeps(sim_dt: float, action_dt: float, env_name: str) -> int:
-    """Number of physics steps per action; raises if not an integer >= 1."""
+    """Number of physics steps per action; raises if not an integer in
+    [1, MAX_SUBSTEPS]."""
     for name, value in (("sim_dt", sim_dt), ("action_dt", action_dt)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                and math.isfinite(value) and value > 0):
             raise ValueError(f"{env_name}: {name} must be a positive number of seconds, got {value!r}")
-    k = round(action_dt / sim_dt)
+    ratio = action_dt / sim_dt
+    if not ratio <= MAX_SUBSTEPS + 0.5:
+        raise ValueError(
+            f"{env_name}: action_dt={action_dt!r} s / sim_dt={sim_dt!r} s = {ratio:.3g} physics "
+            f"steps per action, more than {MAX_SUBSTEPS}"
+        )
+    k = round(ratio)
     if k < 1 or abs(k * sim_dt - action_dt) > 1e-9 * action_dt:
         raise ValueError(
             f"{env_name}: action_dt={action_dt!r} s must be an integer multiple of "
@@ -102,9 +124,17 @@ class MujocoControlEnv(gym.Env):
         """Validate and clip; returns (clipped action, fraction clipped)."""
         space = self.action_space
         try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{self.env_id}: action {action!r} is not numeric") from exc
+            raw = np.asarray(action)
+            kind = raw.dtype.kind
+            if kind == "O" and all(isinstance(x, numbers.Real) and not isinstance(x, bool)
+                                   for x in raw.flat):
+                kind = "f"  # e.g. a list holding a Python int too large for int64
+            if kind not in "iuf":
+                raise TypeError(f"dtype {raw.dtype}")
+            a = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ValueError(f"{self.env_id}: action {action!r} is not an array of real "
+                             f"numbers ({exc})") from None
         if a.shape != space.shape:
             raise ValueError(
                 f"{self.env_id}: action must have shape {space.shape}, got shape "
@@ -131,12 +161,15 @@ class MujocoControlEnv(gym.Env):
         # NaN fails the comparison, so this also catches non-finite velocities
         fast = float(np.abs(d.qvel).max()) if d.qvel.size else 0.0
         return (fast <= self.max_qvel and bool(np.isfinite(d.qpos).all())
-                and self._warnings() == self._warn_before)
+                and self._warnings() == 0)
 
     def _save_state(self):
         d = self.data
-        self._warn_before = self._warnings()
-        return d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy()
+        w = d.warning
+        for i in self._UNSTABLE:
+            w[i].number = 0
+        return (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(),
+                d.qfrc_applied.copy(), d.xfrc_applied.copy())
 
     def _finish_physics(self, saved) -> bool:
         """After an action's substeps: undo a diverged step (back to ``saved``),
@@ -163,6 +196,7 @@ class MujocoControlEnv(gym.Env):
     def _restore_state(self, saved) -> None:
         d = self.data
         d.time, d.qpos[:], d.qvel[:], d.act[:] = saved[0], saved[1], saved[2], saved[3]
+        d.ctrl[:], d.qfrc_applied[:], d.xfrc_applied[:] = saved[4], saved[5], saved[6]
         d.qacc[:] = 0.0
         d.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(self.model, d)

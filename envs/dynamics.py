@@ -124,7 +124,9 @@ def nullspace_basis(J: np.ndarray) -> np.ndarray:
     n - m > 1 it is Z = [-(J_a^-1 J_b)^T  I] with J_a the m columns of J of
     largest |det| (DESIGN.md §4); Z is then smooth except where that choice
     of columns changes. The null-space kinetic energy 1/2 n_d^T Lambda_n n_d,
-    which the env rewards, does not depend on the choice of Z.
+    which the env rewards, does not depend on the choice of Z. Where J has
+    lost rank (no invertible J_a) Z is the SVD basis of n - m vectors of
+    ker J instead, so it stays finite.
     """
     m, n = J.shape
     if n <= m:
@@ -138,7 +140,17 @@ def nullspace_basis(J: np.ndarray) -> np.ndarray:
     a = list(_columns_for_partition(J))
     b = [i for i in range(n) if i not in a]
     Z = np.zeros((n - m, n))
-    Z[:, a] = -np.linalg.solve(J[:, a], J[:, b]).T
+    try:
+        with np.errstate(all="ignore"):
+            Z[:, a] = -np.linalg.solve(J[:, a], J[:, b]).T
+        ok = bool(np.isfinite(Z).all())
+    except np.linalg.LinAlgError:
+        ok = False
+    if not ok:
+        # J has lost rank (every m x m minor vanishes, e.g. a stretched arm):
+        # ker J is larger than n - m; take the n - m right singular vectors
+        # of the smallest singular values, all in ker J
+        return np.linalg.svd(J)[2][m:].copy()
     Z[:, b] = np.eye(n - m)
     return Z
 
@@ -150,12 +162,24 @@ def null_coordinates(J: np.ndarray, M: np.ndarray):
     Lambda_n = Z M Z^T and Z_bar = Lambda_n^-1 Z M, so that the null-space
     velocity is n_d = Z_bar q_d, a null-space force eta acts as tau = Z_bar^T
     eta, and [J; Z_bar] q_d = [x_d; n_d]  <=>  q_d = [J_bar  Z^T] [x_d; n_d].
+
+    At an exact singularity of a 1-D null space the cofactor Z is zero and
+    Lambda_n = 0: then Z_bar = 0 (the pseudo-inverse), so n_d = 0 rather than
+    NaN. Near it n_d grows like 1/|Z| (the coordinate is singular there) but
+    stays finite.
     """
     Z = nullspace_basis(J)
     ZM = Z @ M
     Lambda_n = ZM @ Z.T
     if Lambda_n.shape == (1, 1):
-        Z_bar = ZM / Lambda_n[0, 0]
+        lam = Lambda_n[0, 0]
+        with np.errstate(all="ignore"):
+            Z_bar = ZM / lam
+        if not (lam > 0 and np.isfinite(Z_bar).all()):
+            # Z = 0: the cofactor vector vanishes where J loses rank (exactly
+            # singular, e.g. q = 0 of a stretched arm); the pseudo-inverse
+            # convention Lambda_n^+ = 0 keeps n_d = Z_bar q_d finite (zero)
+            Z_bar = np.zeros_like(ZM)
     else:
         Z_bar = np.linalg.solve(Lambda_n, ZM)
     return Z, Z_bar, Lambda_n

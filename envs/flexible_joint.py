@@ -54,12 +54,27 @@ import mujoco
 import numpy as np
 
 from . import validation
-from .base import MujocoControlEnv
+from .base import MAX_SUBSTEPS, MujocoControlEnv
 from .fjr_model import build_fjr_xml
 
 TASKS = ("regulation", "tracking")
 OBS_KEYS = ("q", "qvel", "theta", "theta_vel", "tau_j", "q_d", "qd_d", "qdd_d", "qddd_d", "qdddd_d")
 NAME = "FlexibleJointArm-v0"
+
+
+#: Documented ranges of the motor inertia [kg m^2] and the joint stiffness
+#: [N m/rad] (below them the gravity pre-load K^-1 g or the inertia's
+#: conditioning leave float64; the step count caps a stiff K by itself)
+B_RANGE = (1e-6, 1e3)
+K_RANGE = (1e-3, 1e12)
+#: Largest tracking frequency [Hz] (its snap A (2 pi f)^4 is observed)
+MAX_TRACKING_FREQUENCY = 100.0
+
+
+def _suggest(action_dt: float, rate: float) -> int:
+    """Physics steps per action suggested in an error message (sim_dt * rate ~ 1.9)."""
+    est = action_dt * rate / 1.9
+    return math.ceil(est) if est <= MAX_SUBSTEPS else MAX_SUBSTEPS
 
 
 def obs_layout(n_links: int) -> dict[str, slice]:
@@ -107,19 +122,25 @@ class FlexibleJointArmEnv(MujocoControlEnv):
 
     Keyword arguments (units; defaults are those of this signature):
 
-    - ``n_links`` (2; 1 or 2), ``link_lengths`` [m], ``link_masses`` [kg]:
-      uniform rods, scalars or one value per link.
-    - ``B`` [kg m^2]: motor inertia per joint; ``K`` [N m/rad]: stiffness.
+    - ``n_links`` (2; 1 or 2), ``link_lengths`` [m] (each in [0.01, 100]),
+      ``link_masses`` [kg] (each in [0.001, 1000]): uniform rods, scalars or
+      one value per link.
+    - ``B`` [kg m^2] (in [1e-6, 1e3]): motor inertia per joint; ``K``
+      [N m/rad] (in [1e-3, 1e12]): stiffness.
     - ``gravity``: True (vertical plane) or False (no gravity).
     - ``viscous_friction`` [N m s/rad], ``coulomb_friction`` [N m]: motor
       friction tau_f = -b th_d - c tanh(th_d / ``coulomb_smoothing``) with
       ``coulomb_smoothing`` [rad/s]; both off (0) by default.
-    - ``task``: ``"regulation"`` or ``"tracking"``; ``q_range`` [rad]:
-      range of q0, q_d (regulation) and of the tracking centre;
-      ``tracking_amplitude`` [rad], ``tracking_frequency`` [Hz]: ranges.
-    - ``sim_dt`` [s] (None: 0.001 or less, see above), ``action_dt`` [s]
-      (0.01), ``episode_seconds`` [s] (5), ``tau_max`` [N m] (50).
-    - ``w_error`` [1/rad^2], ``w_torque`` [1/(N m)^2]: reward weights.
+    - ``task``: ``"regulation"`` or ``"tracking"``; ``q_range`` [rad]
+      (inside [-2 pi, 2 pi]): range of q0, q_d (regulation) and of the
+      tracking centre; ``tracking_amplitude`` [rad] (<= pi),
+      ``tracking_frequency`` [Hz] (<= 100): ranges.
+    - ``sim_dt`` [s] (None: 0.001 or less, see above; refused if resolving
+      the stiffness needs more than 100000 physics steps per action),
+      ``action_dt`` [s] (0.01), ``episode_seconds`` [s] (5), ``tau_max``
+      [N m] (50, <= 1e12).
+    - ``w_error`` [1/rad^2], ``w_torque`` [1/(N m)^2]: reward weights (each
+      in [0, 1e6]).
     - ``max_qvel`` [rad/s], ``render_mode``, ``width``, ``height`` [px].
     """
 
@@ -162,39 +183,48 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self.n, self.task, self.gravity = n, task, gravity
         self.link_lengths = _per_joint("link_lengths", link_lengths, n)
         self.link_masses = _per_joint("link_masses", link_masses, n)
+        validation.within(NAME, "link_lengths", self.link_lengths, *validation.LINK_LENGTH_RANGE, "m")
+        validation.within(NAME, "link_masses", self.link_masses, *validation.LINK_MASS_RANGE, "kg")
         self.B = np.array(_per_joint("B", B, n))
         self.K = np.array(_per_joint("K", K, n))
+        validation.within(NAME, "B", self.B, *B_RANGE, "kg m^2")
+        validation.within(NAME, "K", self.K, *K_RANGE, "N m/rad")
         self.viscous_friction = np.array(_per_joint("viscous_friction", viscous_friction, n, True))
         self.coulomb_friction = np.array(_per_joint("coulomb_friction", coulomb_friction, n, True))
         self.coulomb_smoothing = _positive("coulomb_smoothing", coulomb_smoothing)
-        self.q_range = _range("q_range", q_range)
+        self.q_range = _range("q_range", q_range, -2 * math.pi, 2 * math.pi, "rad")
         self.tracking_amplitude = _range("tracking_amplitude", tracking_amplitude)
         self.tracking_frequency = _range("tracking_frequency", tracking_frequency)
         if self.tracking_frequency[0] < 0 or self.tracking_amplitude[0] < 0:
             raise ValueError(f"{NAME}: tracking ranges must be >= 0")
+        if self.tracking_amplitude[1] > math.pi or self.tracking_frequency[1] > MAX_TRACKING_FREQUENCY:
+            raise ValueError(f"{NAME}: tracking ranges must stay within tracking_amplitude <= pi rad "
+                             f"and tracking_frequency <= {MAX_TRACKING_FREQUENCY:g} Hz, got "
+                             f"{tracking_amplitude!r}, {tracking_frequency!r}")
         self.episode_seconds = _positive("episode_seconds", episode_seconds)
-        self.tau_max = _positive("tau_max", tau_max)
-        self.w_error = _nonneg("w_error", w_error)
-        self.w_torque = _nonneg("w_torque", w_torque)
+        self.tau_max = _positive("tau_max", tau_max, validation.MAX_ACTION)
+        self.w_error = _nonneg("w_error", w_error, validation.MAX_WEIGHT)
+        self.w_torque = _nonneg("w_torque", w_torque, validation.MAX_WEIGHT)
         action_dt = _positive("action_dt", action_dt)
 
         # the fastest elastic mode decides the physics step
         probe = mujoco.MjModel.from_xml_string(self._xml(0.001))
-        self.omega = stiffness_frequency(probe, self.K)
+        try:
+            self.omega = stiffness_frequency(probe, self.K)
+        except np.linalg.LinAlgError:
+            raise ValueError(f"{NAME}: the inertia of B={self.B.tolist()} kg m^2 with links "
+                             f"{self.link_masses} kg, {self.link_lengths} m is numerically "
+                             "singular") from None
         # the smoothed Coulomb friction is applied explicitly, held over a
         # step: its slope c / v_s acts as a damping that the step must resolve
         # too (sim_dt * c / (B v_s) < 2, as for explicit viscous damping)
         self.friction_rate = float(np.max(self.coulomb_friction / (self.B * self.coulomb_smoothing)))
         if sim_dt is None:
-            k = 1
-            while (action_dt / k > 0.001 + 1e-15 or (action_dt / k) * self.omega >= 2.0
-                   or (action_dt / k) * self.friction_rate >= 2.0):
-                k += 1
-            sim_dt = action_dt / k
+            sim_dt = action_dt / self._auto_substeps(action_dt)
         else:
             sim_dt = _positive("sim_dt", sim_dt)
             if sim_dt * self.friction_rate >= 2.0:
-                k = math.ceil(action_dt * self.friction_rate / 1.9)
+                k = _suggest(action_dt, self.friction_rate)
                 raise ValueError(
                     f"{NAME}: sim_dt={sim_dt} s does not resolve the smoothed Coulomb friction: "
                     f"c / (B v_s) = {self.friction_rate:.1f} 1/s (coulomb_friction="
@@ -204,7 +234,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
                     f"sim_dt={action_dt / k!r} (or a larger coulomb_smoothing) would work"
                 )
             if sim_dt * self.omega >= 2.0:
-                k = math.ceil(action_dt * self.omega / 1.9)
+                k = _suggest(action_dt, self.omega)
                 raise ValueError(
                     f"{NAME}: sim_dt={sim_dt} s does not resolve the joint stiffness: "
                     f"the fastest elastic mode, omega ~ sqrt(K (1/B + 1/M)) = {self.omega:.1f} "
@@ -224,6 +254,30 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self._tau_m = np.zeros(n)
         self._ref = None  # (q_c, A, omega, phase) of the reference
         self._steps = 0
+
+    def _auto_substeps(self, action_dt) -> int:
+        """The smallest k (physics steps per action) with action_dt / k <= 1 ms
+        resolving the stiffness and the Coulomb slope (sim_dt * rate < 2);
+        refused beyond MAX_SUBSTEPS."""
+        rates = (self.omega, self.friction_rate)
+
+        def bad(k):
+            h = action_dt / k
+            return h > 0.001 + 1e-15 or h * rates[0] >= 2.0 or h * rates[1] >= 2.0
+
+        est = max(action_dt / 0.001, action_dt * max(rates) / 2.0)
+        if not est <= MAX_SUBSTEPS:
+            raise ValueError(
+                f"{NAME}: resolving the stiffness (omega = {self.omega:.3g} rad/s, K={self.K.tolist()} "
+                f"N m/rad, B={self.B.tolist()} kg m^2) and the Coulomb slope ({self.friction_rate:.3g} "
+                f"1/s, coulomb_friction={self.coulomb_friction.tolist()}, coulomb_smoothing="
+                f"{self.coulomb_smoothing!r}) with action_dt={action_dt!r} s needs more than "
+                f"{MAX_SUBSTEPS} physics steps per action"
+            )
+        k = max(1, int(est) - 1)  # every smaller k is bad; step up to the first good one
+        while bad(k):
+            k += 1
+        return k
 
     def _xml(self, sim_dt):
         return build_fjr_xml(self.link_lengths, self.link_masses, self.B, self.K, sim_dt,

@@ -139,19 +139,23 @@ class QuadrotorEnv(MujocoControlEnv):
     - ``task``: one of ``TASKS`` ("hover").
     - ``vehicle``: ``"default"`` or ``"lee2010"`` (the same airframe, Lee's;
       the preset widens the thrust limits to ``LEE2010_THRUST_LIMITS``).
-    - ``thrust_limits`` (f_min, f_max) [N] per rotor; None: (0, 2.5 m g / 4)
-      for "default", ``LEE2010_THRUST_LIMITS`` for "lee2010".
+    - ``thrust_limits`` (f_min, f_max) [N] per rotor, inside [-1e12, 1e12];
+      None: (0, 2.5 m g / 4) for "default", ``LEE2010_THRUST_LIMITS`` for
+      "lee2010".
     - ``motor_tau`` [s]: first-order rotor lag (None: thrust = command).
     - ``wind`` (3,) [N]: constant force on the vehicle (notes' frame);
       ``gust`` [N]: standard deviation of an Ornstein-Uhlenbeck gust added
       to it, with correlation time ``gust_tau`` [s]. Both off by default.
     - ``sim_dt`` [s] (0.001), ``action_dt`` [s] (0.01), ``episode_seconds``
       [s] (10), ``box`` [m] (10: |p_i| larger ends the episode),
-      ``floor_depth`` [m] (2: the floor is this far below the origin).
-    - ``hover_radius`` [m] (0.5), ``recovery_angle`` [rad] (178 deg): reset
-      ranges; ``w_pos``, ``w_vel``, ``w_att``, ``w_rate``, ``w_thrust``:
-      reward weights; ``crash_penalty`` (0): paid once on floor contact or
-      leaving the box.
+      ``floor_depth`` [m] (2: the floor is this far below the origin);
+      ``task="minsnap"`` needs a floor and box that a waypoint path fits
+      (checked at construction: floor_depth >= 0.5, box >= 1 and one drawn
+      path that fits).
+    - ``hover_radius`` [m] (0.5, < box), ``recovery_angle`` [rad] (178 deg):
+      reset ranges; ``w_pos``, ``w_vel``, ``w_att``, ``w_rate``,
+      ``w_thrust``: reward weights (each in [0, 1e6]); ``crash_penalty``
+      (0): paid once on floor contact or leaving the box.
     - ``max_qvel``, ``render_mode``, ``width``, ``height``.
     """
 
@@ -197,7 +201,7 @@ class QuadrotorEnv(MujocoControlEnv):
                              f"(RK4 needs sim_dt / motor_tau < 2.78; use motor_tau >= {sim_dt / 2.5:g})")
         try:
             self.wind = np.zeros(3) if wind is None else np.asarray(wind, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"{NAME}: wind must be 3 finite forces [N], got {wind!r}") from None
         if self.wind.shape != (3,) or not np.all(np.isfinite(self.wind)):
             raise ValueError(f"{NAME}: wind must be 3 finite forces [N], got {wind!r}")
@@ -207,11 +211,15 @@ class QuadrotorEnv(MujocoControlEnv):
         self.box = _positive("box", box)
         self.floor_depth = _positive("floor_depth", floor_depth)
         self.hover_radius = _nonneg("hover_radius", hover_radius)
+        if self.hover_radius >= self.box:
+            raise ValueError(f"{NAME}: hover_radius={hover_radius!r} m must be < box={box!r} m "
+                             "(the hover start must be inside the box)")
         self.recovery_angle = _nonneg("recovery_angle", recovery_angle)
         if self.recovery_angle > math.pi:
             raise ValueError(f"{NAME}: recovery_angle must be <= pi, got {recovery_angle!r}")
-        self.weights = {k: _nonneg(k, v) for k, v in (("w_pos", w_pos), ("w_vel", w_vel),
-                        ("w_att", w_att), ("w_rate", w_rate), ("w_thrust", w_thrust))}
+        self.weights = {k: _nonneg(k, v, validation.MAX_WEIGHT) for k, v in (
+            ("w_pos", w_pos), ("w_vel", w_vel), ("w_att", w_att), ("w_rate", w_rate),
+            ("w_thrust", w_thrust))}
         self.crash_penalty = _nonneg("crash_penalty", crash_penalty)
         xml = self._xml(sim_dt)
         super().__init__(xml, sim_dt, action_dt, render_mode, width, height, "chase", max_qvel)
@@ -222,10 +230,13 @@ class QuadrotorEnv(MujocoControlEnv):
                              if vehicle == "default" else LEE2010_THRUST_LIMITS)
         try:
             lo, hi = (float(x) for x in thrust_limits)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"{NAME}: thrust_limits must be (f_min, f_max) [N], got {thrust_limits!r}") from None
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ValueError(f"{NAME}: thrust_limits must be finite with f_min < f_max, got {thrust_limits!r}")
+        if max(abs(lo), abs(hi)) > validation.MAX_ACTION:
+            raise ValueError(f"{NAME}: thrust_limits must lie in [-{validation.MAX_ACTION:g}, "
+                             f"{validation.MAX_ACTION:g}] N, got {thrust_limits!r}")
         self.thrust_limits = (lo, hi)
         self._max_steps = max(1, int(round(self.episode_seconds / self.action_dt)))
         self.body_id = self.model.body("quad").id
@@ -238,6 +249,16 @@ class QuadrotorEnv(MujocoControlEnv):
         self._gust = np.zeros(3)
         self._thrust_cmd = np.zeros(4)
         self._steps = 0
+        if task == "minsnap":  # refuse a floor/box that no waypoint path fits, at construction
+            if self.floor_depth < 0.5 or self.box < 1.0:  # the path starts at the origin
+                raise ValueError(f"{NAME}: task='minsnap' needs floor_depth >= 0.5 m and box >= 1 m "
+                                 f"(0.5 m clearance from the floor, 1 m from the box at the "
+                                 f"origin), got floor_depth={floor_depth!r}, box={box!r}")
+            try:
+                self._make_reference(np.random.default_rng(0))
+            except RuntimeError as exc:
+                raise ValueError(f"{NAME}: task='minsnap' with floor_depth={floor_depth!r} m, "
+                                 f"box={box!r} m: {exc}") from None
 
     def _xml(self, sim_dt) -> str:
         root = ET.fromstring(resources.files(__package__).joinpath("assets/quadrotor.xml").read_text())

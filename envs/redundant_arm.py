@@ -65,6 +65,8 @@ from .base import MujocoControlEnv
 from .task_space import TaskGains, TaskSpaceController
 
 TASK_DIMS = {"x": 1, "xy": 2}
+#: Largest joint speed of the initial null motion [rad/s] (``init_null_speed``)
+MAX_INIT_SPEED = 1e6
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 OBJECTIVES = ("null_energy", "posture", "manipulability")
 
@@ -117,20 +119,28 @@ class RedundantArmEnv(MujocoControlEnv):
 
     Keyword arguments (units; defaults are the ones in this signature):
 
-    - ``n_links`` (2), ``link_lengths`` [m] (1.5, scalar or per link),
-      ``link_masses`` [kg] (1.0): the arm; uniform rods, no friction.
+    - ``n_links`` (2), ``link_lengths`` [m] (1.5, scalar or per link, each
+      in [0.01, 100]), ``link_masses`` [kg] (1.0, each in [0.001, 1000]):
+      the arm; uniform rods, no friction.
     - ``task``: ``"x"`` (end-effector x, m = 1) or ``"xy"`` (m = 2, needs
       ``n_links`` >= 3); ``x_target``, ``y_target`` [m]: the target x_d.
     - ``task_kp`` [1/s^2], ``task_kd`` [1/s]: the task PD law.
     - ``singularity_threshold`` [m^m], ``singularity_damping`` [1/kg]: the
       regularisation of Lambda (see :mod:`ctrlgym.envs.task_space`).
     - ``sim_dt`` [s] (0.001, 1 kHz as in the seed), ``action_dt`` [s]
-      (0.01; an integer multiple of ``sim_dt``), ``episode_seconds`` [s].
-    - ``tau_max`` [N m]: the action box is [-tau_max, tau_max]^n.
+      (0.01; an integer multiple of ``sim_dt``, at most
+      :data:`ctrlgym.envs.base.MAX_SUBSTEPS` = 100000 of them),
+      ``episode_seconds`` [s].
+    - ``tau_max`` [N m] (<= 1e12): the action box is [-tau_max, tau_max]^n.
     - ``gravity``: False: horizontal plane; True: vertical plane (gravity
       -9.81 m/s^2 along world y).
-    - ``objective``, ``w_objective``, ``w_torque``, ``posture`` [rad]: reward.
-    - ``init_task_error`` [m], ``init_null_speed`` [rad/s] (low, high): reset.
+    - ``objective``, ``w_objective``, ``w_torque`` (each in [0, 1e6]),
+      ``posture`` [rad]: reward.
+    - ``init_task_error`` [m], ``init_null_speed`` [rad/s] (low, high; high
+      <= min(max_qvel, 1e6)): reset. A keyword set for which the reset's
+      search finds no start (a ``singularity_threshold`` beyond the arm's
+      manipulability, a target or ``init_task_error`` at the edge of the
+      reach) is refused at construction.
     - ``max_qvel`` [rad/s]: a joint faster than this counts as divergence.
     - ``task_stack`` (None): a prioritised stack of tasks replacing the
       single built-in task (``task``, ``x_target``, ``y_target``,
@@ -205,7 +215,7 @@ class RedundantArmEnv(MujocoControlEnv):
         name = "RedundantArm-v0"
         if not (isinstance(n_links, int) and not isinstance(n_links, bool) and 1 <= n_links <= 12):
             raise ValueError(f"{name}: n_links must be an int in [1, 12], got {n_links!r}")
-        if task not in TASK_DIMS:
+        if not isinstance(task, str) or task not in TASK_DIMS:
             raise ValueError(f"{name}: task must be one of {list(TASK_DIMS)}, got {task!r}")
         m = TASK_DIMS[task]
         if n_links <= m:
@@ -221,15 +231,17 @@ class RedundantArmEnv(MujocoControlEnv):
             raise ValueError(f"{name}: gravity must be True or False, got {gravity!r}")
         lengths = _per_link("link_lengths", link_lengths, n_links)
         masses = _per_link("link_masses", link_masses, n_links)
-        for label, v in (("x_target", x_target), ("y_target", y_target)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"{name}: {label} must be a finite number, got {v!r}")
+        validation.within(name, "link_lengths", lengths, *validation.LINK_LENGTH_RANGE, "m")
+        validation.within(name, "link_masses", masses, *validation.LINK_MASS_RANGE, "kg")
+        x_target = validation.finite(name, "x_target", x_target)
+        y_target = validation.finite(name, "y_target", y_target)
+        _positive("sim_dt", sim_dt)  # before it is written into the MJCF
         target = np.array([x_target, y_target], dtype=float)
         reach = sum(lengths)
-        if np.linalg.norm(target[:m]) > reach or (m == 1 and abs(x_target) >= reach):
+        if math.hypot(*target[:m]) > reach or (m == 1 and abs(x_target) >= reach):
             raise ValueError(
-                f"{name}: target {target[:m].tolist()} m is outside the reach "
-                f"{reach} m of links {lengths}"
+                f"{name}: target (x_target, y_target) {target[:m].tolist()} m is outside "
+                f"the reach {reach} m of link_lengths {lengths}"
             )
         self.task, self.m, self.n = task, m, n_links
         self.link_lengths, self.link_masses = lengths, masses
@@ -237,22 +249,31 @@ class RedundantArmEnv(MujocoControlEnv):
         self.gains = TaskGains(kp=_positive("task_kp", task_kp), kd=_positive("task_kd", task_kd))
         self.singularity_threshold = _positive("singularity_threshold", singularity_threshold)
         self.singularity_damping = _positive("singularity_damping", singularity_damping)
-        self.tau_max = _positive("tau_max", tau_max)
+        self.tau_max = _positive("tau_max", tau_max, validation.MAX_ACTION)
         self.episode_seconds = _positive("episode_seconds", episode_seconds)
         self.gravity = gravity
         self.objective = objective
-        self.w_objective = _nonneg("w_objective", w_objective)
-        self.w_torque = _nonneg("w_torque", w_torque)
-        self.posture = np.zeros(n_links) if posture is None else np.asarray(posture, float)
+        self.w_objective = _nonneg("w_objective", w_objective, validation.MAX_WEIGHT)
+        self.w_torque = _nonneg("w_torque", w_torque, validation.MAX_WEIGHT)
+        try:
+            self.posture = np.zeros(n_links) if posture is None else np.asarray(posture, float)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"{name}: posture must be {n_links} finite angles [rad], got {posture!r}") from None
         if self.posture.shape != (n_links,) or not np.all(np.isfinite(self.posture)):
             raise ValueError(f"{name}: posture must be {n_links} finite angles [rad], got {posture!r}")
         self.init_task_error = _nonneg("init_task_error", init_task_error)
         try:
             lo, hi = (float(v) for v in init_null_speed)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"{name}: init_null_speed must be (low, high) [rad/s], got {init_null_speed!r}") from None
         if not (0 <= lo <= hi and math.isfinite(hi)):
             raise ValueError(f"{name}: init_null_speed must satisfy 0 <= low <= high, got {init_null_speed!r}")
+        # the reset must be a state that is not already a divergence
+        speed_cap = (min(MAX_INIT_SPEED, max_qvel) if validation._is_number(max_qvel) and max_qvel > 0
+                     else MAX_INIT_SPEED)
+        if hi > speed_cap:
+            raise ValueError(f"{name}: init_null_speed must stay below max_qvel={max_qvel!r} and "
+                             f"{MAX_INIT_SPEED:g} rad/s, got {init_null_speed!r}")
         self.init_null_speed = (lo, hi)
         self.task_stack = None
         if task_stack is not None:
@@ -304,6 +325,26 @@ class RedundantArmEnv(MujocoControlEnv):
         self._J = np.zeros((3, n_links))
         self._steps = 0
         self._tau_null = np.zeros(n_links)
+        self._check_reset_feasible()
+
+    def _check_reset_feasible(self) -> None:
+        """Refuse keyword sets for which reset can find no start (e.g. a
+        singularity_threshold beyond the arm's manipulability, a target or
+        init_task_error at the edge of the reach): one reset search with a
+        private generator, at construction."""
+        try:
+            with np.errstate(all="ignore"):  # e.g. init_task_error=1e300 overflows the search
+                self._random_configuration(np.random.default_rng(0))
+        except RuntimeError:
+            raise ValueError(
+                f"{self.env_id}: reset finds no start on the task that keeps manipulability "
+                f"> 3 singularity_threshold = {3 * self.singularity_threshold:g}: check "
+                f"x_target/y_target (or task_stack[0]'s target), init_task_error="
+                f"{self.init_task_error!r} and singularity_threshold={self.singularity_threshold!r} "
+                f"against link_lengths={self.link_lengths}"
+            ) from None
+        finally:
+            mujoco.mj_resetData(self.model, self.data)
 
     # --- state-derived quantities (at action rate) -----------------------
 
@@ -438,9 +479,9 @@ class RedundantArmEnv(MujocoControlEnv):
             return np.asarray(t.target, float), t.dim
         return self.target[: self.m], self.m
 
-    def _random_configuration(self):
+    def _random_configuration(self, rng=None):
         """Uniform q, then Newton steps onto |x - x_d| <= init_task_error."""
-        rng = self.np_random
+        rng = self.np_random if rng is None else rng
         target, m = self._goal_dim()
         if self.task_stack is not None and self.task_stack[0].kind == "posture":
             return dynamics.wrap_angle(target + rng.uniform(-1, 1, self.n) * self.init_task_error)

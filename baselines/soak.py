@@ -1,0 +1,803 @@
+"""Robustness soak of every env and reference policy (issue #7): ``python train.py soak``.
+
+``soak(steps, env_ids)`` drives each env id for ``steps`` calls of
+``env.step`` in total (shared by that id's configurations, across resets):
+
+- **random** actions, uniform in the action box;
+- **extreme** actions that must be clipped, not refused: at the bounds (a
+  random corner), beyond them by 1e-3 .. 1e3 times the box's width, huge
+  (+-1e300, +-max float64), and other accepted encodings (float32, ints,
+  lists, tuples); ``info["clipped_fraction"]`` must equal the fraction this
+  module computes itself;
+- **invalid** actions that must be refused with a ``ValueError`` naming the
+  env (and, for NaN/inf, the value): NaN, +-inf, one entry too many or too
+  few, a 2-D or scalar action, strings, complex, booleans, None, a Python
+  int beyond float64, arbitrary objects. After each refusal the simulation
+  state (time, qpos, qvel, act, ctrl, the step counter and the env's random
+  generator) must be bit-identical to before;
+- **every registered reference policy** of the env (``controllers.names``)
+  for ``POLICY_SHARE`` of each configuration's steps, in segments of random
+  length that start mid-episode too; a policy that refuses a configuration
+  with a ``ValueError`` at construction (e.g. ``nullspace-pi`` on a
+  ``task_stack`` arm) is skipped and its message recorded. Its actions must
+  be finite and inside the action box;
+- **extreme starts**: ``EXTREME_RESET_SHARE`` of the resets use documented
+  reset options at the edge of validity (the arm stretched at a kinematic
+  singularity, the flexible arm upside down, the quadrotor upside down and
+  spinning, or diving into the floor at 30 m/s).
+
+Each configuration includes a deliberately diverging one (``tau_max=1e6``,
+thrust limits of +-1e5 N), so that the divergence path runs many times.
+
+Checked at every step (any failure is a violation): the observation is
+float64, finite and inside ``observation_space``; the reward is a finite
+float; every float in ``info`` is finite; a step with ``info["diverged"]``
+is ``terminated`` and returns exactly the previous observation (the step was
+undone); no exception other than the expected ``ValueError`` of a refused
+action. MuJoCo's own warnings (its "simulation is unstable" messages) are
+counted instead of printed while the soak runs.
+
+Memory: resident set size (``VmRSS`` of ``/proc/self/status``, measured after
+``gc.collect()`` and glibc's ``malloc_trim(0)``, so that freed heap pages the
+allocator merely caches do not count while leaked memory does) and open file
+descriptors (``/proc/self/fd``) at the start of each env, after its warm-up
+(the first ``WARMUP_SHARE`` of every configuration, in a first pass over all
+of them, so every model, policy and the compiled loop has been built once),
+and at its end; growth after warm-up must stay below ``RSS_GROWTH_LIMIT_MB``
+and the descriptor count must not grow.
+
+Rendering under load: ``render_frames`` (default 1000) ``rgb_array`` frames
+from each env's default configuration, stepping between frames, after
+``RENDER_WARMUP`` frames of warm-up; RSS and descriptors before and after
+(same limits); then ``render_cycles`` (20) envs made, rendered once and
+closed, after one warm-up cycle, with RSS and descriptors before and after:
+``close()`` releases the renderer (its GL context is freed), so neither
+grows.
+
+Budget per env id (shares of ``steps``; each configuration's own steps are
+split POLICY_SHARE to the policies, the rest random/extreme/invalid):
+see ``CONFIGS``. The task-stack arm is ~10x slower per step than the
+single-task arm (prioritised inverse dynamics in numpy), so it has a small
+share (2 %).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import math
+import os
+import platform
+import time
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from .. import controllers
+from ..envs.registration import ENV_IDS
+
+ARM = "ctrlgym/RedundantArm-v0"
+FJR = "ctrlgym/FlexibleJointArm-v0"
+QUAD = "ctrlgym/Quadrotor-v0"
+
+#: growth of resident memory after warm-up that counts as a violation [MB]
+RSS_GROWTH_LIMIT_MB = 10.0
+#: growth of the number of open file descriptors that counts as a violation
+FD_GROWTH_LIMIT = 0
+#: share of every configuration's steps driven by the reference policies
+POLICY_SHARE = 0.2
+#: share of the random driver's step calls with an invalid (refused) action
+INVALID_SHARE = 0.05
+#: share of the random driver's step calls with an extreme (clipped) action
+EXTREME_SHARE = 0.05
+#: share of resets that use extreme (edge-of-validity) reset options
+EXTREME_RESET_SHARE = 0.1
+#: share of every configuration's steps run in the warm-up pass
+WARMUP_SHARE = 0.05
+#: warm-up steps per configuration at least (capped by its budget)
+WARMUP_MIN = 100
+#: frames rendered per env under load, and warm-up frames before measuring
+RENDER_FRAMES = 1000
+RENDER_WARMUP = 50
+#: envs made, rendered once and closed to show close() releases the renderer
+RENDER_CYCLES = 20
+#: at most this many messages kept per kind of problem
+MAX_SAMPLES = 10
+
+_STACK = [
+    {"kind": "position", "body": "link4", "axes": "xy", "target": (2.5, 1.0)},
+    {"kind": "position", "body": "link2", "axes": "y", "target": (1.2,)},
+    {"kind": "posture"},
+]
+
+#: env id -> [(configuration name, keyword arguments, share of the env's steps)]
+CONFIGS = {
+    ARM: [
+        ("default", {}, 0.35),
+        ("compiled", {"backend": "compiled"}, 0.20),
+        ("xy-3link", {"n_links": 3, "task": "xy", "x_target": 1.2, "y_target": 1.0}, 0.12),
+        ("gravity-1kHz", {"gravity": True, "objective": "manipulability", "action_dt": 0.001,
+                          "episode_seconds": 2.0}, 0.08),
+        ("near-singular", {"x_target": 0.0, "init_null_speed": (1.0, 3.0)}, 0.07),
+        ("push", {"push": {"body": "link2", "force": (30.0, -20.0), "start": 0.5,
+                           "duration": 0.2}}, 0.10),
+        ("task_stack", {"n_links": 4, "link_lengths": 1.0, "task_stack": _STACK}, 0.02),
+        ("diverging", {"tau_max": 1e6}, 0.06),
+    ],
+    FJR: [
+        ("2-link", {}, 0.30),
+        ("1-link", {"n_links": 1}, 0.15),
+        ("2-link-friction", {"viscous_friction": 0.05, "coulomb_friction": 0.2}, 0.15),
+        ("1-link-friction", {"n_links": 1, "coulomb_friction": 0.5, "coulomb_smoothing": 0.05},
+         0.10),
+        ("tracking", {"task": "tracking"}, 0.12),
+        ("tracking-1kHz", {"task": "tracking", "action_dt": 0.001, "episode_seconds": 2.0}, 0.10),
+        ("soft-joint", {"n_links": 1, "K": 2.0}, 0.03),
+        ("diverging", {"tau_max": 1e6}, 0.05),
+    ],
+    QUAD: [
+        *[(task, {"task": task}, 0.11) for task in
+          ("hover", "setpoint", "helix", "circle", "figure8", "minsnap", "recovery")],
+        ("lee2010-helix", {"vehicle": "lee2010", "task": "helix"}, 0.06),
+        ("lag-wind-gust", {"motor_tau": 0.02, "wind": (1.0, -0.5, 0.0), "gust": 2.0}, 0.10),
+        ("diverging", {"thrust_limits": (-1e5, 1e5), "box": 1e6}, 0.07),
+    ],
+}
+
+INVALID_KINDS = ("nan", "inf", "-inf", "too-long", "too-short", "2-d", "scalar", "str",
+                 "complex", "bool", "none", "bigint", "object")
+EXTREME_KINDS = ("corner", "beyond", "huge", "max-float", "float32", "int", "list", "tuple")
+
+
+# --- process measurements ----------------------------------------------------
+
+
+def rss_mb() -> float:
+    """Resident set size of this process [MB] (VmRSS of /proc/self/status)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def open_fds() -> int:
+    """Number of open file descriptors of this process."""
+    return len(os.listdir("/proc/self/fd"))
+
+
+def _malloc_trim() -> None:
+    """Give glibc's cached free heap pages back to the OS (no-op elsewhere)."""
+    global _LIBC
+    if _LIBC is None:
+        try:
+            _LIBC = ctypes.CDLL("libc.so.6")
+            _LIBC.malloc_trim  # noqa: B018 - glibc only
+        except (OSError, AttributeError):
+            _LIBC = False
+    if _LIBC:
+        _LIBC.malloc_trim(0)
+
+
+_LIBC = None
+
+
+def _measure() -> tuple[float, int]:
+    """(RSS [MB], open fds) after a garbage collection and ``malloc_trim``:
+    freed memory that glibc keeps cached (it made RSS swing by +-10 MB
+    between identical make/close cycles) does not count, leaked memory
+    still does."""
+    gc.collect()
+    _malloc_trim()
+    return rss_mb(), open_fds()
+
+
+# --- action generators ---------------------------------------------------------
+
+
+def _invalid_action(kind, low, high, rng):
+    n = low.size
+    a = rng.uniform(low, high)
+    if kind in ("nan", "inf", "-inf"):
+        a[rng.integers(n)] = float(kind)
+        return a
+    if kind == "too-long":
+        return rng.uniform(low.min(), high.max(), n + 1)
+    if kind == "too-short":
+        return a[:-1]
+    if kind == "2-d":
+        return a.reshape(1, n)
+    if kind == "scalar":
+        return float(a[0])
+    if kind == "str":
+        return np.array([repr(float(x)) for x in a])
+    if kind == "complex":
+        return a + 1j
+    if kind == "bool":
+        return a > 0.5 * (low + high)
+    if kind == "none":
+        return None
+    if kind == "bigint":
+        return [10**400] + [float(x) for x in a[1:]]
+    return [object() for _ in range(n)]
+
+
+def _extreme_action(kind, low, high, rng):
+    n = low.size
+    span = high - low
+    a = rng.uniform(low, high)
+    if kind == "corner":
+        return np.where(rng.random(n) < 0.5, low, high)
+    if kind == "beyond":
+        k = rng.integers(1, n + 1)
+        idx = rng.choice(n, k, replace=False)
+        out = 10.0 ** rng.uniform(-3, 3, k) * span[idx]
+        a[idx] = np.where(rng.random(k) < 0.5, low[idx] - out, high[idx] + out)
+        return a
+    if kind == "huge":
+        return rng.choice([-1.0, 1.0], n) * 1e300
+    if kind == "max-float":
+        return rng.choice([-1.0, 1.0], n) * np.finfo(np.float64).max
+    if kind == "float32":
+        return a.astype(np.float32)
+    if kind == "int":
+        return np.round(a * rng.choice([1.0, 10.0])).astype(np.int64)
+    if kind == "list":
+        return a.tolist()
+    return tuple(a.tolist())
+
+
+def _expected_clip(action, low, high) -> float:
+    a = np.asarray(action, dtype=np.float64)
+    return float(np.count_nonzero(np.clip(a, low, high) != a)) / a.size
+
+
+def _extreme_reset(env_id, base, rng) -> dict:
+    """Documented reset options at the edge of validity."""
+    if env_id == ARM:
+        n = base.n
+        q = np.zeros(n) if rng.random() < 0.5 else np.r_[0.0, np.pi, np.zeros(n - 2)]
+        return {"qpos": q, "qvel": rng.uniform(-3.0, 3.0, n)}
+    if env_id == FJR:
+        q = rng.choice([-np.pi, np.pi], base.n)
+        opts = {"q": q}
+        if base.task == "regulation":
+            opts["q_d"] = -q
+        return opts
+    if rng.random() < 0.5:  # upside down and spinning
+        return {"R": np.diag([1.0, -1.0, -1.0]), "omega": rng.uniform(-20.0, 20.0, 3)}
+    # diving into the floor at 30 m/s (the notes' e3 points down)
+    return {"p": np.array([0.0, 0.0, base.floor_depth - 0.3]), "v": np.array([0.0, 0.0, 30.0])}
+
+
+# --- checks ------------------------------------------------------------------------
+
+
+def _snapshot(base):
+    d = base.data
+    return (d.time, d.qpos.tobytes(), d.qvel.tobytes(), d.act.tobytes(), d.ctrl.tobytes(),
+            base._steps, repr(base.np_random.bit_generator.state))
+
+
+def _obs_problem(obs, space) -> str | None:
+    if not isinstance(obs, np.ndarray) or obs.dtype != np.float64 or obs.shape != space.shape:
+        return f"observation of type {type(obs).__name__} {getattr(obs, 'dtype', '')} " \
+               f"{getattr(obs, 'shape', '')}, expected float64 {space.shape}"
+    if not np.isfinite(obs).all():
+        return f"non-finite observation {obs.tolist()}"
+    if not ((obs >= space.low).all() and (obs <= space.high).all()):
+        return f"observation outside observation_space: {obs.tolist()}"
+    return None
+
+
+def _info_problem(info) -> str | None:
+    for k, v in info.items():
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                return f"info[{k!r}] = {v!r}"
+        elif isinstance(v, np.ndarray) and v.dtype.kind == "f":
+            if not np.isfinite(v).all():
+                return f"info[{k!r}] = {v.tolist()!r}"
+    return None
+
+
+class _Stats:
+    """Counters of one env id (plain ints and short lists: JSON-ready)."""
+
+    def __init__(self):
+        self.c = dict(steps=0, accepted=0, refused=0, clipped_steps=0, resets=0,
+                      extreme_resets=0, divergences=0, terminations=0, truncations=0,
+                      ground_contacts=0, out_of_box=0, nonfinite=0, outside_space=0,
+                      info_nonfinite=0, exceptions=0, not_refused=0, wrong_refusal=0,
+                      refusal_changed_state=0, clip_mismatch=0, divergence_not_undone=0,
+                      policy_bad_actions=0)
+        self.invalid = {k: 0 for k in INVALID_KINDS}
+        self.extreme = {k: 0 for k in EXTREME_KINDS}
+        self.samples: dict[str, list[str]] = {}
+
+    def problem(self, kind: str, msg: str) -> None:
+        self.c[kind] += 1
+        lst = self.samples.setdefault(kind, [])
+        if len(lst) < MAX_SAMPLES:
+            lst.append(msg[:400])
+
+
+# --- one configuration ---------------------------------------------------------------
+
+
+def _run_config(env_id, name, kwargs, budget, rng, st: _Stats, progress=None) -> dict:
+    """Drive one configuration for ``budget`` step calls; returns its record."""
+    t0 = time.perf_counter()
+    env = gym.make(env_id, disable_env_checker=True, **kwargs)
+    base = env.unwrapped
+    space_a, space_o = base.action_space, base.observation_space
+    low, high = space_a.low.astype(np.float64), space_a.high.astype(np.float64)
+    short = env_id.split("/")[-1]
+    policies, skipped = {}, {}
+    for pname in controllers.names(env_id):
+        try:
+            policies[pname] = controllers.make(pname, env)
+        except ValueError as exc:
+            skipped[pname] = str(exc)
+    quota = {"random": budget - int(round(POLICY_SHARE * budget)) if policies else budget}
+    for i, pname in enumerate(policies):
+        share = (budget - quota["random"]) // len(policies)
+        quota[pname] = share + (1 if i < (budget - quota["random"]) % len(policies) else 0)
+    done = {k: 0 for k in quota}
+    rec = {"name": name, "kwargs": repr(kwargs), "steps": 0, "resets": 0, "divergences": 0,
+           "policies": {p: 0 for p in policies}, "skipped_policies": skipped}
+    where = f"{env_id} [{name}]"
+
+    def reset():
+        for _ in range(3):
+            opts = None
+            if rng.random() < EXTREME_RESET_SHARE:
+                opts = _extreme_reset(env_id, base, rng)
+            try:
+                obs, info = env.reset(seed=int(rng.integers(2**31)), options=opts)
+            except Exception as exc:  # noqa: BLE001 - any exception is a finding
+                st.problem("exceptions", f"{where}: reset(options={opts!r}) raised "
+                                         f"{type(exc).__name__}: {exc}")
+                continue
+            st.c["resets"] += 1
+            rec["resets"] += 1
+            st.c["extreme_resets"] += opts is not None
+            p = _obs_problem(obs, space_o)
+            if p:
+                st.problem("nonfinite" if "non-finite" in p else "outside_space",
+                           f"{where}: reset: {p}")
+            p = _info_problem(info)
+            if p:
+                st.problem("info_nonfinite", f"{where}: reset: {p}")
+            return obs
+        raise RuntimeError(f"{where}: reset failed three times")
+
+    def try_invalid():
+        kind = INVALID_KINDS[rng.integers(len(INVALID_KINDS))]
+        st.invalid[kind] += 1
+        bad = _invalid_action(kind, low, high, rng)
+        before = _snapshot(base)
+        st.c["steps"] += 1
+        try:
+            env.step(bad)
+        except ValueError as exc:
+            st.c["refused"] += 1
+            msg = str(exc)
+            if short not in msg or (kind in ("nan", "inf", "-inf") and "nan" not in msg
+                                    and "inf" not in msg):
+                st.problem("wrong_refusal", f"{where}: {kind}: message {msg[:200]!r}")
+        except Exception as exc:  # noqa: BLE001
+            st.problem("wrong_refusal", f"{where}: {kind}: {type(exc).__name__}: {exc}")
+        else:
+            st.problem("not_refused", f"{where}: {kind} action {bad!r} was accepted")
+            return False  # the state moved on (legitimately or not): no comparison
+        if _snapshot(base) != before:
+            st.problem("refusal_changed_state", f"{where}: {kind}: state changed")
+        return True
+
+    obs = reset()
+    prev_obs = obs
+    remaining = dict(quota)
+    last_report = time.perf_counter()
+    while sum(remaining.values()) > 0:
+        names = [k for k, v in remaining.items() if v > 0]
+        w = np.array([remaining[k] for k in names], dtype=float)
+        driver = names[rng.choice(len(names), p=w / w.sum())]
+        seg = min(remaining[driver], int(10 ** rng.uniform(1.0, 3.3)))
+        policy = policies.get(driver)
+        pstate, start = None, True
+        for _ in range(seg):
+            remaining[driver] -= 1
+            done[driver] += 1
+            rec["steps"] += 1
+            # invalid attempts interleave with every driver (half as often
+            # under a policy); the policy's state is unaffected by them
+            if rng.random() < (INVALID_SHARE if policy is None else 0.5 * INVALID_SHARE):
+                if not try_invalid():
+                    obs = prev_obs = reset()
+                    start = True
+                continue
+            # choose the action
+            expected = 0.0
+            if policy is not None:
+                try:
+                    action, pstate = policy.predict(obs, pstate, np.array([start]))
+                except Exception as exc:  # noqa: BLE001
+                    st.problem("exceptions", f"{where}: {driver}.predict raised "
+                                             f"{type(exc).__name__}: {exc}")
+                    action = np.zeros_like(low)
+                start = False
+                a = np.asarray(action)
+                if a.shape != low.shape or not np.isfinite(a).all() \
+                        or (a < low).any() or (a > high).any():
+                    st.problem("policy_bad_actions", f"{where}: {driver} returned {a.tolist()!r}")
+                    action = np.clip(np.nan_to_num(a.astype(float).reshape(low.shape)), low, high)
+                rec["policies"][driver] += 1
+            elif rng.random() < EXTREME_SHARE / (1.0 - INVALID_SHARE):
+                kind = EXTREME_KINDS[rng.integers(len(EXTREME_KINDS))]
+                st.extreme[kind] += 1
+                action = _extreme_action(kind, low, high, rng)
+                expected = _expected_clip(action, low, high)
+            else:
+                action = rng.uniform(low, high)
+            st.c["steps"] += 1
+            try:
+                obs, reward, terminated, truncated, info = env.step(action)
+            except Exception as exc:  # noqa: BLE001
+                st.problem("exceptions", f"{where}: step({action!r}) raised "
+                                         f"{type(exc).__name__}: {exc}")
+                obs = prev_obs = reset()
+                start = True
+                continue
+            st.c["accepted"] += 1
+            p = _obs_problem(obs, space_o)
+            if p:
+                st.problem("nonfinite" if "non-finite" in p else "outside_space", f"{where}: {p}")
+            if not (isinstance(reward, float) and math.isfinite(reward)):
+                st.problem("nonfinite", f"{where}: reward {reward!r}")
+            p = _info_problem(info)
+            if p:
+                st.problem("info_nonfinite", f"{where}: {p}")
+            clipped = info.get("clipped_fraction")
+            if clipped != expected:
+                st.problem("clip_mismatch", f"{where}: action {action!r}: clipped_fraction "
+                                            f"{clipped!r}, expected {expected!r}")
+            st.c["clipped_steps"] += bool(clipped)
+            if info.get("diverged"):
+                st.c["divergences"] += 1
+                rec["divergences"] += 1
+                if not terminated or not np.array_equal(obs, prev_obs):
+                    st.problem("divergence_not_undone", f"{where}: diverged step returned "
+                                                        f"terminated={terminated} and a new observation")
+            st.c["ground_contacts"] += bool(info.get("ground_contact"))
+            st.c["out_of_box"] += bool(info.get("out_of_box"))
+            prev_obs = obs
+            if terminated or truncated:
+                st.c["terminations"] += bool(terminated)
+                st.c["truncations"] += bool(truncated) and not terminated
+                obs = prev_obs = reset()
+                start = True
+        if progress is not None and time.perf_counter() - last_report > 30.0:
+            last_report = time.perf_counter()
+            progress(f"{where}: {rec['steps']}/{budget} steps, "
+                     f"{rec['steps'] / (last_report - t0):.0f}/s, RSS {rss_mb():.1f} MB")
+    env.close()
+    rec["seconds"] = time.perf_counter() - t0
+    rec["steps_per_s"] = rec["steps"] / rec["seconds"] if rec["seconds"] > 0 else 0.0
+    return rec
+
+
+def _merge(into: dict, rec: dict) -> None:
+    for k in ("steps", "resets", "divergences", "seconds"):
+        into[k] += rec[k]
+    for p, n in rec["policies"].items():
+        into["policies"][p] = into["policies"].get(p, 0) + n
+    into["skipped_policies"].update(rec["skipped_policies"])
+
+
+# --- rendering -------------------------------------------------------------------------
+
+
+def soak_render(env_id, frames=RENDER_FRAMES, cycles=RENDER_CYCLES, width=480, height=480,
+                seed=0, warmup=None) -> dict:
+    """``frames`` rgb_array frames under load (after ``warmup`` frames, None:
+    RENDER_WARMUP), then ``cycles`` make/render/close (after one more)."""
+    warmup = RENDER_WARMUP if warmup is None else int(warmup)
+    env = gym.make(env_id, render_mode="rgb_array", width=width, height=height,
+                   disable_env_checker=True)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    space = env.action_space
+
+    def frame():
+        _, _, term, trunc, _ = env.step(rng.uniform(space.low, space.high))
+        if term or trunc:
+            env.reset(seed=int(rng.integers(2**31)))
+        return env.render()
+
+    for _ in range(warmup):
+        frame()
+    rss0, fd0 = _measure()
+    t0 = time.perf_counter()
+    shapes_ok = 0
+    for _ in range(frames):
+        img = frame()
+        shapes_ok += img is not None and img.shape == (height, width, 3) and img.dtype == np.uint8
+    seconds = time.perf_counter() - t0
+    rss1, fd1 = _measure()
+    renderer = env.unwrapped._renderer
+    env.close()
+    released = env.unwrapped._renderer is None and renderer is not None \
+        and renderer._gl_context is None and renderer._mjr_context is None
+
+    def cycle(i):
+        e = gym.make(env_id, render_mode="rgb_array", width=width, height=height,
+                     disable_env_checker=True)
+        e.reset(seed=i)
+        e.render()
+        e.close()
+
+    cycle(cycles)  # warm-up cycle
+    rss2, fd2 = _measure()
+    for i in range(cycles):
+        cycle(i)
+    rss3, fd3 = _measure()
+    return {"frames": frames, "frames_ok": int(shapes_ok), "width": width, "height": height,
+            "seconds": seconds, "fps": frames / seconds if seconds > 0 else 0.0,
+            "rss_before_mb": rss0, "rss_after_mb": rss1, "rss_growth_mb": rss1 - rss0,
+            "fds_before": fd0, "fds_after": fd1, "close_releases_renderer": bool(released),
+            "cycles": cycles, "cycle_rss_before_mb": rss2, "cycle_rss_after_mb": rss3,
+            "cycle_rss_growth_mb": rss3 - rss2, "cycle_fds_before": fd2, "cycle_fds_after": fd3}
+
+
+# --- the soak ----------------------------------------------------------------------------
+
+
+def soak(steps, env_ids, seed=0, progress=None, *, render_frames=None,
+         render_cycles=None, render_size=(480, 480)) -> dict:
+    """Run the soak (module docstring); returns a JSON-serialisable report.
+
+    ``steps``: step calls per env id, shared by its configurations (see
+    ``CONFIGS``); ``env_ids``: ids to soak (None: all); ``progress``: a
+    callable taking one message. ``render_frames`` (None: ``RENDER_FRAMES``;
+    0 skips the rendering part), ``render_cycles`` (None: ``RENDER_CYCLES``)
+    and ``render_size`` (width, height) [px] set the rendering part.
+    """
+    render_frames = RENDER_FRAMES if render_frames is None else int(render_frames)
+    render_cycles = RENDER_CYCLES if render_cycles is None else int(render_cycles)
+    steps = int(steps)
+    if steps < 1:
+        raise ValueError(f"soak: steps must be >= 1, got {steps!r}")
+    env_ids = list(ENV_IDS) if env_ids is None else list(env_ids)
+    for env_id in env_ids:
+        if env_id not in CONFIGS:
+            raise ValueError(f"soak: unknown env {env_id!r}; known: {list(CONFIGS)}")
+    say = progress or (lambda msg: None)
+    mj_warnings = {"count": 0, "samples": []}
+
+    def on_warning(msg):
+        mj_warnings["count"] += 1
+        if len(mj_warnings["samples"]) < MAX_SAMPLES:
+            mj_warnings["samples"].append(str(msg))
+
+    previous_handler = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(on_warning)
+    report = {"steps_per_env": steps, "seed": int(seed), "env_ids": env_ids,
+              "limits": {"rss_growth_mb": RSS_GROWTH_LIMIT_MB, "fd_growth": FD_GROWTH_LIMIT},
+              "render": {"frames": render_frames, "cycles": render_cycles,
+                         "size": list(render_size)},
+              "shares": {"policies": POLICY_SHARE, "invalid": INVALID_SHARE,
+                         "extreme": EXTREME_SHARE, "extreme_resets": EXTREME_RESET_SHARE,
+                         "warmup": WARMUP_SHARE},
+              "python": platform.python_version(), "mujoco": mujoco.__version__,
+              "rss_process_start_mb": rss_mb(), "envs": []}
+    t_all = time.perf_counter()
+    try:
+        for e_index, env_id in enumerate(env_ids):
+            report["envs"].append(_soak_env(env_id, e_index, steps, seed, say, mj_warnings,
+                                            render_frames, render_cycles, render_size))
+    finally:
+        mujoco.set_mju_user_warning(previous_handler)
+    report["seconds"] = time.perf_counter() - t_all
+    report["rss_process_end_mb"] = rss_mb()
+    report["mujoco_warnings"] = mj_warnings["count"]
+    report["mujoco_warning_samples"] = mj_warnings["samples"]
+    return report
+
+
+def _budgets(configs, steps):
+    shares = np.array([c[2] for c in configs], dtype=float)
+    raw = steps * shares / shares.sum()
+    out = np.floor(raw).astype(int)
+    out[np.argsort(raw - out)[::-1][: steps - out.sum()]] += 1
+    return [int(b) for b in out]
+
+
+def _soak_env(env_id, e_index, steps, seed, say, mj_warnings, render_frames, render_cycles,
+              render_size) -> dict:
+    configs = CONFIGS[env_id]
+    budgets = _budgets(configs, steps)
+    st = _Stats()
+    warn0 = mj_warnings["count"]
+    rss_start, fds_start = _measure()
+    t0 = time.perf_counter()
+    totals = {}
+    records = []
+    say(f"{env_id}: {steps} steps over {len(configs)} configurations "
+        f"({', '.join(f'{c[0]} {b}' for c, b in zip(configs, budgets))})")
+    # pass 1: warm-up, every configuration once
+    warm = [min(b, max(WARMUP_MIN, int(round(WARMUP_SHARE * b)))) for b in budgets]
+    for c_index, ((name, kwargs, _), w) in enumerate(zip(configs, warm)):
+        rng = np.random.default_rng([seed, e_index, c_index, 0])
+        rec = _run_config(env_id, name, kwargs, w, rng, st, say)
+        totals[name] = rec
+        records.append(rec)
+    rss_warm, fds_warm = _measure()
+    say(f"{env_id}: warm-up {sum(warm)} steps done, RSS {rss_warm:.1f} MB, {fds_warm} fds")
+    rss_trace = [rss_warm]
+    # pass 2: the rest of every configuration's budget, on fresh instances
+    for c_index, ((name, kwargs, _), b, w) in enumerate(zip(configs, budgets, warm)):
+        if b - w <= 0:
+            continue
+        say(f"{env_id} [{name}]: {b - w} steps")
+        rng = np.random.default_rng([seed, e_index, c_index, 1])
+        rec = _run_config(env_id, name, kwargs, b - w, rng, st, say)
+        _merge(totals[name], rec)
+        rss_trace.append(_measure()[0])
+    seconds = time.perf_counter() - t0
+    rss_end, fds_end = _measure()
+    configs_out = []
+    for (name, kwargs, share), b in zip(configs, budgets):
+        r = totals[name]
+        r["share"] = share
+        r["budget"] = b
+        r["steps_per_s"] = r["steps"] / r["seconds"] if r["seconds"] > 0 else 0.0
+        configs_out.append(r)
+    policies = {}
+    for r in configs_out:
+        for p, n in r["policies"].items():
+            policies[p] = policies.get(p, 0) + n
+    out = {"env_id": env_id, **st.c, "seconds": seconds,
+           "steps_per_s": st.c["steps"] / seconds if seconds > 0 else 0.0,
+           "invalid_kinds": st.invalid, "extreme_kinds": st.extreme,
+           "policy_steps": policies,
+           "skipped_policies": {f"{r['name']}:{p}": m for r in configs_out
+                                for p, m in r["skipped_policies"].items()},
+           "configs": configs_out, "samples": st.samples,
+           "mujoco_warnings": mj_warnings["count"] - warn0,
+           "rss_start_mb": rss_start, "rss_warm_mb": rss_warm, "rss_end_mb": rss_end,
+           "rss_max_after_warm_mb": max(rss_trace + [rss_end]),
+           "rss_growth_mb": rss_end - rss_warm, "fds_start": fds_start, "fds_warm": fds_warm,
+           "fds_end": fds_end}
+    say(f"{env_id}: {st.c['steps']} steps in {seconds:.0f} s ({out['steps_per_s']:.0f}/s), "
+        f"RSS {rss_warm:.1f} -> {rss_end:.1f} MB")
+    if render_frames:
+        say(f"{env_id}: rendering {render_frames} frames at {render_size[0]}x{render_size[1]}")
+        out["render"] = soak_render(env_id, render_frames, render_cycles, *render_size, seed=seed)
+    return out
+
+
+# --- report -----------------------------------------------------------------------------
+
+
+def violations(report) -> list[str]:
+    """One line per violated requirement of the soak (empty: passed)."""
+    bad = []
+    lim = report.get("limits", {})
+    rss_lim = lim.get("rss_growth_mb", RSS_GROWTH_LIMIT_MB)
+    fd_lim = lim.get("fd_growth", FD_GROWTH_LIMIT)
+    labels = {
+        "nonfinite": "non-finite observations or rewards",
+        "outside_space": "observations outside observation_space",
+        "info_nonfinite": "non-finite info values",
+        "exceptions": "unexpected exceptions",
+        "not_refused": "invalid actions accepted",
+        "wrong_refusal": "invalid actions refused wrongly (type or message)",
+        "refusal_changed_state": "refused actions that changed the state",
+        "clip_mismatch": "clipped_fraction different from the clipped entries",
+        "divergence_not_undone": "diverged steps not undone",
+        "policy_bad_actions": "policy actions non-finite or outside the action box",
+    }
+    for e in report["envs"]:
+        eid = e["env_id"]
+        for key, label in labels.items():
+            if e.get(key, 0):
+                sample = (e.get("samples", {}).get(key) or [""])[0]
+                bad.append(f"{eid}: {e[key]} {label}" + (f" (e.g. {sample})" if sample else ""))
+        if e["steps"] < report["steps_per_env"]:
+            bad.append(f"{eid}: ran {e['steps']} of {report['steps_per_env']} steps")
+        if e["rss_growth_mb"] > rss_lim:
+            bad.append(f"{eid}: resident memory grew {e['rss_growth_mb']:.1f} MB after warm-up "
+                       f"(limit {rss_lim} MB)")
+        if e["fds_end"] - e["fds_warm"] > fd_lim:
+            bad.append(f"{eid}: open file descriptors grew from {e['fds_warm']} to {e['fds_end']}")
+        r = e.get("render")
+        if r:
+            if r["frames_ok"] != r["frames"]:
+                bad.append(f"{eid}: {r['frames'] - r['frames_ok']} of {r['frames']} frames "
+                           "were not (height, width, 3) uint8")
+            if r["rss_growth_mb"] > rss_lim:
+                bad.append(f"{eid}: rendering {r['frames']} frames grew RSS by "
+                           f"{r['rss_growth_mb']:.1f} MB (limit {rss_lim} MB)")
+            if r["fds_after"] - r["fds_before"] > fd_lim:
+                bad.append(f"{eid}: rendering opened file descriptors ({r['fds_before']} -> "
+                           f"{r['fds_after']})")
+            if not r["close_releases_renderer"]:
+                bad.append(f"{eid}: close() did not release the renderer")
+            if r["cycle_rss_growth_mb"] > rss_lim:
+                bad.append(f"{eid}: {r['cycles']} make/render/close cycles grew RSS by "
+                           f"{r['cycle_rss_growth_mb']:.1f} MB (limit {rss_lim} MB)")
+            if r["cycle_fds_after"] - r["cycle_fds_before"] > fd_lim:
+                bad.append(f"{eid}: {r['cycles']} make/render/close cycles leaked file "
+                           f"descriptors ({r['cycle_fds_before']} -> {r['cycle_fds_after']})")
+    return bad
+
+
+def _n(x) -> str:
+    return f"{x:,}"
+
+
+def format_soak(report) -> str:
+    """The report as text: per env the counts, rates, memory and rendering."""
+    lines = [f"soak: {_n(report['steps_per_env'])} steps per env, seed {report['seed']} "
+             f"(MuJoCo {report['mujoco']}, Python {report['python']}); "
+             f"{report['seconds']:.0f} s in total",
+             f"limits: RSS growth after warm-up <= {report['limits']['rss_growth_mb']} MB, "
+             f"open file descriptors must not grow; policies drive "
+             f"{report['shares']['policies']:.0%} of every configuration, "
+             f"{report['shares']['invalid']:.0%}/{report['shares']['extreme']:.0%} of the random "
+             f"steps are invalid/extreme actions, {report['shares']['extreme_resets']:.0%} of the "
+             "resets start at the edge of validity"]
+    for e in report["envs"]:
+        lines += ["", f"## {e['env_id']}: {_n(e['steps'])} steps in {e['seconds']:.0f} s "
+                      f"({e['steps_per_s']:.0f} steps/s)",
+                  "",
+                  "| accepted | refused | clipped | resets (extreme) | divergences | terminations "
+                  "| truncations | non-finite | outside space | exceptions | MuJoCo warnings |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|",
+                  f"| {_n(e['accepted'])} | {_n(e['refused'])} | {_n(e['clipped_steps'])} "
+                  f"| {_n(e['resets'])} ({_n(e['extreme_resets'])}) | {_n(e['divergences'])} "
+                  f"| {_n(e['terminations'])} | {_n(e['truncations'])} "
+                  f"| {e['nonfinite'] + e['info_nonfinite']} | {e['outside_space']} "
+                  f"| {e['exceptions']} | {_n(e['mujoco_warnings'])} |"]
+        other = {k: e[k] for k in ("not_refused", "wrong_refusal", "refusal_changed_state",
+                                   "clip_mismatch", "divergence_not_undone",
+                                   "policy_bad_actions")}
+        lines.append("checks: " + ", ".join(f"{k} {v}" for k, v in other.items()))
+        if e["env_id"] == QUAD:
+            lines.append(f"quadrotor ends: {_n(e['ground_contacts'])} ground contacts, "
+                         f"{_n(e['out_of_box'])} out of the box")
+        lines.append("refused by kind: " + ", ".join(f"{k} {v}" for k, v in e["invalid_kinds"].items()))
+        lines.append("extreme (clipped) by kind: "
+                     + ", ".join(f"{k} {v}" for k, v in e["extreme_kinds"].items()))
+        lines.append(f"memory: RSS {e['rss_start_mb']:.1f} MB at start, {e['rss_warm_mb']:.1f} MB "
+                     f"after warm-up, {e['rss_end_mb']:.1f} MB at end (growth "
+                     f"{e['rss_growth_mb']:+.1f} MB, max after warm-up "
+                     f"{e['rss_max_after_warm_mb']:.1f} MB); open fds {e['fds_start']} / "
+                     f"{e['fds_warm']} / {e['fds_end']}")
+        lines += ["", "| configuration | share | steps | steps/s | resets | divergences |",
+                  "|---|---|---|---|---|---|"]
+        for c in e["configs"]:
+            lines.append(f"| {c['name']} | {c['share']:.0%} | {_n(c['steps'])} "
+                         f"| {c['steps_per_s']:.0f} | {_n(c['resets'])} | {_n(c['divergences'])} |")
+        lines.append("policy steps: " + ", ".join(f"{p} {_n(n)}" for p, n in e["policy_steps"].items()))
+        for k, m in e["skipped_policies"].items():
+            lines.append(f"skipped {k}: {m}")
+        r = e.get("render")
+        if r:
+            lines.append(
+                f"render: {r['frames']} frames {r['width']}x{r['height']} in {r['seconds']:.1f} s "
+                f"({r['fps']:.0f} frames/s), RSS {r['rss_before_mb']:.1f} -> {r['rss_after_mb']:.1f} MB "
+                f"({r['rss_growth_mb']:+.2f}), fds {r['fds_before']} -> {r['fds_after']}; "
+                f"close() releases the renderer: {r['close_releases_renderer']}; {r['cycles']} "
+                f"make/render/close: RSS {r['cycle_rss_before_mb']:.1f} -> "
+                f"{r['cycle_rss_after_mb']:.1f} MB ({r['cycle_rss_growth_mb']:+.2f}), fds "
+                f"{r['cycle_fds_before']} -> {r['cycle_fds_after']}")
+        for key, msgs in e["samples"].items():
+            for m in msgs[:3]:
+                lines.append(f"  {key}: {m}")
+    lines.append("")
+    lines.append(f"MuJoCo warnings during the soak: {_n(report['mujoco_warnings'])} (captured, not "
+                 "printed; each is a provoked blow-up that the env undid)")
+    return "\n".join(lines)
