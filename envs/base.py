@@ -148,13 +148,15 @@ class MujocoControlEnv(gym.Env):
 
     # --- divergence -----------------------------------------------------
 
-    _UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                 mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+    #: indices of MuJoCo's instability warnings in ``data.warning.number``
+    _UNSTABLE = np.array([int(w) for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)])
 
     def _warnings(self) -> int:
-        """MuJoCo's count of instability warnings (it auto-resets on them)."""
-        w = self.data.warning
-        return sum(int(w[i].number) for i in self._UNSTABLE)
+        """MuJoCo's count of instability warnings (it auto-resets on them);
+        ``data.warning.number`` is a live view of the counters."""
+        return int(self.data.warning.number[self._UNSTABLE].sum())
 
     def _state_ok(self) -> bool:
         d = self.data
@@ -165,9 +167,7 @@ class MujocoControlEnv(gym.Env):
 
     def _save_state(self):
         d = self.data
-        w = d.warning
-        for i in self._UNSTABLE:
-            w[i].number = 0
+        d.warning.number[self._UNSTABLE] = 0
         return (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(),
                 d.qfrc_applied.copy(), d.xfrc_applied.copy())
 

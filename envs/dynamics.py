@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 
 import mujoco
 import numpy as np
@@ -172,10 +173,12 @@ def null_coordinates(J: np.ndarray, M: np.ndarray):
     ZM = Z @ M
     Lambda_n = ZM @ Z.T
     if Lambda_n.shape == (1, 1):
-        lam = Lambda_n[0, 0]
-        with np.errstate(all="ignore"):
+        lam = float(Lambda_n[0, 0])
+        if 0.0 < lam < math.inf:
+            # finite: |Z_bar| ~ |Z| |M| / (|Z|^2 |M|) = 1/|Z|, and lam > 0 needs
+            # |Z| > ~1e-162, so the quotient stays far below overflow
             Z_bar = ZM / lam
-        if not (lam > 0 and np.isfinite(Z_bar).all()):
+        else:
             # Z = 0: the cofactor vector vanishes where J loses rank (exactly
             # singular, e.g. q = 0 of a stretched arm); the pseudo-inverse
             # convention Lambda_n^+ = 0 keeps n_d = Z_bar q_d finite (zero)
