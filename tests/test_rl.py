@@ -441,3 +441,24 @@ def test_an_agent_keeps_its_training_action_map_on_another_env(tmp_path):
     a_model, _ = agent.model.predict(agent.normalizer.normalize_obs(obs), deterministic=True)
     u, _ = agent.predict(obs)
     assert np.allclose(u, 20.0 * np.clip(a_model.astype(float), -1, 1), rtol=0, atol=1e-12)
+
+
+def test_sb3_evaluate_policy_accepts_a_loaded_agent(tmp_path):
+    """DESIGN §3: SB3's evaluate_policy takes every policy, trained agents too;
+    on a 1-env VecEnv it gives the return our own evaluation gives."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ctrlgym.baselines.evaluate import evaluate
+
+    run = tmp_path / "run"
+    rl.train(ARM, "ppo", timesteps=256, run_dir=run, progress=False, evaluate_at_end=False,
+             overrides=tiny("ppo"), log=lambda m: None)
+    venv = DummyVecEnv([lambda: Monitor(gym.make(ARM, episode_seconds=1.0))])
+    venv.seed(11)
+    agent = rl.load_agent(run, venv.envs[0])
+    mean, _ = evaluate_policy(agent, venv, n_eval_episodes=1, deterministic=True)
+    ours = evaluate(ARM, [f"sb3:{run}"], episodes=1, seed=11, env_kwargs={"episode_seconds": 1.0})
+    assert math.isfinite(mean)
+    assert mean == pytest.approx(ours["policies"][f"sb3:{run}"]["mean"]["return"], rel=1e-5)
