@@ -23,16 +23,18 @@ FRAMES = {"ctrlgym/RedundantArm-v0": 200, "ctrlgym/FlexibleJointArm-v0": 200,
 #: fragmented heap; one open renderer holds ~100 MB (see below), so a leaked
 #: renderer, or 250 kB leaked per cycle over 20 cycles, still fails
 RSS_TOL_MB = 5.0
+# one-sided: the claim is "no growth"; inside the suite the heap left by
+# earlier tests can be returned to the OS during the window (seen: -9.1 MB)
 
 
 @pytest.mark.parametrize("env_id", list(FRAMES))
 def test_frames_under_load_do_not_grow_memory_or_descriptors(env_id):
     r = soak.soak_render(env_id, frames=FRAMES[env_id], cycles=2, width=64, height=64, warmup=10)
     assert r["frames_ok"] == r["frames"] == FRAMES[env_id]
-    assert abs(r["rss_growth_mb"]) < RSS_TOL_MB, r
+    assert r["rss_growth_mb"] < RSS_TOL_MB, r
     assert r["fds_after"] == r["fds_before"], r
     assert r["close_releases_renderer"]
-    assert abs(r["cycle_rss_growth_mb"]) < RSS_TOL_MB, r
+    assert r["cycle_rss_growth_mb"] < RSS_TOL_MB, r
     assert r["cycle_fds_after"] == r["cycle_fds_before"], r
 
 
