@@ -16,7 +16,7 @@
     python train.py reproduce fjr [--out DIR]
     python train.py reproduce quad [--out DIR]
     python train.py reproduce hierarchy [--out DIR]
-    python train.py bench [all|rl|ENV] [--steps N]
+    python train.py bench [all|rl|vec|ENV] [--steps N]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
@@ -60,7 +60,7 @@ from .evaluation.tables import format_table
 from .experiments import arm, fjr, hierarchy, quad
 from .rl.config import ALGOS, HYPERPARAMS_DIR, parse_overrides, resolve, rounded_budget
 from .rl.rundir import TrainingInterrupted, default_run_dir
-from .tools import bench, soak
+from .tools import bench, bench_rl, bench_vec, soak
 
 #: What ``python train.py`` with no arguments does: train this agent with the
 #: budget of its YAML entry (``baselines/rl/hyperparams/ppo.yml``), then
@@ -329,10 +329,11 @@ def _add_bench(b) -> None:
         "target",
         nargs="?",
         default="all",
-        metavar="all|rl|ENV",
+        metavar="all|rl|vec|ENV",
         help="all (default): every env; ENV: one env id (or a unique part of one, "
         "e.g. Quadrotor); rl: SB3 PPO training throughput on each env and on "
-        f"{bench.YARDSTICK}",
+        f"{bench_rl.YARDSTICK}; vec: the native vector envs (N = 16, 64; 1 and 2 "
+        "threads) against one world's raw physics",
     )
     b.add_argument(
         "--steps",
@@ -572,7 +573,7 @@ def bench_targets(target: str, extra_ids=()) -> list[str]:
     hits = [k for k in known if target.lower() in k.lower()]
     if len(hits) != 1:
         raise UsageError(
-            f"bench {target!r} matches {hits or 'no env'}; give all, rl or one of {known}"
+            f"bench {target!r} matches {hits or 'no env'}; give all, rl, vec or one of {known}"
         )
     return hits
 
@@ -582,9 +583,12 @@ def cmd_bench(target: str, steps, extra_ids=()) -> int:
         steps = 20480 if target == "rl" else 20000
     if steps < 100:
         raise UsageError(f"--steps must be >= 100, got {steps}")
+    if target == "vec":
+        print(bench_vec.format_bench_vec(bench_vec.bench_vec()))
+        return 0
     if target == "rl":
         env_ids = list(dict.fromkeys([*ENV_IDS, *extra_ids]))
-        print(bench.format_bench_rl(bench.bench_rl(steps=steps, env_ids=env_ids)))
+        print(bench_rl.format_bench_rl(bench_rl.bench_rl(steps=steps, env_ids=env_ids)))
         return 0
     print(
         "\n\n".join(

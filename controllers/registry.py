@@ -70,7 +70,8 @@ def resolve_env(env) -> gym.Env:
     - an SB3 ``VecEnv`` (``DummyVecEnv``, ``SubprocVecEnv``, wrapped in
       ``VecNormalize`` & co.) or a Gymnasium ``VectorEnv``: its first
       sub-env's unwrapped env (for the subprocess kinds, which have no local
-      env, a copy of it fetched from the worker, pickled).
+      env, a copy of it fetched from the worker, pickled); for ctrlgym's native
+      vector envs, their single env (``single_env``).
 
     Anything else raises ``ValueError`` naming the type.
     """
@@ -82,6 +83,9 @@ def resolve_env(env) -> gym.Env:
         return env
     if _is_sb3_vec_env(env) or isinstance(env, gym.vector.VectorEnv):
         base = env.unwrapped if isinstance(env, gym.vector.VectorEnv) else env
+        native = getattr(base, "single_env", None)  # ctrlgym's native vector envs
+        if isinstance(native, gym.Env):
+            return native
         local = getattr(base, "envs", None)  # DummyVecEnv, SyncVectorEnv
         if local:
             return local[0].unwrapped

@@ -1,14 +1,20 @@
-"""Optional compiled inner loop of the arm (``RedundantArmEnv(backend="compiled")``).
+"""The compiled parts of ctrlgym, in one shared library.
 
-``csrc/arm_loop.c`` runs the physics step of
-:func:`ctrlgym.envs.task_space.physics_step` for all substeps of an action in
-C, through MuJoCo's public C API on the model and data that the Python
-bindings own. It is compiled on first use with the system C compiler (``CC``
-or ``cc``) against the headers and library shipped in the installed
-``mujoco`` wheel, and cached in ``$CTRLGYM_CACHE`` (default
-``~/.cache/ctrlgym``) under a name that hashes the source and the MuJoCo
-version. There is no silent fallback: without a compiler, asking for it is a
-clear ``RuntimeError``; the default backend is numpy.
+- ``csrc/arm_loop.c`` runs the physics step of
+  :func:`ctrlgym.envs.task_space.physics_step` for all substeps of an action
+  (``RedundantArmEnv(backend="compiled")``);
+- ``csrc/batch.c`` steps N worlds of one model per call, with the undo on
+  divergence and the gathering of what the observation needs
+  (:mod:`ctrlgym.envs.vector`, Gymnasium's ``vector_entry_point``).
+
+Both use MuJoCo's public C API on the model and data that the Python
+bindings own. The library is compiled on first use with the system C
+compiler (``CC`` or ``cc``; OpenMP for the batch's threads) against the
+headers and library shipped in the installed ``mujoco`` wheel, and cached in
+``$CTRLGYM_CACHE`` (default ``~/.cache/ctrlgym``) under a name that hashes
+the sources and the MuJoCo version. There is no silent fallback: without a
+compiler, asking for either is a clear ``RuntimeError``; the single envs'
+default backend is numpy.
 """
 
 from __future__ import annotations
@@ -30,28 +36,35 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("CTRLGYM_CACHE", Path.home() / ".cache" / "ctrlgym"))
 
 
+SOURCES = ("arm_loop.c", "batch.c")
+
+
 @functools.lru_cache(maxsize=1)
-def load_arm_loop():
-    """Compile (once) and load the C loop; returns its ctypes function."""
-    src = resources.files(__package__).joinpath("csrc/arm_loop.c").read_text()
+def load_library() -> ctypes.CDLL:
+    """Compile (once) and load the shared library of :data:`SOURCES`."""
+    srcs = {n: resources.files(__package__).joinpath("csrc", n).read_text() for n in SOURCES}
+    src = "".join(srcs.values())
     mj_dir = Path(mujoco.__file__).parent
     libs = sorted(mj_dir.glob("libmujoco.so*")) + sorted(mj_dir.glob("libmujoco*.dylib"))
     if not libs or not (mj_dir / "include" / "mujoco" / "mujoco.h").exists():
         raise RuntimeError(f"backend='compiled': no MuJoCo headers/library in {mj_dir}")
     lib = libs[0]
     tag = hashlib.sha256((src + mujoco.__version__ + str(lib)).encode()).hexdigest()[:16]
-    out = _cache_dir() / f"arm_loop_{tag}.so"
+    out = _cache_dir() / f"ctrlgym_{tag}.so"
     if not out.exists():
         cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
         if not cc:
             raise RuntimeError(
-                "backend='compiled' needs a C compiler (set CC or install gcc); "
-                "use backend='numpy' otherwise"
+                "backend='compiled' and the native vector envs need a C compiler "
+                "(set CC or install gcc); use backend='numpy' and "
+                "vectorization_mode='sync' otherwise"
             )
         out.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
-            c_file = Path(tmp) / "arm_loop.c"
-            c_file.write_text(src)
+            c_files = []
+            for name, text in srcs.items():
+                c_files.append(Path(tmp) / name)
+                c_files[-1].write_text(text)
             tmp_out = Path(tmp) / out.name
             cmd = [
                 cc,
@@ -59,8 +72,9 @@ def load_arm_loop():
                 "-shared",
                 "-fPIC",
                 "-std=c99",
+                "-fopenmp",
                 f"-I{mj_dir / 'include'}",
-                str(c_file),
+                *map(str, c_files),
                 "-o",
                 str(tmp_out),
                 str(lib),
@@ -70,11 +84,15 @@ def load_arm_loop():
             r = subprocess.run(cmd, capture_output=True, text=True)
             if r.returncode != 0:
                 raise RuntimeError(
-                    f"backend='compiled': compiling {c_file.name} failed:\n{r.stderr}"
+                    f"compiling ctrlgym's C sources {', '.join(SOURCES)} failed:\n{r.stderr}"
                 )
             os.replace(tmp_out, out)  # atomic: concurrent builders are safe
-    so = ctypes.CDLL(str(out))
-    fn = so.ctrlgym_arm_steps
+    return ctypes.CDLL(str(out))
+
+
+def load_arm_loop():
+    """The arm's C loop (``ctrlgym_arm_steps``) as a ctypes function."""
+    fn = load_library().ctrlgym_arm_steps
     fn.restype = ctypes.c_double
     fn.argtypes = [
         ctypes.c_void_p,
@@ -87,3 +105,23 @@ def load_arm_loop():
         ctypes.c_void_p,
     ]
     return fn
+
+
+@functools.lru_cache(maxsize=1)
+def load_batch():
+    """``(step, gather, save_size, out_size)``: the batch functions of
+    ``csrc/batch.c`` as ctypes functions."""
+    lib = load_library()
+    P, I, D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    step = lib.ctrlgym_batch_step
+    step.restype = None
+    step.argtypes = [P, P, I, I, I, I, P, I, P, I, P, I, I, I, D, P, P, P, P, P]
+    gather = lib.ctrlgym_batch_gather
+    gather.restype = None
+    gather.argtypes = [P, P, I, I, I, I, P, P]
+    sizes = []
+    for name in ("ctrlgym_save_size", "ctrlgym_out_size"):
+        f = getattr(lib, name)
+        f.restype, f.argtypes = I, [P]
+        sizes.append(f)
+    return step, gather, sizes[0], sizes[1]

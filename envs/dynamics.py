@@ -191,6 +191,62 @@ def null_coordinates(J: np.ndarray, M: np.ndarray):
     return Z, Z_bar, Lambda_n
 
 
+def nullspace_basis_batch(J: np.ndarray) -> np.ndarray:
+    """:func:`nullspace_basis` of a stack of Jacobians J (N, m, n) -> (N, n - m, n),
+    world by world the same choice (cofactors, the partition of largest
+    |det|, the SVD basis where J has lost rank), without a Python loop over
+    the stack (only over the distinct partitions chosen, and over worlds at an
+    exact rank loss)."""
+    N, m, n = J.shape
+    if n <= m:
+        return np.zeros((N, 0, n))
+    if n - m == 1:
+        if m == 1:
+            return np.stack([J[:, 0, 1], -J[:, 0, 0]], 1)[:, None, :]
+        minors = np.linalg.det(np.moveaxis(J[:, :, _deleted_column_index(n)], 2, 1))
+        minors[:, 1::2] *= -1.0
+        return minors[:, None, :]
+    combos = list(itertools.combinations(range(n), m))
+    dets = np.abs(np.linalg.det(np.moveaxis(J[:, :, np.array(combos)], 2, 1)))
+    choice = np.argmax(dets, axis=1)  # the first of the largest, as _columns_for_partition
+    Z = np.zeros((N, n - m, n))
+    for c in np.unique(choice):
+        rows = np.flatnonzero(choice == c)
+        a = list(combos[c])
+        b = [i for i in range(n) if i not in a]
+        Zc = np.zeros((len(rows), n - m, n))
+        try:
+            with np.errstate(all="ignore"):
+                Zc[:, :, a] = -np.swapaxes(
+                    np.linalg.solve(J[rows][:, :, a], J[rows][:, :, b]), 1, 2
+                )
+            ok = np.isfinite(Zc).reshape(len(rows), -1).all(1)
+        except np.linalg.LinAlgError:
+            ok = np.zeros(len(rows), bool)
+        Zc[:, :, b] = np.eye(n - m)
+        for k in np.flatnonzero(~ok):  # exactly singular: world by world
+            Zc[k] = nullspace_basis(J[rows[k]])
+        Z[rows] = Zc
+    return Z
+
+
+def null_coordinates_batch(J: np.ndarray, M: np.ndarray):
+    """:func:`null_coordinates` of stacks J (N, m, n), M (N, n, n)."""
+    Z = nullspace_basis_batch(J)
+    ZM = Z @ M
+    Lambda_n = ZM @ np.swapaxes(Z, 1, 2)
+    if Lambda_n.shape[1:] == (1, 1):
+        lam = Lambda_n[:, 0, 0]
+        ok = (lam > 0.0) & (lam < math.inf)
+        Z_bar = np.zeros_like(ZM)
+        Z_bar[ok] = ZM[ok] / lam[ok, None, None]
+    elif Lambda_n.shape[1] == 0:
+        Z_bar = ZM
+    else:
+        Z_bar = np.linalg.solve(Lambda_n, ZM)
+    return Z, Z_bar, Lambda_n
+
+
 def wrap_angle(q):
     """Wrap angles [rad] to [-pi, pi)."""
     return (np.asarray(q) + np.pi) % (2.0 * np.pi) - np.pi

@@ -514,6 +514,8 @@ class RedundantArmEnv(MujocoControlEnv):
         dynamics.set_state(self.model, self.data, q, q_dot)
         self._tau_null[:] = 0.0
         self.data.qfrc_applied[:] = 0.0
+        if self._stack_ctrl is not None:  # no physics step yet: no last Phi_i
+            self._stack_ctrl.sigmas = [np.zeros(t.dim) for t in self.task_stack]
 
     def _fk(self, q):
         dynamics.set_state(self.model, self.data, q, np.zeros(self.n))

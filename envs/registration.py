@@ -3,7 +3,10 @@
 This module is the one place that spells the env ids. Entry points are
 strings, so registering imports neither MuJoCo nor the env modules. Episode
 length is each env's own keyword (``episode_seconds``), so no
-``max_episode_steps`` is set here.
+``max_episode_steps`` is set here. Each id also has a native vector env
+(Gymnasium's ``vector_entry_point``, :mod:`ctrlgym.envs.vector`), which
+``gym.make_vec(ID, N)`` uses unless ``vectorization_mode="sync"`` or
+``"async"`` is asked for.
 """
 
 from __future__ import annotations
@@ -22,11 +25,23 @@ ENV_IDS: dict[str, str] = {
 }
 
 
+#: env id -> entry point of its native vector env
+VECTOR_ENTRY_POINTS: dict[str, str] = {
+    ARM_ID: "ctrlgym.envs.vector.redundant_arm:RedundantArmVectorEnv",
+    FJR_ID: "ctrlgym.envs.vector.flexible_joint:FlexibleJointArmVectorEnv",
+    QUAD_ID: "ctrlgym.envs.vector.quadrotor:QuadrotorVectorEnv",
+}
+
+
 def register_envs() -> None:
     """Register every ctrlgym env with Gymnasium (idempotent)."""
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=entry_point)
+            gymnasium.register(
+                id=env_id,
+                entry_point=entry_point,
+                vector_entry_point=VECTOR_ENTRY_POINTS[env_id],
+            )
 
 
 def env_class(env_id: str):

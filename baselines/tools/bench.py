@@ -19,25 +19,25 @@ which filters out the other core's noise without hiding a systematic cost;
 a slow variant is measured over fewer steps (about ``MAX_SECONDS`` per
 round).
 
-``bench_rl()`` measures SB3 PPO training throughput on each env (and on
-Gymnasium's ``Pendulum-v1``, the yardstick).
+``bench_step()`` (``python -m ctrlgym.baselines.tools.bench step``) is the
+per-step overhead check of issue #13: the ratio env.step / raw physics of
+one action for :data:`STEP_CASES`, in one process, the cases interleaved
+and the ratio's median over several rounds reported (robust to a busy
+machine, where the best of each of two rates can pair a lucky raw round
+with an unlucky env round).
+
+SB3 training throughput is :mod:`ctrlgym.baselines.tools.bench_rl`.
 """
 
 from __future__ import annotations
 
-import tempfile
 import time
-from pathlib import Path
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 
 from ...envs.registration import env_class
-from ..rl import config as C
 
-#: the yardstick of the RL throughput benchmark (pure numpy physics)
-YARDSTICK = "Pendulum-v1"
 #: wall-clock seconds a measurement aims at, at most (slow variants get fewer steps)
 MAX_SECONDS = 0.3
 
@@ -46,7 +46,9 @@ def _integrator(model) -> str:
     return mujoco.mjtIntegrator(int(model.opt.integrator)).name.removeprefix("mjINT_")
 
 
-def _timed_steps(env, raw, action, n: int, seed: int = 0) -> tuple[float, float]:
+def _timed_steps(
+    env, raw, action, n: int, seed: int = 0, reset_options=None
+) -> tuple[float, float]:
     """Seconds spent in ``n`` calls of ``env.step(action)`` and in ``n`` calls
     of ``mj_step(model, raw, n_substeps)`` from the same states (resets and
     copies not timed)."""
@@ -63,7 +65,7 @@ def _timed_steps(env, raw, action, n: int, seed: int = 0) -> tuple[float, float]
         t_raw += t1 - t0
         t_env += t2 - t1
         if terminated or truncated:
-            env.reset(seed=seed)
+            env.reset(seed=seed, options=reset_options)
     return t_raw, t_env
 
 
@@ -135,79 +137,79 @@ def format_bench(r: dict) -> str:
     return "\n".join(lines)
 
 
-def bench_rl(steps: int = 20480, env_ids=(), threads: int = 1) -> dict:
-    """SB3 PPO training throughput per env, in one process.
+#: (label, env id, keywords, reset options) of :func:`bench_step`; the
+#: action is zero clipped into the box, except the quadrotor's: the hover
+#: thrust from rest at the origin, so that it flies near hover
+STEP_CASES = (
+    ("FlexibleJointArm", "ctrlgym/FlexibleJointArm-v0", {}, None),
+    (
+        "Quadrotor hover",
+        "ctrlgym/Quadrotor-v0",
+        {},
+        {"p": (0.0, 0.0, 0.0), "v": (0.0, 0.0, 0.0), "omega": (0.0, 0.0, 0.0), "R": np.eye(3)},
+    ),
+    ("RedundantArm compiled", "ctrlgym/RedundantArm-v0", {"backend": "compiled"}, None),
+    ("RedundantArm numpy", "ctrlgym/RedundantArm-v0", {}, None),
+)
 
-    For each env (``YARDSTICK`` first, then ``env_ids``, each with its
-    default keywords): PPO with the env's entry of ``hyperparams/ppo.yml``
-    (its n_envs, n_steps, network; normalisation as configured) learns for
-    ``steps`` env steps; ``ppo_fps`` is steps per wall-clock second of
-    ``learn``. ``env_fps`` is the same vectorised, wrapped, normalised env
-    stepped with random [-1, 1] actions and nothing else, so
-    ``env_share = ppo_fps / env_fps`` is the fraction of training time spent
-    in the env. ``Pendulum-v1`` (Gymnasium's, pure numpy) is the yardstick.
-    """
-    # torch and SB3: only this benchmark needs them
-    from stable_baselines3.common.vec_env import VecNormalize
 
-    from ..rl.train import make_train_env, set_threads
+def _step_action(env) -> np.ndarray:
+    space = env.action_space
+    if hasattr(env, "hover_thrust"):
+        return np.clip(np.full(space.shape, env.hover_thrust), space.low, space.high)
+    return np.clip(np.zeros(space.shape), space.low, space.high)
 
-    set_threads(threads)
-    out = {"steps": steps, "threads": threads, "envs": {}}
-    with tempfile.TemporaryDirectory() as tmp:
-        for env_id in dict.fromkeys([YARDSTICK, *env_ids]):
-            if env_id not in gym.registry:
-                out["envs"][env_id] = {"skipped": "not registered"}
-                continue
-            cfg = C.resolve("ppo", env_id, {"n_timesteps": steps})
-            venv = make_train_env(env_id, cfg, 0, Path(tmp) / env_id.replace("/", "_"), None)
-            nk = C.normalize_kwargs(cfg)
-            if nk is not None:
-                venv = VecNormalize(venv, **nk)
-            rng = np.random.default_rng(0)
-            venv.reset()
-            n_act = venv.action_space.shape[0]
-            t0 = time.perf_counter()
-            for _ in range(steps // venv.num_envs):
-                venv.step(rng.uniform(-1, 1, (venv.num_envs, n_act)).astype(np.float32))
-            env_fps = (steps // venv.num_envs) * venv.num_envs / (time.perf_counter() - t0)
-            model = C.algo_class("ppo")(
-                cfg["policy"],
-                venv,
-                seed=0,
-                device="cpu",
-                verbose=0,
-                **C.algo_kwargs("ppo", cfg, n_act),
-            )
-            t0 = time.perf_counter()
-            model.learn(steps)
-            ppo_fps = model.num_timesteps / (time.perf_counter() - t0)
-            venv.close()
-            out["envs"][env_id] = {
-                "ppo_fps": ppo_fps,
-                "env_fps": env_fps,
-                "env_share": ppo_fps / env_fps,
-                "n_envs": cfg["n_envs"],
-                "n_steps": cfg["n_steps"],
-            }
+
+def bench_step(steps: int = 2000, rounds: int = 7, cases=STEP_CASES) -> dict:
+    """Median over ``rounds`` of env.step/s of the unwrapped env, raw
+    ``mj_step(model, data, n_substeps)``/s on a fresh ``MjData`` from the same
+    states (:func:`_timed_steps`) and their ratio, for each of ``cases``; every
+    round measures every case (``steps`` actions each), so the cases share
+    the machine's noise."""
+    made = []
+    for label, env_id, kwargs, reset_options in cases:
+        env = env_class(env_id)(**kwargs)
+        env.reset(seed=0, options=reset_options)
+        made.append((label, env, mujoco.MjData(env.model), _step_action(env), reset_options))
+    samples = {label: [] for label, *_ in made}
+    for _ in range(rounds):
+        for label, env, raw, action, reset_options in made:
+            t_raw, t_env = _timed_steps(env, raw, action, steps, reset_options=reset_options)
+            samples[label].append((steps / t_env, steps / t_raw, t_raw / t_env))
+    out = {"steps": steps, "rounds": rounds, "cases": {}}
+    for label, env, *_ in made:
+        env_rate, raw_rate, ratio = (float(np.median(c)) for c in zip(*samples[label]))
+        out["cases"][label] = {
+            "n_substeps": env.n_substeps,
+            "env_step_per_s": env_rate,
+            "raw_step_per_s": raw_rate,
+            "ratio": ratio,
+            "ratios": [s[2] for s in samples[label]],
+        }
+        env.close()
     return out
 
 
-def format_bench_rl(r: dict) -> str:
+def format_bench_step(r: dict) -> str:
     lines = [
-        f"SB3 PPO training throughput, {r['steps']} steps per env, torch threads "
-        f"{r['threads']} (env_fps: the same wrapped vec env with random actions only)",
-        f"| env | PPO steps/s | env-only steps/s | env share of training time | vs {YARDSTICK} |",
-        "|---|---|---|---|---|",
+        f"env.step of the unwrapped env vs raw mj_step(model, data, n_substeps) of the same "
+        f"action, medians of {r['rounds']} interleaved rounds of {r['steps']} actions",
+        "| case | substeps | env.step/s | raw mj_step/s | ratio env / raw | ratios |",
+        "|---|---|---|---|---|---|",
     ]
-    base = r["envs"].get(YARDSTICK, {}).get("ppo_fps")
-    for env_id, e in r["envs"].items():
-        if "skipped" in e:
-            lines.append(f"| {env_id} | skipped: {e['skipped']} | | | |")
-            continue
-        rel = f"{e['ppo_fps'] / base:.2f}" if base else "-"
+    for label, c in r["cases"].items():
         lines.append(
-            f"| {env_id} | {e['ppo_fps']:.0f} | {e['env_fps']:.0f} | "
-            f"{100 * e['env_share']:.0f} % | {rel} |"
+            f"| {label} | {c['n_substeps']} | {c['env_step_per_s']:.0f} "
+            f"| {c['raw_step_per_s']:.0f} | {c['ratio']:.3f} "
+            f"| {' '.join(f'{x:.2f}' for x in c['ratios'])} |"
         )
     return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:2] != ["step"]:
+        raise SystemExit("usage: python -m ctrlgym.baselines.tools.bench step [STEPS [ROUNDS]]")
+    args = [int(x) for x in sys.argv[2:4]]
+    print(format_bench_step(bench_step(*args)))

@@ -1,0 +1,454 @@
+"""The base class of ctrlgym's native vector envs: N worlds of one model.
+
+``gym.make_vec(ID, num_envs=N, vectorization_mode="vector_entry_point",
+**env_kwargs)`` builds, for a ctrlgym env id, a :class:`BatchedEnv`: one
+compiled ``MjModel`` and N ``MjData``, stepped by one C call per action
+(``csrc/batch.c``: the substeps of every world, the undo on divergence and
+the gathering of the state into one array), after which observations,
+rewards, termination, truncation and ``info`` are computed as arrays over
+the batch. There is no Python loop over worlds or physics substeps in a step
+(the exceptions are named by the env's class: the prioritised task stack and
+the push of the arm, the Ornstein-Uhlenbeck gust of the quadrotor, which
+draws from each world's own generator, and the minimum-snap reference).
+
+What a world is: world i of ``reset(seed=s)`` is the single env
+``gym.make(ID, **env_kwargs)`` after ``reset(seed=s + i)`` (a list of seeds
+gives one per world), driven by the same actions: the same observations,
+rewards, ``terminated``/``truncated`` and ``info`` values, bit-identical
+except where a product sums in another order (the arm's energies: stated by
+its class; at most 1e-12 relative), through clipping, divergence (only that world is
+undone, and it ends its episode) and every keyword of the single env. An
+action batch that the single env would refuse (wrong shape, non-real dtype,
+NaN/inf in any world) raises ``ValueError`` naming the worlds, and no world
+is touched.
+
+Resets go through the single env's own ``reset`` (one world at a time, once
+per episode): a template single env is pointed at the world's ``MjData`` and
+generator, so the start states are the single env's by construction.
+
+Autoreset (Gymnasium 1.x, ``metadata["autoreset_mode"]``; keyword
+``autoreset_mode``):
+
+- ``"NextStep"`` (default, as ``SyncVectorEnv``): the step after an episode
+  ended resets that world (its action is ignored; reward 0, not done);
+- ``"SameStep"``: a world that ends is reset in the same step; the returned
+  observation is the new episode's first, and ``info["final_obs"]``,
+  ``info["final_info"]`` (object arrays, masked by ``info["_final_obs"]``)
+  hold the last observation and ``info`` of the ended episode (what SB3's
+  ``VecEnv`` needs: :mod:`ctrlgym.baselines.rl.vec`);
+- ``"Disabled"``: no autoreset; reset ended worlds with
+  ``reset(options={"reset_mask": mask})``.
+
+``info`` is Gymnasium's vector layout: ``info[key]`` an array over the
+worlds, ``info["_" + key]`` the mask of worlds that have it.
+
+``num_threads`` (default 1) splits the worlds' physics over that many
+OpenMP threads.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import numbers
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from .. import compiled
+
+KIND_PLAIN, KIND_COULOMB, KIND_ARM = 0, 1, 2
+MODES = {m.value: m for m in AutoresetMode}
+
+
+class OutLayout:
+    """Column slices of one gathered row (``ctrlgym_out_size`` in batch.c)."""
+
+    def __init__(self, model: mujoco.MjModel):
+        nq, nv, na, nu = model.nq, model.nv, model.na, model.nu
+        sizes = (
+            ("time", 1),
+            ("qpos", nq),
+            ("qvel", nv),
+            ("act", na),
+            ("actuator_force", nu),
+            ("qfrc_applied", nv),
+            ("energy", 2),
+            ("contact", 1),
+            ("rmat", 9),
+            ("site_xpos", 3),
+            ("jac", 3 * nv),
+            ("M", nv * nv),
+        )
+        i = 0
+        for name, n in sizes:
+            setattr(self, name, slice(i, i + n))
+            i += n
+        self.size = i
+
+
+def _count(name: str, value, low: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+class BatchedEnv(gym.vector.VectorEnv):
+    """N worlds of one single ctrlgym env class; see the module docstring.
+
+    A subclass names ``SINGLE`` (the single env class) and ``KIND`` (the C
+    substep kind) and fills:
+
+    - ``_world_setup()``: per-world arrays, after the template env exists;
+    - ``_import_world(i)``: copy the template env's per-episode Python state
+      (references, held inputs) into the arrays after it reset world i;
+    - ``_controls(actions)``: (u, xfrc or None) for the C call;
+    - ``_observe_batch()``: (obs (N, d), info dict of arrays) from the
+      gathered rows (``self._rows(name)``) and the per-world arrays;
+    - ``_terminated_batch(obs, info)``, ``_reward_terms_batch(obs, info,
+      actions)``, ``_is_success_batch(info)``: as the single env's hooks.
+    """
+
+    SINGLE: type = gym.Env
+    KIND = KIND_PLAIN
+    #: the model site / geom the C gather needs (-1: none)
+    _site = -1
+    _geom = -1
+    _xfrc_body = 0
+    _params = np.zeros(1)
+    _mdim = 0
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        autoreset_mode="NextStep",
+        num_threads: int = 1,
+        max_episode_steps=None,
+        **kwargs,
+    ):
+        name = f"{self.SINGLE.env_id} (vector)"
+        self.num_envs = _count(f"{name}: num_envs", num_envs)
+        self.num_threads = _count(f"{name}: num_threads", num_threads)
+        if max_episode_steps is not None:
+            raise ValueError(
+                f"{name}: episodes end after episode_seconds (an env keyword); "
+                f"max_episode_steps={max_episode_steps!r} is not supported"
+            )
+        mode = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
+        if mode not in MODES:
+            raise ValueError(
+                f"{name}: autoreset_mode must be one of {sorted(MODES)}, got {autoreset_mode!r}"
+            )
+        self.autoreset_mode = MODES[mode]
+        if kwargs.get("render_mode") == "human":
+            raise ValueError(
+                f"{name}: render_mode='human' opens one window per world; use 'rgb_array' "
+                "(render() returns one frame per world)"
+            )
+        self._env = env = self.SINGLE(**kwargs)
+        self.env_id = env.env_id
+        self.config = env.config
+        self.render_mode = env.render_mode
+        self.model = env.model
+        N = self.num_envs
+        self.single_observation_space = env.observation_space
+        self.single_action_space = env.action_space
+        self.observation_space = batch_space(env.observation_space, N)
+        self.action_space = batch_space(env.action_space, N)
+        self.metadata = dict(env.metadata, autoreset_mode=self.autoreset_mode)
+        self.obs_slices = getattr(env, "obs_slices", None)
+        self.action_dt, self.sim_dt, self.n_substeps = env.action_dt, env.sim_dt, env.n_substeps
+
+        step, gather, save_size, out_size = compiled.load_batch()
+        self._c_step, self._c_gather = step, gather
+        m = self.model
+        self._datas = [mujoco.MjData(m) for _ in range(N)]
+        self._ptrs = (ctypes.c_void_p * N)(*[d._address for d in self._datas])
+        self.layout = OutLayout(m)
+        if out_size(m._address) != self.layout.size:
+            raise RuntimeError("ctrlgym: batch.c and OutLayout disagree on the row size")
+        self._out = np.zeros((N, self.layout.size))
+        self._save = np.zeros((N, save_size(m._address)))
+        self._work = np.zeros((N, 8 * m.nv))
+        self._diverged = np.zeros(N, np.uint8)
+        self._active = np.ones(N, np.uint8)
+        self._obs = np.zeros((N,) + env.observation_space.shape)
+        self._rngs: list = [None] * N
+        self._steps = np.zeros(N, np.int64)
+        self._max_steps = env._max_steps
+        self._needs_reset = np.zeros(N, bool)
+        self._was_reset = False
+        self._world_setup()
+
+    # --- hooks ---------------------------------------------------------------
+
+    def _world_setup(self) -> None:
+        pass
+
+    def _import_world(self, i: int) -> None:
+        pass
+
+    def _controls(self, actions):
+        raise NotImplementedError
+
+    def _observe_batch(self):
+        raise NotImplementedError
+
+    def _terminated_batch(self, obs, info) -> np.ndarray:
+        return np.zeros(self.num_envs, bool)
+
+    def _reward_terms_batch(self, obs, info, actions) -> dict:
+        raise NotImplementedError
+
+    def _is_success_batch(self, info) -> np.ndarray:
+        return np.zeros(self.num_envs, bool)
+
+    def _rows(self, name: str) -> np.ndarray:
+        """The gathered column block ``name`` of every world (a view)."""
+        return self._out[:, getattr(self.layout, name)]
+
+    # --- worlds --------------------------------------------------------------
+
+    @property
+    def single_env(self) -> gym.Env:
+        """The single env of the worlds' keywords (the template that resets
+        them; its ``data`` is one world's): what a policy is built for."""
+        return self._env
+
+    def world_data(self, i: int) -> mujoco.MjData:
+        """World i's ``MjData`` (read it; writing it bypasses the env)."""
+        return self._datas[i]
+
+    def _point_template(self, i: int) -> gym.Env:
+        env = self._env
+        if env.data is not self._datas[i]:
+            env.data = self._datas[i]
+            env._bind()
+        return env
+
+    def _reset_worlds(self, idx, seeds, options):
+        """Reset the worlds ``idx`` through the template env; returns their
+        (index, info) pairs and writes their observations into ``self._obs``."""
+        infos = []
+        for i in idx:
+            env = self._point_template(i)
+            if seeds[i] is not None:
+                obs, info = env.reset(seed=seeds[i], options=options)
+            else:
+                env._np_random = self._rngs[i]  # None: seeded from entropy, as gym.Env
+                obs, info = env.reset(options=options)
+            self._rngs[i] = env._np_random
+            self._obs[i] = obs
+            self._steps[i] = 0
+            self._import_world(i)
+            infos.append((i, info))
+        return infos
+
+    # --- the Gymnasium VectorEnv API --------------------------------------------
+
+    def reset(self, *, seed=None, options=None):
+        N = self.num_envs
+        if seed is None:
+            seeds = [None] * N
+        elif isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(N)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != N:
+                raise ValueError(f"{self.env_id}: seed must be an int or {N} seeds, got {seed!r}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            idx = range(N)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (N,) or mask.dtype != bool:
+                raise ValueError(
+                    f"{self.env_id}: reset_mask must be a boolean array of shape ({N},), "
+                    f"got {options.get('reset_mask', mask)!r}"
+                )
+            idx = np.flatnonzero(mask)
+        pairs = self._reset_worlds(idx, seeds, options)
+        self._needs_reset[list(idx)] = False
+        info = {}
+        for i, inf in pairs:
+            _put_info(info, inf, i, N)
+        return self._obs.copy(), info
+
+    def step(self, actions):
+        N = self.num_envs
+        a, frac = self._check_actions(actions)
+        mode = self.autoreset_mode
+        resetting = self._needs_reset.copy() if mode == AutoresetMode.NEXT_STEP else None
+        if mode == AutoresetMode.DISABLED and self._needs_reset.any():
+            raise RuntimeError(
+                f"{self.env_id}: worlds {np.flatnonzero(self._needs_reset).tolist()} ended their "
+                "episodes; with autoreset_mode='Disabled' reset them first "
+                "(reset(options={'reset_mask': mask}))"
+            )
+        stepped = np.ones(N, bool) if resetting is None else ~resetting
+        self._active[:] = stepped
+        u, xfrc = self._controls(a)
+        self._c_step(
+            self.model._address,
+            self._ptrs,
+            N,
+            self.num_threads,
+            self.n_substeps,
+            self.KIND,
+            u.ctypes.data,
+            u.shape[1],
+            None if xfrc is None else xfrc.ctypes.data,
+            self._xfrc_body,
+            self._params.ctypes.data,
+            self._site,
+            self._mdim,
+            self._geom,
+            float(self._env.max_qvel),
+            self._active.ctypes.data,
+            self._save.ctypes.data,
+            self._work.ctypes.data,
+            self._diverged.ctypes.data,
+            self._out.ctypes.data,
+        )
+        diverged = self._diverged.astype(bool)
+        obs, info = self._observe_batch()
+        terminated = self._terminated_batch(obs, info) | diverged
+        terms = self._reward_terms_batch(obs, info, a)
+        reward = np.zeros(N)
+        for k, v in terms.items():
+            info[f"reward_{k}"] = v
+            reward = reward + v
+        info["clipped_fraction"] = frac
+        info["diverged"] = diverged
+        self._steps += stepped
+        truncated = ~terminated & (self._steps >= self._max_steps)
+        done = (terminated | truncated) & stepped
+        terminated &= stepped
+        truncated &= stepped
+        masks = {k: stepped for k in info}
+        if done.any():
+            info["is_success"] = ~diverged & self._is_success_batch(info) & done
+            masks["is_success"] = done
+        self._obs[stepped] = obs[stepped]
+        if resetting is not None and resetting.any():
+            idx = np.flatnonzero(resetting)
+            reward[idx] = 0.0
+            self._merge_reset(info, masks, self._reset_worlds(idx, [None] * N, {}))
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            idx = np.flatnonzero(done)
+            final_obs = np.empty(N, object)
+            final_info = np.empty(N, object)
+            for i in idx:
+                final_obs[i] = self._obs[i].copy()
+                final_info[i] = {k: _row(v, i) for k, v in info.items() if masks[k][i]}
+            self._merge_reset(info, masks, self._reset_worlds(idx, [None] * N, {}))
+            info["final_obs"], info["final_info"] = final_obs, final_info
+            masks["final_obs"] = masks["final_info"] = done
+        for k, m in masks.items():
+            info["_" + k] = m
+        self._needs_reset = done if mode != AutoresetMode.SAME_STEP else np.zeros(N, bool)
+        return self._obs.copy(), reward, terminated, truncated, info
+
+    def _merge_reset(self, info, masks, pairs) -> None:
+        """Put the reset worlds' info in place of their step info."""
+        for k in list(masks):
+            masks[k] = masks[k].copy()
+        for i, inf in pairs:
+            for k in masks:
+                masks[k][i] = False
+            for k, v in inf.items():
+                if k not in info:
+                    info[k] = _empty_like(v, self.num_envs)
+                    masks[k] = np.zeros(self.num_envs, bool)
+                elif info[k].dtype == object or np.shape(v) != info[k].shape[1:]:
+                    info[k] = _as_object(info[k])
+                info[k][i] = v
+                masks[k][i] = True
+
+    def _check_actions(self, actions):
+        """(clipped actions (N, k), fraction clipped per world); refuses the
+        whole batch before anything is touched."""
+        space = self.single_action_space
+        N = self.num_envs
+        try:
+            raw = np.asarray(actions)
+            if raw.dtype.kind not in "iuf":
+                raise TypeError(f"dtype {raw.dtype}")
+            a = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ValueError(
+                f"{self.env_id}: actions {actions!r} are not an array of real numbers ({exc})"
+            ) from None
+        if a.shape != (N,) + space.shape:
+            raise ValueError(
+                f"{self.env_id}: actions must have shape {(N,) + space.shape}, got {a.shape}"
+            )
+        finite = np.isfinite(a).reshape(N, -1).all(axis=1)
+        if not finite.all():
+            bad = np.flatnonzero(~finite)
+            raise ValueError(
+                f"{self.env_id}: actions must be finite; worlds {bad.tolist()} have "
+                f"{a[bad].tolist()!r} (no world was stepped)"
+            )
+        clipped = np.clip(a, space.low, space.high)
+        size = int(np.prod(space.shape))
+        frac = np.count_nonzero((clipped != a).reshape(N, -1), axis=1) / size
+        return clipped, frac
+
+    # --- rendering, closing ----------------------------------------------------
+
+    def render(self):
+        """One frame per world (``render_mode="rgb_array"``), else None."""
+        if self.render_mode is None:
+            return self._env.render()
+        frames = []
+        for i in range(self.num_envs):
+            frames.append(self._point_template(i).render())
+        return tuple(frames)
+
+    def close_extras(self, **kwargs):
+        self._env.close()
+
+    def __getstate__(self):
+        raise TypeError(
+            f"{self.env_id}: a native vector env holds C pointers and cannot be pickled; "
+            "build it again with gym.make_vec"
+        )
+
+
+def _row(v, i):
+    x = v[i]
+    return x.copy() if isinstance(x, np.ndarray) else x.item() if hasattr(x, "item") else x
+
+
+def _empty_like(v, n: int) -> np.ndarray:
+    if isinstance(v, (bool, np.bool_)):
+        return np.zeros(n, bool)
+    if isinstance(v, (numbers.Real, np.number)):
+        return np.zeros(n, np.asarray(v).dtype)
+    if isinstance(v, np.ndarray) and v.dtype != object:
+        return np.zeros((n,) + v.shape, v.dtype)
+    return np.empty(n, object)
+
+
+def _as_object(a: np.ndarray) -> np.ndarray:
+    out = np.empty(a.shape[0], object)
+    for i in range(a.shape[0]):
+        out[i] = a[i]
+    return out
+
+
+def _put_info(info: dict, values: dict, i: int, n: int) -> None:
+    """Gymnasium's vector-info layout, one world at a time (resets)."""
+    for k, v in values.items():
+        if k not in info:
+            info[k] = _empty_like(v, n)
+            info["_" + k] = np.zeros(n, bool)
+        elif info[k].dtype != object and np.shape(v) != info[k].shape[1:]:
+            info[k] = _as_object(info[k])
+        info[k][i] = v
+        info["_" + k][i] = True

@@ -1,0 +1,88 @@
+"""``ctrlgym/FlexibleJointArm-v0`` as a native vector env (:mod:`.base`).
+
+The substeps of every world run in C: ``mj_step`` with the motor torque held
+(and, with Coulomb friction, the smoothed friction torque
+-c tanh(theta_dot / v_s) set before each physics step, as the single env does
+in Python). The observation, ``info`` and reward are the single env's
+(:class:`ctrlgym.envs.flexible_joint.FlexibleJointArmEnv`) computed over the
+batch with the same elementwise expressions; the squared norms are summed per
+row (the single env uses dot products of 1-2 entries, which round the same).
+Every entry is bit-identical to the single env's (tests/test_vector_envs.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..flexible_joint import FlexibleJointArmEnv
+from .base import KIND_COULOMB, KIND_PLAIN, BatchedEnv
+
+
+class FlexibleJointArmVectorEnv(BatchedEnv):
+    """N flexible-joint arms of one model; keywords as the single env, plus
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+
+    SINGLE = FlexibleJointArmEnv
+
+    def _world_setup(self) -> None:
+        env, N = self._env, self.num_envs
+        n = env.n
+        self.KIND = KIND_COULOMB if env._has_coulomb else KIND_PLAIN
+        self._params = np.concatenate(
+            [[env.coulomb_smoothing, n], env.coulomb_friction, env.theta_dofs.astype(float)]
+        )
+        self._theta, self._phi = env.theta_dofs, env.phi_dofs
+        self._ref = np.zeros((4, N, n))  # q_c, A, omega, phase per world
+        self._tau_m = np.zeros((N, n))
+
+    def _import_world(self, i: int) -> None:
+        for k, x in enumerate(self._env._ref):
+            self._ref[k, i] = x
+        self._tau_m[i] = self._env._tau_m
+
+    def _controls(self, actions):
+        self._tau_m[:] = actions
+        return actions, None
+
+    def reference(self, t: np.ndarray) -> np.ndarray:
+        """q_des and its first four time derivatives per world, shape (5, N, n)."""
+        q_c, A, w, ph = self._ref
+        arg = w * t[:, None] + ph
+        s, c = np.sin(arg), np.cos(arg)
+        return np.array([q_c + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c, A * w**4 * s])
+
+    def _observe_batch(self):
+        env, N = self._env, self.num_envs
+        qpos, qvel = self._rows("qpos"), self._rows("qvel")
+        t = self._rows("time")[:, 0].copy()
+        theta, phi = qpos[:, self._theta], qpos[:, self._phi]
+        q = theta + phi
+        theta_dot = qvel[:, self._theta]
+        q_dot = theta_dot + qvel[:, self._phi]
+        tau_j = -env.K * phi
+        ref = self.reference(t)
+        obs = np.concatenate(
+            [q, q_dot, theta, theta_dot, tau_j, ref.transpose(1, 0, 2).reshape(N, -1)], 1
+        )
+        err = q - ref[0]
+        energy = self._rows("energy")
+        info = {
+            "tracking_error": np.sqrt((err * err).sum(1)),
+            "tau_j": tau_j,
+            "deflection": theta - q,
+            "tau_m": self._tau_m.copy(),
+            "energy": energy[:, 0] + energy[:, 1],
+            "time": t,
+        }
+        self._err = err
+        return obs, info
+
+    def _reward_terms_batch(self, obs, info, tau_m) -> dict:
+        env, err = self._env, self._err
+        return {
+            "error": -env.w_error * (err * err).sum(1),
+            "torque": -env.w_torque * (tau_m * tau_m).sum(1),
+        }
+
+    def _is_success_batch(self, info) -> np.ndarray:
+        return info["tracking_error"] < 0.01

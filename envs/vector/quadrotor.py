@@ -1,0 +1,180 @@
+"""``ctrlgym/Quadrotor-v0`` as a native vector env (:mod:`.base`).
+
+The rotor thrusts are held over ``mj_step`` in C for every world, with the
+wind (constant plus gust) written into the body's ``xfrc_applied`` row for
+the action, as the single env does. The observation, ``info`` and reward are
+the single env's (:class:`ctrlgym.envs.quadrotor.QuadrotorEnv`) over the
+batch; the frame change to Lee's frame (P = diag(1, -1, -1)) is a sign flip
+per entry, and R comes from ``mju_quat2Mat`` of the free joint's quaternion
+as in the single env. The norms (``pos_error``, ``vel_error``,
+``omega_norm``) and the reward's squared norms are summed per row, and the
+time-varying references (helix, circle, figure 8) are evaluated on the
+array of the worlds' times with the single env's expressions; every entry is
+bit-identical to the single env's (tests/test_vector_envs.py).
+
+Not vectorised over worlds: the gust (``gust`` > 0) draws 3 normals per
+world and action from that world's generator (so that world i's draws are
+the single env's), and the minimum-snap reference is evaluated per world.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import quad_reference as refs
+from ..quadrotor import QuadrotorEnv
+from .base import KIND_PLAIN, BatchedEnv
+
+_S = np.array([1.0, -1.0, -1.0])  # P = diag(_S): MuJoCo (z up) <-> Lee's frame (e3 down)
+_S9 = np.outer(_S, _S).ravel()  # P R P entrywise
+
+
+class QuadrotorVectorEnv(BatchedEnv):
+    """N quadrotors of one model; keywords as the single env, plus
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+
+    SINGLE = QuadrotorEnv
+    KIND = KIND_PLAIN
+
+    def _world_setup(self) -> None:
+        env, N = self._env, self.num_envs
+        self._xfrc_body = env.body_id
+        self._geom = env.hull_id
+        self._thrust_cmd = np.zeros((N, 4))
+        self._gust = np.zeros((N, 3))
+        self._xfrc = np.zeros((N, 6))
+        self._refs = [None] * N
+        self._setpoint = np.zeros((N, 3))
+        self._psi = np.zeros(N)
+        self._a = float(env._wind._a)
+        self._gust_scale = env.gust * np.sqrt(1 - self._a * self._a)
+
+    def _import_world(self, i: int) -> None:
+        env = self._env
+        self._refs[i] = ref = env.reference
+        if isinstance(ref, refs.Setpoint):
+            self._setpoint[i], self._psi[i] = ref.p, ref.psi
+        self._gust[i] = env._wind.value
+        self._thrust_cmd[i] = env._thrust_cmd
+
+    def _controls(self, thrust):
+        env = self._env
+        self._thrust_cmd[:] = thrust
+        if env.gust > 0.0:
+            a, g = self._a, self._gust
+            for i in np.flatnonzero(self._active):
+                # exactly Wind.apply's update, from world i's own generator
+                g[i] = a * g[i] + env.gust * np.sqrt(1 - a * a) * self._rngs[i].normal(size=3)
+        self._xfrc[:, :3] = (env.wind + self._gust) * _S
+        return thrust, self._xfrc
+
+    def reference(self, t: np.ndarray):
+        """(p, v, a, j, s) each (N, 3) and yaw (N, 3) of every world at its time."""
+        task, N = self._env.task, self.num_envs
+        z = np.zeros((N, 3))
+        if task in ("hover", "recovery", "setpoint"):
+            yaw = np.zeros((N, 3))
+            yaw[:, 0] = self._psi
+            return (self._setpoint.copy(), z, z.copy(), z.copy(), z.copy()), yaw
+        if task == "minsnap":
+            vals = [r(ti) for r, ti in zip(self._refs, t)]
+            out = tuple(np.array([v[k] for v in vals]) for k in range(5))
+            yaw = np.array([self._refs[i].yaw(t[i]) for i in range(N)], dtype=float)
+            return out, yaw
+        return _time_reference(self._refs[0], t), _time_yaw(self._refs[0], t)
+
+    def _observe_batch(self):
+        qpos, qvel = self._rows("qpos"), self._rows("qvel")
+        t = self._rows("time")[:, 0].copy()
+        p, v = qpos[:, :3] * _S, qvel[:, :3] * _S
+        R = self._rows("rmat") * _S9
+        omega = qvel[:, 3:6] * _S
+        (p_des, v_des, a_des, j_des, s_des), yaw = self.reference(t)
+        e_x, e_v = p - p_des, v - v_des
+        obs = np.concatenate([e_x, e_v, R, omega, a_des, j_des, s_des, yaw], 1)
+        self._ex, self._ev, self._om = e_x, e_v, omega
+        info = {
+            "pos_error": np.sqrt((e_x * e_x).sum(1)),
+            "vel_error": np.sqrt((e_v * e_v).sum(1)),
+            "tilt": np.arccos(np.clip(R[:, 8], -1.0, 1.0)),
+            "omega_norm": np.sqrt((omega * omega).sum(1)),
+            "position": p,
+            "thrust": self._rows("actuator_force").copy(),
+            "thrust_cmd": self._thrust_cmd.copy(),
+            "time": t,
+        }
+        return obs, info
+
+    def _terminated_batch(self, obs, info) -> np.ndarray:
+        ground = self._rows("contact")[:, 0] != 0.0
+        out = np.abs(info["position"]).max(1) > self._env.box
+        info["ground_contact"], info["out_of_box"] = ground, out
+        return ground | out
+
+    def _reward_terms_batch(self, obs, info, thrust) -> dict:
+        env = self._env
+        w, h = env.weights, env.hover_thrust
+        e_x, e_v, om = self._ex, self._ev, self._om
+        up = obs[:, env.obs_slices["R"]][:, 8]
+        df = (thrust - h) / h
+        crashed = info["ground_contact"] | info["out_of_box"]
+        return {
+            "pos": -w["w_pos"] * (e_x * e_x).sum(1),
+            "vel": -w["w_vel"] * (e_v * e_v).sum(1),
+            "att": -w["w_att"] * (1.0 - up),
+            "rate": -w["w_rate"] * (om * om).sum(1),
+            "thrust": -w["w_thrust"] * (df * df).sum(1),
+            "crash": np.where(crashed, -env.crash_penalty, 0.0),
+        }
+
+    def _is_success_batch(self, info) -> np.ndarray:
+        return ~(info["ground_contact"] | info["out_of_box"]) & (info["pos_error"] < 0.05)
+
+
+def _time_yaw(ref, t: np.ndarray) -> np.ndarray:
+    """(psi, psi_dot, psi_ddot) of a closed-form reference per time, (len(t), 3)."""
+    while isinstance(ref, refs.Offset):
+        ref = ref.ref
+    yaw = np.zeros((len(t), 3))
+    if isinstance(ref, refs.Helix):
+        yaw[:, 0], yaw[:, 1] = np.pi * t, np.pi
+    elif not isinstance(ref, (refs.Circle, refs.Figure8)):
+        raise TypeError(f"no array form of the reference {type(ref).__name__}")
+    return yaw
+
+
+def _time_reference(ref, t: np.ndarray):
+    """The closed-form references of :mod:`ctrlgym.envs.quad_reference` on an
+    array of times: (p, v, a, j, s), each (len(t), 3)."""
+    N = len(t)
+    zero = np.zeros(N)
+    if isinstance(ref, refs.Offset):
+        p, *rest = _time_reference(ref.ref, t)
+        return (p + ref.offset, *rest)
+    if isinstance(ref, refs.Helix):
+        w = np.pi
+        s, c = np.sin(w * t), np.cos(w * t)
+        return (
+            np.stack([0.4 * t, 0.4 * s, 0.6 * c], 1),
+            np.stack([np.full(N, 0.4), 0.4 * w * c, -0.6 * w * s], 1),
+            np.stack([zero, -0.4 * w**2 * s, -0.6 * w**2 * c], 1),
+            np.stack([zero, -0.4 * w**3 * c, 0.6 * w**3 * s], 1),
+            np.stack([zero, 0.4 * w**4 * s, 0.6 * w**4 * c], 1),
+        )
+    if isinstance(ref, refs.Circle):
+        r, w = ref.r, ref.w
+        s, c = np.sin(w * t), np.cos(w * t)
+        out = [ref.c + r * np.stack([c, s, zero], 1)]
+        for k in range(1, 5):
+            ck, sk = np.cos(w * t + k * np.pi / 2), np.sin(w * t + k * np.pi / 2)
+            out.append(r * w**k * np.stack([ck, sk, zero], 1))
+        return tuple(out)
+    if isinstance(ref, refs.Figure8):
+        a, w = ref.a, ref.w
+        out = []
+        for k in range(5):
+            x = a * w**k * np.sin(w * t + k * np.pi / 2)
+            y = 0.5 * a * (2 * w) ** k * np.sin(2 * w * t + k * np.pi / 2)
+            out.append(np.stack([x, y, zero], 1) + (ref.c if k == 0 else 0.0))
+        return tuple(out)
+    raise TypeError(f"no array form of the reference {type(ref).__name__}")

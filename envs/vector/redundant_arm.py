@@ -1,0 +1,144 @@
+"""``ctrlgym/RedundantArm-v0`` as a native vector env (:mod:`.base`).
+
+The built-in task-space controller runs inside the substep loop of every
+world in C (``csrc/arm_loop.c``, the loop of ``backend="compiled"``; docs/
+theory.md (14), (17)), whatever the single env's ``backend``: world i is
+bit-identical to the single env with ``backend="compiled"`` except for the
+reductions named below, and agrees with the numpy backend (the reference
+implementation) to the rounding of the control law, as the two single-env
+backends do (tests/test_vector_envs.py). The null-space coordinates of the
+observation are :func:`ctrlgym.envs.dynamics.null_coordinates_batch` over
+the worlds; the norms, energies, x_dot, n_dot and the reward's squared
+norms are computed as stacked products (another summation order than the
+single env's dot products: at most 1e-12 relative).
+
+``task_stack`` and ``push`` have no C loop: with either, the worlds are
+stepped one after the other through the single env's numpy path (on their
+own ``MjData``), which is correct and as slow as N single envs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import dynamics
+from ..redundant_arm import RedundantArmEnv
+from .base import KIND_ARM, BatchedEnv, _put_info
+
+
+class RedundantArmVectorEnv(BatchedEnv):
+    """N redundant arms of one model; keywords as the single env, plus
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+
+    SINGLE = RedundantArmEnv
+    KIND = KIND_ARM
+
+    def _world_setup(self) -> None:
+        env, N = self._env, self.num_envs
+        self.native = env.task_stack is None and env.push is None
+        self._site, self._mdim = env.site_id, env.m
+        self._params = env._loop_params.copy()
+        self._tau_null = np.zeros((N, env.n))
+        self._sigmas = [None] * N  # the stack controller's last Phi_i eigenvalues
+
+    def _import_world(self, i: int) -> None:
+        self._tau_null[i] = self._env._tau_null
+        if self._env._stack_ctrl is not None:
+            self._sigmas[i] = self._env._stack_ctrl.sigmas
+
+    def _controls(self, tau_null):
+        self._tau_null[:] = tau_null
+        return self._tau_null, None
+
+    def step(self, actions):
+        if self.native:
+            return super().step(actions)
+        return self._step_worlds(actions)
+
+    def _observe_batch(self):
+        env, N, n, m = self._env, self.num_envs, self._env.n, self._env.m
+        qpos, qvel = self._rows("qpos"), self._rows("qvel")
+        M = self._rows("M").reshape(N, n, n)
+        J = self._rows("jac").reshape(N, 3, n)[:, :m]
+        _, Z_bar, Lambda_n = dynamics.null_coordinates_batch(J, M)
+        n_dot = (Z_bar @ qvel[:, :, None])[:, :, 0]
+        err = self._rows("site_xpos")[:, :m] - env.target[:m]
+        x_dot = (J @ qvel[:, :, None])[:, :, 0]
+        obs = np.concatenate([dynamics.wrap_angle(qpos), qvel, err, x_dot, n_dot], 1)
+        if m == 1:
+            w = np.sqrt((J[:, 0] * J[:, 0]).sum(1))
+        else:
+            w = np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, 1, 2)), 0.0))
+        Mq = (M @ qvel[:, :, None])[:, :, 0]
+        info = {
+            "task_error": np.sqrt((err * err).sum(1)),
+            "null_energy": 0.5 * (n_dot * (Lambda_n @ n_dot[:, :, None])[:, :, 0]).sum(1),
+            "null_speed": np.sqrt((n_dot * n_dot).sum(1)),
+            "joint_speed": np.sqrt((qvel * qvel).sum(1)),
+            "kinetic_energy": 0.5 * (qvel * Mq).sum(1),
+            "joint_torque": self._rows("qfrc_applied").copy(),
+            "tau_null": self._tau_null.copy(),
+            "manipulability": w,
+            "time": self._rows("time")[:, 0].copy(),
+        }
+        return obs, info
+
+    def _reward_terms_batch(self, obs, info, tau_null) -> dict:
+        env = self._env
+        if env.objective == "null_energy":
+            objective = -info["null_energy"]
+        elif env.objective == "posture":
+            e = dynamics.wrap_angle(self._rows("qpos") - env.posture)
+            objective = -0.5 * (e * e).sum(1)
+        else:
+            objective = info["manipulability"]
+        return {
+            env.objective: env.w_objective * objective,
+            "torque": -env.w_torque * (tau_null * tau_null).sum(1),
+        }
+
+    def _is_success_batch(self, info) -> np.ndarray:
+        return (info["joint_speed"] < 0.05) & (info["task_error"] < 1e-3)
+
+    # --- task_stack / push: world by world through the single env ----------------
+
+    def _step_worlds(self, actions):
+        """One step of every world through the template single env's own
+        ``step`` (the numpy path), with the same autoreset rules."""
+        from gymnasium.vector import AutoresetMode
+
+        N, mode = self.num_envs, self.autoreset_mode
+        a, _ = self._check_actions(actions)  # refuse the whole batch first
+        if mode == AutoresetMode.DISABLED and self._needs_reset.any():
+            raise RuntimeError(
+                f"{self.env_id}: worlds {np.flatnonzero(self._needs_reset).tolist()} ended their "
+                "episodes; reset them first (reset(options={'reset_mask': mask}))"
+            )
+        rewards, term, trunc = np.zeros(N), np.zeros(N, bool), np.zeros(N, bool)
+        info: dict = {}
+        for i in range(N):
+            if mode == AutoresetMode.NEXT_STEP and self._needs_reset[i]:
+                ((_, inf),) = self._reset_worlds([i], [None] * N, {})
+                _put_info(info, inf, i, N)
+                continue
+            env = self._point_template(i)
+            env._np_random = self._rngs[i]
+            env._steps = int(self._steps[i])
+            env._tau_null[:] = self._tau_null[i]
+            if env._stack_ctrl is not None:
+                env._stack_ctrl.sigmas = self._sigmas[i]
+            obs, r, te, tr, inf = env.step(actions[i])
+            self._steps[i] = env._steps
+            self._tau_null[i] = env._tau_null
+            if env._stack_ctrl is not None:
+                self._sigmas[i] = env._stack_ctrl.sigmas
+            rewards[i], term[i], trunc[i] = r, te, tr
+            self._obs[i] = obs
+            if mode == AutoresetMode.SAME_STEP and (te or tr):
+                final = dict(final_obs=obs.copy(), final_info=inf)
+                ((_, inf),) = self._reset_worlds([i], [None] * N, {})
+                _put_info(info, final, i, N)
+            _put_info(info, inf, i, N)
+        done = term | trunc
+        self._needs_reset = done if mode != AutoresetMode.SAME_STEP else np.zeros(N, bool)
+        return self._obs.copy(), rewards, term, trunc, info

@@ -1,0 +1,305 @@
+"""The native vector envs (``ctrlgym.envs.vector``) against the single envs.
+
+World i of ``gym.make_vec(ID, N, vectorization_mode="vector_entry_point",
+**kw)`` after ``reset(seed=s)`` must be the single env ``gym.make(ID, **kw)``
+after ``reset(seed=s + i)``, driven by the same actions: observations,
+rewards, termination, truncation and every ``info`` entry, through
+autoresets (both modes), clipping and every variant of the single env.
+
+Tolerances: the flexible-joint arm and the quadrotor are bit-identical
+(measured: the batch runs the same MuJoCo calls and the same elementwise
+numpy expressions, and the per-row sums of 2-4 squares happen to round like
+the single env's dot products). The arm's batch computes its null-space
+coordinates and energies as stacked matrix products: entries that involve
+a product of the mass matrix (``kinetic_energy``, ``null_energy`` and the
+null-energy reward term) differ from the single env's by at most 1e-12
+relative; its physics, observation and the other entries are bit-identical
+to the single env's ``backend="compiled"`` (same C control law), and to
+the numpy backend within the tolerance the two single-env backends agree to.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ctrlgym.envs import registration
+from ctrlgym.envs.registration import ARM_ID, FJR_ID, QUAD_ID, env_class
+
+N = 3
+#: info keys whose batch value is a stacked product (the arm's, relative)
+REDUCED = {"kinetic_energy": 1e-12, "null_energy": 1e-12, "reward_null_energy": 1e-12}
+
+
+def _cases():
+    """Every variant of every env in both autoreset modes; the default
+    variants in NextStep mode are the fast tier, the rest are slow."""
+    for env_id in registration.ENV_IDS:
+        cls = env_class(env_id)
+        for name, kw in cls.VARIANTS.items():
+            for mode in ("NextStep", "SameStep"):
+                fast = name == "default" and mode == "NextStep"
+                yield pytest.param(
+                    env_id,
+                    dict(kw),
+                    mode,
+                    id=f"{env_id.split('/')[1]}-{name}-{mode}",
+                    marks=() if fast else pytest.mark.slow,
+                )
+
+
+def _check_info(bv: dict, i: int, single: dict, where: str, tolerances: dict) -> None:
+    for k, v in single.items():
+        assert bv.get("_" + k) is not None and bv["_" + k][i], f"{where}: info[{k!r}] missing"
+        got = bv[k][i]
+        if np.array_equal(np.asarray(got), np.asarray(v)):
+            continue
+        tol = tolerances.get(k)
+        assert tol is not None, f"{where}: info[{k!r}] {got!r} != single {v!r}"
+        np.testing.assert_allclose(got, v, rtol=tol, atol=tol, err_msg=f"{where}: {k}")
+
+
+def _drive(env_id, kw, mode, steps, seed=11, compare_kw=None, tolerances=REDUCED):
+    """Step a batch and N single envs with the same random actions (20 %
+    beyond the Box, so clipping happens); returns the number of autoresets."""
+    vec = gym.make_vec(
+        env_id, N, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw
+    )
+    singles = [gym.make(env_id, **(compare_kw or kw)).unwrapped for _ in range(N)]
+    obs, info = vec.reset(seed=seed)
+    for i, s in enumerate(singles):
+        so, sinfo = s.reset(seed=seed + i)
+        np.testing.assert_array_equal(obs[i], so)
+        _check_info(info, i, sinfo, "reset", tolerances)
+    space = singles[0].action_space
+    rng = np.random.default_rng(seed)
+    pending = [False] * N
+    resets = 0
+    for t in range(steps):
+        lo, hi = space.low, space.high
+        a = rng.uniform(lo - 0.2 * (hi - lo), hi + 0.2 * (hi - lo), (N,) + space.shape)
+        obs, rew, term, trunc, info = vec.step(a)
+        for i, s in enumerate(singles):
+            where = f"{env_id} {kw} {mode} step {t} world {i}"
+            if pending[i]:  # NextStep: this step resets world i
+                so, sinfo = s.reset()
+                sr, ste, stu = 0.0, False, False
+                pending[i] = False
+            else:
+                so, sr, ste, stu, sinfo = s.step(a[i])
+            assert (term[i], trunc[i]) == (ste, stu), where
+            if ste or stu:
+                resets += 1
+                if mode == "SameStep":
+                    assert info["_final_obs"][i]
+                    np.testing.assert_array_equal(info["final_obs"][i], so, err_msg=where)
+                    _check_info({**_masked(info["final_info"][i])}, 0, sinfo, where, tolerances)
+                    so, sinfo = s.reset()
+                else:
+                    pending[i] = True
+            np.testing.assert_array_equal(obs[i], so, err_msg=where)
+            if env_id == ARM_ID:  # its null-energy term is a stacked product
+                np.testing.assert_allclose(rew[i], sr, rtol=1e-12, atol=1e-12, err_msg=where)
+            else:
+                assert rew[i] == sr, where
+            _check_info(info, i, sinfo, where, tolerances)
+    vec.close()
+    return resets
+
+
+def _masked(single_info: dict) -> dict:
+    """A single world's info dict in the vector layout (one world)."""
+    out = {}
+    for k, v in single_info.items():
+        out[k] = [v]
+        out["_" + k] = [True]
+    return out
+
+
+@pytest.mark.parametrize("env_id,kw,mode", list(_cases()))
+def test_world_i_is_the_single_env_with_seed_plus_i(env_id, kw, mode):
+    # short episodes, so that every world ends and autoresets several times
+    kw = dict(kw, episode_seconds=0.25)
+    compare = None
+    if env_id == ARM_ID and "task_stack" not in kw and "push" not in kw:
+        compare = dict(kw, backend="compiled")  # the batch's control law is the C one
+    resets = _drive(env_id, kw, mode, steps=70, compare_kw=compare)
+    assert resets >= 2 * N
+
+
+def test_the_arm_batch_agrees_with_the_numpy_backend():
+    # the batch always runs the C law; the numpy backend is the reference
+    kw = {"n_links": 3, "task": "xy", "x_target": 1.0, "y_target": 0.5, "link_lengths": 1.0}
+    vec = gym.make_vec(ARM_ID, N, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make(ARM_ID, **kw).unwrapped for _ in range(N)]
+    obs, _ = vec.reset(seed=3)
+    for i, s in enumerate(singles):
+        np.testing.assert_array_equal(obs[i], s.reset(seed=3 + i)[0])
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        a = rng.uniform(-10, 10, (N, 3))
+        obs, *_ = vec.step(a)
+        for i, s in enumerate(singles):
+            np.testing.assert_allclose(obs[i], s.step(a[i])[0], rtol=1e-9, atol=1e-9)
+
+
+def test_make_vec_uses_the_native_batch_by_default_and_sync_on_request():
+    vec = gym.make_vec(FJR_ID, 2)
+    assert type(vec.unwrapped).__name__ == "FlexibleJointArmVectorEnv"
+    assert vec.observation_space.shape == (2,) + vec.single_observation_space.shape
+    assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    sync = gym.make_vec(FJR_ID, 2, vectorization_mode="sync")
+    assert isinstance(sync, gym.vector.SyncVectorEnv)
+    vec.close()
+    sync.close()
+
+
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        (np.zeros((N, 3)), "shape"),
+        (np.zeros(N * 2), "shape"),
+        ([["a", "b"]] * N, "real numbers"),
+        (np.array([[0.0, 0.0], [np.nan, 0.0], [0.0, np.inf]]), r"worlds \[1, 2\]"),
+    ],
+)
+def test_a_refused_action_batch_touches_no_world(bad, match):
+    vec = gym.make_vec(FJR_ID, N, vectorization_mode="vector_entry_point").unwrapped
+    vec.reset(seed=0)
+    vec.step(np.ones((N, 2)))
+    before = [(d.time, d.qpos.copy(), d.qvel.copy(), d.ctrl.copy()) for d in vec._datas]
+    with pytest.raises(ValueError, match=match):
+        vec.step(bad)
+    for (t, qpos, qvel, ctrl), d in zip(before, vec._datas):
+        assert d.time == t
+        np.testing.assert_array_equal(d.qpos, qpos)
+        np.testing.assert_array_equal(d.qvel, qvel)
+        np.testing.assert_array_equal(d.ctrl, ctrl)
+
+
+def test_clipped_fraction_per_world():
+    vec = gym.make_vec(FJR_ID, N, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    a = np.array([[0.0, 0.0], [60.0, 0.0], [-99.0, 70.0]])  # tau_max 50
+    _, _, _, _, info = vec.step(a)
+    np.testing.assert_array_equal(info["clipped_fraction"], [0.0, 0.5, 1.0])
+    np.testing.assert_array_equal(info["tau_m"], np.clip(a, -50, 50))
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_divergence_of_one_world_undoes_and_resets_only_that_world(mode):
+    # max_qvel so low that a full-torque step (only world 1's) exceeds it
+    kw = {"max_qvel": 3.0}
+    vec = gym.make_vec(
+        FJR_ID, N, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw
+    ).unwrapped
+    single = gym.make(FJR_ID, **kw).unwrapped
+    obs, _ = vec.reset(seed=4)
+    s_obs, _ = single.reset(seed=5)  # world 1
+    before = [(d.time, d.qpos.copy(), d.qvel.copy()) for d in vec._datas]
+    a = np.zeros((N, 2))
+    a[1] = 50.0
+    obs2, rew, term, trunc, info = vec.step(a)
+    s_obs2, s_rew, s_term, _, s_info = single.step(a[1])
+    assert s_term and s_info["diverged"]
+    np.testing.assert_array_equal(term, [False, True, False])
+    assert rew[1] == s_rew
+    # SameStep: world 1's step info is its final_info (the info is the reset's)
+    last = info if mode == "NextStep" else info["final_info"][1]
+    assert last["diverged"][1] if mode == "NextStep" else last["diverged"]
+    assert not (last["is_success"][1] if mode == "NextStep" else last["is_success"])
+    assert not info["diverged"][0] and not info["diverged"][2]
+    for i in (0, 2):  # stepped normally
+        assert vec._datas[i].time > before[i][0]
+    d1 = vec._datas[1]
+    if mode == "NextStep":  # undone: back to the state before the step
+        assert d1.time == before[1][0]
+        np.testing.assert_array_equal(d1.qpos, before[1][1])
+        np.testing.assert_array_equal(obs2[1], s_obs2)
+        np.testing.assert_array_equal(s_obs2, s_obs)
+        obs3, rew3, term3, _, _ = vec.step(np.zeros((N, 2)))
+        assert rew3[1] == 0.0 and not term3[1]  # the reset step
+        assert d1.time == 0.0
+    else:  # undone, then reset in the same step
+        np.testing.assert_array_equal(info["final_obs"][1], s_obs2)
+        assert info["final_info"][1]["diverged"] and d1.time == 0.0
+        assert not info["_final_obs"][0] and not info["_final_obs"][2]
+
+
+def test_disabled_autoreset_needs_a_masked_reset():
+    kw = {"episode_seconds": 0.02}  # two steps
+    vec = gym.make_vec(
+        FJR_ID, N, vectorization_mode="vector_entry_point", autoreset_mode="Disabled", **kw
+    )
+    vec.reset(seed=0)
+    vec.step(np.zeros((N, 2)))
+    _, _, _, trunc, _ = vec.step(np.zeros((N, 2)))
+    assert trunc.all()
+    with pytest.raises(RuntimeError, match="reset_mask"):
+        vec.step(np.zeros((N, 2)))
+    mask = np.array([True, False, True])
+    obs, info = vec.reset(options={"reset_mask": mask})
+    np.testing.assert_array_equal(info["_tau_m"], mask)
+    with pytest.raises(RuntimeError, match=r"worlds \[1\]"):
+        vec.step(np.zeros((N, 2)))
+    vec.reset(options={"reset_mask": ~mask})
+    vec.step(np.zeros((N, 2)))
+
+
+def test_a_list_of_seeds_gives_one_per_world_and_none_continues_each_generator():
+    vec = gym.make_vec(QUAD_ID, N, vectorization_mode="vector_entry_point")
+    single = gym.make(QUAD_ID).unwrapped
+    obs, _ = vec.reset(seed=[5, 9, 2])
+    np.testing.assert_array_equal(obs[1], single.reset(seed=9)[0])
+    obs, _ = vec.reset()  # continues world 1's generator, as the single env's
+    np.testing.assert_array_equal(obs[1], single.reset()[0])
+
+
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        ({"num_envs": 0}, "num_envs"),
+        ({"num_envs": True}, "num_envs"),
+        ({"num_threads": 0}, "num_threads"),
+        ({"autoreset_mode": "Sometimes"}, "autoreset_mode"),
+        ({"render_mode": "human"}, "rgb_array"),
+        ({"tau_max": -1.0}, "tau_max"),
+    ],
+)
+def test_bad_vector_keywords_are_refused_naming_them(kw, match):
+    kw = {"num_envs": 2, **kw}
+    n = kw.pop("num_envs")
+    with pytest.raises(ValueError, match=match):
+        gym.make_vec(FJR_ID, n, vectorization_mode="vector_entry_point", **kw)
+
+
+def test_threads_give_the_same_worlds():
+    kw = {"episode_seconds": 0.2}
+    a = np.random.default_rng(1).uniform(0, 20, (40, 8, 4))
+    runs = []
+    for threads in (1, 2):
+        vec = gym.make_vec(
+            QUAD_ID, 8, vectorization_mode="vector_entry_point", num_threads=threads, **kw
+        )
+        out = [vec.reset(seed=0)[0]]
+        for x in a:
+            out.append(vec.step(x)[0])
+        runs.append(np.array(out))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_rgb_array_renders_one_frame_per_world():
+    vec = gym.make_vec(
+        FJR_ID,
+        2,
+        vectorization_mode="vector_entry_point",
+        render_mode="rgb_array",
+        width=64,
+        height=48,
+    )
+    vec.reset(seed=0)
+    frames = vec.render()
+    assert len(frames) == 2 and frames[0].shape == (48, 64, 3)
+    assert not np.array_equal(frames[0], frames[1])  # two worlds, two random starts
+    vec.close()
