@@ -117,4 +117,3 @@ def format_bench_vec(r: dict) -> str:
                 f"| {env_id} | {e['raw']:.0f} | {n} | {t} | {rate:.0f} | {rate / e['raw']:.2f} |"
             )
     return "\n".join(lines)
-
