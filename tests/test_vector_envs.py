@@ -303,3 +303,20 @@ def test_rgb_array_renders_one_frame_per_world():
     assert len(frames) == 2 and frames[0].shape == (48, 64, 3)
     assert not np.array_equal(frames[0], frames[1])  # two worlds, two random starts
     vec.close()
+
+
+def test_gymnasiums_vector_wrappers_work_on_the_batch():
+    from gymnasium.wrappers.vector import NormalizeObservation, RecordEpisodeStatistics
+
+    kw = {"episode_seconds": 0.05}  # 5 steps
+    vec = RecordEpisodeStatistics(
+        NormalizeObservation(gym.make_vec(FJR_ID, N, vectorization_mode="vector_entry_point", **kw))
+    )
+    vec.reset(seed=0)
+    total = np.zeros(N)
+    for _ in range(5):
+        _, rew, term, trunc, info = vec.step(np.full((N, 2), 3.0))
+        total += rew
+    assert trunc.all() and "episode" in info
+    np.testing.assert_allclose(info["episode"]["r"], total, rtol=1e-6)
+    np.testing.assert_array_equal(info["episode"]["l"], [5] * N)

@@ -176,17 +176,52 @@ class BatchedEnv(gym.vector.VectorEnv):
         self._diverged = np.zeros(N, np.uint8)
         self._active = np.ones(N, np.uint8)
         self._obs = np.zeros((N,) + env.observation_space.shape)
+        self._action_shape = (N,) + env.action_space.shape
         self._rngs: list = [None] * N
         self._steps = np.zeros(N, np.int64)
         self._max_steps = env._max_steps
         self._needs_reset = np.zeros(N, bool)
-        self._was_reset = False
+        self._all = np.ones(N, bool)
+        self._all.flags.writeable = False  # shared by the masks of a step
         self._world_setup()
+        # the C call's arguments: every buffer is persistent, so they are fixed
+        self._u = np.zeros((N, self._n_input()))
+        self._xfrc_in = np.zeros((N, 6))
+        self._params = np.ascontiguousarray(self._params, dtype=np.float64)
+        self._c_args = (
+            m._address,
+            self._ptrs,
+            N,
+            self.num_threads,
+            self.n_substeps,
+            self.KIND,
+            self._u.ctypes.data,
+            self._u.shape[1],
+            self._xfrc_in.ctypes.data if self._uses_xfrc else None,
+            self._xfrc_body,
+            self._params.ctypes.data,
+            self._site,
+            self._mdim,
+            self._geom,
+            float(env.max_qvel),
+            self._active.ctypes.data,
+            self._save.ctypes.data,
+            self._work.ctypes.data,
+            self._diverged.ctypes.data,
+            self._out.ctypes.data,
+        )
 
     # --- hooks ---------------------------------------------------------------
 
+    #: whether ``_controls`` returns an ``xfrc_applied`` row per world
+    _uses_xfrc = False
+
     def _world_setup(self) -> None:
         pass
+
+    def _n_input(self) -> int:
+        """Entries of one world's input row (ctrl, or tau_null for the arm)."""
+        return self.model.nu
 
     def _import_world(self, i: int) -> None:
         pass
@@ -289,32 +324,14 @@ class BatchedEnv(gym.vector.VectorEnv):
                 "episodes; with autoreset_mode='Disabled' reset them first "
                 "(reset(options={'reset_mask': mask}))"
             )
-        stepped = np.ones(N, bool) if resetting is None else ~resetting
+        stepped = self._all if resetting is None or not resetting.any() else ~resetting
         self._active[:] = stepped
         u, xfrc = self._controls(a)
-        self._c_step(
-            self.model._address,
-            self._ptrs,
-            N,
-            self.num_threads,
-            self.n_substeps,
-            self.KIND,
-            u.ctypes.data,
-            u.shape[1],
-            None if xfrc is None else xfrc.ctypes.data,
-            self._xfrc_body,
-            self._params.ctypes.data,
-            self._site,
-            self._mdim,
-            self._geom,
-            float(self._env.max_qvel),
-            self._active.ctypes.data,
-            self._save.ctypes.data,
-            self._work.ctypes.data,
-            self._diverged.ctypes.data,
-            self._out.ctypes.data,
-        )
-        diverged = self._diverged.astype(bool)
+        np.copyto(self._u, u)
+        if xfrc is not None:
+            np.copyto(self._xfrc_in, xfrc)
+        self._c_step(*self._c_args)
+        diverged = self._diverged.view(bool).copy()
         obs, info = self._observe_batch()
         terminated = self._terminated_batch(obs, info) | diverged
         terms = self._reward_terms_batch(obs, info, a)
@@ -333,7 +350,10 @@ class BatchedEnv(gym.vector.VectorEnv):
         if done.any():
             info["is_success"] = ~diverged & self._is_success_batch(info) & done
             masks["is_success"] = done
-        self._obs[stepped] = obs[stepped]
+        if stepped is self._all:
+            self._obs[:] = obs
+        else:
+            self._obs[stepped] = obs[stepped]
         if resetting is not None and resetting.any():
             idx = np.flatnonzero(resetting)
             reward[idx] = 0.0
@@ -350,7 +370,8 @@ class BatchedEnv(gym.vector.VectorEnv):
             masks["final_obs"] = masks["final_info"] = done
         for k, m in masks.items():
             info["_" + k] = m
-        self._needs_reset = done if mode != AutoresetMode.SAME_STEP else np.zeros(N, bool)
+        if mode != AutoresetMode.SAME_STEP:
+            self._needs_reset = done
         return self._obs.copy(), reward, terminated, truncated, info
 
     def _merge_reset(self, info, masks, pairs) -> None:
@@ -374,30 +395,39 @@ class BatchedEnv(gym.vector.VectorEnv):
         whole batch before anything is touched."""
         space = self.single_action_space
         N = self.num_envs
-        try:
-            raw = np.asarray(actions)
-            if raw.dtype.kind not in "iuf":
-                raise TypeError(f"dtype {raw.dtype}")
-            a = np.asarray(raw, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ValueError(
-                f"{self.env_id}: actions {actions!r} are not an array of real numbers ({exc})"
-            ) from None
-        if a.shape != (N,) + space.shape:
-            raise ValueError(
-                f"{self.env_id}: actions must have shape {(N,) + space.shape}, got {a.shape}"
-            )
-        finite = np.isfinite(a).reshape(N, -1).all(axis=1)
-        if not finite.all():
+        if (
+            type(actions) is np.ndarray
+            and actions.dtype == np.float64
+            and actions.shape == self._action_shape
+        ):
+            a = actions  # the common case: no conversion
+        else:
+            try:
+                raw = np.asarray(actions)
+                if raw.dtype.kind not in "iuf":
+                    raise TypeError(f"dtype {raw.dtype}")
+                a = np.asarray(raw, dtype=np.float64)
+            except (TypeError, ValueError, OverflowError) as exc:
+                raise ValueError(
+                    f"{self.env_id}: actions {actions!r} are not an array of real numbers ({exc})"
+                ) from None
+            if a.shape != self._action_shape:
+                raise ValueError(
+                    f"{self.env_id}: actions must have shape {self._action_shape}, got {a.shape}"
+                )
+        if not np.isfinite(a).all():
+            finite = np.isfinite(a).reshape(N, -1).all(axis=1)
             bad = np.flatnonzero(~finite)
             raise ValueError(
                 f"{self.env_id}: actions must be finite; worlds {bad.tolist()} have "
                 f"{a[bad].tolist()!r} (no world was stepped)"
             )
-        clipped = np.clip(a, space.low, space.high)
+        clipped = np.minimum(np.maximum(a, space.low), space.high)
+        changed = clipped != a
+        if not changed.any():
+            return clipped, np.zeros(N)
         size = int(np.prod(space.shape))
-        frac = np.count_nonzero((clipped != a).reshape(N, -1), axis=1) / size
-        return clipped, frac
+        return clipped, np.count_nonzero(changed.reshape(N, -1), axis=1) / size
 
     # --- rendering, closing ----------------------------------------------------
 

@@ -35,6 +35,7 @@ class QuadrotorVectorEnv(BatchedEnv):
 
     SINGLE = QuadrotorEnv
     KIND = KIND_PLAIN
+    _uses_xfrc = True
 
     def _world_setup(self) -> None:
         env, N = self._env, self.num_envs

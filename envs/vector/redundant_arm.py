@@ -41,6 +41,9 @@ class RedundantArmVectorEnv(BatchedEnv):
         self._tau_null = np.zeros((N, env.n))
         self._sigmas = [None] * N  # the stack controller's last Phi_i eigenvalues
 
+    def _n_input(self) -> int:
+        return self.model.nv  # tau_null
+
     def _import_world(self, i: int) -> None:
         self._tau_null[i] = self._env._tau_null
         if self._env._stack_ctrl is not None:
