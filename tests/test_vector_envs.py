@@ -320,3 +320,32 @@ def test_gymnasiums_vector_wrappers_work_on_the_batch():
     assert trunc.all() and "episode" in info
     np.testing.assert_allclose(info["episode"]["r"], total, rtol=1e-6)
     np.testing.assert_array_equal(info["episode"]["l"], [5] * N)
+
+
+@pytest.mark.parametrize("env_id", list(registration.ENV_IDS))
+def test_the_reference_policy_drives_the_batch_as_it_drives_each_world(env_id):
+    from ctrlgym import controllers
+
+    kw = {"episode_seconds": 0.3}
+    vec = gym.make_vec(env_id, N, vectorization_mode="vector_entry_point", **kw)
+    single_kw = dict(kw, backend="compiled") if env_id == ARM_ID else kw
+    name = controllers.default_name(env_id)
+    policy = controllers.make(name, vec)
+    obs, _ = vec.reset(seed=2)
+    returns = np.zeros(N)
+    state, start = None, np.ones(N, bool)
+    for _ in range(30):
+        action, state = policy.predict(obs, state, episode_start=start)
+        obs, rew, term, trunc, _ = vec.step(action)
+        returns += rew
+        start = term | trunc
+    for i in range(N):
+        env = gym.make(env_id, **single_kw).unwrapped
+        p = controllers.make(name, env)
+        o, _ = env.reset(seed=2 + i)
+        total, st = 0.0, None
+        for _ in range(30):
+            a, st = p.predict(o, st)
+            o, r, *_ = env.step(a)
+            total += r
+        np.testing.assert_allclose(returns[i], total, rtol=1e-12, atol=0)
