@@ -57,7 +57,9 @@ What this class does the same way for every env:
 from __future__ import annotations
 
 import dataclasses
+import math
 import numbers
+import operator
 import os
 import sys
 import textwrap
@@ -228,6 +230,24 @@ COMMON_OPTIONS = (
 )
 
 
+def dot(x, y) -> float:
+    """x . y of two sequences of Python floats, the products added in order
+    from 0.0: bit for bit numpy's ``float(x @ y)`` of the float64 vectors at
+    the sizes of these envs (numpy adds BLAS's ddot to 0.0; OpenBLAS's ddot
+    below 32 entries adds the products in order, without FMA: checked on
+    random vectors of 1 to 12 entries). An explicit loop, not ``sum()``,
+    which compensates its rounding from Python 3.12 on."""
+    s = 0.0
+    for a, b in zip(x, y):
+        s += a * b
+    return s
+
+
+_F64 = np.dtype(np.float64)
+#: term name -> "reward_<term>" (the info keys of the reward terms)
+_REWARD_KEYS: dict[str, str] = {}
+
+
 class MujocoControlEnv(gym.Env):
     """Template env; see the module docstring for the hooks."""
 
@@ -251,6 +271,8 @@ class MujocoControlEnv(gym.Env):
     VARIANTS: dict[str, dict] = {"default": {}}
     #: camera that frames the task
     CAMERA = ""
+    #: (action space, its shape, low and high as lists) of ``_check_action``
+    _box_cache: tuple = (None,)
 
     @classmethod
     def options(cls) -> tuple[options.Option, ...]:
@@ -305,6 +327,7 @@ class MujocoControlEnv(gym.Env):
         self._max_steps = max(1, int(round(self.episode_seconds / self.action_dt)))
         self._steps = 0
         self._setup()
+        self._bind()
 
     # --- hooks ------------------------------------------------------------
 
@@ -374,10 +397,12 @@ class MujocoControlEnv(gym.Env):
         terminated = self._terminated(obs, info) or diverged
         terms = self._reward_terms(obs, info, action)
         reward = 0.0
+        keys = _REWARD_KEYS
         for k, v in terms.items():
-            info[f"reward_{k}"] = v
+            info[keys.get(k) or keys.setdefault(k, f"reward_{k}")] = v
             reward += v
-        info.update(clipped_fraction=clipped, diverged=diverged)
+        info["clipped_fraction"] = clipped
+        info["diverged"] = diverged
         if self.render_mode == "human":
             self.render()
         truncated = (not terminated) and self._steps >= self._max_steps
@@ -393,7 +418,44 @@ class MujocoControlEnv(gym.Env):
     # --- actions --------------------------------------------------------
 
     def _check_action(self, action) -> tuple[np.ndarray, float]:
-        """Validate and clip; returns (clipped action, fraction clipped)."""
+        """Validate and clip; returns (clipped action, fraction clipped).
+
+        A float64 vector of the right shape (what agents and the policies
+        pass) is checked on Python floats, which at a few entries is several
+        numpy calls cheaper: strictly inside the box it is finite and
+        ``np.clip`` returns it unchanged (a copy); otherwise
+        :meth:`_clip_floats`. :meth:`_check_action_array` is the general path
+        (the same results)."""
+        space = self.action_space
+        if type(action) is np.ndarray and action.dtype is _F64 and action.ndim == 1:
+            if space is not self._box_cache[0]:
+                self._box_cache = (space, space.shape, space.low.tolist(), space.high.tolist())
+            _, shape, low, high = self._box_cache
+            if action.shape == shape:
+                values = action.tolist()
+                if all(map(operator.lt, low, values)) and all(map(operator.lt, values, high)):
+                    return action.copy(), 0.0
+                if not all(map(math.isfinite, values)):
+                    raise ValueError(f"{self.env_id}: action must be finite, got {values!r}")
+                return self._clip_floats(values, low, high)
+        return self._check_action_array(action)
+
+    @staticmethod
+    def _clip_floats(values, low, high) -> tuple[np.ndarray, float]:
+        """``np.clip`` of finite floats, entry by entry as numpy's clip does it
+        (max(x, low) = x if x > low else low, then min(., high) = . if . <
+        high else high: the same signed zeros), and the fraction of entries
+        changed."""
+        out, changed = [], 0
+        for x, lo, hi in zip(values, low, high):
+            y = x if x > lo else lo
+            y = y if y < hi else hi
+            out.append(y)
+            changed += y != x
+        return np.array(out), (changed / len(out) if out else 0.0)
+
+    def _check_action_array(self, action) -> tuple[np.ndarray, float]:
+        """The general validation and clipping of any array-like action."""
         space = self.action_space
         try:
             raw = np.asarray(action)
@@ -435,29 +497,43 @@ class MujocoControlEnv(gym.Env):
         ]
     )
 
+    #: what a step saves and an undo restores, in one ``mj_getState`` call
+    _SAVED = int(
+        mujoco.mjtState.mjSTATE_TIME
+        | mujoco.mjtState.mjSTATE_QPOS
+        | mujoco.mjtState.mjSTATE_QVEL
+        | mujoco.mjtState.mjSTATE_ACT
+        | mujoco.mjtState.mjSTATE_CTRL
+        | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+        | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    )
+
     def _warnings(self) -> int:
         """MuJoCo's count of instability warnings (it auto-resets on them);
-        ``data.warning.number`` is a live view of the counters."""
-        return int(self.data.warning.number[self._UNSTABLE].sum())
+        ``self._unstable`` is a live view of the counters (:meth:`_bind`)."""
+        return sum(self._unstable.tolist())
 
     def _state_ok(self) -> bool:
+        # on Python floats (a few numpy reductions cost more at this size):
+        # a finite sum means every entry is finite, then max |qvel| decides;
+        # a non-finite sum (NaN, inf, or an overflow of large finite entries)
+        # takes the exact numpy check
+        qvel, qpos = self._qvel.tolist(), self._qpos.tolist()
+        if math.isfinite(sum(qvel) + sum(qpos)):
+            fast = max(map(abs, qvel)) if qvel else 0.0
+            return fast <= self.max_qvel and not any(self._unstable.tolist())
         d = self.data
         # NaN fails the comparison, so this also catches non-finite velocities
         fast = float(np.abs(d.qvel).max()) if d.qvel.size else 0.0
         return fast <= self.max_qvel and bool(np.isfinite(d.qpos).all()) and self._warnings() == 0
 
-    def _save_state(self):
-        d = self.data
-        d.warning.number[self._UNSTABLE] = 0
-        return (
-            d.time,
-            d.qpos.copy(),
-            d.qvel.copy(),
-            d.act.copy(),
-            d.ctrl.copy(),
-            d.qfrc_applied.copy(),
-            d.xfrc_applied.copy(),
-        )
+    def _save_state(self) -> np.ndarray:
+        """Clear the instability counters; the state and inputs of ``_SAVED``
+        (time, qpos, qvel, act, ctrl, qfrc_applied, xfrc_applied) in a buffer
+        that every step reuses."""
+        self._unstable.fill(0)
+        mujoco.mj_getState(self.model, self.data, self._saved, self._SAVED)
+        return self._saved
 
     def _finish_physics(self, saved) -> bool:
         """After an action's substeps: undo a diverged step (back to ``saved``),
@@ -477,8 +553,7 @@ class MujocoControlEnv(gym.Env):
 
     def _restore_state(self, saved) -> None:
         d = self.data
-        d.time, d.qpos[:], d.qvel[:], d.act[:] = saved[0], saved[1], saved[2], saved[3]
-        d.ctrl[:], d.qfrc_applied[:], d.xfrc_applied[:] = saved[4], saved[5], saved[6]
+        mujoco.mj_setState(self.model, d, saved, self._SAVED)
         d.qacc[:] = 0.0
         d.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(self.model, d)
@@ -545,4 +620,14 @@ class MujocoControlEnv(gym.Env):
         self._bind()
 
     def _bind(self) -> None:
-        """Re-create cached views of ``self.data`` (after unpickling)."""
+        """Re-create the cached views of ``self.data``: after construction,
+        after unpickling (views come back as copies) and whenever ``data`` is
+        replaced by another ``MjData`` of the model (the native vector envs
+        do). A subclass that caches more extends it (``super()._bind()``)."""
+        d = self.data
+        self._qpos, self._qvel = d.qpos, d.qvel
+        lo, hi = int(self._UNSTABLE.min()), int(self._UNSTABLE.max()) + 1
+        if hi - lo != len(self._UNSTABLE):
+            raise RuntimeError("ctrlgym: MuJoCo's instability warnings are no longer contiguous")
+        self._unstable = d.warning.number[lo:hi]
+        self._saved = np.zeros(mujoco.mj_stateSize(self.model, self._SAVED))

@@ -85,6 +85,8 @@ class Wind:
         self._a = math.exp(-action_dt / gust_tau)
         self._to_mujoco = np.asarray(to_mujoco, dtype=float)
         self.value = np.zeros(3)  # the gust g [N]
+        # without a gust the gust stays 0 and the force is constant: computed once
+        self._steady = self._to_mujoco @ (self.wind + self.value)
 
     def reset(self) -> None:
         self.value[:] = 0.0
@@ -95,4 +97,7 @@ class Wind:
         if self.gust > 0.0:
             a = self._a
             self.value = a * self.value + self.gust * math.sqrt(1 - a * a) * rng.normal(size=3)
-        data.xfrc_applied[body_id, :3] = self._to_mujoco @ (self.wind + self.value)
+            force = self._to_mujoco @ (self.wind + self.value)
+        else:
+            force = self._steady
+        data.xfrc_applied[body_id, :3] = force

@@ -52,13 +52,16 @@ last step of an episode ``is_success`` (:attr:`FlexibleJointArmEnv.SUCCESS`).
 from __future__ import annotations
 
 import math
+from operator import add as _add
+from operator import mul as _mul
+from operator import sub as _sub
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
 from . import options, registration
-from .base import MAX_SUBSTEPS, Metric, MujocoControlEnv
+from .base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
 from .fjr_model import build_fjr_xml, link_gravity, theta_phi_dofs
 
 TASKS = ("regulation", "tracking")
@@ -311,6 +314,17 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self._has_coulomb = bool(np.any(self.coulomb_friction > 0))
         self._tau_m = np.zeros(n)
         self._ref = None  # (q_c, A, omega, phase) of the reference
+        self._ref_cache = (None,)  # of _reference_flat
+        # the observation reads qpos, qvel as Python floats (n <= 2 joints):
+        # theta and phi are every other dof (fjr_model.theta_phi_dofs)
+        if (
+            not (self.theta_dofs == np.arange(0, 2 * n, 2)).all()
+            or not (self.phi_dofs == self.theta_dofs + 1).all()
+        ):
+            raise RuntimeError("ctrlgym: the FJR model's dofs are not (theta_i, phi_i) pairs")
+        self._dofs = (slice(0, 2 * n, 2), slice(1, 2 * n, 2))
+        self._neg_K = (-self.K).tolist()
+        self._err_sq = (None, 0.0)  # (obs, ||q - q_des||^2) of the last _observe
 
     def _auto_substeps(self, action_dt) -> int:
         """The smallest k (physics steps per action) with action_dt / k <= 1 ms
@@ -357,33 +371,73 @@ class FlexibleJointArmEnv(MujocoControlEnv):
 
     def reference(self, t: float) -> np.ndarray:
         """q_des and its first four time derivatives at time t, shape (5, n)."""
-        q_c, A, w, ph = self._ref
-        s, c = np.sin(w * t + ph), np.cos(w * t + ph)
-        return np.array([q_c + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c, A * w**4 * s])
+        return np.array(self._reference_flat(t)).reshape(5, self.n)
+
+    def _reference_flat(self, t: float) -> list[float]:
+        """The rows of :meth:`reference` one after the other, as Python floats:
+        q_c + A s, A w c, -A w^2 s, -A w^3 c, A w^4 s with s, c = sin, cos
+        (w t + phase) (numpy's, on the n-vector). The coefficients are
+        numpy's products once per reference (``_ref``); the per-step products
+        on floats are the same IEEE operations. A regulation reference (A, w,
+        phase all +0: w t + phase is +0 at every t >= 0) is constant and kept
+        whole (``_ref_cache``: the reference, its coefficients, the constant
+        list or None)."""
+        if self._ref_cache[0] is not self._ref:
+            q_c, A, w, ph = self._ref
+            coef = [x.tolist() for x in (q_c, A, A * w, -A * w**2, -A * w**3, A * w**4)]
+            const = not any(np.any(x) or np.any(np.signbit(x)) for x in (A, w, ph))
+            self._ref_cache = (self._ref, coef, None)
+            if const:
+                self._ref_cache = (self._ref, coef, self._reference_at(coef, 0.0))
+        _, coef, const = self._ref_cache
+        return const if const is not None else self._reference_at(coef, t)
+
+    def _reference_at(self, coef, t: float) -> list[float]:
+        q_c, A, Aw, Aw2, Aw3, Aw4 = coef
+        _, _, w, ph = self._ref
+        arg = w * t + ph
+        s, c = np.sin(arg).tolist(), np.cos(arg).tolist()
+        return (
+            list(map(_add, q_c, map(_mul, A, s)))
+            + list(map(_mul, Aw, c))
+            + list(map(_mul, Aw2, s))
+            + list(map(_mul, Aw3, c))
+            + list(map(_mul, Aw4, s))
+        )
 
     # --- hooks of the template (reset, step) -------------------------------------
 
     def _observe(self):
-        d = self.data
-        theta = d.qpos[self.theta_dofs]
-        phi = d.qpos[self.phi_dofs]
-        q = theta + phi
-        q_dot = d.qvel[self.theta_dofs] + d.qvel[self.phi_dofs]
-        theta_dot = d.qvel[self.theta_dofs]
-        tau_j = -self.K * phi
-        ref = self.reference(d.time)
-        obs = np.concatenate([q, q_dot, theta, theta_dot, tau_j, ref.ravel()])
-        err = q - ref[0]
+        # on Python floats: q = theta + phi, q_dot, tau_j = -K phi, ... are
+        # the same IEEE operations as on the n-vectors, for a fraction of
+        # numpy's per-call cost at n <= 2
+        t = self.data.time
+        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
+        th, ph = self._dofs
+        theta, phi, theta_dot = qpos[th], qpos[ph], qvel[th]
+        q = list(map(_add, theta, phi))
+        q_dot = list(map(_add, theta_dot, qvel[ph]))
+        tau_j = list(map(_mul, self._neg_K, phi))
+        ref = self._reference_flat(t)
+        obs = np.array(q + q_dot + theta + theta_dot + tau_j + ref)
+        err = list(map(_sub, q, ref))  # ref starts with q_des
+        err_sq = dot(err, err)
+        self._err_sq = (obs, err_sq)
+        energy = self._energy.tolist()
         info = {
-            "tracking_error": math.sqrt(float(err @ err)),
-            "tau_j": tau_j.copy(),
-            "deflection": theta - q,
+            "tracking_error": math.sqrt(err_sq),
+            "tau_j": np.array(tau_j),
+            "deflection": np.array(list(map(_sub, theta, q))),
             "tau_m": self._tau_m.copy(),
             # MuJoCo's kinetic + potential (gravity and joint springs) [J]
-            "energy": float(d.energy[0] + d.energy[1]),
-            "time": float(d.time),
+            "energy": energy[0] + energy[1],
+            "time": t,
         }
         return obs, info
+
+    def _bind(self) -> None:
+        super()._bind()
+        self._energy = self.data.energy
 
     def _reset_state(self, options) -> None:
         rng, n = self.np_random, self.n
@@ -436,10 +490,16 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             mujoco.mj_step(m, d, self.n_substeps)
 
     def _reward_terms(self, obs, info, tau_m) -> dict[str, float]:
-        err = obs[self.obs_slices["q"]] - obs[self.obs_slices["q_des"]]
+        if self._err_sq[0] is obs:  # the observation just made: its error, reused
+            err_sq = self._err_sq[1]
+        else:
+            s = self.obs_slices
+            err = list(map(_sub, obs[s["q"]].tolist(), obs[s["q_des"]].tolist()))
+            err_sq = dot(err, err)
+        tau = tau_m.tolist()
         return {
-            "error": -self.w_error * float(err @ err),
-            "torque": -self.w_torque * float(tau_m @ tau_m),
+            "error": -self.w_error * err_sq,
+            "torque": -self.w_torque * dot(tau, tau),
         }
 
     def _is_success(self, info) -> bool:

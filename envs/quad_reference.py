@@ -11,6 +11,15 @@ from __future__ import annotations
 import numpy as np
 
 
+def flat(ref, t) -> list[float]:
+    """``ref(t)`` = (p, v, a, j, s) as one list of 15 floats (the env's
+    observation reads it); a reference may define ``flat(t)`` itself."""
+    own = getattr(ref, "flat", None)
+    if own is not None:
+        return own(t)
+    return [x for arr in ref(t) for x in arr.tolist()]
+
+
 class Setpoint:
     """A constant position and yaw."""
 
@@ -21,6 +30,9 @@ class Setpoint:
     def __call__(self, t):
         z = np.zeros(3)
         return self.p.copy(), z, z.copy(), z.copy(), z.copy()
+
+    def flat(self, t):
+        return self.p.tolist() + [0.0] * 12
 
     def yaw(self, t):
         return self.psi, 0.0, 0.0

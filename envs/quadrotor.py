@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from operator import sub as _sub
 
 import gymnasium as gym
 import mujoco
@@ -60,10 +61,13 @@ import numpy as np
 
 from . import disturbances, options, registration
 from . import quad_reference as refs
-from .base import Metric, MujocoControlEnv
+from .base import Metric, MujocoControlEnv, dot
 from .mjcf import load_asset
 
 P = np.diag([1.0, -1.0, -1.0])  # MuJoCo (z up) <-> Lee's frame (e3 down), both ways
+#: the signs that P puts on (p, v, R row by row, Omega) (lee_state)
+_S3 = (1.0, -1.0, -1.0)
+_SIGNS = _S3 * 2 + tuple(a * b for a in _S3 for b in _S3) + _S3
 G = 9.81
 #: default per-rotor thrust limit as a multiple of the hover thrust m g / 4
 THRUST_MAX_HOVER_MULTIPLE = 2.5
@@ -100,8 +104,19 @@ def state_in_lee_frame(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     """(p, v, R, Omega) of the free joint in Lee's frame (module doc)."""
     R_mj = np.zeros(9)
     mujoco.mju_quat2Mat(R_mj, data.qpos[3:7])
-    R_mj = R_mj.reshape(3, 3)
-    return P @ data.qpos[:3], P @ data.qvel[:3], P @ R_mj @ P, P @ data.qvel[3:6]
+    x = lee_state(data.qpos.tolist(), data.qvel.tolist(), R_mj.tolist())
+    return np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:15]).reshape(3, 3), np.array(x[15:])
+
+
+def lee_state(qpos, qvel, R_mj) -> list[float]:
+    """p, v, R (row by row), Omega in Lee's frame, one list of 18 floats,
+    from the free joint's qpos, qvel and its rotation matrix R_mj (9 entries
+    row by row; all lists of floats). The same bits as numpy's ``P @ x`` and
+    ``P @ R_mj @ P``: with P diagonal each entry is one signed term added to
+    0.0 (which turns -0.0 into +0.0, as the BLAS sums do; checked on random
+    and signed-zero inputs)."""
+    mj = qpos[:3] + qvel[:3] + R_mj + qvel[3:6]
+    return [s * x + 0.0 for s, x in zip(_SIGNS, mj)]
 
 
 def set_state_from_lee_frame(data, p, v, R, omega) -> None:
@@ -289,6 +304,7 @@ class QuadrotorEnv(MujocoControlEnv):
         self.reference = refs.Setpoint(np.zeros(3))
         self._wind = disturbances.Wind(self.wind, self.gust, self.gust_tau, self.action_dt, P)
         self._thrust_cmd = np.zeros(4)
+        self._obs_sq = (None, ())  # (obs, ||e_x||^2, ||e_v||^2, ||Omega||^2) of the last _observe
         if self.task == "minsnap":  # refuse a floor/box that no waypoint path fits, at construction
             if self.floor_depth < 0.5 or self.box < 1.0:  # the path starts at the origin
                 raise ValueError(
@@ -360,24 +376,35 @@ class QuadrotorEnv(MujocoControlEnv):
     # --- hooks of the template (reset, step) ---------------------------------------
 
     def _observe(self):
-        p, v, R, omega = state_in_lee_frame(self.data)
-        t = float(self.data.time)
-        p_des, v_des, a_des, j_des, s_des = self.reference(t)
-        yaw = np.array(self.reference.yaw(t), dtype=float)
-        e_x, e_v = p - p_des, v - v_des
-        obs = np.concatenate([e_x, e_v, R.ravel(), omega, a_des, j_des, s_des, yaw])
-        thrust = self.data.actuator_force.copy()
+        # on Python floats (lee_state, refs.flat: the same bits as the
+        # numpy expressions, at a fraction of their per-call cost)
+        t = self.data.time
+        mujoco.mju_quat2Mat(self._R_mj, self._quat)
+        x = lee_state(self._qpos.tolist(), self._qvel.tolist(), self._R_mj.tolist())
+        ref = refs.flat(self.reference, t)
+        e = list(map(_sub, x, ref[:6]))  # (e_x, e_v)
+        e_x, e_v, omega = e[:3], e[3:], x[15:18]
+        yaw = list(map(float, self.reference.yaw(t)))
+        obs = np.array(e + x[6:] + ref[6:] + yaw)
+        sq = (dot(e_x, e_x), dot(e_v, e_v), dot(omega, omega))
+        self._obs_sq = (obs, sq)  # reused by _reward_terms
         info = {
-            "pos_error": math.sqrt(float(e_x @ e_x)),
-            "vel_error": math.sqrt(float(e_v @ e_v)),
-            "tilt": math.acos(max(-1.0, min(1.0, float(R[2, 2])))),
-            "omega_norm": math.sqrt(float(omega @ omega)),
-            "position": p,
-            "thrust": thrust,
+            "pos_error": math.sqrt(sq[0]),
+            "vel_error": math.sqrt(sq[1]),
+            "tilt": math.acos(max(-1.0, min(1.0, x[14]))),
+            "omega_norm": math.sqrt(sq[2]),
+            "position": np.array(x[:3]),
+            "thrust": self._actuator_force.copy(),
             "thrust_cmd": self._thrust_cmd.copy(),
             "time": t,
         }
         return obs, info
+
+    def _bind(self) -> None:
+        super()._bind()
+        d = self.data
+        self._quat, self._actuator_force = d.qpos[3:7], d.actuator_force
+        self._R_mj = np.zeros(9)
 
     def _reset_info(self) -> dict:
         return {"ground_contact": False, "out_of_box": False}
@@ -434,22 +461,27 @@ class QuadrotorEnv(MujocoControlEnv):
     def _terminated(self, obs, info) -> bool:
         d = self.data
         ground = bool(d.ncon) and bool(np.any(d.contact.geom == self.hull_id))
-        out = bool(np.max(np.abs(info["position"])) > self.box)
+        out = max(map(abs, info["position"].tolist())) > self.box
         info.update(ground_contact=ground, out_of_box=out)
         return ground or out
 
     def _reward_terms(self, obs, info, thrust) -> dict[str, float]:
         w, s = self.weights, self.obs_slices
-        e_x, e_v, om = obs[s["pos_error"]], obs[s["vel_error"]], obs[s["omega"]]
-        up = obs[s["R"]][8]  # R33 = b3 . e3 (1 when level)
-        df = (thrust - self.hover_thrust) / self.hover_thrust
+        if self._obs_sq[0] is obs:  # the observation just made: its squares, reused
+            sq = self._obs_sq[1]
+        else:
+            o = obs.tolist()
+            sq = [dot(o[s[k]], o[s[k]]) for k in ("pos_error", "vel_error", "omega")]
+        up = obs.item(s["R"].start + 8)  # R33 = b3 . e3 (1 when level)
+        f0 = self.hover_thrust
+        df = [(f - f0) / f0 for f in thrust.tolist()]
         crashed = info["ground_contact"] or info["out_of_box"]
         return {
-            "pos": -w["w_pos"] * float(e_x @ e_x),
-            "vel": -w["w_vel"] * float(e_v @ e_v),
-            "att": -w["w_att"] * (1.0 - float(up)),
-            "rate": -w["w_rate"] * float(om @ om),
-            "thrust": -w["w_thrust"] * float(df @ df),
+            "pos": -w["w_pos"] * sq[0],
+            "vel": -w["w_vel"] * sq[1],
+            "att": -w["w_att"] * (1.0 - up),
+            "rate": -w["w_rate"] * sq[2],
+            "thrust": -w["w_thrust"] * dot(df, df),
             "crash": -self.crash_penalty if crashed else 0.0,
         }
 

@@ -61,7 +61,7 @@ import numpy as np
 
 from . import disturbances, dynamics, hierarchy, options, registration
 from .arm_model import build_arm_xml
-from .base import Metric, MujocoControlEnv
+from .base import Metric, MujocoControlEnv, dot
 from .task_space import TaskGains, TaskSpaceController
 
 TASK_DIMS = {"x": 1, "xy": 2}
@@ -386,7 +386,6 @@ class RedundantArmEnv(MujocoControlEnv):
             self.null_dim = n_links - self.m
             self.obs_slices = obs_layout(n_links, self.task)
             obs_dim = 3 * n_links + self.m
-        self._bind()
         low = np.full(obs_dim, -np.inf)
         high = np.full(obs_dim, np.inf)
         low[self.obs_slices["q"]], high[self.obs_slices["q"]] = -np.pi, np.pi
@@ -465,10 +464,53 @@ class RedundantArmEnv(MujocoControlEnv):
     def _observe(self):
         if self.task_stack is not None:
             obs, info = self._observe_stack()
+        elif self.n == 2:
+            obs, info = self._observe_two_link()
         else:
             obs, info = self._observe_task()
         if self.push is not None:
             info["push_active"] = bool(np.any(self.data.xfrc_applied != 0.0))
+        return obs, info
+
+    def _observe_two_link(self):
+        """:meth:`_observe_task` of the two-link arm (n = 2, m = 1) on Python
+        floats, with the same bits: each matrix product there is, at these
+        sizes, numpy's sum in order from 0.0 of at most two products (checked
+        with random and signed-zero entries), written out here. Z = (J_2,
+        -J_1) (:func:`ctrlgym.envs.dynamics.nullspace_basis`), Lambda_n = Z M
+        Z^T, Z_bar = Lambda_n^-1 Z M, 0 where Lambda_n is 0
+        (:func:`ctrlgym.envs.dynamics.null_coordinates`)."""
+        d = self.data
+        mujoco.mj_fullM(self.model, d, self._M)
+        mujoco.mj_jacSite(self.model, d, self._J, None, self.site_id)
+        (m00, m01), (m10, m11) = self._M.tolist()
+        j0, j1 = self._J[0].tolist()
+        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
+        v0, v1 = qvel
+        z0, z1 = j1, -j0
+        zm0, zm1 = 0.0 + z0 * m00 + z1 * m10, 0.0 + z0 * m01 + z1 * m11  # Z M
+        lam = 0.0 + zm0 * z0 + zm1 * z1  # Lambda_n
+        if 0.0 < lam < math.inf:
+            n_dot = 0.0 + zm0 / lam * v0 + zm1 / lam * v1
+        else:
+            n_dot = 0.0 + 0.0 * v0 + 0.0 * v1
+        err = self._ee_x.item() - self._target_x
+        x_dot = 0.0 + j0 * v0 + j1 * v1
+        two_pi = 2.0 * math.pi
+        q = [(x + math.pi) % two_pi - math.pi for x in qpos]  # dynamics.wrap_angle
+        obs = np.array(q + qvel + [err, x_dot, n_dot])
+        Mq0, Mq1 = 0.0 + v0 * m00 + v1 * m10, 0.0 + v0 * m01 + v1 * m11  # q_dot^T M
+        info = {
+            "task_error": math.sqrt(0.0 + err * err),
+            "null_energy": 0.5 * (0.0 + (0.0 + n_dot * lam) * n_dot),
+            "null_speed": math.sqrt(0.0 + n_dot * n_dot),
+            "joint_speed": math.sqrt(0.0 + v0 * v0 + v1 * v1),
+            "kinetic_energy": 0.5 * (0.0 + Mq0 * v0 + Mq1 * v1),
+            "joint_torque": self._qfrc_applied.copy(),
+            "tau_null": self._tau_null.copy(),
+            "manipulability": math.sqrt(0.0 + j0 * j0 + j1 * j1),
+            "time": d.time,
+        }
         return obs, info
 
     def _observe_task(self):
@@ -570,23 +612,15 @@ class RedundantArmEnv(MujocoControlEnv):
         if self._stack_ctrl is not None or self.push is not None:
             self._run_python(self.n_substeps)
         elif self._loop is not None:
-            self._ctrl.manipulability = self._loop(
-                self._model_ptr,
-                self._data_ptr,
-                self.n_substeps,
-                self.site_id,
-                self.m,
-                self._loop_params.ctypes.data,
-                self._tau_null.ctypes.data,
-                self._loop_work.ctypes.data,
-            )
+            self._ctrl.manipulability = self._loop(*self._loop_args)
         else:
             self._ctrl.run(self.n_substeps, self._tau_null)
 
     def _reward_terms(self, obs, info, tau_null) -> dict[str, float]:
+        tau = tau_null.tolist()
         return {
             self.objective: self.w_objective * self._objective(info),
-            "torque": -self.w_torque * float(tau_null @ tau_null),
+            "torque": -self.w_torque * dot(tau, tau),
         }
 
     def _is_success(self, info) -> bool:
@@ -607,7 +641,12 @@ class RedundantArmEnv(MujocoControlEnv):
             mujoco.mj_RungeKutta(model, data, 4)
 
     def _bind(self) -> None:
-        self._ctrl.bind(self.data)
+        super()._bind()
+        d = self.data
+        self._qfrc_applied = d.qfrc_applied
+        self._ee_x = d.site_xpos[self.site_id, 0:1]
+        self._target_x = float(self.target[0])
+        self._ctrl.bind(d)
         if self._stack_ctrl is not None:
             self._stack_ctrl.bind(self.data)
         if self.backend == "compiled":
@@ -615,6 +654,18 @@ class RedundantArmEnv(MujocoControlEnv):
 
             self._loop = load_arm_loop()
             self._model_ptr, self._data_ptr = self.model._address, self.data._address
+            # the C loop's arguments, addresses included (the buffers are
+            # written in place, never replaced: cached here, not per step)
+            self._loop_args = (
+                self._model_ptr,
+                self._data_ptr,
+                self.n_substeps,
+                self.site_id,
+                self.m,
+                self._loop_params.ctypes.data,
+                self._tau_null.ctypes.data,
+                self._loop_work.ctypes.data,
+            )
 
     def __getstate__(self):
         state = super().__getstate__()

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import operator
 from dataclasses import dataclass
+from itertools import repeat
 from math import sqrt
 
 import mujoco
@@ -137,28 +138,31 @@ class TaskSpaceController:
         _jacdot=mujoco.mj_jacDot,
         _solve=mujoco.mj_solveM,
         _mul=operator.mul,
+        _sub=operator.sub,
+        _add=operator.add,
     ) -> None:
         # m = 1: after the three MuJoCo calls everything is a handful of
         # scalar products of length-n rows, done on Python floats (cheaper
-        # than numpy dispatch at this size).
+        # than numpy dispatch at this size); the rows j, j_dot and a of the
+        # buffer come out of one tolist()
         model, data = self.model, self.data
         _jac(model, data, self._jacp, None, self.site_id)
         _jacdot(model, data, self._jdot, None, self._ee, self.body_id)
         _solve(model, data, self._AT, self._J)
-        j = self._j.tolist()
-        a = self._a.tolist()
+        rows = self._B.tolist()
+        j, jd, a = rows[0], rows[3], rows[6]
         qv = self._qvel.tolist()
-        hmt = list(map(operator.sub, self._bias.tolist(), tn))
+        hmt = list(map(_sub, self._bias.tolist(), tn))
         x_dot = sum(map(_mul, j, qv))
         jj = sum(map(_mul, j, j))
-        jdot_qdot = sum(map(_mul, self._jdot[0].tolist(), qv))
+        jdot_qdot = sum(map(_mul, jd, qv))
         ahmt = sum(map(_mul, a, hmt))
         aj = sum(map(_mul, a, j))
         w = sqrt(jj)
-        lam2 = singular_damping(w, self.w0, self.damp)
-        u = self.kp * (self._xt - float(self._ee[0])) - self.kd * x_dot
+        lam2 = 0.0 if w >= self.w0 else singular_damping(w, self.w0, self.damp)
+        u = self.kp * (self._xt - self._ee.item(0)) - self.kd * x_dot
         s = (u - jdot_qdot + ahmt) / (aj + lam2)
-        self._out[:] = [ji * s + ti for ji, ti in zip(j, tn)]
+        self._out[:] = list(map(_add, map(_mul, j, repeat(s)), tn))
         self.manipulability = w
 
     def _apply_nd(self, tau_null) -> None:
