@@ -9,7 +9,8 @@ A run directory holds everything of one run::
                            in additional_wrappers; gym.make(EnvSpec.from_json(text))
     model.zip              the final model (also written when a run is interrupted)
     vecnormalize.pkl       observation/reward normalisation statistics (if used)
-    monitor/<i>.monitor.csv  episode returns and lengths of training env i (env reward units)
+    monitor/<i>.monitor.csv  episode returns and lengths of training env i (env reward units;
+                           world i of the native batch when n_envs > 1: vec.BatchMonitor)
     logs/part<k>/          SB3's progress.csv and TensorBoard events, one part per (re)start
     checkpoints/           step_<N>.zip (+ _vecnormalize.pkl, + _replay_buffer.pkl
                            off-policy) every ``checkpoint_freq`` steps; latest.json

@@ -1,7 +1,8 @@
 """Train and resume stable-baselines3 agents on ctrlgym envs.
 
 ``train(env_id, algo, ...)`` builds the training env (Monitor -> the
-learner's action map -> VecNormalize), learns into a run directory (its
+learner's action map -> VecNormalize; with ``n_envs > 1`` on a ctrlgym env,
+the native batch of :mod:`.vec` in place of ``DummyVecEnv``), learns into a run directory (its
 layout: :mod:`.rundir`), checkpoints on the way and evaluates the agent at
 the end against the env's default analytic policy and ``zero``. Ctrl-C (or
 SIGTERM) saves a checkpoint and ``model.zip`` before raising
@@ -53,6 +54,7 @@ from .rundir import (
     read_record,
     write_record,
 )
+from .vec import BatchLearnerAction, BatchMonitor, has_native_batch, make_native_vec_env
 
 OFF_POLICY = ("sac", "td3")
 
@@ -93,15 +95,40 @@ def make_train_env(
     run_dir: Path,
     residual: str | None,
     append_monitor: bool = False,
+    native: bool | None = None,
 ):
-    """The vectorised training env: Monitor (env rewards) -> LearnerAction."""
+    """The vectorised training env of ``cfg["n_envs"]`` envs, env i seeded
+    with ``seed + i`` at the first reset, monitor files
+    ``run_dir/monitor/<i>.monitor.csv`` (appended to with ``append_monitor``).
+
+    ``native`` (default: ``n_envs > 1`` and the env has a ctrlgym native
+    batch, :func:`.vec.has_native_batch`): ``BatchLearnerAction(BatchMonitor(
+    NativeVecEnv))``, the N worlds stepped by one C call (:mod:`.vec`);
+    ``native=False`` (and any env without a native batch): the per-env path,
+    ``DummyVecEnv`` of ``LearnerAction(Monitor(env))``. Both give the same
+    episodes for the same seed and actions.
+    """
     check_env_id(env_id)
     mon = run_dir / "monitor"
     mon.mkdir(parents=True, exist_ok=True)
-    rs, rg = cfg["residual_scale"], cfg["residual_gains"]
+    n, rs, rg = cfg["n_envs"], cfg["residual_scale"], cfg["residual_gains"]
+    if native is None:
+        native = n > 1 and has_native_batch(env_id)
+    elif native and not has_native_batch(env_id):
+        raise C.ConfigError(f"{env_id} has no ctrlgym native vector env (vector entry point)")
+    if native:
+        try:
+            venv = make_native_vec_env(env_id, n, seed=seed, env_kwargs=cfg["env_kwargs"])
+        except ValueError as exc:  # a keyword the single env takes but the batch refuses
+            raise C.ConfigError(
+                f"{env_id}: the native batch of n_envs={n} refused the env keywords "
+                f"({exc}); train with --set n_envs=1"
+            ) from None
+        venv = BatchMonitor(venv, mon, override_existing=not append_monitor)
+        return BatchLearnerAction(venv, residual, rs, rg)
     return make_vec_env(
         env_id,
-        n_envs=cfg["n_envs"],
+        n_envs=n,
         seed=seed,
         env_kwargs=cfg["env_kwargs"],
         monitor_dir=str(mon),
