@@ -16,7 +16,7 @@
     python train.py reproduce fjr [--out DIR]
     python train.py reproduce quad [--out DIR]
     python train.py reproduce hierarchy [--out DIR]
-    python train.py bench [all|rl|vec|ENV] [--steps N]
+    python train.py bench [all|step|rl|vec|ENV] [--steps N]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
@@ -329,9 +329,10 @@ def _add_bench(b) -> None:
         "target",
         nargs="?",
         default="all",
-        metavar="all|rl|vec|ENV",
+        metavar="all|step|rl|vec|ENV",
         help="all (default): every env; ENV: one env id (or a unique part of one, "
-        "e.g. Quadrotor); rl: SB3 PPO training throughput on each env and on "
+        "e.g. Quadrotor); step: env.step of each env's main case against its raw physics, "
+        "medians of interleaved rounds; rl: SB3 PPO training throughput on each env and on "
         f"{bench_rl.YARDSTICK}; vec: the native vector envs (N = 16, 64; 1 and 2 "
         "threads) against one world's raw physics",
     )
@@ -573,7 +574,7 @@ def bench_targets(target: str, extra_ids=()) -> list[str]:
     hits = [k for k in known if target.lower() in k.lower()]
     if len(hits) != 1:
         raise UsageError(
-            f"bench {target!r} matches {hits or 'no env'}; give all, rl, vec or one of {known}"
+            f"bench {target!r} matches {hits or 'no env'}; give all, step, rl, vec or one of {known}"
         )
     return hits
 
@@ -585,6 +586,9 @@ def cmd_bench(target: str, steps, extra_ids=()) -> int:
         raise UsageError(f"--steps must be >= 100, got {steps}")
     if target == "vec":
         print(bench_vec.format_bench_vec(bench_vec.bench_vec()))
+        return 0
+    if target == "step":
+        print(bench.format_bench_step(bench.bench_step()))
         return 0
     if target == "rl":
         env_ids = list(dict.fromkeys([*ENV_IDS, *extra_ids]))

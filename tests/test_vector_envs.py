@@ -349,3 +349,18 @@ def test_the_reference_policy_drives_the_batch_as_it_drives_each_world(env_id):
             o, r, *_ = env.step(a)
             total += r
         np.testing.assert_allclose(returns[i], total, rtol=1e-12, atol=0)
+
+
+@pytest.mark.slow
+def test_bench_vec_and_bench_step_report_a_ratio_per_case():
+    from ctrlgym.baselines.tools import bench, bench_vec
+
+    r = bench_vec.bench_vec(sizes=(2,), threads=(1, 2), rounds=1, seconds=0.02)
+    table = bench_vec.format_bench_vec(r)
+    assert set(r["envs"]) == set(registration.ENV_IDS)
+    for e in r["envs"].values():
+        assert e["raw"] > 0 and all(v > 0 for v in e["batch"].values())
+    assert table.count("\n| ctrlgym/") == 2 * len(registration.ENV_IDS)
+    s = bench.bench_step(steps=20, rounds=1)
+    assert all(c["ratio"] > 0 for c in s["cases"].values())
+    assert "ratio env / raw" in bench.format_bench_step(s)

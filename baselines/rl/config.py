@@ -55,7 +55,7 @@ META_KEYS = {
     "policy": "SB3 policy class name (MlpPolicy)",
     "env_wrapper": f"rl_zoo3's env wrapper; must be {ENV_WRAPPER} (train.py applies it itself)",
     "n_timesteps": "training budget [env steps, summed over n_envs]",
-    "n_envs": "parallel envs in one process (DummyVecEnv)",
+    "n_envs": "parallel envs in one process (> 1: ctrlgym's native batch, one C call a step)",
     "normalize": "false, true, or {norm_obs, norm_reward, clip_obs, clip_reward}: VecNormalize",
     "env_kwargs": "keyword arguments of the training env (the evaluation env is the default one)",
     "policy_kwargs": "net_arch, activation_fn (tanh|relu|elu|leaky_relu), log_std_init, ...",

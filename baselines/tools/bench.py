@@ -204,12 +204,3 @@ def format_bench_step(r: dict) -> str:
             f"| {' '.join(f'{x:.2f}' for x in c['ratios'])} |"
         )
     return "\n".join(lines)
-
-
-if __name__ == "__main__":
-    import sys
-
-    if sys.argv[1:2] != ["step"]:
-        raise SystemExit("usage: python -m ctrlgym.baselines.tools.bench step [STEPS [ROUNDS]]")
-    args = [int(x) for x in sys.argv[2:4]]
-    print(format_bench_step(bench_step(*args)))
