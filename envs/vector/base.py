@@ -317,14 +317,18 @@ class BatchedEnv(gym.vector.VectorEnv):
         N = self.num_envs
         a, frac = self._check_actions(actions)
         mode = self.autoreset_mode
-        resetting = self._needs_reset.copy() if mode == AutoresetMode.NEXT_STEP else None
+        resetting = (
+            self._needs_reset
+            if mode == AutoresetMode.NEXT_STEP and self._needs_reset.any()
+            else None
+        )
         if mode == AutoresetMode.DISABLED and self._needs_reset.any():
             raise RuntimeError(
                 f"{self.env_id}: worlds {np.flatnonzero(self._needs_reset).tolist()} ended their "
                 "episodes; with autoreset_mode='Disabled' reset them first "
                 "(reset(options={'reset_mask': mask}))"
             )
-        stepped = self._all if resetting is None or not resetting.any() else ~resetting
+        stepped = self._all if resetting is None else ~resetting
         self._active[:] = stepped
         u, xfrc = self._controls(a)
         np.copyto(self._u, u)
@@ -354,7 +358,7 @@ class BatchedEnv(gym.vector.VectorEnv):
             self._obs[:] = obs
         else:
             self._obs[stepped] = obs[stepped]
-        if resetting is not None and resetting.any():
+        if resetting is not None:
             idx = np.flatnonzero(resetting)
             reward[idx] = 0.0
             self._merge_reset(info, masks, self._reset_worlds(idx, [None] * N, {}))

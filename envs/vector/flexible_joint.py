@@ -66,21 +66,21 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
         )
         err = q - ref[0]
         energy = self._rows("energy")
+        self._err2 = (err * err).sum(1)  # shared by info and the reward
         info = {
-            "tracking_error": np.sqrt((err * err).sum(1)),
+            "tracking_error": np.sqrt(self._err2),
             "tau_j": tau_j,
             "deflection": theta - q,
             "tau_m": self._tau_m.copy(),
             "energy": energy[:, 0] + energy[:, 1],
             "time": t,
         }
-        self._err = err
         return obs, info
 
     def _reward_terms_batch(self, obs, info, tau_m) -> dict:
-        env, err = self._env, self._err
+        env = self._env
         return {
-            "error": -env.w_error * (err * err).sum(1),
+            "error": -env.w_error * self._err2,
             "torque": -env.w_torque * (tau_m * tau_m).sum(1),
         }
 

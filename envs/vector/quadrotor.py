@@ -93,12 +93,14 @@ class QuadrotorVectorEnv(BatchedEnv):
         (p_des, v_des, a_des, j_des, s_des), yaw = self.reference(t)
         e_x, e_v = p - p_des, v - v_des
         obs = np.concatenate([e_x, e_v, R, omega, a_des, j_des, s_des, yaw], 1)
-        self._ex, self._ev, self._om = e_x, e_v, omega
+        # squared norms, shared by info and the reward
+        self._sq = sq = {k: (x * x).sum(1) for k, x in (("x", e_x), ("v", e_v), ("om", omega))}
         info = {
-            "pos_error": np.sqrt((e_x * e_x).sum(1)),
-            "vel_error": np.sqrt((e_v * e_v).sum(1)),
-            "tilt": np.arccos(np.clip(R[:, 8], -1.0, 1.0)),
-            "omega_norm": np.sqrt((omega * omega).sum(1)),
+            "pos_error": np.sqrt(sq["x"]),
+            "vel_error": np.sqrt(sq["v"]),
+            # np.clip's values (max then min), without its dispatch cost
+            "tilt": np.arccos(np.minimum(np.maximum(R[:, 8], -1.0), 1.0)),
+            "omega_norm": np.sqrt(sq["om"]),
             "position": p,
             "thrust": self._rows("actuator_force").copy(),
             "thrust_cmd": self._thrust_cmd.copy(),
@@ -115,15 +117,15 @@ class QuadrotorVectorEnv(BatchedEnv):
     def _reward_terms_batch(self, obs, info, thrust) -> dict:
         env = self._env
         w, h = env.weights, env.hover_thrust
-        e_x, e_v, om = self._ex, self._ev, self._om
+        sq = self._sq
         up = obs[:, env.obs_slices["R"]][:, 8]
         df = (thrust - h) / h
         crashed = info["ground_contact"] | info["out_of_box"]
         return {
-            "pos": -w["w_pos"] * (e_x * e_x).sum(1),
-            "vel": -w["w_vel"] * (e_v * e_v).sum(1),
+            "pos": -w["w_pos"] * sq["x"],
+            "vel": -w["w_vel"] * sq["v"],
             "att": -w["w_att"] * (1.0 - up),
-            "rate": -w["w_rate"] * (om * om).sum(1),
+            "rate": -w["w_rate"] * sq["om"],
             "thrust": -w["w_thrust"] * (df * df).sum(1),
             "crash": np.where(crashed, -env.crash_penalty, 0.0),
         }
