@@ -66,6 +66,7 @@ META_KEYS = {
     "checkpoint_freq": "env steps between checkpoints (default: n_timesteps / 10)",
     "eval_episodes": "seeded episodes of the evaluation at the end of training",
     "eval_env_kwargs": "keyword arguments of that evaluation's env (default: none, the default env)",
+    "vec_threads": "threads of the native batch's physics (n_envs > 1; default 1)",
 }
 #: the keys of META_KEYS that are ctrlgym's alone: in ctrlgym.yml, never in a zoo table
 CTRLGYM_KEYS = (
@@ -74,6 +75,7 @@ CTRLGYM_KEYS = (
     "checkpoint_freq",
     "eval_episodes",
     "eval_env_kwargs",
+    "vec_threads",
 )
 #: the keys of META_KEYS that rl_zoo3 reads itself (and does not pass to the algorithm)
 ZOO_KEYS = tuple(k for k in META_KEYS if k not in CTRLGYM_KEYS and k != "policy_kwargs")
@@ -89,6 +91,7 @@ META_DEFAULTS = {
     "checkpoint_freq": None,
     "eval_episodes": 20,
     "eval_env_kwargs": {},
+    "vec_threads": 1,
 }
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
@@ -351,6 +354,7 @@ def validate(algo: str, cfg: dict) -> dict:
         raise ConfigError(f"policy must be MlpPolicy (vector observations), got {cfg['policy']!r}")
     cfg["n_timesteps"] = positive_int("n_timesteps", cfg.get("n_timesteps", 0))
     cfg["n_envs"] = positive_int("n_envs", cfg["n_envs"])
+    cfg["vec_threads"] = positive_int("vec_threads", cfg["vec_threads"])
     for key in ("n_steps", "batch_size", "n_epochs", "buffer_size"):
         if key in cfg and not (algo != "ppo" and key == "n_steps"):
             cfg[key] = positive_int(key, cfg[key])

@@ -118,7 +118,13 @@ def make_train_env(
         raise C.ConfigError(f"{env_id} has no ctrlgym native vector env (vector entry point)")
     if native:
         try:
-            venv = make_native_vec_env(env_id, n, seed=seed, env_kwargs=cfg["env_kwargs"])
+            venv = make_native_vec_env(
+                env_id,
+                n,
+                seed=seed,
+                env_kwargs=cfg["env_kwargs"],
+                num_threads=cfg.get("vec_threads", 1),
+            )
         except ValueError as exc:  # a keyword the single env takes but the batch refuses
             raise C.ConfigError(
                 f"{env_id}: the native batch of n_envs={n} refused the env keywords "

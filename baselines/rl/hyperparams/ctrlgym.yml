@@ -10,3 +10,4 @@ default:
   checkpoint_freq: null  # env steps between checkpoints (null: n_timesteps / 10)
   residual_scale: 0.2    # residual mode: agent action 1 = this fraction of the action half-range
   residual_gains: {}     # residual mode: gains of the analytic controller
+  vec_threads: 1         # n_envs > 1: threads of the native batch's physics (OpenMP)
