@@ -15,8 +15,13 @@ from ..rl import config as C
 
 #: the yardstick of the RL throughput benchmark (pure numpy physics)
 YARDSTICK = "Pendulum-v1"
-#: the training paths measured: (key, label, ``make_train_env``'s ``native``)
-PATHS = (("old", "DummyVecEnv", False), ("native", "native batch", True))
+#: the training paths measured: (key, label, ``make_train_env``'s ``native``,
+#: the batch's physics threads ``vec_threads``)
+PATHS = (
+    ("old", "DummyVecEnv", False, 1),
+    ("native", "native batch", True, 1),
+    ("native2", "native batch, 2 physics threads", True, 2),
+)
 
 
 def _measure(env_id: str, cfg: dict, steps: int, run_dir: Path, native: bool) -> dict:
@@ -67,7 +72,9 @@ def bench_rl(steps: int = 20480, env_ids=(), threads: int = 1, n_envs: int = 16)
     steps per wall-clock second of ``learn``; ``env_fps`` the same
     vectorised, wrapped, normalised env stepped with random [-1, 1] actions
     and nothing else, so ``env_share = ppo_fps / env_fps`` is the fraction
-    of training time spent in the env; ``ratio`` is native / old ``ppo_fps``.
+    of training time spent in the env; each native path's ``ratio`` is its
+    ``ppo_fps`` over the old path's. The native batch is measured with one and
+    with two physics threads (``vec_threads``; torch keeps ``threads``).
     """
     # torch and SB3: only this benchmark needs them
     from ..rl.train import set_threads
@@ -83,14 +90,16 @@ def bench_rl(steps: int = 20480, env_ids=(), threads: int = 1, n_envs: int = 16)
                 continue
             cfg = C.resolve("ppo", env_id, {"n_timesteps": steps, "n_envs": n_envs})
             entry = {"n_envs": cfg["n_envs"], "n_steps": cfg["n_steps"]}
-            for key, _, native in PATHS:
+            for key, _, native, vec_threads in PATHS:
                 if native and not has_native_batch(env_id):
                     entry[key] = {"skipped": "no native batch"}
                     continue
                 run_dir = Path(tmp) / f"{env_id.replace('/', '_')}_{key}"
-                entry[key] = _measure(env_id, cfg, steps, run_dir, native)
-            if "ppo_fps" in entry["native"]:
-                entry["ratio"] = entry["native"]["ppo_fps"] / entry["old"]["ppo_fps"]
+                entry[key] = _measure(
+                    env_id, dict(cfg, vec_threads=vec_threads), steps, run_dir, native
+                )
+                if native:
+                    entry[key]["ratio"] = entry[key]["ppo_fps"] / entry["old"]["ppo_fps"]
             out["envs"][env_id] = entry
     return out
 
@@ -110,12 +119,12 @@ def format_bench_rl(r: dict) -> str:
         if "skipped" in e:
             lines.append(f"| {env_id} | | skipped: {e['skipped']} | | | | |")
             continue
-        for key, label, _ in PATHS:
+        for key, label, _, _ in PATHS:
             m = e[key]
             if "skipped" in m:
                 lines.append(f"| {env_id} | {label} | skipped: {m['skipped']} | | | | |")
                 continue
-            ratio = f"{e['ratio']:.2f}" if key == "native" and "ratio" in e else ""
+            ratio = f"{m['ratio']:.2f}" if "ratio" in m else ""
             rel = f"{m['ppo_fps'] / base:.2f}" if base else "-"
             lines.append(
                 f"| {env_id} | {label} | {m['ppo_fps']:.0f} | {m['env_fps']:.0f} | "
