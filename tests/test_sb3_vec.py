@@ -273,6 +273,7 @@ def test_the_residual_map_on_the_batch_is_learner_action_per_env(env_id, residua
     assert ends >= 2 * N and len(sent_new) == 60
 
 
+@pytest.mark.slow
 def test_ppo_learns_the_same_parameters_on_both_paths(tmp_path):
     cfg = C.resolve(
         "ppo",
