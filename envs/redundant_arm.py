@@ -239,7 +239,8 @@ class RedundantArmEnv(MujocoControlEnv):
     ``backend="compiled"`` runs all substeps of an action in C
     (:mod:`ctrlgym.envs.compiled`; needs a C compiler on first use); both
     backends compute the same law (tested to agree). It runs the single
-    built-in task without a push.
+    built-in task, with or without a push (applied in C as in the numpy
+    path).
 
     A keyword set for which the reset's search finds no start (a
     ``singularity_threshold`` beyond the arm's manipulability, a target or
@@ -337,11 +338,6 @@ class RedundantArmEnv(MujocoControlEnv):
             )
         self.push = None
         if cfg["push"] is not None:
-            if backend == "compiled":
-                raise ValueError(
-                    f"{env}: push needs backend='numpy' (the compiled loop "
-                    "applies no external force)"
-                )
             self.push = disturbances.Push(cfg["push"], lengths, f"{env}: push")
         self.backend = backend
         return build_arm_xml(
@@ -370,6 +366,7 @@ class RedundantArmEnv(MujocoControlEnv):
                 target[1],
                 self.singularity_threshold,
                 self.singularity_damping,
+                *self._push_params(),
             ]
         )
         self._loop_work = np.zeros(8 * self.model.nv)
@@ -395,6 +392,15 @@ class RedundantArmEnv(MujocoControlEnv):
         self._J = np.zeros((3, n_links))
         self._tau_null = np.zeros(n_links)
         self._check_reset_feasible()
+
+    def _push_params(self) -> list[float]:
+        """The push for the C loop: [flag, body id, offset, F (3), start,
+        duration] (flag 0: no push)."""
+        if self.push is None:
+            return [0.0] * 8
+        p = self.push
+        body = self.model.body(p.body).id
+        return [1.0, float(body), p.offset, *p.force.tolist(), p.start, p.duration]
 
     def _check_reset_feasible(self) -> None:
         """Refuse keyword sets for which reset can find no start (e.g. a
@@ -609,7 +615,7 @@ class RedundantArmEnv(MujocoControlEnv):
 
     def _simulate(self, tau_null) -> None:
         self._tau_null[:] = tau_null
-        if self._stack_ctrl is not None or self.push is not None:
+        if self._stack_ctrl is not None or (self.push is not None and self._loop is None):
             self._run_python(self.n_substeps)
         elif self._loop is not None:
             self._ctrl.manipulability = self._loop(*self._loop_args)

@@ -105,7 +105,6 @@ def test_default_env_is_bit_identical_to_the_task_space_loop():
         ({"push": {"force": (1, 0), "duration": 0.0}}, "push: duration must be"),
         ({"push": {"force": (1, 0), "body": "base"}}, "push: body"),
         ({"push": (1, 0)}, "push must be a dict"),
-        ({"push": {"force": (1, 0)}, "backend": "compiled"}, "push needs backend='numpy'"),
     ],
 )
 def test_bad_keywords_raise_naming_the_entry(kwargs, match):

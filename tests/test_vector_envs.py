@@ -364,3 +364,31 @@ def test_bench_vec_and_bench_step_report_a_ratio_per_case():
     s = bench.bench_step(steps=20, rounds=1)
     assert all(c["ratio"] > 0 for c in s["cases"].values())
     assert "ratio env / raw" in bench.format_bench_step(s)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_the_push_runs_in_the_c_loop_as_in_the_single_env(backend):
+    # a push of 40 N on link 2 during 0.05-0.25 s: the batch's C loop against
+    # the single env's compiled loop (bit-identical) and numpy path (the law's
+    # rounding, as the two backends agree)
+    push = {"body": "link2", "force": (40.0, -10.0), "start": 0.05, "duration": 0.2}
+    kw = {"push": push, "episode_seconds": 0.4}
+    vec = gym.make_vec(ARM_ID, N, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make(ARM_ID, backend=backend, **kw).unwrapped for _ in range(N)]
+    obs, _ = vec.reset(seed=8)
+    for i, s in enumerate(singles):
+        s.reset(seed=8 + i)
+    rng = np.random.default_rng(3)
+    active = 0
+    for _ in range(39):
+        a = rng.uniform(-10, 10, (N, 2))
+        obs, _, _, _, info = vec.step(a)
+        for i, s in enumerate(singles):
+            so, _, _, _, sinfo = s.step(a[i])
+            if backend == "compiled":
+                np.testing.assert_array_equal(obs[i], so)
+            else:
+                np.testing.assert_allclose(obs[i], so, rtol=1e-9, atol=1e-9)
+            assert info["push_active"][i] == sinfo["push_active"]
+            active += sinfo["push_active"]
+    assert active == N * 20  # steps starting in [0.05, 0.25) s

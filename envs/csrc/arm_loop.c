@@ -8,7 +8,10 @@
  *     tau = tau_null + J^T Lambda (u - Jdot qdot + A^T (h - tau_null)),
  *     A = M^-1 J^T,  Lambda = (J A + lambda^2 I)^-1,
  *
- * the acceleration stage with that torque, and MuJoCo's RK4. Only MuJoCo's
+ * the acceleration stage with that torque, and MuJoCo's RK4. With a push
+ * (params[6] != 0) the external force of ctrlgym.envs.disturbances.Push is
+ * written into xfrc_applied before the acceleration stage of every physics
+ * step, as the numpy path does after the control law. Only MuJoCo's
  * public C API is used, on the mjModel/mjData that the Python bindings own
  * (passed as their addresses). Tested against the numpy path.
  */
@@ -20,7 +23,33 @@ static double singular_damping(double w, double w0, double dmax) {
   return dmax * (1.0 - (w / w0) * (w / w0));
 }
 
-/* params: kp [1/s^2], kd [1/s], x_target, y_target [m], w0, damping_max.
+/* The push of ctrlgym.envs.disturbances.Push.apply, for the physics step
+ * starting now: xfrc_applied[body] = 0, and while start <= t < start +
+ * duration the force F at the point p = xpos + offset * (the body's x axis),
+ * i.e. F at the COM plus the moment (p - xipos) x F.
+ * push: body, offset [m], F (3) [N], start, duration [s]. */
+static void apply_push(const mjModel* m, mjData* d, const double* push) {
+  const int b = (int)push[0];
+  const double offset = push[1], *F = push + 2, start = push[5], duration = push[6];
+  double* x = d->xfrc_applied + 6 * b;
+  for (int i = 0; i < 6; i++) x[i] = 0.0;
+  const double t = d->time;
+  if (!(start <= t && t < start + duration)) return;
+  double r[3];
+  for (int i = 0; i < 3; i++) {
+    const double p = d->xpos[3 * b + i] + d->xmat[9 * b + 3 * i] * offset;
+    r[i] = p - d->xipos[3 * b + i];
+  }
+  x[0] = F[0];
+  x[1] = F[1];
+  x[2] = F[2];
+  x[3] = r[1] * F[2] - r[2] * F[1];
+  x[4] = r[2] * F[0] - r[0] * F[2];
+  x[5] = r[0] * F[1] - r[1] * F[0];
+}
+
+/* params: kp [1/s^2], kd [1/s], x_target, y_target [m], w0, damping_max,
+ * push flag (0: none), then the push (apply_push; 7 entries).
  * work: at least 8 * nv doubles. Returns the manipulability of the last step. */
 double ctrlgym_arm_steps(const mjModel* m, mjData* d, int nsteps, int site, int mdim,
                          const double* params, const double* tau_null, double* work) {
@@ -85,6 +114,7 @@ double ctrlgym_arm_steps(const mjModel* m, mjData* d, int nsteps, int site, int 
       double s1 = (g00 * r1 - g10 * r0) / gd;
       for (int i = 0; i < nv; i++) out[i] = j0[i] * s0 + j1[i] * s1 + tau_null[i];
     }
+    if (params[6] != 0.0) apply_push(m, d, params + 7);
     mj_forwardSkip(m, d, mjSTAGE_VEL, 0);
     mj_RungeKutta(m, d, 4);
   }

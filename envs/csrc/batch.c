@@ -42,10 +42,10 @@ int ctrlgym_save_size(const mjModel* m) {
 }
 
 /* doubles of one gathered row: time, qpos, qvel, act, actuator_force,
- * qfrc_applied, energy[2], contact flag, R of qpos[3:7] (9), site_xpos (3),
- * site Jacobian (3 x nv), M (nv x nv) */
+ * qfrc_applied, energy[2], contact flag, R of qpos[3:7] (9), xfrc flag (any
+ * xfrc_applied entry nonzero), site_xpos (3), site Jacobian (3 x nv), M (nv x nv) */
 int ctrlgym_out_size(const mjModel* m) {
-  return 1 + m->nq + 2 * m->nv + m->na + m->nu + 2 + 1 + 9 + 3 + 3 * m->nv + m->nv * m->nv;
+  return 1 + m->nq + 2 * m->nv + m->na + m->nu + 2 + 1 + 9 + 1 + 3 + 3 * m->nv + m->nv * m->nv;
 }
 
 static void save(const mjModel* m, const mjData* d, double* s) {
@@ -105,6 +105,10 @@ static void gather(const mjModel* m, const mjData* d, int kind, int site, int ge
   else
     memset(o, 0, sizeof(double) * 9);
   o += 9;
+  double pushed = 0.0;
+  for (int j = 0; j < 6 * m->nbody; j++)
+    if (d->xfrc_applied[j] != 0.0) pushed = 1.0;
+  *o++ = pushed;
   if (kind == KIND_ARM) {
     memcpy(o, d->site_xpos + 3 * site, sizeof(double) * 3);
     mj_jacSite(m, d, o + 3, NULL, site);

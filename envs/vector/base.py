@@ -7,8 +7,8 @@ compiled ``MjModel`` and N ``MjData``, stepped by one C call per action
 the gathering of the state into one array), after which observations,
 rewards, termination, truncation and ``info`` are computed as arrays over
 the batch. There is no Python loop over worlds or physics substeps in a step
-(the exceptions are named by the env's class: the prioritised task stack and
-the push of the arm, the Ornstein-Uhlenbeck gust of the quadrotor, which
+(the exceptions are named by the env's class: the prioritised task stack of
+the arm, the Ornstein-Uhlenbeck gust of the quadrotor, which
 draws from each world's own generator, and the minimum-snap reference).
 
 What a world is: world i of ``reset(seed=s)`` is the single env
@@ -78,6 +78,7 @@ class OutLayout:
             ("energy", 2),
             ("contact", 1),
             ("rmat", 9),
+            ("xfrc_active", 1),
             ("site_xpos", 3),
             ("jac", 3 * nv),
             ("M", nv * nv),

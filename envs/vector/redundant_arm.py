@@ -12,9 +12,10 @@ the worlds; the norms, energies, x_dot, n_dot and the reward's squared
 norms are computed as stacked products (another summation order than the
 single env's dot products: at most 1e-12 relative).
 
-``task_stack`` and ``push`` have no C loop: with either, the worlds are
-stepped one after the other through the single env's numpy path (on their
-own ``MjData``), which is correct and as slow as N single envs.
+``push`` is applied inside the C loop (as the compiled single env does).
+``task_stack`` has no C loop: with it, the worlds are stepped one after the
+other through the single env's numpy path (on their own ``MjData``), which is
+correct and as slow as N single envs.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ class RedundantArmVectorEnv(BatchedEnv):
 
     def _world_setup(self) -> None:
         env, N = self._env, self.num_envs
-        self.native = env.task_stack is None and env.push is None
+        self.native = env.task_stack is None
         self._site, self._mdim = env.site_id, env.m
         self._params = env._loop_params.copy()
         self._tau_null = np.zeros((N, env.n))
@@ -84,6 +85,8 @@ class RedundantArmVectorEnv(BatchedEnv):
             "manipulability": w,
             "time": self._rows("time")[:, 0].copy(),
         }
+        if env.push is not None:
+            info["push_active"] = self._rows("xfrc_active")[:, 0] != 0.0
         return obs, info
 
     def _reward_terms_batch(self, obs, info, tau_null) -> dict:
@@ -103,7 +106,7 @@ class RedundantArmVectorEnv(BatchedEnv):
     def _is_success_batch(self, info) -> np.ndarray:
         return (info["joint_speed"] < 0.05) & (info["task_error"] < 1e-3)
 
-    # --- task_stack / push: world by world through the single env ----------------
+    # --- task_stack: world by world through the single env ----------------------
 
     def _step_worlds(self, actions):
         """One step of every world through the template single env's own
