@@ -243,6 +243,25 @@ def dot(x, y) -> float:
     return s
 
 
+def real_array(value, name: str) -> np.ndarray:
+    """``value`` as a float64 array, or a ``ValueError`` naming it (``name``)
+    if it is not an array of real numbers: strings, complex, booleans,
+    objects are refused; a Python int beyond int64 is a real number. The
+    check of the single envs' actions and of the vector envs' action batches."""
+    try:
+        raw = np.asarray(value)
+        kind = raw.dtype.kind
+        if kind == "O" and all(
+            isinstance(x, numbers.Real) and not isinstance(x, bool) for x in raw.flat
+        ):
+            kind = "f"  # e.g. a list holding a Python int too large for int64
+        if kind not in "iuf":
+            raise TypeError(f"dtype {raw.dtype}")
+        return np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{name} {value!r} is not an array of real numbers ({exc})") from None
+
+
 _F64 = np.dtype(np.float64)
 #: term name -> "reward_<term>" (the info keys of the reward terms)
 _REWARD_KEYS: dict[str, str] = {}
@@ -457,20 +476,7 @@ class MujocoControlEnv(gym.Env):
     def _check_action_array(self, action) -> tuple[np.ndarray, float]:
         """The general validation and clipping of any array-like action."""
         space = self.action_space
-        try:
-            raw = np.asarray(action)
-            kind = raw.dtype.kind
-            if kind == "O" and all(
-                isinstance(x, numbers.Real) and not isinstance(x, bool) for x in raw.flat
-            ):
-                kind = "f"  # e.g. a list holding a Python int too large for int64
-            if kind not in "iuf":
-                raise TypeError(f"dtype {raw.dtype}")
-            a = np.asarray(raw, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ValueError(
-                f"{self.env_id}: action {action!r} is not an array of real numbers ({exc})"
-            ) from None
+        a = real_array(action, f"{self.env_id}: action")
         if a.shape != space.shape:
             raise ValueError(
                 f"{self.env_id}: action must have shape {space.shape}, got shape "

@@ -58,6 +58,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .. import compiled
+from ..base import real_array
 
 KIND_PLAIN, KIND_COULOMB, KIND_ARM = 0, 1, 2
 MODES = {m.value: m for m in AutoresetMode}
@@ -407,15 +408,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         ):
             a = actions  # the common case: no conversion
         else:
-            try:
-                raw = np.asarray(actions)
-                if raw.dtype.kind not in "iuf":
-                    raise TypeError(f"dtype {raw.dtype}")
-                a = np.asarray(raw, dtype=np.float64)
-            except (TypeError, ValueError, OverflowError) as exc:
-                raise ValueError(
-                    f"{self.env_id}: actions {actions!r} are not an array of real numbers ({exc})"
-                ) from None
+            a = real_array(actions, f"{self.env_id}: actions")
             if a.shape != self._action_shape:
                 raise ValueError(
                     f"{self.env_id}: actions must have shape {self._action_shape}, got {a.shape}"
