@@ -392,3 +392,40 @@ def test_the_push_runs_in_the_c_loop_as_in_the_single_env(backend):
             assert info["push_active"][i] == sinfo["push_active"]
             active += sinfo["push_active"]
     assert active == N * 20  # steps starting in [0.05, 0.25) s
+
+
+def _threaded_batch_in_child(build_in_child, q):
+    try:
+        vec = _PARENT_VEC if not build_in_child else None
+        if build_in_child:
+            vec = gym.make_vec(FJR_ID, 4, vectorization_mode="vector_entry_point", num_threads=2)
+            vec.reset(seed=0)
+        vec.step(np.zeros((4, 2)))
+        q.put("stepped")
+    except RuntimeError as exc:
+        q.put(str(exc))
+
+
+_PARENT_VEC = None
+
+
+@pytest.mark.parametrize("build_in_child", [True, False])
+def test_a_threaded_batch_after_fork_is_refused_instead_of_hanging(build_in_child):
+    # GNU OpenMP's pool does not survive fork: the child's first parallel
+    # region would hang (measured); one thread stays usable there
+    import multiprocessing as mp
+
+    global _PARENT_VEC
+    _PARENT_VEC = gym.make_vec(FJR_ID, 4, vectorization_mode="vector_entry_point", num_threads=2)
+    _PARENT_VEC.reset(seed=0)
+    _PARENT_VEC.step(np.zeros((4, 2)))  # the parent's pool now exists
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_threaded_batch_in_child, args=(build_in_child, q))
+    p.start()
+    p.join(60)
+    if p.is_alive():
+        p.kill()
+        pytest.fail("the child hung")
+    msg = q.get(timeout=5)
+    assert "forked after its parent used OpenMP threads" in msg and "num_threads=1" in msg

@@ -43,13 +43,18 @@ Autoreset (Gymnasium 1.x, ``metadata["autoreset_mode"]``; keyword
 worlds, ``info["_" + key]`` the mask of worlds that have it.
 
 ``num_threads`` (default 1) splits the worlds' physics over that many
-OpenMP threads.
+OpenMP threads. GNU OpenMP's thread pool does not survive ``fork``: in a
+child forked after its parent stepped a threaded batch, the first parallel
+region would hang forever, so a threaded batch there raises a
+``RuntimeError`` naming the fix (``num_threads=1``, or the ``spawn`` /
+``forkserver`` start methods); one thread is safe.
 """
 
 from __future__ import annotations
 
 import ctypes
 import numbers
+import os
 
 import gymnasium as gym
 import mujoco
@@ -61,6 +66,36 @@ from .. import compiled
 from ..base import real_array
 
 KIND_PLAIN, KIND_COULOMB, KIND_ARM = 0, 1, 2
+
+#: pid of the process whose batches used OpenMP threads (None: never)
+_OMP_PID: int | None = None
+#: True in a process forked after an ancestor used OpenMP threads
+_OMP_INHERITED = False
+
+
+def _after_fork_in_child() -> None:
+    global _OMP_INHERITED
+    _OMP_INHERITED = _OMP_INHERITED or _OMP_PID is not None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def _check_threads_usable(name: str, num_threads: int) -> None:
+    """Refuse OpenMP threads where they would deadlock (see the module doc)."""
+    global _OMP_PID
+    if num_threads == 1:
+        return
+    if _OMP_INHERITED:
+        raise RuntimeError(
+            f"{name}: num_threads={num_threads} in a process (pid {os.getpid()}) forked after "
+            "its parent used OpenMP threads: the inherited thread pool would hang. Use "
+            "num_threads=1 here, or start the workers with 'spawn' or 'forkserver'"
+        )
+    _OMP_PID = os.getpid()
+
+
 MODES = {m.value: m for m in AutoresetMode}
 
 
@@ -134,6 +169,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         name = f"{self.SINGLE.env_id} (vector)"
         self.num_envs = _count(f"{name}: num_envs", num_envs)
         self.num_threads = _count(f"{name}: num_threads", num_threads)
+        _check_threads_usable(name, self.num_threads)
         if max_episode_steps is not None:
             raise ValueError(
                 f"{name}: episodes end after episode_seconds (an env keyword); "
@@ -332,6 +368,8 @@ class BatchedEnv(gym.vector.VectorEnv):
             )
         stepped = self._all if resetting is None else ~resetting
         self._active[:] = stepped
+        if _OMP_INHERITED and self.num_threads > 1:  # built before a fork
+            _check_threads_usable(self.env_id, self.num_threads)
         u, xfrc = self._controls(a)
         np.copyto(self._u, u)
         if xfrc is not None:
