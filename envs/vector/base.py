@@ -346,10 +346,10 @@ class BatchedEnv(gym.vector.VectorEnv):
             idx = np.flatnonzero(mask)
         pairs = self._reset_worlds(idx, seeds, options)
         self._needs_reset[list(idx)] = False
-        info = {}
+        info, masks = {}, {}
         for i, inf in pairs:
-            _put_info(info, inf, i, N)
-        return self._obs.copy(), info
+            _put_info(info, masks, inf, i, N)
+        return self._obs.copy(), _with_masks(info, masks)
 
     def step(self, actions):
         N = self.num_envs
@@ -412,8 +412,7 @@ class BatchedEnv(gym.vector.VectorEnv):
             self._merge_reset(info, masks, self._reset_worlds(idx, [None] * N, {}))
             info["final_obs"], info["final_info"] = final_obs, final_info
             masks["final_obs"] = masks["final_info"] = done
-        for k, m in masks.items():
-            info["_" + k] = m
+        _with_masks(info, masks)
         if mode != AutoresetMode.SAME_STEP:
             self._needs_reset = done
         return self._obs.copy(), reward, terminated, truncated, info
@@ -425,14 +424,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         for i, inf in pairs:
             for k in masks:
                 masks[k][i] = False
-            for k, v in inf.items():
-                if k not in info:
-                    info[k] = _empty_like(v, self.num_envs)
-                    masks[k] = np.zeros(self.num_envs, bool)
-                elif info[k].dtype == object or np.shape(v) != info[k].shape[1:]:
-                    info[k] = _as_object(info[k])
-                info[k][i] = v
-                masks[k][i] = True
+            _put_info(info, masks, inf, i, self.num_envs)
 
     def _check_actions(self, actions):
         """(clipped actions (N, k), fraction clipped per world); refuses the
@@ -508,13 +500,22 @@ def _as_object(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _put_info(info: dict, values: dict, i: int, n: int) -> None:
-    """Gymnasium's vector-info layout, one world at a time (resets)."""
+def _put_info(info: dict, masks: dict, values: dict, i: int, n: int) -> None:
+    """World i's ``values`` into Gymnasium's vector-info layout: ``info[k]``
+    an array over the ``n`` worlds (made on first use; an object array when
+    shapes differ), ``masks[k]`` the worlds that have it."""
     for k, v in values.items():
         if k not in info:
             info[k] = _empty_like(v, n)
-            info["_" + k] = np.zeros(n, bool)
+            masks[k] = np.zeros(n, bool)
         elif info[k].dtype != object and np.shape(v) != info[k].shape[1:]:
             info[k] = _as_object(info[k])
         info[k][i] = v
-        info["_" + k][i] = True
+        masks[k][i] = True
+
+
+def _with_masks(info: dict, masks: dict) -> dict:
+    """``info`` with each mask under ``"_" + key``."""
+    for k, m in masks.items():
+        info["_" + k] = m
+    return info

@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import dynamics
 from ..redundant_arm import RedundantArmEnv
-from .base import KIND_ARM, BatchedEnv, _put_info
+from .base import KIND_ARM, BatchedEnv, _put_info, _with_masks
 
 
 class RedundantArmVectorEnv(BatchedEnv):
@@ -122,10 +122,11 @@ class RedundantArmVectorEnv(BatchedEnv):
             )
         rewards, term, trunc = np.zeros(N), np.zeros(N, bool), np.zeros(N, bool)
         info: dict = {}
+        masks: dict = {}
         for i in range(N):
             if mode == AutoresetMode.NEXT_STEP and self._needs_reset[i]:
                 ((_, inf),) = self._reset_worlds([i], [None] * N, {})
-                _put_info(info, inf, i, N)
+                _put_info(info, masks, inf, i, N)
                 continue
             env = self._point_template(i)
             env._np_random = self._rngs[i]
@@ -143,8 +144,8 @@ class RedundantArmVectorEnv(BatchedEnv):
             if mode == AutoresetMode.SAME_STEP and (te or tr):
                 final = dict(final_obs=obs.copy(), final_info=inf)
                 ((_, inf),) = self._reset_worlds([i], [None] * N, {})
-                _put_info(info, final, i, N)
-            _put_info(info, inf, i, N)
+                _put_info(info, masks, final, i, N)
+            _put_info(info, masks, inf, i, N)
         done = term | trunc
         self._needs_reset = done if mode != AutoresetMode.SAME_STEP else np.zeros(N, bool)
-        return self._obs.copy(), rewards, term, trunc, info
+        return self._obs.copy(), rewards, term, trunc, _with_masks(info, masks)
