@@ -250,10 +250,12 @@ def test_disabled_autoreset_needs_a_masked_reset():
 def test_a_list_of_seeds_gives_one_per_world_and_none_continues_each_generator():
     vec = gym.make_vec(QUAD_ID, N, vectorization_mode="vector_entry_point")
     single = gym.make(QUAD_ID).unwrapped
-    obs, _ = vec.reset(seed=[5, 9, 2])
+    obs, _ = vec.reset(seed=[5, np.int64(9), 2])  # numpy ints as sweep tools hand them out
     np.testing.assert_array_equal(obs[1], single.reset(seed=9)[0])
     obs, _ = vec.reset()  # continues world 1's generator, as the single env's
     np.testing.assert_array_equal(obs[1], single.reset()[0])
+    with pytest.raises(ValueError, match=r"3 ints \(or None\), got \[1, 2.5, 3\]"):
+        vec.reset(seed=[1, 2.5, 3])
 
 
 @pytest.mark.parametrize(

@@ -330,8 +330,14 @@ class BatchedEnv(gym.vector.VectorEnv):
             seeds = [int(seed) + i for i in range(N)]
         else:
             seeds = list(seed)
-            if len(seeds) != N:
-                raise ValueError(f"{self.env_id}: seed must be an int or {N} seeds, got {seed!r}")
+            if len(seeds) != N or not all(
+                s is None or (isinstance(s, numbers.Integral) and not isinstance(s, bool))
+                for s in seeds
+            ):
+                raise ValueError(
+                    f"{self.env_id}: seed must be an int or {N} ints (or None), got {seed!r}"
+                )
+            seeds = [None if s is None else int(s) for s in seeds]  # numpy ints too
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
