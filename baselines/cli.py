@@ -17,6 +17,10 @@
     python train.py reproduce quad [--out DIR]
     python train.py reproduce hierarchy [--out DIR]
     python train.py bench [all|step|rl|vec|ENV] [--steps N]
+    python train.py sweep --env ID [--env ID ...] --algo ALGO [--algo ALGO ...]
+                          [--seeds 0-4] [--timesteps N] [--set key=value ...]
+                          [--residual CONTROLLER] [--name NAME] [--address ADDRESS]
+    python train.py sweep --resume --name NAME
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
@@ -225,6 +229,13 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
             help="env.step's physics rate vs raw mj_step, per env and variant",
         )
     )
+    _add_sweep(
+        sub.add_parser(
+            "sweep",
+            parents=[plugins],
+            help="train every (env, algo, seed) as a Ray Tune trial (pip install -e '.[sweep]')",
+        )
+    )
     _add_soak(
         sub.add_parser(
             "soak",
@@ -277,6 +288,49 @@ def _add_train(t) -> None:
         help="torch CPU threads (default 1: on 2 cores, 2 threads make SB3 much slower)",
     )
     t.add_argument("--no-progress", action="store_true", help="no progress bar or lines")
+
+
+def _add_sweep(w) -> None:
+    w.add_argument("--env", action="append", default=None, metavar="ID", help="env id (repeatable)")
+    w.add_argument(
+        "--algo",
+        action="append",
+        default=None,
+        type=str.lower,
+        metavar="ALGO",
+        help="ppo, sac or td3 (repeatable)",
+    )
+    w.add_argument("--seeds", default="0-4", help="training seeds: 0-4, 0,3,7 or 2 (default 0-4)")
+    w.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="budget per trial [env steps] (default: each table entry's n_timesteps)",
+    )
+    w.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="sets",
+        help="override a hyperparameter of every trial (as train's --set)",
+    )
+    w.add_argument(
+        "--residual", default=None, metavar="CONTROLLER", help="residual agents on this controller"
+    )
+    w.add_argument(
+        "--name", default=None, help="the sweep's directory runs/sweeps/NAME (default: a timestamp)"
+    )
+    w.add_argument(
+        "--address",
+        default=None,
+        help="join this Ray cluster (auto, HOST:6379, ray://HOST:10001); "
+        "default: start Ray locally with this machine's cores",
+    )
+    w.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep --name: rerun only the trials that are not done",
+    )
 
 
 def _add_eval(e) -> None:
@@ -460,6 +514,44 @@ def cmd_train(args) -> int:
             raise
     _print_run_eval(record)
     return 0
+
+
+def cmd_sweep(args) -> int:
+    from .rl import sweep as S
+
+    S.require_ray()
+    if args.resume:
+        if args.name is None:
+            raise UsageError("--resume needs the --name of the sweep to continue")
+        for flag, value in (
+            ("--env", args.env),
+            ("--algo", args.algo),
+            ("--timesteps", args.timesteps is not None),
+            ("--set", args.sets),
+            ("--residual", args.residual),
+        ):
+            if value:
+                raise UsageError(f"{flag} cannot be changed on --resume (sweep.json holds it)")
+        plan = None
+    else:
+        plan = S.plan(
+            args.env,
+            args.algo,
+            S.parse_seeds(args.seeds),
+            timesteps=args.timesteps,
+            residual=args.residual,
+            overrides=parse_overrides(args.sets),
+            gym_packages=args.gym_packages,
+        )
+    name = args.name or time.strftime("sweep-%Y%m%d-%H%M%S")
+    status = S.run_sweep(
+        plan, S.sweep_dir_for(name), resume=args.resume, address=args.address, out=_say
+    )
+    return 0 if status["done"] == len(status["trials"]) else 1
+
+
+def _say(message: str) -> None:
+    print(message, flush=True)
 
 
 def check_algo(algo: str) -> str:
@@ -718,6 +810,8 @@ def main(argv=None, prog: str | None = None) -> int:
             return cmd_reproduce(args.experiment, args.out, args.seconds)
         if args.command == "bench":
             return cmd_bench(args.target, args.steps, extra)
+        if args.command == "sweep":
+            return cmd_sweep(args)
         if args.command == "soak":
             return cmd_soak(args.steps, args.env, args.seed, extra, args.render_frames)
     except (UsageError, ValueError, TypeError) as exc:

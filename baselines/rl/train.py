@@ -211,8 +211,12 @@ def train(
     progress: bool = True,
     evaluate_at_end: bool = True,
     log=print,
+    extra_callbacks=(),
 ) -> dict:
-    """Train an agent from scratch into ``run_dir``; returns the run summary."""
+    """Train an agent from scratch into ``run_dir``; returns the run summary.
+
+    ``extra_callbacks``: SB3 callbacks run after the checkpointer and the
+    progress display (the sweeps report to Ray Tune through one)."""
     check_env_id(env_id)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise C.ConfigError(f"--seed must be a non-negative integer, got {seed!r}")
@@ -254,7 +258,13 @@ def train(
     write_env_spec(run_dir, env_id, cfg, residual)
     write_record(run_dir, record)
     return _learn(
-        model, run_dir, record, progress=progress, evaluate_at_end=evaluate_at_end, log=log
+        model,
+        run_dir,
+        record,
+        progress=progress,
+        evaluate_at_end=evaluate_at_end,
+        log=log,
+        extra_callbacks=extra_callbacks,
     )
 
 
@@ -268,9 +278,11 @@ def resume(
     evaluate_at_end: bool = True,
     log=print,
     warn=_warn,
+    extra_callbacks=(),
 ) -> dict:
     """Continue a run from its newest intact checkpoint (see the module docstring);
-    ``warn(message)`` is told of each damaged one skipped (default: stderr)."""
+    ``warn(message)`` is told of each damaged one skipped (default: stderr);
+    ``extra_callbacks`` as in :func:`train`."""
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     algo, env_id, cfg = record["algo"], record["env_id"], record["hyperparams"]
@@ -300,7 +312,13 @@ def resume(
     write_record(run_dir, record)
     log(f"resuming {algo} on {env_id} from step {model.num_timesteps} of {cfg['n_timesteps']}")
     return _learn(
-        model, run_dir, record, progress=progress, evaluate_at_end=evaluate_at_end, log=log
+        model,
+        run_dir,
+        record,
+        progress=progress,
+        evaluate_at_end=evaluate_at_end,
+        log=log,
+        extra_callbacks=extra_callbacks,
     )
 
 
@@ -345,7 +363,9 @@ def _load_checkpoint(run_dir: Path, record: dict, cfg: dict, candidates, device,
     raise C.ConfigError(f"{run_dir}: no intact checkpoint to resume from: {'; '.join(damaged)}")
 
 
-def _learn(model, run_dir: Path, record: dict, *, progress, evaluate_at_end, log) -> dict:
+def _learn(
+    model, run_dir: Path, record: dict, *, progress, evaluate_at_end, log, extra_callbacks=()
+) -> dict:
     cfg, algo = record["hyperparams"], record["algo"]
     total = cfg["n_timesteps"]
     every = cfg["checkpoint_freq"] or max(total // 10, 1)
@@ -362,12 +382,14 @@ def _learn(model, run_dir: Path, record: dict, *, progress, evaluate_at_end, log
         model.learn(
             total_timesteps=total - start,
             reset_num_timesteps=False,
-            callback=callbacks(run_dir, rounded, every, algo in OFF_POLICY, progress),
+            callback=callbacks(run_dir, rounded, every, algo in OFF_POLICY, progress)
+            + list(extra_callbacks),
         )
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     seconds = time.perf_counter() - t0
     save_checkpoint(model, run_dir, algo in OFF_POLICY)
     save_final(model, run_dir)
@@ -435,13 +457,17 @@ def versions() -> dict:
 
 
 def _install_sigterm():
+    """SIGTERM raises KeyboardInterrupt (a saved, interrupted run); returns
+    the previous handler, or None off the main thread (a Ray Tune trial runs
+    in one), where Python cannot install handlers and nothing is changed."""
+
     def handler(signum, frame):
         raise KeyboardInterrupt
 
     try:
         return signal.signal(signal.SIGTERM, handler)
     except ValueError:  # not the main thread
-        return signal.getsignal(signal.SIGTERM)
+        return None
 
 
 def _hms(seconds: float) -> str:
