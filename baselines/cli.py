@@ -21,6 +21,9 @@
                           [--seeds 0-4] [--timesteps N] [--set key=value ...]
                           [--residual CONTROLLER] [--name NAME] [--address ADDRESS]
     python train.py sweep --resume --name NAME
+    python train.py tune --env ID --algo ALGO --trials N [--timesteps N] [--seed S]
+                         [--name NAME] [--address ADDRESS] [--resume]
+    python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
@@ -236,6 +239,21 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
             help="train every (env, algo, seed) as a Ray Tune trial (pip install -e '.[sweep]')",
         )
     )
+    _add_tune(
+        sub.add_parser(
+            "tune",
+            parents=[plugins],
+            help="hyperparameter search (rl_zoo3's space, Optuna TPE, ASHA) on Ray Tune",
+        )
+    )
+    _add_report(
+        sub.add_parser(
+            "report",
+            parents=[plugins],
+            help="evaluate the agents of sweeps against the analytic controllers; "
+            "rliable statistics, tables and figures",
+        )
+    )
     _add_soak(
         sub.add_parser(
             "soak",
@@ -331,6 +349,35 @@ def _add_sweep(w) -> None:
         action="store_true",
         help="continue the sweep --name: rerun only the trials that are not done",
     )
+
+
+def _add_tune(u) -> None:
+    u.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
+    u.add_argument("--algo", default="ppo", type=str.lower, help="ppo, sac or td3 (default ppo)")
+    u.add_argument("--trials", type=int, default=20, help="trials to sample (default 20)")
+    u.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="budget per trial [env steps] (default: the table entry's n_timesteps)",
+    )
+    u.add_argument("--seed", type=int, default=0, help="training seed and TPE seed (default 0)")
+    u.add_argument("--name", default=None, help="runs/tune/NAME (default: algo-env-timestamp)")
+    u.add_argument("--address", default=None, help="join this Ray cluster (default: local)")
+    u.add_argument("--resume", action="store_true", help="continue the search --name")
+
+
+def _add_report(r) -> None:
+    r.add_argument("sweep_dirs", nargs="+", metavar="SWEEP_DIR", help="sweep or run directories")
+    r.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="evaluation episodes per policy (default: the runs' eval_episodes)",
+    )
+    r.add_argument("--seed", type=int, default=1000, help="first episode seed (default 1000)")
+    r.add_argument("--out", default=None, help="output directory (default SWEEP_DIR/report)")
+    r.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples (default 10000)")
 
 
 def _add_eval(e) -> None:
@@ -548,6 +595,57 @@ def cmd_sweep(args) -> int:
         plan, S.sweep_dir_for(name), resume=args.resume, address=args.address, out=_say
     )
     return 0 if status["done"] == len(status["trials"]) else 1
+
+
+def cmd_tune(args) -> int:
+    from .rl import hpo
+    from .rl import sweep as S
+
+    S.require_ray()
+    hpo.require_optuna()
+    if args.resume and args.name is None:
+        raise UsageError("--resume needs the --name of the search to continue")
+    check_env(args.env)
+    check_algo(args.algo)
+    check_seed(args.seed, upper=MAX_SEED)
+    if args.name is not None:
+        S.sweep_dir_for(args.name)  # a plain directory name
+    hpo.tune_hyperparams(
+        args.env,
+        args.algo,
+        args.trials,
+        timesteps=args.timesteps,
+        name=args.name,
+        address=args.address,
+        resume=args.resume,
+        seed=args.seed,
+        gym_packages=args.gym_packages,
+        out=_say,
+    )
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .evaluation import report as R
+
+    R.require_rliable()
+    if args.episodes is not None and (isinstance(args.episodes, bool) or args.episodes < 1):
+        raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    if args.reps < 100:
+        raise UsageError(f"--reps must be at least 100, got {args.reps!r}")
+    check_seed(args.seed)
+    if args.out is not None:
+        prepare_dir(Path(args.out), "--out")
+    summary = R.report(
+        args.sweep_dirs,
+        episodes=args.episodes,
+        seed=args.seed,
+        out=args.out,
+        reps=args.reps,
+        progress=_progress,
+    )
+    print(R.format_summary(summary), end="")
+    return 0
 
 
 def _say(message: str) -> None:
@@ -810,6 +908,10 @@ def main(argv=None, prog: str | None = None) -> int:
             return cmd_reproduce(args.experiment, args.out, args.seconds)
         if args.command == "bench":
             return cmd_bench(args.target, args.steps, extra)
+        if args.command == "tune":
+            return cmd_tune(args)
+        if args.command == "report":
+            return cmd_report(args)
         if args.command == "sweep":
             return cmd_sweep(args)
         if args.command == "soak":

@@ -1,0 +1,571 @@
+"""Statistics of trained agents against the analytic controllers (``train.py report``).
+
+    python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
+
+Every finished run directory found in the sweep directories (a directory
+holding a run directory counts too) is evaluated with every analytic
+controller of its env and ``zero`` on the same seeded episodes, as
+``train.py eval`` does (:func:`.evaluate.evaluate`: identical initial states,
+checked). Runs are grouped into *tasks* (env id and the env keywords they
+trained on) and *agents* (algorithm, plus ``-residual-NAME`` for residual
+agents); each training seed is one run of its agent.
+
+Normalised score, per task: ``(R - R_zero) / (R_best - R_zero)`` with R the
+mean return over the evaluation episodes, R_zero that of the ``zero``
+policy and R_best that of the best analytic controller on the same
+episodes: 0 is doing nothing, 1 is the best controller of the theory.
+
+Aggregates (Agarwal et al., "Deep Reinforcement Learning at the Edge of the
+Statistical Precipice", NeurIPS 2021, through their ``rliable`` library):
+
+- per task and across tasks, the interquartile mean (IQM) and the mean of
+  the agents' normalised scores, with 95 % stratified-bootstrap confidence
+  intervals over the training seeds (``reps`` resamples); across tasks only
+  for agents trained on every task, with the same number of seeds used on
+  each (the smallest, stated);
+- performance profiles: the fraction of runs with a normalised score above
+  τ, with bootstrap bands;
+- for each analytic controller and agent, the probability of improvement
+  P(controller > agent) (rliable's Mann-Whitney form; ties count half): the
+  controller is deterministic on the fixed episodes, so this is the
+  fraction of training seeds whose agent it beats, with its interval over
+  the seeds;
+- the controllers' own rows: their normalised score with a 95 % percentile
+  bootstrap interval over the evaluation episodes (they have no training
+  seeds).
+
+Written to ``--out`` (default ``SWEEP_DIR/report``): ``report.md`` (the
+tables), ``report.json`` (every number, the per-episode returns and the
+runs' steps and wall time), ``intervals.png``, ``profiles.png`` and
+``learning_curves.png`` (normalised training-episode returns from the runs'
+monitor files against env steps, mean over seeds with a 95 % bootstrap
+band; training episodes use the stochastic policy, so they sit below the
+evaluation).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ... import controllers
+from ..rl.rundir import read_record
+
+INSTALL_HINT = 'rliable is not installed; install it with: pip install -e ".[sweep]"'
+CONFIDENCE = 0.95
+
+
+class ReportError(ValueError):
+    """A report that cannot be made (one ``error:`` line, exit code 2)."""
+
+
+def require_rliable():
+    """rliable's ``library`` and ``metrics``, or a :class:`ReportError` saying
+    how to install it. arch (rliable's bootstrap) warns that the
+    ``random_state`` rliable passes is deprecated: silenced here, the
+    resamples are seeded through it on purpose."""
+    warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+    try:
+        from rliable import library, metrics
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.split(".")[0] in ("rliable", "arch", "seaborn"):
+            raise ReportError(INSTALL_HINT) from None
+        raise
+    return library, metrics
+
+
+# --------------------------------------------------------------------------- runs
+
+
+def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
+    """(the finished runs under ``sweep_dirs``, notes on directories skipped).
+
+    A run: ``{"dir", "env_id", "algo", "agent", "seed", "env_kwargs",
+    "task", "steps", "train_seconds", "n_envs"}``."""
+    runs, notes = [], []
+    for top in sweep_dirs:
+        top = Path(top)
+        if not top.is_dir():
+            raise ReportError(f"{top} is not a directory")
+        candidates = [top] if (top / "config.yaml").exists() else sorted(top.iterdir())
+        for d in candidates:
+            if not (d / "config.yaml").exists():
+                continue
+            try:
+                rec = read_record(d)
+            except Exception as exc:  # a damaged record is reported, not fatal
+                notes.append(f"{d}: unreadable config.yaml ({exc})")
+                continue
+            if rec.get("status") != "done" or not (d / "model.zip").exists():
+                notes.append(f"{d}: not finished (status {rec.get('status')!r}); skipped")
+                continue
+            cfg = rec["hyperparams"]
+            env_kwargs = dict(cfg.get("env_kwargs") or {})
+            agent = rec["algo"] + (f"-residual-{rec['residual']}" if rec.get("residual") else "")
+            runs.append(
+                {
+                    "dir": str(d),
+                    "env_id": rec["env_id"],
+                    "algo": rec["algo"],
+                    "agent": agent,
+                    "seed": int(rec["seed"]),
+                    "env_kwargs": env_kwargs,
+                    "task": task_name(rec["env_id"], env_kwargs),
+                    "steps": int(rec.get("num_timesteps", 0)),
+                    "train_seconds": float(rec.get("train_seconds", 0.0)),
+                    "n_envs": int(cfg.get("n_envs", 1)),
+                }
+            )
+    if not runs:
+        raise ReportError(
+            f"no finished run directory (config.yaml with status done) under "
+            f"{', '.join(map(str, sweep_dirs))}"
+        )
+    return runs, notes
+
+
+def task_name(env_id: str, env_kwargs: dict) -> str:
+    """``RedundantArm-v0`` on the defaults, ``RedundantArm-v0 {k: v}`` otherwise."""
+    name = env_id.split("/")[-1]
+    return name if not env_kwargs else f"{name} {json.dumps(env_kwargs, sort_keys=True)}"
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def normalise(returns, r_zero: float, r_best: float) -> np.ndarray:
+    """(R - R_zero) / (R_best - R_zero); a ``ReportError`` when the best
+    controller does not beat zero (no scale to normalise by)."""
+    if not r_best > r_zero:
+        raise ReportError(
+            f"the best analytic controller's mean return {r_best:.6g} does not exceed "
+            f"zero's {r_zero:.6g}: no normalisation"
+        )
+    return (np.asarray(returns, dtype=float) - r_zero) / (r_best - r_zero)
+
+
+def interval_estimates(score_dict: dict, reps: int, seed: int = 0) -> dict:
+    """IQM and mean with 95 % stratified-bootstrap intervals (rliable) of each
+    agent's score matrix (runs x tasks): ``{agent: {"iqm": [lo, point, hi],
+    "mean": [...], "runs": n, "tasks": t}}``."""
+    library, metrics = require_rliable()
+
+    def aggregates(x):
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
+
+    scores = {k: np.asarray(v, dtype=float) for k, v in score_dict.items()}
+    point, ci = library.get_interval_estimates(
+        scores,
+        aggregates,
+        reps=reps,
+        confidence_interval_size=CONFIDENCE,
+        random_state=np.random.RandomState(seed),
+    )
+    out = {}
+    for k, x in scores.items():
+        out[k] = {
+            "iqm": [float(ci[k][0, 0]), float(point[k][0]), float(ci[k][1, 0])],
+            "mean": [float(ci[k][0, 1]), float(point[k][1]), float(ci[k][1, 1])],
+            "runs": int(x.shape[0]),
+            "tasks": int(x.shape[1]),
+        }
+    return out
+
+
+def improvement_probabilities(x_scores: dict, y_scores: dict, reps: int, seed: int = 0) -> dict:
+    """P(x > y) with 95 % intervals for every pair (rliable's probability of
+    improvement; each a runs x tasks matrix on the same tasks):
+    ``{(x, y): [lo, point, hi]}``."""
+    library, metrics = require_rliable()
+    pairs = {
+        f"{x}|{y}": [np.asarray(x_scores[x], float), np.asarray(y_scores[y], float)]
+        for x in x_scores
+        for y in y_scores
+    }
+    if not pairs:
+        return {}
+    point, ci = library.get_interval_estimates(
+        pairs,
+        metrics.probability_of_improvement,
+        reps=reps,
+        confidence_interval_size=CONFIDENCE,
+        random_state=np.random.RandomState(seed),
+    )
+    out = {}
+    for k in pairs:
+        lo, hi = np.ravel(ci[k])
+        out[tuple(k.split("|", 1))] = [float(lo), float(point[k]), float(hi)]
+    return out
+
+
+def episode_interval(scores, reps: int, seed: int = 0) -> list[float]:
+    """[lo, mean, hi]: the mean of ``scores`` with its 95 % percentile
+    bootstrap interval (resampling the episodes)."""
+    x = np.asarray(scores, dtype=float)
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, x.size, (reps, x.size))].mean(axis=1)
+    a = (1 - CONFIDENCE) / 2
+    return [float(np.quantile(means, a)), float(x.mean()), float(np.quantile(means, 1 - a))]
+
+
+# --------------------------------------------------------------------------- the report
+
+
+def report(
+    sweep_dirs,
+    *,
+    episodes: int | None = None,
+    seed: int = 1000,
+    out: str | Path | None = None,
+    reps: int = 10_000,
+    progress=None,
+) -> dict:
+    """Evaluate, aggregate and write the report (module docstring); returns
+    what ``report.json`` holds."""
+    from .evaluate import evaluate
+
+    require_rliable()
+    runs, notes = find_runs(sweep_dirs)
+    out = Path(out) if out else Path(sweep_dirs[0]) / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    tasks: dict[str, dict] = {}
+    for run in runs:
+        t = tasks.setdefault(
+            run["task"],
+            {"env_id": run["env_id"], "env_kwargs": run["env_kwargs"], "runs": []},
+        )
+        t["runs"].append(run)
+    for name, t in tasks.items():
+        env_id = t["env_id"]
+        ctrl = [c for c in controllers.POLICIES.get(env_id, {}) if c != "zero"]
+        if not ctrl:
+            raise ReportError(f"{env_id} has no analytic controller registered to normalise by")
+        n_ep = episodes or read_record(Path(t["runs"][0]["dir"]))["hyperparams"]["eval_episodes"]
+        specs = [f"sb3:{r['dir']}" for r in t["runs"]] + [f"ctrl:{c}" for c in ctrl] + ["zero"]
+        if progress:
+            progress(f"{name}: evaluating {len(specs)} policies on {n_ep} episodes (seed {seed}+)")
+        result = evaluate(env_id, specs, n_ep, seed, env_kwargs=t["env_kwargs"])
+        ret = {s: [e["return"] for e in p["episodes"]] for s, p in result["policies"].items()}
+        r_zero = float(np.mean(ret["zero"]))
+        means = {c: float(np.mean(ret[f"ctrl:{c}"])) for c in ctrl}
+        best = max(means, key=means.get)
+        t.update(
+            episodes=n_ep,
+            seed=seed,
+            zero_return=r_zero,
+            best_controller=best,
+            returns=ret,
+            success={s: p["mean"].get("success") for s, p in result["policies"].items()},
+        )
+        t["controllers"] = {
+            c: {
+                "mean_return": means[c],
+                "score_episodes": normalise(ret[f"ctrl:{c}"], r_zero, means[best]).tolist(),
+            }
+            for c in ctrl
+        }
+        for r in t["runs"]:
+            r["mean_return"] = float(np.mean(ret[f"sb3:{r['dir']}"]))
+            r["score"] = float(normalise([r["mean_return"]], r_zero, means[best])[0])
+            r["success"] = t["success"][f"sb3:{r['dir']}"]
+    summary = summarise(tasks, reps)
+    summary["notes"] = notes
+    summary["files"] = write_report(summary, out)
+    return summary
+
+
+def summarise(tasks: dict, reps: int) -> dict:
+    """The aggregates of evaluated tasks (see :func:`report`)."""
+    per_task, probs = {}, {}
+    for name, t in tasks.items():
+        agents: dict[str, list] = {}
+        for r in sorted(t["runs"], key=lambda r: r["seed"]):
+            agents.setdefault(r["agent"], []).append(r["score"])
+        scores = {a: np.array(v)[:, None] for a, v in agents.items()}
+        ctrl_scores = {
+            c: np.array([[float(np.mean(v["score_episodes"]))]])
+            for c, v in t["controllers"].items()
+        }
+        per_task[name] = {
+            "agents": interval_estimates(scores, reps),
+            "controllers": {
+                c: {
+                    "score": episode_interval(v["score_episodes"], reps),
+                    "mean_return": v["mean_return"],
+                    "success": t["success"][f"ctrl:{c}"],
+                }
+                for c, v in t["controllers"].items()
+            },
+            "agent_success": {
+                a: float(np.mean([r["success"] for r in t["runs"] if r["agent"] == a]))
+                for a in agents
+            },
+        }
+        for (c, a), v in improvement_probabilities(ctrl_scores, scores, reps).items():
+            probs.setdefault(name, {})[f"{c} > {a}"] = v
+    across, used = across_tasks(tasks)
+    aggregate = interval_estimates(across, reps) if across else {}
+    return {
+        "normalisation": "(R - R_zero) / (R_best - R_zero), R: mean evaluation return; "
+        "0 = zero policy, 1 = best analytic controller on the same episodes",
+        "confidence": CONFIDENCE,
+        "bootstrap_reps": reps,
+        "tasks": {
+            name: {k: v for k, v in t.items() if k != "runs"}
+            | {"runs": [dict(r) for r in t["runs"]]}
+            for name, t in tasks.items()
+        },
+        "per_task": per_task,
+        "across_tasks": {"agents": aggregate, "seeds_used": used, "tasks": sorted(tasks)},
+        "p_controller_beats_agent": probs,
+        "compute": {
+            "runs": sum(len(t["runs"]) for t in tasks.values()),
+            "env_steps": sum(r["steps"] for t in tasks.values() for r in t["runs"]),
+            "train_seconds": sum(r["train_seconds"] for t in tasks.values() for r in t["runs"]),
+        },
+    }
+
+
+def across_tasks(tasks: dict) -> tuple[dict, dict]:
+    """The score matrices (runs x tasks) of the agents trained on every task
+    (more than one task), truncated to the smallest seed count (seeds in
+    ascending order); and that count per agent."""
+    if len(tasks) < 2:
+        return {}, {}
+    names = sorted(tasks)
+    per = {
+        name: {
+            a: [
+                r["score"]
+                for r in sorted(tasks[name]["runs"], key=lambda r: r["seed"])
+                if r["agent"] == a
+            ]
+            for a in {r["agent"] for r in tasks[name]["runs"]}
+        }
+        for name in names
+    }
+    common = set.intersection(*(set(per[n]) for n in names))
+    out, used = {}, {}
+    for a in sorted(common):
+        k = min(len(per[n][a]) for n in names)
+        out[a] = np.array([per[n][a][:k] for n in names]).T
+        used[a] = k
+    return out, used
+
+
+# --------------------------------------------------------------------------- output
+
+
+def _fmt(ci) -> str:
+    lo, x, hi = ci
+    return f"{x:.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def markdown(summary: dict) -> str:
+    lines = [
+        "Normalised score: " + summary["normalisation"] + ". Intervals: "
+        f"{100 * summary['confidence']:.0f} % stratified bootstrap over training seeds "
+        f"(agents, rliable, {summary['bootstrap_reps']} resamples) or over evaluation "
+        "episodes (controllers).",
+        "",
+    ]
+    for name, pt in summary["per_task"].items():
+        t = summary["tasks"][name]
+        lines += [
+            f"### {name}",
+            "",
+            f"{t['episodes']} evaluation episodes, seeds {t['seed']}–{t['seed'] + t['episodes'] - 1}; "
+            f"zero's mean return {t['zero_return']:.4g}; best controller "
+            f"`{t['best_controller']}` ({t['controllers'][t['best_controller']]['mean_return']:.4g}).",
+            "",
+            "| policy | seeds | IQM | mean | success |",
+            "|---|---|---|---|---|",
+        ]
+        for a, v in pt["agents"].items():
+            succ = pt["agent_success"][a]
+            lines.append(
+                f"| {a} | {v['runs']} | {_fmt(v['iqm'])} | {_fmt(v['mean'])} | "
+                f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
+            )
+        for c, v in pt["controllers"].items():
+            succ = v["success"]
+            lines.append(
+                f"| `{c}` (analytic) | – | – | {_fmt(v['score'])} | "
+                f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
+            )
+        probs = summary["p_controller_beats_agent"].get(name, {})
+        if probs:
+            lines += ["", "| P(controller > agent) | value [95 % CI] |", "|---|---|"]
+            lines += [f"| {k} | {_fmt(v)} |" for k, v in probs.items()]
+        lines.append("")
+    agg = summary["across_tasks"]["agents"]
+    if agg:
+        lines += [
+            "### Across tasks",
+            "",
+            f"Tasks: {', '.join(summary['across_tasks']['tasks'])}.",
+            "",
+            "| agent | seeds per task | IQM | mean |",
+            "|---|---|---|---|",
+        ]
+        for a, v in agg.items():
+            lines.append(f"| {a} | {v['runs']} | {_fmt(v['iqm'])} | {_fmt(v['mean'])} |")
+        lines.append("")
+    c = summary["compute"]
+    lines.append(
+        f"Compute: {c['runs']} training runs, {c['env_steps']:,} env steps, "
+        f"{c['train_seconds'] / 3600:.2f} h of training wall time in all (one CPU core each)."
+    )
+    return "\n".join(lines) + "\n"
+
+
+def write_report(summary: dict, out: Path) -> list[str]:
+    files = [out / "report.md", out / "report.json"]
+    files[0].write_text(markdown(summary))
+    files[1].write_text(json.dumps(summary, indent=1, default=float))
+    files += plot_report(summary, out)
+    return [str(f) for f in files]
+
+
+def plot_report(summary: dict, out: Path) -> list[Path]:
+    """intervals.png, profiles.png, learning_curves.png."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    library, _ = require_rliable()
+    files = []
+    names = list(summary["per_task"])
+    # intervals: one panel per task (+ across), IQM of agents, mean of controllers
+    panels = names + (["across tasks"] if summary["across_tasks"]["agents"] else [])
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
+    for ax, name in zip(axes[0], panels):
+        if name == "across tasks":
+            rows = [(a, v["iqm"], "C0") for a, v in summary["across_tasks"]["agents"].items()]
+        else:
+            pt = summary["per_task"][name]
+            rows = [(a, v["iqm"], "C0") for a, v in pt["agents"].items()]
+            rows += [(c, v["score"], "C1") for c, v in pt["controllers"].items()]
+        for i, (label, (lo, x, hi), color) in enumerate(rows):
+            ax.plot([lo, hi], [i, i], color=color, lw=6, alpha=0.5)
+            ax.plot([x], [i], "|", color="k", ms=12)
+        ax.set_yticks(range(len(rows)), [r[0] for r in rows])
+        ax.axvline(0, color="0.6", lw=0.8)
+        ax.axvline(1, color="0.6", lw=0.8, ls="--")
+        ax.set_title(f"{name}\nagents: IQM, controllers: mean", fontsize=9)
+        ax.set_xlabel("normalised score")
+    fig.tight_layout()
+    files.append(out / "intervals.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    # performance profiles over every run of every task, per agent
+    profiles = {}
+    for name in names:
+        for r in summary["tasks"][name]["runs"]:
+            profiles.setdefault(r["agent"], {}).setdefault(name, []).append(r["score"])
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    tau = np.linspace(-0.5, 1.5, 81)
+    for a, by_task in profiles.items():
+        scores = np.concatenate([np.asarray(v, float) for v in by_task.values()])[:, None]
+        dist, cis = library.create_performance_profile({a: scores}, tau, reps=2000)
+        ax.plot(tau, dist[a], label=f"{a} ({scores.shape[0]} runs)")
+        ax.fill_between(tau, cis[a][0], cis[a][1], alpha=0.2)
+    ax.axvline(1.0, color="0.5", ls="--", lw=0.8, label="best analytic controller")
+    ax.set_xlabel("normalised score τ")
+    ax.set_ylabel("fraction of runs with score > τ")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    files.append(out / "profiles.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    # learning curves from the monitors
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.2), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        t = summary["tasks"][name]
+        r_zero = t["zero_return"]
+        r_best = t["controllers"][t["best_controller"]]["mean_return"]
+        by_agent: dict[str, list] = {}
+        for r in t["runs"]:
+            by_agent.setdefault(r["agent"], []).append(r)
+        for a, rs in by_agent.items():
+            grid, curves = learning_curves(rs, r_zero, r_best)
+            if curves is None:
+                continue
+            lo, mid, hi = curve_band(curves)
+            ax.plot(grid, mid, label=f"{a} ({len(rs)} seeds)")
+            ax.fill_between(grid, lo, hi, alpha=0.25)
+        ax.axhline(1.0, color="0.5", ls="--", lw=0.8)
+        ax.axhline(0.0, color="0.7", lw=0.8)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("normalised training return")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    files.append(out / "learning_curves.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    return files
+
+
+def monitor_episodes(run: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps at each training episode's end, its return) of a run, from
+    ``monitor/<i>.monitor.csv``: the n_envs worlds step in lockstep, so world
+    i's k-th episode ends at n_envs x (its cumulative length) steps."""
+    steps, returns = [], []
+    for path in sorted((Path(run["dir"]) / "monitor").glob("*.monitor.csv")):
+        with open(path) as f:
+            rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+        lengths = np.cumsum([int(row["l"]) for row in rows])
+        steps.extend((run["n_envs"] * lengths).tolist())
+        returns.extend(float(row["r"]) for row in rows)
+    order = np.argsort(steps, kind="stable")
+    return np.asarray(steps, float)[order], np.asarray(returns, float)[order]
+
+
+def learning_curves(runs, r_zero, r_best, points: int = 50):
+    """(step grid, runs x points) of the normalised mean training return of
+    the episodes that ended in each grid cell (carried forward where none did)."""
+    data = [monitor_episodes(r) for r in runs]
+    data = [(s, x) for s, x in data if s.size]
+    if not data:
+        return None, None
+    end = min(s[-1] for s, _ in data)
+    grid = np.linspace(end / points, end, points)
+    curves = []
+    for s, x in data:
+        y = (x - r_zero) / (r_best - r_zero)
+        idx = np.searchsorted(grid, s)
+        row, last = np.full(points, np.nan), np.nan
+        for k in range(points):
+            sel = y[idx == k]
+            last = float(sel.mean()) if sel.size else last
+            row[k] = last
+        curves.append(row)
+    return grid, np.array(curves)
+
+
+def curve_band(curves, reps: int = 2000, seed: int = 0):
+    """(lo, mean, hi) over seeds at each step: percentile bootstrap of the mean."""
+    rng = np.random.default_rng(seed)
+    n = curves.shape[0]
+    with warnings.catch_warnings():  # cells before any run's first episode are NaN: left blank
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mid = np.nanmean(curves, axis=0)
+        if n < 2:
+            return mid, mid, mid
+        boots = np.nanmean(curves[rng.integers(0, n, (reps, n))], axis=1)
+        a = (1 - CONFIDENCE) / 2
+        return np.nanquantile(boots, a, axis=0), mid, np.nanquantile(boots, 1 - a, axis=0)
+
+
+def format_summary(summary: dict) -> str:
+    """The Markdown tables and the files written."""
+    text = markdown(summary)
+    for note in summary.get("notes", []):
+        text += f"note: {note}\n"
+    return text + "".join(f"wrote {f}\n" for f in summary.get("files", []))
