@@ -424,9 +424,10 @@ def markdown(summary: dict) -> str:
 
 
 def write_report(summary: dict, out: Path) -> list[str]:
+    out.mkdir(parents=True, exist_ok=True)
     files = [out / "report.md", out / "report.json"]
-    files[0].write_text(markdown(summary))
-    files[1].write_text(json.dumps(summary, indent=1, default=float))
+    files[0].write_text(markdown(summary), encoding="utf-8")
+    files[1].write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
     files += plot_report(summary, out)
     return [str(f) for f in files]
 

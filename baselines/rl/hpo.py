@@ -25,7 +25,9 @@ state (``Tuner.restore``: the searcher's history is kept, unfinished trials
 start again). At the end the best configuration is printed and written as
 ``runs/tune/NAME/best.yml`` in the hyperparameter tables' format (one
 complete entry under the env id, ``policy_kwargs`` in the zoo's
-``dict(...)`` form) and every trial's score as ``trials.json``.
+``dict(...)`` form, to paste into ``hyperparams/<algo>.yml``; the file also
+holds the table's ``default`` entry, so it loads as a table on its own:
+``rl_zoo3 -conf``) and every trial's score as ``trials.json``.
 """
 
 from __future__ import annotations
@@ -343,7 +345,13 @@ def tune_hyperparams(
         f"evaluation episodes at step {best['timesteps']}\n"
     )
     text = header + yaml.safe_dump({env_id: entry}, sort_keys=False, default_flow_style=None)
-    atomic_write_text(tdir / "best.yml", text)
+    # the file is a table on its own (rl_zoo3 -conf, config.load_table): the
+    # package's default entry beside the tuned one
+    table = {"default": C.load_table(algo)["default"], env_id: entry}
+    atomic_write_text(
+        tdir / "best.yml",
+        header + yaml.safe_dump(table, sort_keys=False, default_flow_style=None),
+    )
     atomic_write_text(tdir / "trials.json", json.dumps(rows, indent=1, default=str))
     out(
         f"tune {name}: {len(scored)} trials scored, {len(rows) - len(scored)} failed, "

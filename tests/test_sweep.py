@@ -1,0 +1,416 @@
+"""Sweeps, hyperparameter search and the statistics report (train.py sweep,
+tune, report).
+
+Fast tier: the pure parts (seed ranges, trial names and states, the
+planning checks, rliable's aggregates on synthetic scores whose IQM and
+intervals are known, probabilities of improvement, normalisation, the
+learning-curve steps of lockstep monitors, the table entries of sampled
+hyperparameters, the one-line errors without the optional extra). Slow
+tier: small sweeps on local Ray through the command line (a killed sweep
+resumed, a failing trial not stopping the others, then a report on it) and
+a 2-trial search that writes a table the package loads.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ctrlgym.baselines.evaluation import report as R
+from ctrlgym.baselines.rl import config as C
+from ctrlgym.baselines.rl import hpo
+from ctrlgym.baselines.rl import sweep as S
+from ctrlgym.baselines.rl.rundir import write_record
+
+REPO = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+ARM, FJR = "ctrlgym/RedundantArm-v0", "ctrlgym/FlexibleJointArm-v0"
+PEND, BROKEN = "ctrlgym-test/Pendulum-v0", "ctrlgym-test/BrokenPendulum-v0"
+
+
+def _env(**extra):
+    path = os.pathsep.join(
+        [str(HERE)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    )
+    return dict(os.environ, PYTHONPATH=path, **extra)
+
+
+def train_py(*args, cwd, timeout=600, env=None):
+    return subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *args],
+        cwd=cwd,
+        env=env or _env(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+# --------------------------------------------------------------------------- planning
+
+
+def test_seed_ranges_parse_and_bad_ones_are_named():
+    assert S.parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert S.parse_seeds("0,3,7") == [0, 3, 7]
+    assert S.parse_seeds("2") == [2]
+    assert S.parse_seeds("0-2,9,1") == [0, 1, 2, 9]  # duplicates once, in order
+    for bad in ("4-0", "-1", "a-b", "", "1,,2"):
+        with pytest.raises(S.SweepError, match="seeds"):
+            S.parse_seeds(bad)
+
+
+def test_trial_names_are_plain_directory_names():
+    assert S.trial_name(ARM, "ppo", 3, None) == "RedundantArm-v0__ppo__seed3"
+    assert (
+        S.trial_name(FJR, "sac", 0, "motor-pd")
+        == "FlexibleJointArm-v0__sac-residual-motor-pd__seed0"
+    )
+    assert S.trial_name(PEND, "ppo", 1, None) == "ctrlgym-test-Pendulum-v0__ppo__seed1"
+
+
+def test_plan_checks_every_input_before_any_work():
+    p = S.plan([ARM, FJR], ["ppo", "sac"], [0, 1], timesteps=1000)
+    assert len(p["trials"]) == 8 and {t["algo"] for t in p["trials"]} == {"ppo", "sac"}
+    assert len({t["name"] for t in p["trials"]}) == 8
+    with pytest.raises(ValueError, match="no/Such-v0"):
+        S.plan(["no/Such-v0"], ["ppo"], [0])
+    with pytest.raises(S.SweepError, match="'a2c'"):
+        S.plan([ARM], ["a2c"], [0])
+    with pytest.raises(S.SweepError, match="'se3'"):
+        S.plan([ARM], ["ppo"], [0], residual="se3")
+    with pytest.raises(ValueError, match="n_timesteps|--timesteps"):
+        S.plan([ARM], ["ppo"], [0], timesteps=0)
+    with pytest.raises(ValueError, match="bogus"):
+        S.plan([ARM], ["ppo"], [0], overrides={"bogus": 1})
+    with pytest.raises(S.SweepError, match="--env"):
+        S.plan([], ["ppo"], [0])
+
+
+def test_trial_state_reads_the_run_directory(tmp_path):
+    d = tmp_path / "run"
+    assert S.trial_state(d) == "new"
+    d.mkdir()
+    write_record(d, {"algo": "ppo", "env_id": ARM, "status": "running"})
+    assert S.trial_state(d) == "stale"  # started, no checkpoint
+    (d / "checkpoints").mkdir()
+    (d / "checkpoints" / "latest.json").write_text("{}")
+    assert S.trial_state(d) == "checkpointed"
+    write_record(d, {"algo": "ppo", "env_id": ARM, "status": "trained"})
+    (d / "model.zip").write_bytes(b"x")
+    assert S.trial_state(d) == "trained"
+    write_record(d, {"algo": "ppo", "env_id": ARM, "status": "done"})
+    assert S.trial_state(d) == "done"
+    (d / "config.yaml").write_text("{not yaml: [")
+    assert S.trial_state(d) == "stale"
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def test_interval_estimates_on_scores_with_known_aggregates():
+    # constant scores: the point and both ends of the interval are the value
+    out = R.interval_estimates({"flat": np.full((5, 2), 0.7)}, reps=500)
+    assert out["flat"]["iqm"] == pytest.approx([0.7, 0.7, 0.7], abs=1e-12)
+    assert out["flat"]["mean"] == pytest.approx([0.7, 0.7, 0.7], abs=1e-12)
+    # 100 runs 0.00 .. 0.99: the IQM is the mean of the middle 50 (0.25 .. 0.74)
+    grid = (np.arange(100) / 100)[:, None]
+    out = R.interval_estimates({"grid": grid}, reps=500)
+    assert out["grid"]["iqm"][1] == pytest.approx(0.495, abs=1e-12)
+    assert out["grid"]["mean"][1] == pytest.approx(0.495, abs=1e-12)
+    # 400 runs of N(0.7, 0.1): the 95 % interval of the mean is 0.7 +- 1.96 * 0.1 / 20
+    x = np.random.default_rng(0).normal(0.7, 0.1, (400, 1))
+    lo, m, hi = R.interval_estimates({"n": x}, reps=4000)["n"]["mean"]
+    half = 1.96 * 0.1 / math.sqrt(400)
+    assert m == pytest.approx(float(x.mean()), abs=1e-12)
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.12)
+    assert lo < 0.7 < hi
+    # the same for the episodes' percentile bootstrap of the controllers
+    lo, m, hi = R.episode_interval(x[:, 0], reps=4000)
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.12)
+
+
+def test_probability_of_improvement_counts_beaten_seeds():
+    ctrl = {"c": np.array([[0.9]])}
+    agents = {"a": np.array([[0.5], [1.0], [0.95], [0.8]]), "tie": np.array([[0.9], [0.9]])}
+    p = R.improvement_probabilities(ctrl, agents, reps=500)
+    assert p[("c", "a")][1] == pytest.approx(0.5)  # beats 0.5 and 0.8 of four seeds
+    assert p[("c", "tie")][1] == pytest.approx(0.5)  # ties count half
+    lo, _, hi = p[("c", "a")]
+    assert 0.0 <= lo <= 0.5 <= hi <= 1.0
+
+
+def test_normalisation_maps_zero_and_the_best_controller_to_0_and_1():
+    assert R.normalise([-100.0, -10.0, -55.0], -100.0, -10.0).tolist() == [0.0, 1.0, 0.5]
+    with pytest.raises(R.ReportError, match="does not exceed"):
+        R.normalise([1.0], -5.0, -5.0)
+
+
+def _fake_run(tmp_path, task, agent, seed, score, n_envs=2, episodes=((10, -80.0), (10, -20.0))):
+    d = tmp_path / f"{task}-{agent}-{seed}"
+    (d / "monitor").mkdir(parents=True)
+    for i in range(n_envs):
+        rows = "".join(f"{r},{length},{k}\n" for k, (length, r) in enumerate(episodes))
+        (d / "monitor" / f"{i}.monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n' + rows)
+    return {
+        "dir": str(d),
+        "env_id": task,
+        "agent": agent,
+        "seed": seed,
+        "score": score,
+        "steps": 40,
+        "train_seconds": 1.5,
+        "n_envs": n_envs,
+        "success": 1.0,
+        "mean_return": -20.0,
+    }
+
+
+def _fake_task(runs, episodes=4):
+    ctrl = {
+        "best": {"mean_return": -10.0, "score_episodes": [1.0, 1.1, 0.9, 1.0]},
+        "other": {"mean_return": -40.0, "score_episodes": [0.7, 0.6, 0.65, 0.65]},
+    }
+    return {
+        "env_id": runs[0]["env_id"],
+        "env_kwargs": {},
+        "runs": runs,
+        "episodes": episodes,
+        "seed": 1000,
+        "zero_return": -100.0,
+        "best_controller": "best",
+        "controllers": ctrl,
+        "success": {"ctrl:best": 1.0, "ctrl:other": 0.5},
+    }
+
+
+def test_monitor_steps_of_lockstep_worlds(tmp_path):
+    run = _fake_run(tmp_path, "T", "ppo", 0, 0.5, n_envs=3, episodes=((10, -1.0), (5, -2.0)))
+    steps, returns = R.monitor_episodes(run)
+    # each world's episodes end at 10 and 15 of its own steps: 30 and 45 env steps in all
+    assert steps.tolist() == [30, 30, 30, 45, 45, 45]
+    assert returns.tolist() == [-1.0, -1.0, -1.0, -2.0, -2.0, -2.0]
+
+
+def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
+    a = [_fake_run(tmp_path, "A", "ppo", s, v) for s, v in enumerate([0.2, 0.4, 0.7])]
+    a += [_fake_run(tmp_path, "A", "sac", s, v) for s, v in enumerate([0.9, 1.1])]
+    b = [_fake_run(tmp_path, "B", "ppo", s, v) for s, v in enumerate([0.5, 0.7])]
+    summary = R.summarise({"A": _fake_task(a), "B": _fake_task(b)}, reps=500)
+    pa = summary["per_task"]["A"]
+    assert pa["agents"]["ppo"]["mean"][1] == pytest.approx(1.3 / 3)
+    assert pa["agents"]["ppo"]["runs"] == 3 and pa["agents"]["sac"]["runs"] == 2
+    assert pa["controllers"]["best"]["score"][1] == pytest.approx(1.0)
+    # P(best > ppo): beats all three seeds; P(other (0.65) > ppo): 0.2 and 0.4 of three
+    probs = summary["p_controller_beats_agent"]["A"]
+    assert probs["best > ppo"][1] == pytest.approx(1.0)
+    assert probs["other > ppo"][1] == pytest.approx(2 / 3)
+    # across tasks: only ppo trained on both, truncated to its 2 seeds of B
+    across = summary["across_tasks"]
+    assert list(across["agents"]) == ["ppo"] and across["seeds_used"] == {"ppo": 2}
+    assert across["agents"]["ppo"]["mean"][1] == pytest.approx(np.mean([0.2, 0.4, 0.5, 0.7]))
+    files = R.write_report(summary, tmp_path / "out")
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| ppo | 3 |" in md and "### Across tasks" in md and "best > ppo" in md
+    back = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert back["per_task"]["A"]["agents"]["sac"]["mean"][1] == pytest.approx(1.0)
+    for name in ("intervals.png", "profiles.png", "learning_curves.png"):
+        assert str(tmp_path / "out" / name) in files
+        assert (tmp_path / "out" / name).stat().st_size > 10_000
+
+
+# --------------------------------------------------------------------------- tune's tables
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_sampled_hyperparameters_make_a_table_entry_the_package_loads(algo, tmp_path):
+    import optuna
+
+    n_actions, n_envs, n_steps = hpo._problem(ARM, algo)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    for _ in range(5):
+        trial = study.ask()
+        hpo.ZooSpace(algo, n_actions, n_envs)(trial)
+        params = trial.params
+        over = hpo.sample_overrides(algo, params, n_actions, n_envs, n_steps)
+        cfg = C.resolve(algo, ARM, over)  # a configuration train() accepts
+        if algo == "ppo":
+            assert (cfg["n_steps"] * cfg["n_envs"]) % cfg["batch_size"] == 0
+        entry = hpo.table_entry(algo, ARM, over, 5000)
+        path = tmp_path / f"{algo}.yml"
+        default = C.load_table(algo)["default"]
+        path.write_text(yaml.safe_dump({"default": default, ARM: entry}, sort_keys=False))
+        table = C.load_table(algo, path)
+        back = C.resolve(algo, ARM, table=table)
+        assert back["n_timesteps"] == 5000
+        assert back["policy_kwargs"] == over["policy_kwargs"]
+        for k, v in over.items():
+            if k != "policy_kwargs":
+                assert back[k] == pytest.approx(v) if isinstance(v, float) else back[k] == v
+
+
+def test_the_zoo_mapping_form_reads_back():
+    d = {"net_arch": {"pi": [64, 64], "vf": [64]}, "activation_fn": "relu"}
+    text = hpo.python_mapping(d)
+    assert text == "dict(net_arch=dict(pi=[64, 64], vf=[64]), activation_fn=nn.ReLU)"
+    assert C._parse_python_mapping("policy_kwargs", text) == d
+
+
+# --------------------------------------------------------------------------- without the extra
+
+BLOCK = """
+import importlib.abc, sys
+class _Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in {names!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+        return None
+sys.meta_path.insert(0, _Block())
+"""
+
+
+@pytest.mark.parametrize(
+    "args, blocked",
+    [
+        (["sweep", "--env", ARM, "--algo", "ppo"], ["ray"]),
+        (["tune", "--env", ARM, "--algo", "ppo", "--trials", "2"], ["ray"]),
+        (["report", "runs"], ["rliable"]),
+    ],
+)
+def test_without_the_extra_the_commands_say_how_to_install_it(args, blocked, tmp_path):
+    (tmp_path / "sitecustomize.py").write_text(BLOCK.format(names=set(blocked)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(HERE)]))
+    r = train_py(*args, cwd=tmp_path, env=env, timeout=120)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'pip install -e ".[sweep]"' in lines[0], r.stderr
+
+
+# --------------------------------------------------------------------------- on Ray
+
+
+def _status(sweep_dir):
+    return json.loads((sweep_dir / "status.json").read_text())
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_stops_nothing(
+    tmp_path,
+):
+    sweep = tmp_path / "runs" / "sweeps" / "small"
+    args = [
+        "sweep",
+        "--gym-packages",
+        "pendulum_plugin",
+        "broken_plugin",
+        "--env",
+        PEND,
+        "--env",
+        BROKEN,
+        "--algo",
+        "ppo",
+        "--seeds",
+        "0-1",
+        "--timesteps",
+        "16384",
+        "--set",
+        "checkpoint_freq=2048",
+        "--set",
+        "eval_episodes=2",
+        "--name",
+        "small",
+    ]
+    p = subprocess.Popen(
+        [sys.executable, str(REPO / "train.py"), *args],
+        cwd=tmp_path,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    first = sweep / S.trial_name(PEND, "ppo", 0, None)
+    t0 = time.monotonic()
+    while not (first / "checkpoints" / "latest.json").exists():
+        assert p.poll() is None, p.stdout.read()
+        assert time.monotonic() - t0 < 300, "no checkpoint within 300 s"
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGKILL)  # the driver, Ray and the trials, mid-training
+    p.wait()
+    time.sleep(3)  # Ray's workers notice their raylet is gone
+    killed_at = json.loads((first / "checkpoints" / "latest.json").read_text())["step"]
+    assert S.trial_state(first) == "checkpointed" and killed_at < 16384
+
+    r = train_py(*args[:1], "--resume", "--name", "small", cwd=tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr  # the broken trials failed
+    status = _status(sweep)
+    good = [S.trial_name(PEND, "ppo", s, None) for s in (0, 1)]
+    bad = [S.trial_name(BROKEN, "ppo", s, None) for s in (0, 1)]
+    assert all(status["trials"][n]["state"] == "done" for n in good), status
+    assert all("broken on purpose" in status["trials"][n]["error"] for n in bad), status
+    assert status["failed"] == 2 and status["done"] == 2
+    assert "FAILED" in r.stdout and "continue with: python train.py sweep --resume" in r.stdout
+    log = (first / "trial.log").read_text()
+    assert f"resuming ppo on {PEND} from step {killed_at} of 16384" in log, log
+    assert status["trials"][good[0]]["steps"] == 16384
+
+    # again: the finished trials are not touched, the failing ones run (and fail) again
+    stamps = {n: (sweep / n / "model.zip").stat().st_mtime_ns for n in good}
+    r = train_py(*args[:1], "--resume", "--name", "small", cwd=tmp_path)
+    assert r.returncode == 1
+    assert "(2 already done, 2 to run)" in r.stdout, r.stdout
+    assert stamps == {n: (sweep / n / "model.zip").stat().st_mtime_ns for n in good}
+
+    # a new sweep under the same name is refused; the report takes the finished runs
+    r = train_py(*args, cwd=tmp_path)
+    assert r.returncode == 2 and "already holds a sweep" in r.stderr
+    r = train_py(
+        "report", str(sweep), "--reps", "500", "--gym-packages", "pendulum_plugin", cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((sweep / "report" / "report.json").read_text())
+    (task,) = rep["per_task"].values()
+    assert task["agents"]["ppo"]["runs"] == 2
+    assert rep["tasks"]["Pendulum-v0"]["best_controller"] == "pd"
+    assert sum("not finished" in n for n in rep["notes"]) == 2  # the broken runs, skipped
+    assert "| ppo | 2 |" in r.stdout
+
+
+@pytest.mark.slow
+def test_tune_with_two_trials_writes_a_table_the_package_loads(tmp_path):
+    r = train_py(
+        "tune",
+        "--gym-packages",
+        "pendulum_plugin",
+        "--env",
+        PEND,
+        "--algo",
+        "ppo",
+        "--trials",
+        "2",
+        "--timesteps",
+        "4096",
+        "--name",
+        "t",
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    tdir = tmp_path / "runs" / "tune" / "t"
+    rows = json.loads((tdir / "trials.json").read_text())
+    assert len(rows) == 2 and all(row["score"] is not None for row in rows)
+    table = C.load_table("ppo", tdir / "best.yml")
+    cfg = C.resolve("ppo", PEND, table=table)
+    best = max(rows, key=lambda row: row["score"])
+    want = hpo.sample_overrides("ppo", best["params"], 1, cfg["n_envs"], cfg["n_steps"])
+    assert cfg["learning_rate"] == pytest.approx(want["learning_rate"])
+    assert cfg["n_timesteps"] == 4096
+    assert "best of 2 trials" in (tdir / "best.yml").read_text()
