@@ -172,6 +172,7 @@ def _fake_run(tmp_path, task, agent, seed, score, n_envs=2, episodes=((10, -80.0
         "n_envs": n_envs,
         "success": 1.0,
         "mean_return": -20.0,
+        "cost_ratio": score / 2,
     }
 
 
@@ -210,6 +211,7 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
     assert pa["agents"]["ppo"]["mean"][1] == pytest.approx(1.3 / 3)
     assert pa["agents"]["ppo"]["runs"] == 3 and pa["agents"]["sac"]["runs"] == 2
     assert pa["controllers"]["best"]["score"][1] == pytest.approx(1.0)
+    assert pa["cost_ratio"]["ppo"]["iqm"][1] == pytest.approx(0.65 / 3)  # 3 runs: nothing trimmed
     # P(best > ppo): beats all three seeds; P(other (0.65) > ppo): 0.2 and 0.4 of three
     probs = summary["p_controller_beats_agent"]["A"]
     assert probs["best > ppo"][1] == pytest.approx(1.0)
@@ -220,7 +222,7 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
     assert across["agents"]["ppo"]["mean"][1] == pytest.approx(np.mean([0.2, 0.4, 0.5, 0.7]))
     files = R.write_report(summary, tmp_path / "out")
     md = (tmp_path / "out" / "report.md").read_text()
-    assert "| ppo | 3 |" in md and "### Across tasks" in md and "best > ppo" in md
+    assert "| ppo | 3 |" in md and "cost ratio" in md and "### Across tasks" in md and "best > ppo" in md
     back = json.loads((tmp_path / "out" / "report.json").read_text())
     assert back["per_task"]["A"]["agents"]["sac"]["mean"][1] == pytest.approx(1.0)
     for name in ("intervals.png", "profiles.png", "learning_curves.png"):

@@ -29,7 +29,11 @@ Statistical Precipice", NeurIPS 2021, through their ``rliable`` library):
   P(controller > agent) (rliable's Mann-Whitney form; ties count half): the
   controller is deterministic on the fixed episodes, so this is the
   fraction of training seeds whose agent it beats, with its interval over
-  the seeds;
+  the seeds (at most 2000 resamples: each is a Mann-Whitney test);
+- the cost ratio R_best / R of each run (returns here are negative costs:
+  1 is as cheap as the best controller, 0.5 twice its cost), aggregated as
+  the scores are: the stricter reading where ``zero`` is very costly and
+  every reasonable policy scores near 1;
 - the controllers' own rows: their normalised score with a 95 % percentile
   bootstrap interval over the evaluation episodes (they have no training
   seeds).
@@ -57,6 +61,8 @@ from ..rl.rundir import read_record
 
 INSTALL_HINT = 'rliable is not installed; install it with: pip install -e ".[sweep]"'
 CONFIDENCE = 0.95
+#: bootstrap resamples of the probabilities of improvement (each one a Mann-Whitney test)
+PI_REPS = 2000
 
 
 class ReportError(ValueError):
@@ -146,6 +152,14 @@ def normalise(returns, r_zero: float, r_best: float) -> np.ndarray:
             f"zero's {r_zero:.6g}: no normalisation"
         )
     return (np.asarray(returns, dtype=float) - r_zero) / (r_best - r_zero)
+
+
+def cost_ratio(mean_return: float, best_return: float) -> float | None:
+    """R_best / R when both returns are costs (negative): 1 is as cheap as the
+    best controller, 0.5 twice its cost, above 1 cheaper; None otherwise."""
+    if mean_return < 0 and best_return < 0:
+        return float(best_return / mean_return)
+    return None
 
 
 def interval_estimates(score_dict: dict, reps: int, seed: int = 0) -> dict:
@@ -271,6 +285,7 @@ def report(
         for r in t["runs"]:
             r["mean_return"] = float(np.mean(ret[f"sb3:{r['dir']}"]))
             r["score"] = float(normalise([r["mean_return"]], r_zero, means[best])[0])
+            r["cost_ratio"] = cost_ratio(r["mean_return"], means[best])
             r["success"] = t["success"][f"sb3:{r['dir']}"]
     summary = summarise(tasks, reps)
     summary["notes"] = notes
@@ -286,12 +301,18 @@ def summarise(tasks: dict, reps: int) -> dict:
         for r in sorted(t["runs"], key=lambda r: r["seed"]):
             agents.setdefault(r["agent"], []).append(r["score"])
         scores = {a: np.array(v)[:, None] for a, v in agents.items()}
+        ratios = {}
+        for a in agents:
+            rs = [r.get("cost_ratio") for r in t["runs"] if r["agent"] == a]
+            if rs and all(x is not None for x in rs):
+                ratios[a] = np.array(rs, dtype=float)[:, None]
         ctrl_scores = {
             c: np.array([[float(np.mean(v["score_episodes"]))]])
             for c, v in t["controllers"].items()
         }
         per_task[name] = {
             "agents": interval_estimates(scores, reps),
+            "cost_ratio": interval_estimates(ratios, reps) if ratios else {},
             "controllers": {
                 c: {
                     "score": episode_interval(v["score_episodes"], reps),
@@ -305,7 +326,10 @@ def summarise(tasks: dict, reps: int) -> dict:
                 for a in agents
             },
         }
-        for (c, a), v in improvement_probabilities(ctrl_scores, scores, reps).items():
+        # rliable's probability of improvement runs a Mann-Whitney test per
+        # resample (~4 ms): at most PI_REPS resamples
+        pi = improvement_probabilities(ctrl_scores, scores, min(reps, PI_REPS))
+        for (c, a), v in pi.items():
             probs.setdefault(name, {})[f"{c} > {a}"] = v
     across, used = across_tasks(tasks)
     aggregate = interval_estimates(across, reps) if across else {}
@@ -367,7 +391,9 @@ def _fmt(ci) -> str:
 
 def markdown(summary: dict) -> str:
     lines = [
-        "Normalised score: " + summary["normalisation"] + ". Intervals: "
+        "Normalised score: " + summary["normalisation"] + ". Cost ratio: R_best / R "
+        "(returns are costs: 1 = as cheap as the best controller, 0.5 = twice its cost). "
+        "Intervals: "
         f"{100 * summary['confidence']:.0f} % stratified bootstrap over training seeds "
         f"(agents, rliable, {summary['bootstrap_reps']} resamples) or over evaluation "
         "episodes (controllers).",
@@ -382,19 +408,24 @@ def markdown(summary: dict) -> str:
             f"zero's mean return {t['zero_return']:.4g}; best controller "
             f"`{t['best_controller']}` ({t['controllers'][t['best_controller']]['mean_return']:.4g}).",
             "",
-            "| policy | seeds | IQM | mean | success |",
-            "|---|---|---|---|---|",
+            "| policy | seeds | score IQM | score mean | cost ratio IQM | success |",
+            "|---|---|---|---|---|---|",
         ]
+        best_r = t["controllers"][t["best_controller"]]["mean_return"]
         for a, v in pt["agents"].items():
             succ = pt["agent_success"][a]
+            cr = pt.get("cost_ratio", {}).get(a)
             lines.append(
                 f"| {a} | {v['runs']} | {_fmt(v['iqm'])} | {_fmt(v['mean'])} | "
+                f"{_fmt(cr['iqm']) if cr else '–'} | "
                 f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
             )
         for c, v in pt["controllers"].items():
             succ = v["success"]
+            cr = cost_ratio(v["mean_return"], best_r)
             lines.append(
                 f"| `{c}` (analytic) | – | – | {_fmt(v['score'])} | "
+                f"{'–' if cr is None else f'{cr:.3f}'} | "
                 f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
             )
         probs = summary["p_controller_beats_agent"].get(name, {})
