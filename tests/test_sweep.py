@@ -222,7 +222,12 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
     assert across["agents"]["ppo"]["mean"][1] == pytest.approx(np.mean([0.2, 0.4, 0.5, 0.7]))
     files = R.write_report(summary, tmp_path / "out")
     md = (tmp_path / "out" / "report.md").read_text()
-    assert "| ppo | 3 |" in md and "cost ratio" in md and "### Across tasks" in md and "best > ppo" in md
+    assert (
+        "| ppo | 3 |" in md
+        and "cost ratio" in md
+        and "### Across tasks" in md
+        and "best > ppo" in md
+    )
     back = json.loads((tmp_path / "out" / "report.json").read_text())
     assert back["per_task"]["A"]["agents"]["sac"]["mean"][1] == pytest.approx(1.0)
     for name in ("intervals.png", "profiles.png", "learning_curves.png"):
@@ -416,3 +421,64 @@ def test_tune_with_two_trials_writes_a_table_the_package_loads(tmp_path):
     assert cfg["learning_rate"] == pytest.approx(want["learning_rate"])
     assert cfg["n_timesteps"] == 4096
     assert "best of 2 trials" in (tdir / "best.yml").read_text()
+
+
+def test_runs_of_one_algorithm_with_different_budgets_are_different_agents():
+    runs = [
+        {"task": "A", "agent": "ppo", "budget": 200704},
+        {"task": "A", "agent": "ppo", "budget": 1000000},
+        {"task": "A", "agent": "sac", "budget": 1000},
+        {"task": "B", "agent": "ppo", "budget": 5},
+    ]
+    R._label_budgets(runs)
+    assert [r["agent"] for r in runs] == [
+        "ppo (200,704 steps)",
+        "ppo (1,000,000 steps)",
+        "sac",
+        "ppo",
+    ]
+
+
+@pytest.mark.slow
+def test_a_sweep_joins_a_running_ray_cluster_and_ships_the_plugin_to_it(tmp_path):
+    """``--address``: a head node started by ``ray start`` without the tests
+    folder on its path; the trial imports pendulum_plugin all the same (the
+    sweep ships its --gym-packages) and trains on the cluster's CPU."""
+    port = 6400 + os.getpid() % 500
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "RAY_ADDRESS")}
+    head = subprocess.Popen(
+        [
+            sys.executable, "-m", "ray.scripts.scripts", "start", "--head", "--block",
+            f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
+            "--disable-usage-stats",
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        args = [
+            "sweep", "--env", PEND, "--algo", "ppo", "--seeds", "3", "--timesteps", "2048",
+            "--set", "eval_episodes=2", "--name", "remote", "--address", f"127.0.0.1:{port}",
+            "--gym-packages", "pendulum_plugin",
+        ]  # fmt: skip
+        t0 = time.monotonic()
+        while True:  # the head takes a few seconds to accept drivers
+            r = train_py(*args, cwd=tmp_path)
+            if "cannot join the Ray cluster" not in r.stderr or time.monotonic() - t0 > 60:
+                break
+            time.sleep(2)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f"ray: cluster at 127.0.0.1:{port} with 1 CPUs" in r.stdout
+        status = _status(tmp_path / "runs" / "sweeps" / "remote")
+        (trial,) = status["trials"].values()
+        assert trial["state"] == "done" and trial["steps"] == 2048
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+            head.wait()

@@ -8,7 +8,8 @@ controller of its env and ``zero`` on the same seeded episodes, as
 ``train.py eval`` does (:func:`.evaluate.evaluate`: identical initial states,
 checked). Runs are grouped into *tasks* (env id and the env keywords they
 trained on) and *agents* (algorithm, plus ``-residual-NAME`` for residual
-agents); each training seed is one run of its agent.
+agents, plus the budget when one task has runs of the same algorithm with
+different budgets); each training seed is one run of its agent.
 
 Normalised score, per task: ``(R - R_zero) / (R_best - R_zero)`` with R the
 mean return over the evaluation episodes, R_zero that of the ``zero``
@@ -124,14 +125,27 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
                     "steps": int(rec.get("num_timesteps", 0)),
                     "train_seconds": float(rec.get("train_seconds", 0.0)),
                     "n_envs": int(cfg.get("n_envs", 1)),
+                    "budget": int(cfg.get("n_timesteps", 0)),
                 }
             )
+    _label_budgets(runs)
     if not runs:
         raise ReportError(
             f"no finished run directory (config.yaml with status done) under "
             f"{', '.join(map(str, sweep_dirs))}"
         )
     return runs, notes
+
+
+def _label_budgets(runs) -> None:
+    """Runs of one agent on one task trained with different budgets are
+    different agents: their labels get the budget (``ppo (1,000,000 steps)``)."""
+    budgets: dict[tuple, set] = {}
+    for r in runs:
+        budgets.setdefault((r["task"], r["agent"]), set()).add(r["budget"])
+    for r in runs:
+        if len(budgets[(r["task"], r["agent"])]) > 1:
+            r["agent"] = f"{r['agent']} ({r['budget']:,} steps)"
 
 
 def task_name(env_id: str, env_kwargs: dict) -> str:

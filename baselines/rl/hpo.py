@@ -277,7 +277,7 @@ def tune_hyperparams(
         "dir": str(tdir),
         "gym_packages": list(gym_packages),
     }
-    out(start_ray(address))
+    out(start_ray(address, gym_packages))
     trainable = tune.with_resources(tune.with_parameters(_tune_trial, spec=spec), {"cpu": 1})
     if resume:
         if not tune.Tuner.can_restore(str(exp)):

@@ -10,7 +10,8 @@ Without ``--address`` Ray starts inside the command with the machine's cores
 the command); with one (``auto``, ``ray://HOST:10001``, ``HOST:6379``) the
 sweep joins that running Ray cluster and its trials fan out over every
 node. On a cluster each node needs ctrlgym installed and the sweep directory
-on a file system they share. Each trial takes one CPU and one torch thread.
+on a file system they share; the ``--gym-packages`` modules are shipped to
+the workers. Each trial takes one CPU and one torch thread.
 
 The sweep directory ``runs/sweeps/NAME/``::
 
@@ -38,6 +39,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import sys
 import time
 import traceback
 from pathlib import Path
@@ -69,10 +71,12 @@ def require_ray():
     return ray
 
 
-def start_ray(address: str | None) -> str:
+def start_ray(address: str | None, modules=()) -> str:
     """Connect to Ray: a local instance with this machine's cores when
-    ``address`` is None, else the cluster at ``address``. Returns a line
-    saying which."""
+    ``address`` is None, else the cluster at ``address``, to whose workers
+    the (already imported) ``--gym-packages`` ``modules`` are shipped
+    (Ray's ``runtime_env`` ``py_modules``: a node need not have them; local
+    workers import them as the command does). Returns a line saying which."""
     ray = require_ray()
     if ray.is_initialized():
         return "ray: already initialised in this process"
@@ -85,8 +89,15 @@ def start_ray(address: str | None) -> str:
             logging_level="warning",
         )
         return f"ray: local instance with {os.cpu_count()} CPUs"
+    ship = sorted({m.split(".")[0] for m in modules} - {"ctrlgym"})
+    runtime_env = {"py_modules": [sys.modules[m] for m in ship]} if ship else None
     try:
-        ray.init(address=address, log_to_driver=False, logging_level="warning")
+        ray.init(
+            address=address,
+            log_to_driver=False,
+            logging_level="warning",
+            runtime_env=runtime_env,
+        )
     except (ConnectionError, RuntimeError, ValueError) as exc:
         raise SweepError(f"--address {address!r}: cannot join the Ray cluster: {exc}") from None
     cpus = ray.cluster_resources().get("CPU", 0)
@@ -429,7 +440,7 @@ def run_sweep(
     t0 = time.perf_counter()
     failed: dict[str, str] = {}
     if todo:
-        out(start_ray(address))
+        out(start_ray(address, sweep["gym_packages"]))
         attempt = (
             len(list((sweep_dir / "ray").glob("attempt*"))) if (sweep_dir / "ray").exists() else 0
         )
