@@ -82,6 +82,9 @@ def start_ray(address: str | None, modules=()) -> str:
         return "ray: already initialised in this process"
     if address is None:
         ray.init(
+            # "local": always a new instance, even where `ray start` left a
+            # cluster address behind (ray.init would try to join it)
+            address="local",
             num_cpus=os.cpu_count(),
             include_dashboard=False,
             log_to_driver=False,
