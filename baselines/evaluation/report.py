@@ -509,22 +509,29 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
     files.append(out / "intervals.png")
     fig.savefig(files[-1], dpi=110)
     plt.close(fig)
-    # performance profiles over every run of every task, per agent
-    profiles = {}
-    for name in names:
-        for r in summary["tasks"][name]["runs"]:
-            profiles.setdefault(r["agent"], {}).setdefault(name, []).append(r["score"])
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    tau = np.linspace(-0.5, 1.5, 81)
-    for a, by_task in profiles.items():
-        scores = np.concatenate([np.asarray(v, float) for v in by_task.values()])[:, None]
-        dist, cis = library.create_performance_profile({a: scores}, tau, reps=2000)
-        ax.plot(tau, dist[a], label=f"{a} ({scores.shape[0]} runs)")
-        ax.fill_between(tau, cis[a][0], cis[a][1], alpha=0.2)
-    ax.axvline(1.0, color="0.5", ls="--", lw=0.8, label="best analytic controller")
-    ax.set_xlabel("normalised score τ")
-    ax.set_ylabel("fraction of runs with score > τ")
-    ax.legend(fontsize=8)
+    # performance profiles over every run of every task, per agent: of the
+    # normalised score and of the cost ratio (which still separates runs
+    # where every reasonable policy scores near 1)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, key, label in (
+        (axes[0], "score", "normalised score τ"),
+        (axes[1], "cost_ratio", "cost ratio R_best / R = τ"),
+    ):
+        profiles: dict[str, list] = {}
+        for name in names:
+            for r in summary["tasks"][name]["runs"]:
+                if r.get(key) is not None:
+                    profiles.setdefault(r["agent"], []).append(r[key])
+        tau = np.linspace(-0.5 if key == "score" else 0.0, 1.5, 81)
+        for a, values in profiles.items():
+            scores = np.asarray(values, float)[:, None]
+            dist, cis = library.create_performance_profile({a: scores}, tau, reps=2000)
+            ax.plot(tau, dist[a], label=f"{a} ({scores.shape[0]} runs)")
+            ax.fill_between(tau, cis[a][0], cis[a][1], alpha=0.2)
+        ax.axvline(1.0, color="0.5", ls="--", lw=0.8, label="best analytic controller")
+        ax.set_xlabel(label)
+        ax.set_ylabel("fraction of runs above τ")
+        ax.legend(fontsize=8)
     fig.tight_layout()
     files.append(out / "profiles.png")
     fig.savefig(files[-1], dpi=110)
