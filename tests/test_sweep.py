@@ -482,3 +482,25 @@ def test_a_sweep_joins_a_running_ray_cluster_and_ships_the_plugin_to_it(tmp_path
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
             head.wait()
+
+
+def test_a_trial_on_an_env_without_reference_policies_ends_done(tmp_path):
+    """Without Ray (run_trial is the trainable's body): train() evaluates only
+    against reference policies, so the trial marks the run done itself, and
+    a rerun of the done trial trains nothing."""
+    import gymnasium as gym
+    import pendulum_plugin as P
+
+    env_id = "ctrlgym-test/BarePendulum-v0"
+    if env_id not in gym.registry:
+        gym.register(id=env_id, entry_point=P.PendulumEnv)
+    plan = S.plan([env_id], ["ppo"], [0], timesteps=2048)
+    run_dir = tmp_path / plan["trials"][0]["name"]
+    reports = []
+    rec = S.run_trial(plan["trials"][0], plan, run_dir, report=reports.append)
+    assert rec["status"] == "done" and S.trial_state(run_dir) == "done"
+    assert "nothing to evaluate against" in (run_dir / "trial.log").read_text()
+    assert reports[-1] == {"timesteps": 2048, "status": "done", "skipped": False}
+    stamp = (run_dir / "model.zip").stat().st_mtime_ns
+    S.run_trial(plan["trials"][0], plan, run_dir, report=reports.append)
+    assert reports[-1]["skipped"] and (run_dir / "model.zip").stat().st_mtime_ns == stamp

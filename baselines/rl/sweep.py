@@ -271,6 +271,8 @@ def run_trial(spec: dict, sweep: dict, run_dir: Path, report=None) -> dict:
             threads=1,
             **common,
         )
+    if record.get("status") == "trained":  # train() evaluates only against reference policies
+        record = _evaluate_trained(run_dir, log)
     report(
         {
             "timesteps": int(record.get("num_timesteps", 0)),
@@ -283,12 +285,18 @@ def run_trial(spec: dict, sweep: dict, run_dir: Path, report=None) -> dict:
 
 def _evaluate_trained(run_dir: Path, log) -> dict:
     """The evaluation at the end of a run whose training finished."""
+    from ... import controllers
     from .rundir import write_record
     from .train import evaluate_run
 
     record = read_record(run_dir)
     cfg = record["hyperparams"]
-    log("training finished earlier; evaluating")
+    if record["env_id"] not in controllers.DEFAULT_POLICY:
+        log("no reference policy registered for the env: nothing to evaluate against")
+        record.update(status="done", eval_file=None)
+        write_record(run_dir, record)
+        return record
+    log("training finished; evaluating")
     evaluate_run(run_dir, cfg["eval_episodes"], env_kwargs=cfg["eval_env_kwargs"])
     record.update(status="done", eval_file="eval/eval.json")
     write_record(run_dir, record)
