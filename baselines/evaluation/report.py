@@ -6,8 +6,10 @@ Every finished run directory found in the sweep directories (a directory
 holding a run directory counts too) is evaluated with every analytic
 controller of its env and ``zero`` on the same seeded episodes, as
 ``train.py eval`` does (:func:`.evaluate.evaluate`: identical initial states,
-checked). Runs are grouped into *tasks* (env id and the env keywords they
-trained on) and *agents* (algorithm, plus ``-residual-NAME`` for residual
+checked). Runs are grouped into *tasks* (env id and the keywords of the
+env they are evaluated on: ``eval_env_kwargs``, none by default, i.e. the
+env's defaults, as ``train.py``'s own evaluation; the keywords they trained
+on are recorded per run) and *agents* (algorithm, plus ``-residual-NAME`` for residual
 agents, plus the budget when one task has runs of the same algorithm with
 different budgets); each training seed is one run of its agent.
 
@@ -111,7 +113,9 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
                 notes.append(f"{d}: not finished (status {rec.get('status')!r}); skipped")
                 continue
             cfg = rec["hyperparams"]
-            env_kwargs = dict(cfg.get("env_kwargs") or {})
+            # evaluated as train.py's own evaluation is: on eval_env_kwargs
+            # (none: the env's defaults, whatever the agent trained on)
+            env_kwargs = dict(cfg.get("eval_env_kwargs") or {})
             agent = rec["algo"] + (f"-residual-{rec['residual']}" if rec.get("residual") else "")
             runs.append(
                 {
@@ -121,6 +125,7 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
                     "agent": agent,
                     "seed": int(rec["seed"]),
                     "env_kwargs": env_kwargs,
+                    "train_env_kwargs": dict(cfg.get("env_kwargs") or {}),
                     "task": task_name(rec["env_id"], env_kwargs),
                     "steps": int(rec.get("num_timesteps", 0)),
                     "train_seconds": float(rec.get("train_seconds", 0.0)),
@@ -442,6 +447,13 @@ def markdown(summary: dict) -> str:
                 f"{'–' if cr is None else f'{cr:.3f}'} | "
                 f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
             )
+        trained_on = {
+            r["agent"]: json.dumps(r["train_env_kwargs"], sort_keys=True)
+            for r in t["runs"]
+            if r.get("train_env_kwargs")
+        }
+        for a, kw in trained_on.items():
+            lines.append(f"\n{a} trained on the env with `{kw}`, evaluated on the row's env.")
         probs = summary["p_controller_beats_agent"].get(name, {})
         if probs:
             lines += ["", "| P(controller > agent) | value [95 % CI] |", "|---|---|"]
