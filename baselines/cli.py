@@ -43,7 +43,9 @@ evaluation's results still fail at the end, its table is printed first, then
 one ``error:`` line, exit code 1. An interrupted training run saves itself
 and exits 130.
 
-Only ``train`` and the default job (and ``bench rl``) load torch and SB3.
+Only ``train``, the default job, ``sweep``, ``tune``, ``report`` and ``bench rl``
+load torch and SB3; ``sweep``, ``tune`` and ``report`` need the ``sweep``
+extra (Ray Tune, Optuna, rliable).
 """
 
 from __future__ import annotations
