@@ -41,7 +41,7 @@ import yaml
 
 from . import config as C
 from .rundir import atomic_write_text
-from .sweep import SweepError, require_ray, start_ray
+from .sweep import SweepError, _progress_callback, require_ray, start_ray
 
 TUNE_DIR = Path("runs") / "tune"
 #: evaluations per trial (the ASHA rungs are on them) and episodes per evaluation
@@ -176,6 +176,7 @@ def _eval_callback(env_id, algo, cfg, seed, run_dir, report):
     class Evaluate(BaseCallback):
         def _on_training_start(self):
             self.next = self.num_timesteps + every
+            self.t0, self.n0 = time.perf_counter(), self.num_timesteps
 
         def _on_step(self):
             if self.num_timesteps < self.next:
@@ -187,7 +188,10 @@ def _eval_callback(env_id, algo, cfg, seed, run_dir, report):
             mean, _ = evaluate_policy(
                 self.model, venv, n_eval_episodes=EVAL_EPISODES, deterministic=True
             )
-            report({"timesteps": int(self.num_timesteps), "score": float(mean)})
+            rate = (self.num_timesteps - self.n0) / max(time.perf_counter() - self.t0, 1e-9)
+            report(
+                {"timesteps": int(self.num_timesteps), "score": float(mean), "steps_per_s": rate}
+            )
             return True
 
         def _on_training_end(self):
@@ -313,7 +317,12 @@ def tune_hyperparams(
                     reduction_factor=2,
                 ),
             ),
-            run_config=tune.RunConfig(storage_path=str(tdir / "ray"), name="search", verbose=0),
+            run_config=tune.RunConfig(
+                storage_path=str(tdir / "ray"),
+                name="search",
+                verbose=0,
+                callbacks=[_progress_callback(out, name_of=lambda trial: trial.trial_id)],
+            ),
         )
         out(f"tune {name}: {trials} trials of {algo} on {env_id}, {budget} steps each, in {tdir}")
     t0 = time.perf_counter()

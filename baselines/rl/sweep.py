@@ -343,29 +343,33 @@ def _trainable(config):
 # --------------------------------------------------------------------------- the driver
 
 
-def _progress_callback(out):
+def _progress_callback(out, name_of=None):
     """A Ray Tune callback printing one line per trial event and, at most
     every 15 s, the totals: trials done/running/failed/pending, the summed
-    steps/s of the running trials."""
+    steps/s of the running trials (and the best score so far, for a search
+    whose trials report one). ``name_of(trial)``: a trial's name (default:
+    the sweep trial's run directory name)."""
     from ray.tune import Callback
 
     class SweepProgress(Callback):
         def __init__(self):
             self.rates, self.steps, self.last = {}, {}, 0.0
             self.failed, self.done = set(), set()
+            self.best = None
 
         @staticmethod
         def _name(trial):
-            return trial.config["trial"]["name"]
+            return name_of(trial) if name_of else trial.config["trial"]["name"]
 
         def _totals(self, trials):
             ended = self.done | self.failed
             running = sum(t.status == "RUNNING" and self._name(t) not in ended for t in trials)
             pending = sum(t.status == "PENDING" for t in trials)
             rate = sum(r for n, r in self.rates.items() if n not in ended)
+            best = "" if self.best is None else f"; best evaluation so far {self.best:.6g}"
             return (
                 f"{len(self.done)}/{len(trials)} done, {running} running, "
-                f"{len(self.failed)} failed, {pending} pending; {rate:,.0f} steps/s"
+                f"{len(self.failed)} failed, {pending} pending; {rate:,.0f} steps/s{best}"
             )
 
         def on_trial_start(self, iteration, trials, trial, **info):
@@ -376,6 +380,9 @@ def _progress_callback(out):
             if "steps_per_s" in result:
                 self.rates[name] = result["steps_per_s"]
             self.steps[name] = result.get("timesteps", 0)
+            if result.get("score") is not None:
+                score = float(result["score"])
+                self.best = score if self.best is None else max(self.best, score)
             now = time.monotonic()
             if now - self.last >= 15.0:
                 self.last = now
@@ -385,7 +392,10 @@ def _progress_callback(out):
             name = self._name(trial)
             self.done.add(name)
             res = trial.last_result or {}
-            how = "already done" if res.get("skipped") else f"{res.get('status', 'done')}"
+            if "score" in res:  # a search trial (ended or stopped early by the scheduler)
+                how = f"score {res['score']:.6g}"
+            else:
+                how = "already done" if res.get("skipped") else f"{res.get('status', 'done')}"
             out(f"  done  {name} ({how}, {res.get('timesteps', 0)} steps) | {self._totals(trials)}")
 
         def on_trial_error(self, iteration, trials, trial, **info):
