@@ -281,18 +281,18 @@ def tune_hyperparams(
         "dir": str(tdir),
         "gym_packages": list(gym_packages),
     }
+    if resume and not tune.Tuner.can_restore(str(exp)):
+        raise SweepError(f"{tdir} holds no search to resume")
+    if not resume and exp.exists():
+        raise SweepError(f"{tdir} already holds a search; continue it with --resume")
     out(start_ray(address, gym_packages))
     trainable = tune.with_resources(tune.with_parameters(_tune_trial, spec=spec), {"cpu": 1})
     if resume:
-        if not tune.Tuner.can_restore(str(exp)):
-            raise SweepError(f"{tdir} holds no search to resume")
         tuner = tune.Tuner.restore(
             str(exp), trainable=trainable, resume_unfinished=True, resume_errored=True
         )
         out(f"tune {name}: resuming in {tdir}")
     else:
-        if exp.exists():
-            raise SweepError(f"{tdir} already holds a search; continue it with --resume")
         import optuna
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
