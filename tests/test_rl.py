@@ -428,7 +428,12 @@ def test_sigterm_saves_and_exits_130_then_resume_finishes(tmp_path):
     assert record["status"] == "interrupted"
     step = record["num_timesteps"]
     latest = json.loads((run / "checkpoints/latest.json").read_text())
-    assert latest["step"] == step >= 300 and (run / "model.zip").is_file()
+    # 3 episodes of 100 steps were seen ended: the Monitor writes the third
+    # row inside the 300th env.step, and SB3 counts that step (and stores its
+    # transition) only after env.step returns, so a signal landing in between
+    # leaves 299 counted steps (seen once under load); the buffer check below
+    # holds either way
+    assert latest["step"] == step >= 299 and (run / "model.zip").is_file()
     with open(run / "checkpoints" / latest["replay_buffer"], "rb") as fh:
         assert pickle.load(fh).size() == step  # every transition kept
     assert (
