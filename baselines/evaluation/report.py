@@ -517,10 +517,7 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
         ax.axvline(1, color="0.6", lw=0.8, ls="--")
         ax.set_title(f"{name}\nagents: IQM, controllers: mean", fontsize=9)
         ax.set_xlabel("normalised score")
-    fig.tight_layout()
-    files.append(out / "intervals.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    files.append(_save(fig, out / "intervals.png"))
     # performance profiles over every run of every task, per agent: of the
     # normalised score and of the cost ratio (which still separates runs
     # where every reasonable policy scores near 1)
@@ -544,10 +541,7 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
         ax.set_xlabel(label)
         ax.set_ylabel("fraction of runs above τ")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    files.append(out / "profiles.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    files.append(_save(fig, out / "profiles.png"))
     # learning curves from the monitors
     fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.2), squeeze=False)
     for ax, name in zip(axes[0], names):
@@ -570,11 +564,18 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
         ax.set_xlabel("env steps")
         ax.set_ylabel("normalised training return")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    files.append(out / "learning_curves.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    files.append(_save(fig, out / "learning_curves.png"))
     return files
+
+
+def _save(fig, path: Path) -> Path:
+    """Lay out, write and close a report figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def monitor_episodes(run: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -603,7 +604,7 @@ def learning_curves(runs, r_zero, r_best, points: int = 50):
     grid = np.linspace(end / points, end, points)
     curves = []
     for s, x in data:
-        y = (x - r_zero) / (r_best - r_zero)
+        y = normalise(x, r_zero, r_best)
         idx = np.searchsorted(grid, s)
         row, last = np.full(points, np.nan), np.nan
         for k in range(points):
