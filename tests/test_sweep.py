@@ -127,6 +127,12 @@ def test_interval_estimates_on_scores_with_known_aggregates():
     out = R.interval_estimates({"grid": grid}, reps=500)
     assert out["grid"]["iqm"][1] == pytest.approx(0.495, abs=1e-12)
     assert out["grid"]["mean"][1] == pytest.approx(0.495, abs=1e-12)
+    # an outlier run: the IQM drops the outer quarters (two runs each side of
+    # eight), the mean does not: IQM = mean(0.3, 0.4, 0.5, 0.6), mean = 12.8 / 8
+    skew = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 10.0])[:, None]
+    out = R.interval_estimates({"skew": skew}, reps=500)
+    assert out["skew"]["iqm"][1] == pytest.approx(0.45, abs=1e-12)
+    assert out["skew"]["mean"][1] == pytest.approx(1.6, abs=1e-12)
     # 400 runs of N(0.7, 0.1): the 95 % interval of the mean is 0.7 +- 1.96 * 0.1 / 20
     x = np.random.default_rng(0).normal(0.7, 0.1, (400, 1))
     lo, m, hi = R.interval_estimates({"n": x}, reps=4000)["n"]["mean"]
