@@ -41,8 +41,15 @@ q_c, A, f, phase in documented ranges, starting on the reference.
 ``reset(options={"q": q0, "q_des": q_des})`` sets the start (at rest) and,
 for regulation, the target.
 
-Reward (terms in ``info``): -w_error ||q - q_des||^2 [rad^2] - w_torque
-||tau_m||^2 [N^2 m^2]. ``info``: ``tracking_error`` [rad] (||q - q_des||),
+Reward (terms in ``info``): -w_error sum_i min((q_i - q_des,i)^2, e_max^2)
+[rad^2] - w_torque ||tau_m||^2 [N^2 m^2], e_max = ``error_cap`` (pi rad by
+default): a joint's error counts at most e_max, so a link spun round by an
+exploring agent costs no more than one pointing the wrong way, instead of a
+quadratic in the unwrapped angle (10^4-10^7 per episode); the
+flexible-joint laws stay below 2.4 rad of error on the default tasks, so
+their rewards are the uncapped ones (``rigid-computed-torque``, which ignores
+the elasticity, diverges and is capped). ``error_cap=None``: uncapped.
+``info``: ``tracking_error`` [rad] (||q - q_des||),
 ``tau_j`` [N m], ``deflection`` theta - q [rad], ``tau_m`` (applied) [N m],
 ``energy`` (kinetic + elastic + gravity potential) [J], ``clipped_fraction``,
 ``diverged``, ``time`` [s], ``reward_error``, ``reward_torque``, and on the
@@ -200,6 +207,13 @@ FJR_OPTIONS = (
         "weight of the error term -||q - q_des||^2",
     ),
     O.Option(
+        "error_cap",
+        math.pi,
+        "rad",
+        O.optional(O.positive()),
+        "a joint's error counts at most this much in the error term; None: uncapped",
+    ),
+    O.Option(
         "w_torque",
         1e-4,
         "1/(N m)^2",
@@ -262,6 +276,8 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self.tracking_frequency = cfg["tracking_frequency"]
         self.tau_max = cfg["tau_max"]
         self.w_error, self.w_torque = cfg["w_error"], cfg["w_torque"]
+        cap = cfg["error_cap"]
+        self.error_cap_sq = math.inf if cap is None else cap * cap
         action_dt, sim_dt = cfg["action_dt"], cfg["sim_dt"]
 
         # the fastest elastic mode decides the physics step
@@ -324,7 +340,8 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             raise RuntimeError("ctrlgym: the FJR model's dofs are not (theta_i, phi_i) pairs")
         self._dofs = (slice(0, 2 * n, 2), slice(1, 2 * n, 2))
         self._neg_K = (-self.K).tolist()
-        self._err_sq = (None, 0.0)  # (obs, ||q - q_des||^2) of the last _observe
+        # (obs, ||q - q_des||^2, capped sum) of the last _observe
+        self._err_sq = (None, 0.0, 0.0)
 
     def _auto_substeps(self, action_dt) -> int:
         """The smallest k (physics steps per action) with action_dt / k <= 1 ms
@@ -422,7 +439,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         obs = np.array(q + q_dot + theta + theta_dot + tau_j + ref)
         err = list(map(_sub, q, ref))  # ref starts with q_des
         err_sq = dot(err, err)
-        self._err_sq = (obs, err_sq)
+        self._err_sq = (obs, err_sq, self._capped(err, err_sq))
         energy = self._energy.tolist()
         info = {
             "tracking_error": math.sqrt(err_sq),
@@ -489,16 +506,23 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         else:
             mujoco.mj_step(m, d, self.n_substeps)
 
+    def _capped(self, err, err_sq) -> float:
+        """sum_i min(e_i^2, error_cap^2); ``err_sq`` itself while no joint reaches the cap."""
+        cap = self.error_cap_sq
+        if err_sq <= cap:  # no single term can exceed the cap: the plain sum
+            return err_sq
+        return sum(min(e * e, cap) for e in err)
+
     def _reward_terms(self, obs, info, tau_m) -> dict[str, float]:
         if self._err_sq[0] is obs:  # the observation just made: its error, reused
-            err_sq = self._err_sq[1]
+            capped = self._err_sq[2]
         else:
             s = self.obs_slices
             err = list(map(_sub, obs[s["q"]].tolist(), obs[s["q_des"]].tolist()))
-            err_sq = dot(err, err)
+            capped = self._capped(err, dot(err, err))
         tau = tau_m.tolist()
         return {
-            "error": -self.w_error * err_sq,
+            "error": -self.w_error * capped,
             "torque": -self.w_torque * dot(tau, tau),
         }
 

@@ -39,14 +39,19 @@ stays 0.5 m above the floor), ``"recovery"`` (hold the
 origin from a large attitude error, up to ``recovery_angle``; Lee's case II
 is 178 degrees). ``reset(options={"p", "v", "R", "omega"})`` sets the state.
 
-Reward (terms in ``info``): -w_pos ||e_x||^2 - w_vel ||e_v||^2 - w_att (1 -
-b3 . e3) - w_rate ||Omega||^2 - w_thrust ||(f - f_hover) / f_hover||^2.
-Episodes end on ground contact (``info["ground_contact"]``), on leaving the
-box |p_i| <= ``box`` (``info["out_of_box"]``), or on divergence; truncated
-after ``episode_seconds``. The step that ends an episode early by floor
-contact or leaving the box also pays ``-crash_penalty`` (default 0), so that
-an RL agent cannot gain by crashing early out of negative per-step rewards
-(``info["reward_crash"]``).
+Reward (terms in ``info``): -w_pos ||e_x|| - w_vel ||e_v||^2 - w_att (1 -
+b3 . e3) - w_rate ||Omega||^2 - w_thrust ||(f - f_hover) / f_hover||^2. The
+position term is the distance, not its square, so that the last centimetres
+to the reference are still worth flying (a squared error makes a 0.2 m
+offset nearly free, and RL agents hovered there). Episodes end on ground
+contact (``info["ground_contact"]``), on leaving the box |p_i| <= ``box``
+(``info["out_of_box"]``), or on divergence; truncated after
+``episode_seconds``. The step that ends an episode early by floor contact or
+leaving the box also pays its own reward once more for every step left in
+the episode (``crash_cost_to_go``, on by default: a crash costs what staying
+at the crash state to the end would, so an RL agent cannot gain by crashing
+early out of negative per-step rewards) and ``-crash_penalty`` (default 0)
+(``info["reward_crash"]``: both together).
 """
 
 from __future__ import annotations
@@ -195,7 +200,7 @@ QUAD_OPTIONS = (
         O.real(0.0, math.pi),
         "largest initial attitude error of the recovery task",
     ),
-    O.Option("w_pos", 1.0, "1/m^2", O.nonneg(O.MAX_WEIGHT), "weight of -||e_x||^2"),
+    O.Option("w_pos", 1.0, "1/m", O.nonneg(O.MAX_WEIGHT), "weight of -||e_x||"),
     O.Option("w_vel", 0.1, "s^2/m^2", O.nonneg(O.MAX_WEIGHT), "weight of -||e_v||^2"),
     O.Option("w_att", 1.0, "-", O.nonneg(O.MAX_WEIGHT), "weight of -(1 - b3 . e3)"),
     O.Option("w_rate", 0.01, "s^2/rad^2", O.nonneg(O.MAX_WEIGHT), "weight of -||Omega||^2"),
@@ -204,6 +209,13 @@ QUAD_OPTIONS = (
     ),
     O.Option(
         "crash_penalty", 0.0, "-", O.nonneg(), "paid once on floor contact or leaving the box"
+    ),
+    O.Option(
+        "crash_cost_to_go",
+        True,
+        "",
+        O.boolean(),
+        "a crash also pays the crashing step's reward once per step left in the episode",
     ),
 )
 
@@ -273,6 +285,7 @@ class QuadrotorEnv(MujocoControlEnv):
         self.recovery_angle = cfg["recovery_angle"]
         self.weights = {k: cfg[k] for k in ("w_pos", "w_vel", "w_att", "w_rate", "w_thrust")}
         self.crash_penalty = cfg["crash_penalty"]
+        self.crash_cost_to_go = cfg["crash_cost_to_go"]
         if cfg["thrust_limits"] is not None:
             lo, hi = cfg["thrust_limits"]
             if not lo < hi:
@@ -475,15 +488,21 @@ class QuadrotorEnv(MujocoControlEnv):
         up = obs.item(s["R"].start + 8)  # R33 = b3 . e3 (1 when level)
         f0 = self.hover_thrust
         df = [(f - f0) / f0 for f in thrust.tolist()]
-        crashed = info["ground_contact"] or info["out_of_box"]
-        return {
-            "pos": -w["w_pos"] * sq[0],
+        terms = {
+            "pos": -w["w_pos"] * math.sqrt(sq[0]),
             "vel": -w["w_vel"] * sq[1],
             "att": -w["w_att"] * (1.0 - up),
             "rate": -w["w_rate"] * sq[2],
             "thrust": -w["w_thrust"] * dot(df, df),
-            "crash": -self.crash_penalty if crashed else 0.0,
+            "crash": 0.0,
         }
+        if info["ground_contact"] or info["out_of_box"]:
+            crash = -self.crash_penalty
+            if self.crash_cost_to_go:  # this step's reward for each step left
+                r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+                crash += (self._max_steps - self._steps) * r
+            terms["crash"] = crash
+        return terms
 
     def _is_success(self, info) -> bool:
         return not (info["ground_contact"] or info["out_of_box"]) and info["pos_error"] < 0.05

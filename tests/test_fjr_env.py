@@ -402,3 +402,51 @@ def test_reward_terms_add_up_and_are_documented():
         assert key in info and f"``{key}``" in text
     for key in ("q", "q_dot", "theta", "theta_dot", "tau_j", "q_des", "q_dot_des", "q_ddot_des"):
         assert f"``{key}``" in text and key in env.obs_slices
+
+
+def test_error_cap_bounds_each_joint_term_of_the_reward():
+    """(64): a joint's squared error counts at most error_cap^2; the info's
+    tracking_error stays the plain norm; error_cap=None is the plain sum."""
+    start = {"q": np.array([0.3, -0.2]), "q_des": np.array([0.3 - 10.0, 0.1])}
+    for cap in (math.pi, None, 0.05):
+        env = gym.make(ID, error_cap=cap).unwrapped
+        env.reset(seed=0, options=start)
+        obs, _, _, _, info = env.step(np.zeros(2))
+        s = env.obs_slices
+        e = obs[s["q"]] - obs[s["q_des"]]
+        assert abs(e[0]) > 9.9 and abs(e[1]) < math.pi  # one joint beyond pi, one not
+        c2 = math.inf if cap is None else cap * cap
+        expect = -sum(min(x * x, c2) for x in e)
+        assert info["reward_error"] == pytest.approx(expect, rel=1e-14)
+        assert info["tracking_error"] == pytest.approx(math.sqrt(float(e @ e)), rel=1e-14)
+        if cap == math.pi:  # the 10 rad joint counts pi^2, not ~100
+            assert info["reward_error"] == pytest.approx(-(math.pi**2) - e[1] ** 2, rel=1e-14)
+    with pytest.raises(ValueError, match="error_cap"):
+        gym.make(ID, error_cap=0.0)
+
+
+@pytest.mark.parametrize("task", ["regulation", pytest.param("tracking", marks=pytest.mark.slow)])
+def test_the_error_cap_leaves_the_flexible_joint_laws_returns_unchanged(task):
+    """The laws of the theory stay far below pi rad of error, so the cap
+    (a default chosen for RL) does not change a single reward of theirs:
+    returns with and without it are equal bit for bit."""
+    from ctrlgym import controllers
+
+    for name in controllers.names(ID):
+        if name in ("zero", "rigid-computed-torque"):
+            continue
+        out = []
+        for cap in (math.pi, None):
+            env = gym.make(ID, task=task, error_cap=cap)
+            policy = controllers.make(name, env)
+            returns = []
+            for seed in (1000, 1001):
+                obs, _ = env.reset(seed=seed)
+                total, done = 0.0, False
+                while not done:
+                    obs, r, term, trunc, _ = env.step(policy.predict(obs)[0])
+                    total += r
+                    done = term or trunc
+                returns.append(total)
+            out.append(returns)
+        assert out[0] == out[1], name

@@ -483,7 +483,7 @@ def test_reward_terms_add_up_and_are_documented():
     assert [k for k in info if k.startswith("reward_")] == [*terms, "reward_crash"]
     e_x, e_v, w = obs[s["pos_error"]], obs[s["vel_error"]], obs[s["omega"]]
     R = obs[s["R"]].reshape(3, 3)
-    assert info["reward_pos"] == pytest.approx(-2.0 * float(e_x @ e_x), rel=1e-14)
+    assert info["reward_pos"] == pytest.approx(-2.0 * math.sqrt(float(e_x @ e_x)), rel=1e-14)
     assert info["reward_vel"] == pytest.approx(-0.3 * float(e_v @ e_v), rel=1e-14)
     assert info["reward_att"] == pytest.approx(
         -1.5 * (1.0 - float(R[:, 2] @ [0, 0, 1])), rel=1e-12, abs=1e-16
@@ -518,7 +518,7 @@ def test_crash_penalty_is_paid_once_on_the_crashing_step():
     only the reward of the terminating step, by exactly -crash_penalty."""
     rewards = {}
     for penalty in (0.0, 50.0):
-        env = gym.make(ID, crash_penalty=penalty)
+        env = gym.make(ID, crash_penalty=penalty, crash_cost_to_go=False)
         env.reset(seed=3)
         rs, done = [], False
         while not done:
@@ -533,3 +533,38 @@ def test_crash_penalty_is_paid_once_on_the_crashing_step():
     assert rewards[50.0][-1] - rewards[0.0][-1] == pytest.approx(-50.0, abs=1e-9)
     with pytest.raises(ValueError, match="crash_penalty"):
         gym.make(ID, crash_penalty=-1.0)
+
+
+@pytest.mark.parametrize("how", ["floor", "box"])
+def test_a_crash_costs_the_crash_states_reward_to_the_end(how):
+    """crash_cost_to_go (default): the crashing step pays its own reward once
+    more per step left, so the episode's return is what staying at the crash
+    state until truncation would give; a crash can never be cheaper than
+    flying on at that cost. Floor contact (zero thrust) and leaving the box
+    (full thrust from a start near the box's top)."""
+    env = gym.make(ID, box=3.0)
+    start = {"p": np.zeros(3)} if how == "floor" else {"p": np.array([0.0, 0.0, -2.5])}
+    thrust = 0.0 if how == "floor" else env.unwrapped.thrust_limits[1]
+    env.reset(seed=3, options={**start, "v": np.zeros(3), "omega": np.zeros(3), "R": np.eye(3)})
+    rs, done = [], False
+    while not done:
+        _, r, term, trunc, info = env.step(np.full(4, thrust))
+        rs.append(r)
+        done = term or trunc
+    assert term and info["ground_contact" if how == "floor" else "out_of_box"]
+    steps, max_steps = len(rs), env.unwrapped._max_steps
+    # the crashing step's reward without the crash term, summed as the env does
+    own = sum(info[f"reward_{k}"] for k in ("pos", "vel", "att", "rate", "thrust"))
+    assert own < 0 and steps < max_steps
+    assert info["reward_crash"] == pytest.approx((max_steps - steps) * own, rel=1e-14)
+    assert sum(rs) == pytest.approx(sum(rs[:-1]) + (max_steps - steps + 1) * own, rel=1e-12)
+    # off: the crash term is -crash_penalty alone
+    env = gym.make(ID, box=3.0, crash_cost_to_go=False)
+    env.reset(seed=3, options={**start, "v": np.zeros(3), "omega": np.zeros(3), "R": np.eye(3)})
+    done = False
+    while not done:
+        _, r, term, trunc, info = env.step(np.full(4, thrust))
+        done = term or trunc
+    assert info["reward_crash"] == 0.0
+    with pytest.raises(ValueError, match="crash_cost_to_go"):
+        gym.make(ID, crash_cost_to_go=1)

@@ -431,3 +431,10 @@ def test_a_threaded_batch_after_fork_is_refused_instead_of_hanging(build_in_chil
         pytest.fail("the child hung")
     msg = q.get(timeout=5)
     assert "forked after its parent used OpenMP threads" in msg and "num_threads=1" in msg
+
+
+@pytest.mark.parametrize("cap", [0.05, None])
+def test_the_fjr_error_cap_is_the_single_envs_in_the_batch(cap):
+    """A cap small enough to bind on most steps (and none): rewards equal
+    the single env's bit for bit."""
+    _drive(FJR_ID, {"error_cap": cap}, "NextStep", 40)

@@ -66,7 +66,11 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
         )
         err = q - ref[0]
         energy = self._rows("energy")
-        self._err2 = (err * err).sum(1)  # shared by info and the reward
+        sq = err * err
+        self._err2 = sq.sum(1)  # shared by info and the reward
+        cap = env.error_cap_sq
+        # the single env's sum_i min(e_i^2, cap): the plain sum while it is <= cap
+        self._err2_capped = np.where(self._err2 <= cap, self._err2, np.minimum(sq, cap).sum(1))
         info = {
             "tracking_error": np.sqrt(self._err2),
             "tau_j": tau_j,
@@ -80,7 +84,7 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
     def _reward_terms_batch(self, obs, info, tau_m) -> dict:
         env = self._env
         return {
-            "error": -env.w_error * self._err2,
+            "error": -env.w_error * self._err2_capped,
             "torque": -env.w_torque * (tau_m * tau_m).sum(1),
         }
 

@@ -121,14 +121,22 @@ class QuadrotorVectorEnv(BatchedEnv):
         up = obs[:, env.obs_slices["R"]][:, 8]
         df = (thrust - h) / h
         crashed = info["ground_contact"] | info["out_of_box"]
-        return {
-            "pos": -w["w_pos"] * sq["x"],
+        terms = {
+            "pos": -w["w_pos"] * info["pos_error"],
             "vel": -w["w_vel"] * sq["v"],
             "att": -w["w_att"] * (1.0 - up),
             "rate": -w["w_rate"] * sq["om"],
             "thrust": -w["w_thrust"] * (df * df).sum(1),
-            "crash": np.where(crashed, -env.crash_penalty, 0.0),
         }
+        crash = np.where(crashed, -env.crash_penalty, 0.0)
+        if env.crash_cost_to_go and crashed.any():
+            # the single env's: this step's reward once per step left (this
+            # step is counted after the reward here, in the single env before)
+            r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+            left = self._max_steps - (self._steps + 1)
+            crash = np.where(crashed, crash + left * r, crash)
+        terms["crash"] = crash
+        return terms
 
     def _is_success_batch(self, info) -> np.ndarray:
         return ~(info["ground_contact"] | info["out_of_box"]) & (info["pos_error"] < 0.05)

@@ -34,16 +34,10 @@ ctrlgym/RedundantArm-v0:
 ctrlgym/FlexibleJointArm-v0:
   <<: *default
   n_timesteps: 1000000
-  # Trained on +-20 N m (the analytic laws use ~7 N m RMS) and 2 s episodes:
-  # with the env's +-50 N m and 5 s, exploration spins the links up, the
-  # quadratic angle error reaches 1e4-1e7 per episode and PPO stalled at an
-  # evaluation return of -3424 after 1e6 steps (-143 with these settings).
-  env_kwargs: {tau_max: 20.0, episode_seconds: 2.0}
 
 ctrlgym/Quadrotor-v0:
   <<: *default
   n_timesteps: 1000000
-  env_kwargs: {crash_penalty: 100.0}
 
 Pendulum-v1:
   <<: *default

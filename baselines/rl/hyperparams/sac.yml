@@ -27,4 +27,3 @@ ctrlgym/FlexibleJointArm-v0:
 ctrlgym/Quadrotor-v0:
   <<: *default
   n_timesteps: 200000
-  env_kwargs: {crash_penalty: 100.0}
