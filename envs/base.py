@@ -383,6 +383,14 @@ class MujocoControlEnv(gym.Env):
         """Success of an episode that ends with this step (``SUCCESS``)."""
         return False
 
+    def neutral_action(self) -> np.ndarray:
+        """The action that holds the plant at its nominal operating point, in
+        the action's units: the centre of the action Box here (zero torque
+        on the arms); the quadrotor's is the hover thrust. RL training can
+        start its policy there (``initial_action: neutral``)."""
+        space = self.action_space
+        return 0.5 * (space.low + space.high)
+
     def _reset_info(self) -> dict:
         """Keys the first ``info`` adds (those a step sets besides ``_observe``)."""
         return {}

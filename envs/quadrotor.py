@@ -504,5 +504,10 @@ class QuadrotorEnv(MujocoControlEnv):
             terms["crash"] = crash
         return terms
 
+    def neutral_action(self) -> np.ndarray:
+        """The hover thrust m g / 4 [N] on each rotor (clipped to the limits)."""
+        lo, hi = self.thrust_limits
+        return np.full(4, min(max(self.hover_thrust, lo), hi))
+
     def _is_success(self, info) -> bool:
         return not (info["ground_contact"] or info["out_of_box"]) and info["pos_error"] < 0.05

@@ -124,6 +124,7 @@ def test_overrides_reach_into_mappings_and_read_1e_minus_3_as_a_float():
         ({"residual_scale": 2.0}, "residual_scale"),
         ({"n_timesteps": 0}, "n_timesteps"),
         ({"seed.x": 1}, "dotted"),
+        ({"initial_action": "hover"}, "initial_action"),
     ],
 )
 def test_bad_hyperparameters_are_refused_by_name(override, match):
@@ -275,6 +276,30 @@ def test_each_algo_trains_on_the_other_envs(trained_run, env_id, algo):
         a, _ = agent.predict(obs)
         assert np.all(np.isfinite(a)) and env.action_space.contains(a)
         obs, *_ = env.step(a)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_initial_action_neutral_starts_the_quadrotor_policy_at_hover_thrust(tmp_path, algo):
+    """initial_action: neutral makes the untrained policy's deterministic
+    action the env's neutral_action() (the hover thrust m g / 4 on each
+    rotor) for any observation, through the learner's action map; null
+    (default) leaves SB3's initialisation, whose actions vary with the
+    observation."""
+    env = gym.make(QUAD)
+    hover = env.unwrapped.params["m"] * 9.81 / 4
+    np.testing.assert_allclose(env.unwrapped.neutral_action(), hover, rtol=1e-15)
+    amap = ActionMap(env)
+    obs = np.array([env.reset(seed=s)[0] for s in range(20)])
+    for start in ("neutral", None):
+        cfg = C.resolve(algo, QUAD, {**tiny(algo), "initial_action": start})
+        model = T.build_model(QUAD, algo, cfg, 0, tmp_path / f"{algo}-{start}")
+        a, _ = model.predict(model.get_env().normalize_obs(obs), deterministic=True)
+        u = amap(obs, a)[0]
+        if start == "neutral":  # float32 network: 1e-6 of the half-range (13.3 N)
+            np.testing.assert_allclose(u, hover, atol=2e-5 * 13.3)
+        else:
+            assert np.ptp(u, axis=0).max() > 1e-3
+        model.get_env().close()
 
 
 @pytest.mark.slow

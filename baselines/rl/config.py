@@ -67,6 +67,8 @@ META_KEYS = {
     "eval_episodes": "seeded episodes of the evaluation at the end of training",
     "eval_env_kwargs": "keyword arguments of that evaluation's env (default: none, the default env)",
     "vec_threads": "threads of the native batch's physics (n_envs > 1; default 1)",
+    "initial_action": "null: the untrained policy's mean action is the learner's 0 (the Box "
+    "centre); neutral: the env's neutral_action() (the quadrotor's hover thrust)",
 }
 #: the keys of META_KEYS that are ctrlgym's alone: in ctrlgym.yml, never in a zoo table
 CTRLGYM_KEYS = (
@@ -76,6 +78,7 @@ CTRLGYM_KEYS = (
     "eval_episodes",
     "eval_env_kwargs",
     "vec_threads",
+    "initial_action",
 )
 #: the keys of META_KEYS that rl_zoo3 reads itself (and does not pass to the algorithm)
 ZOO_KEYS = tuple(k for k in META_KEYS if k not in CTRLGYM_KEYS and k != "policy_kwargs")
@@ -92,6 +95,7 @@ META_DEFAULTS = {
     "eval_episodes": 20,
     "eval_env_kwargs": {},
     "vec_threads": 1,
+    "initial_action": None,
 }
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
@@ -410,6 +414,8 @@ def validate(algo: str, cfg: dict) -> dict:
     rs = cfg["residual_scale"]
     if isinstance(rs, bool) or not isinstance(rs, (int, float)) or not 0 < rs <= 1:
         raise ConfigError(f"residual_scale must be in (0, 1], got {rs!r}")
+    if cfg["initial_action"] not in (None, "neutral"):
+        raise ConfigError(f"initial_action must be null or neutral, got {cfg['initial_action']!r}")
     if cfg["checkpoint_freq"] is not None:
         cfg["checkpoint_freq"] = positive_int("checkpoint_freq", cfg["checkpoint_freq"])
     cfg["eval_episodes"] = positive_int("eval_episodes", cfg["eval_episodes"])

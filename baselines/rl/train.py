@@ -181,7 +181,7 @@ def build_model(
     if nk is not None:
         venv = VecNormalize(venv, **nk)
     try:
-        return C.algo_class(algo)(
+        model = C.algo_class(algo)(
             cfg["policy"],
             venv,
             seed=seed,
@@ -192,6 +192,49 @@ def build_model(
     except (TypeError, ValueError, AssertionError) as exc:
         venv.close()
         raise C.ConfigError(f"{algo} rejected the hyperparameters: {exc}") from None
+    if cfg["initial_action"] == "neutral" and residual is None:
+        start_policy_at(model, learner_action(env_id, cfg["env_kwargs"]))
+    return model
+
+
+def learner_action(env_id: str, env_kwargs: dict) -> np.ndarray:
+    """The env's ``neutral_action()`` as the learner's action in [-1, 1]
+    (the inverse of the map u = c + h a of :class:`~.agent.ActionMap`)."""
+    env = gym.make(env_id, **env_kwargs).unwrapped
+    try:
+        space = env.action_space
+        c, h = 0.5 * (space.low + space.high), 0.5 * (space.high - space.low)
+        return (env.neutral_action() - c) / h
+    finally:
+        env.close()
+
+
+def start_policy_at(model, a0: np.ndarray) -> None:
+    """Make the untrained policy's mean (deterministic) action ``a0`` in
+    [-1, 1], whatever the observation, by setting the bias of the layer
+    that outputs it and zeroing that layer's weights: PPO's Gaussian mean
+    directly; SAC and TD3 squash with tanh, so their bias is atanh(a0).
+    The hidden layers keep their initialisation, so the gradients flow."""
+    a0 = np.clip(np.asarray(a0, dtype=np.float64), -0.999, 0.999)
+    policy = model.policy
+    if hasattr(policy, "action_net"):  # PPO (ActorCriticPolicy)
+        layers, value = [policy.action_net], a0
+    else:  # SAC (actor.mu: Linear) and TD3 (actor.mu, actor_target.mu: Sequential, Tanh last)
+        actors = [policy.actor] + ([policy.actor_target] if hasattr(policy, "actor_target") else [])
+        layers = []
+        for actor in actors:
+            mu = actor.mu
+            linear = (
+                mu
+                if isinstance(mu, torch.nn.Linear)
+                else [m for m in mu if isinstance(m, torch.nn.Linear)][-1]
+            )
+            layers.append(linear)
+        value = np.arctanh(a0)
+    with torch.no_grad():
+        for layer in layers:
+            layer.weight.mul_(0.0)
+            layer.bias.copy_(torch.as_tensor(value, dtype=layer.bias.dtype))
 
 
 # --------------------------------------------------------------------------- train / resume

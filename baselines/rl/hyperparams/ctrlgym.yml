@@ -11,3 +11,4 @@ default:
   residual_scale: 0.2    # residual mode: agent action 1 = this fraction of the action half-range
   residual_gains: {}     # residual mode: gains of the analytic controller
   vec_threads: 1         # n_envs > 1: threads of the native batch's physics (OpenMP)
+  initial_action: null   # null: the untrained policy's mean is the Box centre; neutral: env.neutral_action()
