@@ -438,3 +438,20 @@ def test_the_fjr_error_cap_is_the_single_envs_in_the_batch(cap):
     """A cap small enough to bind on most steps (and none): rewards equal
     the single env's bit for bit."""
     _drive(FJR_ID, {"error_cap": cap}, "NextStep", 40)
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_the_quadrotor_crash_cost_to_go_is_the_single_envs_in_the_batch(mode):
+    """A box just larger than the hover start, so that worlds leave it (and
+    pay the crash cost to go) at different steps: rewards bit-identical."""
+    kw = {"box": 0.55, "episode_seconds": 5.0}
+    assert _drive(QUAD_ID, kw, mode, 150) >= N
+    vec = gym.make_vec(QUAD_ID, N, vectorization_mode="vector_entry_point", **kw)
+    vec.reset(seed=11)
+    vec.action_space.seed(0)
+    crashes = 0
+    for _ in range(150):
+        _, _, term, _, info = vec.step(vec.action_space.sample())
+        crashes += int((term & (info["reward_crash"] < 0)).sum())
+    vec.close()
+    assert crashes >= 2  # the case the test is for did happen
