@@ -648,3 +648,64 @@ def test_sb3_evaluate_policy_accepts_a_loaded_agent(trained_run):
     ours = evaluate(ARM, [f"sb3:{run}"], episodes=1, seed=11, env_kwargs={"episode_seconds": 1.0})
     assert math.isfinite(mean)
     assert mean == pytest.approx(ours["policies"][f"sb3:{run}"]["mean"]["return"], rel=1e-5)
+
+
+def test_select_best_keeps_the_best_validation_policy_and_a_zero_residual_starts_as_its_base(
+    tmp_path,
+):
+    """select_best: the policy is scored at the start, at every checkpoint
+    and at the end on the same seeded validation episodes, and model.zip is
+    the best one's. With initial_action: neutral a residual agent starts with
+    an exactly zero correction, so its start score is the controller's own
+    return on those episodes (to rounding of the sum), and the selected agent
+    scores at least that."""
+    from ctrlgym.baselines.rl import select
+
+    kw = {**tiny("ppo"), **QUICK_EVAL, "n_envs": 1, "select_best": True}
+    kw.update({"initial_action": "neutral", "validation_episodes": 3, "checkpoint_freq": 256})
+    logs = []
+    T.train(
+        FJR,
+        "ppo",
+        timesteps=768,
+        overrides=kw,
+        run_dir=tmp_path,
+        residual="motor-pd",
+        progress=False,
+        evaluate_at_end=False,
+        log=logs.append,
+    )
+    best = select.read_best(tmp_path)
+    steps = [h["step"] for h in best["history"]]
+    assert steps == [0, 256, 512, 768]
+    # the start policy is motor-pd: its validation return, recomputed directly
+    env = gym.make(FJR, episode_seconds=1.0)
+    pd = controllers.make("motor-pd", env)
+    direct = []
+    for s in range(select.VALIDATION_SEED, select.VALIDATION_SEED + 3):
+        obs, _ = env.reset(seed=s)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(pd.predict(obs)[0])
+            total += r
+            done = term or trunc
+        direct.append(total)
+    assert best["history"][0]["mean_return"] == pytest.approx(np.mean(direct), rel=1e-12)
+    top = max(best["history"], key=lambda h: h["mean_return"])
+    assert best["best"]["step"] == top["step"]
+    assert best["best"]["mean_return"] >= best["history"][0]["mean_return"]
+    record = rundir.read_record(tmp_path)
+    assert record["selected"]["step"] == top["step"]
+    assert any("selected the policy of step" in m for m in logs)
+    # model.zip is the selected policy: scoring it again gives its validation score
+    agent = load_agent(tmp_path, gym.make(FJR, episode_seconds=1.0))
+    again = []
+    for s in range(select.VALIDATION_SEED, select.VALIDATION_SEED + 3):
+        obs, _ = agent.env.reset(seed=s)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = agent.env.step(agent.predict(obs)[0])
+            total += r
+            done = term or trunc
+        again.append(total)
+    assert np.mean(again) == pytest.approx(top["mean_return"], rel=1e-9)

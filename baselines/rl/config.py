@@ -68,7 +68,10 @@ META_KEYS = {
     "eval_env_kwargs": "keyword arguments of that evaluation's env (default: none, the default env)",
     "vec_threads": "threads of the native batch's physics (n_envs > 1; default 1)",
     "initial_action": "null: the untrained policy's mean action is the learner's 0 (the Box "
-    "centre); neutral: the env's neutral_action() (the quadrotor's hover thrust)",
+    "centre); neutral: the env's neutral_action() (the quadrotor's hover thrust; residual: "
+    "a zero correction)",
+    "select_best": "true: the run's model is the best on validation episodes (select.py)",
+    "validation_episodes": "episodes of each validation score (select_best)",
 }
 #: the keys of META_KEYS that are ctrlgym's alone: in ctrlgym.yml, never in a zoo table
 CTRLGYM_KEYS = (
@@ -79,6 +82,8 @@ CTRLGYM_KEYS = (
     "eval_env_kwargs",
     "vec_threads",
     "initial_action",
+    "select_best",
+    "validation_episodes",
 )
 #: the keys of META_KEYS that rl_zoo3 reads itself (and does not pass to the algorithm)
 ZOO_KEYS = tuple(k for k in META_KEYS if k not in CTRLGYM_KEYS and k != "policy_kwargs")
@@ -96,6 +101,8 @@ META_DEFAULTS = {
     "eval_env_kwargs": {},
     "vec_threads": 1,
     "initial_action": None,
+    "select_best": False,
+    "validation_episodes": 10,
 }
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
@@ -416,6 +423,9 @@ def validate(algo: str, cfg: dict) -> dict:
         raise ConfigError(f"residual_scale must be in (0, 1], got {rs!r}")
     if cfg["initial_action"] not in (None, "neutral"):
         raise ConfigError(f"initial_action must be null or neutral, got {cfg['initial_action']!r}")
+    if not isinstance(cfg["select_best"], bool):
+        raise ConfigError(f"select_best must be true or false, got {cfg['select_best']!r}")
+    cfg["validation_episodes"] = positive_int("validation_episodes", cfg["validation_episodes"])
     if cfg["checkpoint_freq"] is not None:
         cfg["checkpoint_freq"] = positive_int("checkpoint_freq", cfg["checkpoint_freq"])
     cfg["eval_episodes"] = positive_int("eval_episodes", cfg["eval_episodes"])

@@ -54,6 +54,7 @@ from .rundir import (
     read_record,
     write_record,
 )
+from .select import BestOnValidation, install_best, validation_env
 from .vec import BatchLearnerAction, BatchMonitor, has_native_batch, make_native_vec_env
 
 OFF_POLICY = ("sac", "td3")
@@ -192,8 +193,10 @@ def build_model(
     except (TypeError, ValueError, AssertionError) as exc:
         venv.close()
         raise C.ConfigError(f"{algo} rejected the hyperparameters: {exc}") from None
-    if cfg["initial_action"] == "neutral" and residual is None:
-        start_policy_at(model, learner_action(env_id, cfg["env_kwargs"]))
+    if cfg["initial_action"] == "neutral":
+        # residual: a zero correction, so that the start policy is the controller
+        a0 = 0.0 if residual else learner_action(env_id, cfg["env_kwargs"])
+        start_policy_at(model, np.broadcast_to(a0, venv.action_space.shape))
     return model
 
 
@@ -421,12 +424,15 @@ def _learn(
     t0 = time.perf_counter()
     previous = _install_sigterm()
     interrupted = False
+    extra = list(extra_callbacks)
+    if cfg["select_best"]:
+        env = validation_env(record["env_id"], cfg, record["residual"])
+        extra.append(BestOnValidation(run_dir, env, every, cfg["validation_episodes"]))
     try:
         model.learn(
             total_timesteps=total - start,
             reset_num_timesteps=False,
-            callback=callbacks(run_dir, rounded, every, algo in OFF_POLICY, progress)
-            + list(extra_callbacks),
+            callback=callbacks(run_dir, rounded, every, algo in OFF_POLICY, progress) + extra,
         )
     except KeyboardInterrupt:
         interrupted = True
@@ -436,6 +442,14 @@ def _learn(
     seconds = time.perf_counter() - t0
     save_checkpoint(model, run_dir, algo in OFF_POLICY)
     save_final(model, run_dir)
+    if cfg["select_best"] and not interrupted:
+        record["selected"] = install_best(run_dir)
+        sel = record["selected"]
+        log(
+            f"selected the policy of step {sel['step']} (validation return "
+            f"{sel['validation_return']:.4g} on {sel['validation_episodes']} episodes; "
+            f"the final one, step {sel['final_step']}: {sel['final_validation_return']:.4g})"
+        )
     returns = [e["r"] for e in model.ep_info_buffer]
     record.update(
         num_timesteps=int(model.num_timesteps),

@@ -12,3 +12,5 @@ default:
   residual_gains: {}     # residual mode: gains of the analytic controller
   vec_threads: 1         # n_envs > 1: threads of the native batch's physics (OpenMP)
   initial_action: null   # null: the untrained policy's mean is the Box centre; neutral: env.neutral_action()
+  select_best: false     # true: the run's model is the best on validation episodes (seeds 5000...)
+  validation_episodes: 10  # episodes of each validation score (select_best)

@@ -1,0 +1,129 @@
+"""Model selection on validation episodes: keep the best policy of a run.
+
+With ``select_best: true`` (ctrlgym.yml, or ``--set select_best=true``),
+:class:`BestOnValidation` scores the deterministic policy on the same
+``validation_episodes`` seeded episodes (seeds ``VALIDATION_SEED`` ...,
+disjoint from the evaluation's 1000-1019 of ``train.py eval`` and the
+reports) at the start of training, at every checkpoint and at the end, and
+keeps the best in ``best/`` (model, normalisation statistics, ``best.json``
+with every score); the run's ``model.zip`` and ``vecnormalize.pkl`` are then
+the best one's (``config.yaml`` records which step, ``selected``). This is
+rl-baselines3-zoo's ``best_model`` (an ``EvalCallback``) on fixed episodes,
+so that scores of different steps compare the same starts.
+
+For a residual agent whose output layer starts at zero
+(``initial_action: neutral``) the start policy *is* the analytic controller,
+so the selected agent is never worse than its base on the validation
+episodes; ``selected.step == 0`` says that no trained policy beat it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from .agent import LearnerAction
+from .rundir import atomic_save, atomic_write_text
+
+#: first seed of the validation episodes (the evaluations use 1000-1019)
+VALIDATION_SEED = 5000
+BEST_DIR = "best"
+
+
+def validation_env(env_id: str, cfg: dict, residual: str | None):
+    """The single training env (action map and residual controller), unmonitored."""
+    env = gym.make(env_id, **cfg["env_kwargs"])
+    return LearnerAction(env, residual, cfg["residual_scale"], cfg["residual_gains"])
+
+
+def validation_returns(model, env, seeds) -> list[float]:
+    """Undiscounted returns [env reward units] of ``model``'s deterministic
+    policy on the episodes ``env.reset(seed=s)``, observations normalised
+    with the training statistics as they are now (not updated)."""
+    norm = model.get_vec_normalize_env()
+    out = []
+    for s in seeds:
+        obs, _ = env.reset(seed=int(s))
+        total, done = 0.0, False
+        while not done:
+            o = norm.normalize_obs(obs) if norm is not None else obs
+            a, _ = model.predict(o, deterministic=True)
+            obs, r, term, trunc, _ = env.step(a)
+            total += float(r)
+            done = term or trunc
+        out.append(total)
+    return out
+
+
+class BestOnValidation(BaseCallback):
+    """Score the policy every ``every`` env steps (and at the start and the
+    end); keep the best in ``run_dir/best``. A resumed run continues the
+    record of ``best/best.json``."""
+
+    def __init__(self, run_dir: Path, env, every: int, episodes: int):
+        super().__init__()
+        self.dir = Path(run_dir) / BEST_DIR
+        self.env, self.every = env, every
+        self.seeds = range(VALIDATION_SEED, VALIDATION_SEED + episodes)
+        self.record = read_best(run_dir) or {"best": None, "history": []}
+
+    def _score(self) -> None:
+        step = int(self.model.num_timesteps)
+        if any(h["step"] == step for h in self.record["history"]):
+            return  # this policy was scored (a resume starts where it stopped)
+        returns = validation_returns(self.model, self.env, self.seeds)
+        mean = float(np.mean(returns))
+        self.record["history"].append({"step": step, "mean_return": mean})
+        best = self.record["best"]
+        self.dir.mkdir(exist_ok=True)
+        if best is None or mean > best["mean_return"]:
+            atomic_save(self.model.save, self.dir / "model.zip")
+            norm = self.model.get_vec_normalize_env()
+            if norm is not None:
+                atomic_save(norm.save, self.dir / "vecnormalize.pkl")
+            self.record["best"] = {"step": step, "mean_return": mean, "returns": returns}
+        atomic_write_text(self.dir / "best.json", json.dumps(self.record, indent=1))
+
+    def _on_training_start(self):
+        self.next = int(self.model.num_timesteps) + self.every
+        self._score()
+
+    def _on_step(self):
+        if self.num_timesteps >= self.next:
+            self.next += self.every
+            self._score()
+        return True
+
+    def _on_training_end(self):
+        self._score()
+
+
+def read_best(run_dir) -> dict | None:
+    path = Path(run_dir) / BEST_DIR / "best.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def install_best(run_dir: Path) -> dict | None:
+    """Make the best policy the run's ``model.zip``/``vecnormalize.pkl``;
+    returns what ``config.yaml`` records (``selected``), None without a record."""
+    record = read_best(run_dir)
+    if record is None or record["best"] is None:
+        return None
+    best, src = record["best"], Path(run_dir) / BEST_DIR
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if (src / name).exists():
+            atomic_save(lambda tmp, n=name: shutil.copyfile(src / n, tmp), Path(run_dir) / name)
+    final = record["history"][-1]
+    return {
+        "step": best["step"],
+        "validation_return": best["mean_return"],
+        "final_step": final["step"],
+        "final_validation_return": final["mean_return"],
+        "validation_episodes": len(best["returns"]),
+        "validation_seed": VALIDATION_SEED,
+    }
