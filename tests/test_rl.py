@@ -709,3 +709,32 @@ def test_select_best_keeps_the_best_validation_policy_and_a_zero_residual_starts
             done = term or trunc
         again.append(total)
     assert np.mean(again) == pytest.approx(top["mean_return"], rel=1e-9)
+
+
+def test_best_on_validation_keeps_the_best_score_not_the_last(tmp_path, monkeypatch):
+    """Scores -3, -1, -2 at steps 0, 10, 20: the kept policy is step 10's,
+    and install_best reports it against the final one."""
+    from ctrlgym.baselines.rl import select
+
+    scores = iter([[-3.0], [-1.0], [-2.0]])
+    monkeypatch.setattr(select, "validation_returns", lambda model, env, seeds: next(scores))
+
+    class Model:
+        num_timesteps = 0
+
+        def save(self, path):
+            Path(path).write_text(str(self.num_timesteps))
+
+        def get_vec_normalize_env(self):
+            return None
+
+    cb = select.BestOnValidation(tmp_path, env=None, every=10, episodes=1)
+    cb.model = Model()
+    for step in (0, 10, 20):
+        cb.model.num_timesteps = step
+        cb._score()
+    assert (tmp_path / "best" / "model.zip").read_text() == "10"
+    sel = select.install_best(tmp_path)
+    assert (sel["step"], sel["validation_return"]) == (10, -1.0)
+    assert (sel["final_step"], sel["final_validation_return"]) == (20, -2.0)
+    assert (tmp_path / "model.zip").read_text() == "10"
