@@ -340,8 +340,8 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             raise RuntimeError("ctrlgym: the FJR model's dofs are not (theta_i, phi_i) pairs")
         self._dofs = (slice(0, 2 * n, 2), slice(1, 2 * n, 2))
         self._neg_K = (-self.K).tolist()
-        # (obs, ||q - q_des||^2, capped sum) of the last _observe
-        self._err_sq = (None, 0.0, 0.0)
+        # (obs, the reward's capped squared error) of the last _observe
+        self._err_sq = (None, 0.0)
 
     def _auto_substeps(self, action_dt) -> int:
         """The smallest k (physics steps per action) with action_dt / k <= 1 ms
@@ -439,7 +439,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         obs = np.array(q + q_dot + theta + theta_dot + tau_j + ref)
         err = list(map(_sub, q, ref))  # ref starts with q_des
         err_sq = dot(err, err)
-        self._err_sq = (obs, err_sq, self._capped(err, err_sq))
+        self._err_sq = (obs, self._capped(err, err_sq))
         energy = self._energy.tolist()
         info = {
             "tracking_error": math.sqrt(err_sq),
@@ -515,7 +515,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
 
     def _reward_terms(self, obs, info, tau_m) -> dict[str, float]:
         if self._err_sq[0] is obs:  # the observation just made: its error, reused
-            capped = self._err_sq[2]
+            capped = self._err_sq[1]
         else:
             s = self.obs_slices
             err = list(map(_sub, obs[s["q"]].tolist(), obs[s["q_des"]].tolist()))

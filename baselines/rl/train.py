@@ -43,7 +43,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from ... import controllers
 from ..evaluation.evaluate import evaluate
 from . import config as C
-from .agent import LearnerAction, train_env_spec
+from .agent import ActionMap, LearnerAction, train_env_spec
 from .callbacks import callbacks, save_checkpoint, save_final, step_budget
 from .rundir import (
     ENV_SPEC,
@@ -203,11 +203,10 @@ def build_model(
 def learner_action(env_id: str, env_kwargs: dict) -> np.ndarray:
     """The env's ``neutral_action()`` as the learner's action in [-1, 1]
     (the inverse of the map u = c + h a of :class:`~.agent.ActionMap`)."""
-    env = gym.make(env_id, **env_kwargs).unwrapped
+    env = gym.make(env_id, **env_kwargs)
     try:
-        space = env.action_space
-        c, h = 0.5 * (space.low + space.high), 0.5 * (space.high - space.low)
-        return (env.neutral_action() - c) / h
+        amap = ActionMap(env)
+        return (env.unwrapped.neutral_action() - amap.center) / amap.half
     finally:
         env.close()
 
