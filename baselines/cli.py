@@ -24,6 +24,7 @@
     python train.py tune --env ID --algo ALGO --trials N [--timesteps N] [--seed S]
                          [--name NAME] [--address ADDRESS] [--resume]
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
+                           [--jobs N]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
@@ -380,6 +381,13 @@ def _add_report(r) -> None:
     r.add_argument("--seed", type=int, default=1000, help="first episode seed (default 1000)")
     r.add_argument("--out", default=None, help="output directory (default SWEEP_DIR/report)")
     r.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples (default 10000)")
+    r.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="policies evaluated at once, one process each (default 1; the report does not "
+        "depend on it)",
+    )
 
 
 def _add_eval(e) -> None:
@@ -635,6 +643,8 @@ def cmd_report(args) -> int:
         raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
     if args.reps < 100:
         raise UsageError(f"--reps must be at least 100, got {args.reps!r}")
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
     check_seed(args.seed)
     if args.out is not None:
         prepare_dir(Path(args.out), "--out")
@@ -645,6 +655,8 @@ def cmd_report(args) -> int:
         out=args.out,
         reps=args.reps,
         progress=_progress,
+        jobs=args.jobs,
+        gym_packages=args.gym_packages,
     )
     print(R.format_summary(summary), end="")
     return 0

@@ -397,6 +397,27 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
     assert sum("not finished" in n for n in rep["notes"]) == 2  # the broken runs, skipped
     assert "| ppo | 2 |" in r.stdout
 
+    # two processes evaluate the same seeded episodes: the same numbers (the
+    # plugin is imported in the spawned workers too)
+    r2 = train_py(
+        "report",
+        str(sweep),
+        "--reps",
+        "500",
+        "--gym-packages",
+        "pendulum_plugin",
+        "--jobs",
+        "2",
+        "--out",
+        str(tmp_path / "jobs2"),
+        cwd=tmp_path,
+    )
+    assert r2.returncode == 0, r2.stderr
+    rep2 = json.loads((tmp_path / "jobs2" / "report.json").read_text())
+    assert rep2["tasks"]["Pendulum-v0"]["returns"] == rep["tasks"]["Pendulum-v0"]["returns"]
+    assert rep2["per_task"] == rep["per_task"]
+    assert f"evaluated zero on {PEND}" in r2.stderr
+
 
 @pytest.mark.slow
 def test_tune_with_two_trials_writes_a_table_the_package_loads(tmp_path):

@@ -1,6 +1,7 @@
 """Statistics of trained agents against the analytic controllers (``train.py report``).
 
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
+                           [--jobs N]
 
 Every finished run directory found in the sweep directories (a directory
 holding a run directory counts too) is evaluated with every analytic
@@ -256,11 +257,16 @@ def report(
     out: str | Path | None = None,
     reps: int = 10_000,
     progress=None,
+    jobs: int = 1,
+    gym_packages=(),
 ) -> dict:
     """Evaluate, aggregate and write the report (module docstring); returns
-    what ``report.json`` holds."""
-    from .evaluate import evaluate
+    what ``report.json`` holds.
 
+    ``jobs`` > 1 evaluates that many policies at once, each in its own
+    process (spawned; ``gym_packages`` are imported there first, as
+    ``--gym-packages`` does here). Every policy runs on the same seeded
+    episodes either way, so the report does not depend on ``jobs``."""
     require_rliable()
     runs, notes = find_runs(sweep_dirs)
     out = Path(out) if out else Path(sweep_dirs[0]) / "report"
@@ -272,6 +278,7 @@ def report(
             {"env_id": run["env_id"], "env_kwargs": run["env_kwargs"], "runs": []},
         )
         t["runs"].append(run)
+    work = []  # (task, spec, episodes): one evaluation each
     for name, t in tasks.items():
         env_id = t["env_id"]
         ctrl = [c for c in controllers.POLICIES.get(env_id, {}) if c != "zero"]
@@ -279,20 +286,32 @@ def report(
             raise ReportError(f"{env_id} has no analytic controller registered to normalise by")
         n_ep = episodes or read_record(Path(t["runs"][0]["dir"]))["hyperparams"]["eval_episodes"]
         specs = [f"sb3:{r['dir']}" for r in t["runs"]] + [f"ctrl:{c}" for c in ctrl] + ["zero"]
+        t.update(controller_names=ctrl, episodes=n_ep)
+        work += [(name, spec, n_ep) for spec in specs]
         if progress:
             progress(f"{name}: evaluating {len(specs)} policies on {n_ep} episodes (seed {seed}+)")
-        result = evaluate(env_id, specs, n_ep, seed, env_kwargs=t["env_kwargs"])
-        ret = {s: [e["return"] for e in p["episodes"]] for s, p in result["policies"].items()}
+    evaluated = evaluate_all(
+        [(tasks[n]["env_id"], spec, n_ep, seed, tasks[n]["env_kwargs"]) for n, spec, n_ep in work],
+        jobs,
+        gym_packages,
+        progress,
+    )
+    for name, t in tasks.items():
+        ctrl = t.pop("controller_names")
+        policies = {spec: evaluated[i] for i, (n, spec, _) in enumerate(work) if n == name}
+        starts = {json.dumps(p["initial_obs_sha256"]) for p in policies.values()}
+        if len(starts) != 1:  # as evaluate() checks within one call
+            raise RuntimeError(f"{name}: the policies did not start from the same initial states")
+        ret = {s: [e["return"] for e in p["episodes"]] for s, p in policies.items()}
         r_zero = float(np.mean(ret["zero"]))
         means = {c: float(np.mean(ret[f"ctrl:{c}"])) for c in ctrl}
         best = max(means, key=means.get)
         t.update(
-            episodes=n_ep,
             seed=seed,
             zero_return=r_zero,
             best_controller=best,
             returns=ret,
-            success={s: p["mean"].get("success") for s, p in result["policies"].items()},
+            success={s: p["mean"].get("success") for s, p in policies.items()},
         )
         t["controllers"] = {
             c: {
@@ -310,6 +329,60 @@ def report(
     summary["notes"] = notes
     summary["files"] = write_report(summary, out)
     return summary
+
+
+def _evaluate_one(env_id: str, spec: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
+    """One policy's evaluation (:func:`.evaluate.evaluate` with one spec):
+    ``{"episodes", "mean", "std", "initial_obs_sha256"}``."""
+    from .evaluate import evaluate
+
+    result = evaluate(env_id, [spec], episodes, seed, env_kwargs=env_kwargs)
+    return {**result["policies"][spec], "initial_obs_sha256": result["initial_obs_sha256"][spec]}
+
+
+def _worker_init(gym_packages) -> None:
+    import torch
+
+    from ..cli import import_gym_packages
+
+    torch.set_num_threads(1)
+    import_gym_packages(gym_packages)
+
+
+def evaluate_all(work, jobs: int, gym_packages=(), progress=None) -> list[dict]:
+    """:func:`_evaluate_one` for each ``(env_id, spec, episodes, seed,
+    env_kwargs)`` of ``work``, in order; ``jobs`` processes at a time."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise ReportError(f"jobs must be a positive integer, got {jobs!r}")
+    done = []
+
+    def note(i):
+        done.append(i)
+        if progress:
+            env_id, spec = work[i][:2]
+            progress(f"  evaluated {spec} on {env_id} ({len(done)}/{len(work)})")
+
+    if jobs == 1 or len(work) <= 1:
+        results = []
+        for i, w in enumerate(work):
+            results.append(_evaluate_one(*w))
+            note(i)
+        return results
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(
+        max_workers=min(int(jobs), len(work)),
+        mp_context=mp.get_context("spawn"),
+        initializer=_worker_init,
+        initargs=(list(gym_packages),),
+    ) as pool:
+        futures = {pool.submit(_evaluate_one, *w): i for i, w in enumerate(work)}
+        results = [None] * len(work)
+        for f in as_completed(futures):
+            results[futures[f]] = f.result()
+            note(futures[f])
+    return results
 
 
 def summarise(tasks: dict, reps: int) -> dict:
