@@ -24,7 +24,7 @@
     python train.py tune --env ID --algo ALGO --trials N [--timesteps N] [--seed S]
                          [--name NAME] [--address ADDRESS] [--resume]
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
-                           [--jobs N]
+                           [--jobs N] [--no-reuse]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
@@ -388,6 +388,13 @@ def _add_report(r) -> None:
         help="policies evaluated at once, one process each (default 1; the report does not "
         "depend on it)",
     )
+    r.add_argument(
+        "--no-reuse",
+        action="store_true",
+        help="evaluate every agent afresh (default: take a run's own end-of-training "
+        "evaluation when it covers the same episodes and the policies recorded with it "
+        "still score the same)",
+    )
 
 
 def _add_eval(e) -> None:
@@ -657,6 +664,7 @@ def cmd_report(args) -> int:
         progress=_progress,
         jobs=args.jobs,
         gym_packages=args.gym_packages,
+        reuse=not args.no_reuse,
     )
     print(R.format_summary(summary), end="")
     return 0

@@ -208,6 +208,62 @@ def test_monitor_steps_of_lockstep_worlds(tmp_path):
     assert returns.tolist() == [-1.0, -1.0, -1.0, -2.0, -2.0, -2.0]
 
 
+def _recorded_run(tmp_path, returns=(-1.0, -2.0)):
+    """A finished run's files as train.py leaves them: model.zip, then
+    eval/eval.json (agent, its env's default controller, zero)."""
+    d = tmp_path / "run"
+    (d / "eval").mkdir(parents=True)
+    (d / "model.zip").write_bytes(b"")
+
+    def entry(rs):
+        return {"episodes": [{"return": r, "success": True} for r in rs], "mean": {}, "std": {}}
+
+    policies = {
+        "sb3:/trained/here": entry(returns),
+        "ctrl:pd": entry((-0.5, -0.6)),
+        "zero": entry((-9.0, -8.0)),
+    }
+    record = {
+        "env_id": "E-v0",
+        "env_kwargs": {},
+        "episodes": 2,
+        "seed": 1000,
+        "policies": policies,
+        "initial_obs_sha256": {s: ["h0", "h1"] for s in policies},
+    }
+    (d / "eval" / "eval.json").write_text(json.dumps(record))
+    return {"dir": str(d), "env_id": "E-v0", "env_kwargs": {}}, record
+
+
+def test_a_runs_own_evaluation_is_reused_only_on_the_same_episodes_of_an_unchanged_env(tmp_path):
+    run, record = _recorded_run(tmp_path)
+    rec = R.recorded_evaluation(run, 2, 1000)
+    assert [e["return"] for e in rec["agent"]["episodes"]] == [-1.0, -2.0]
+    assert sorted(rec["others"]) == ["ctrl:pd", "zero"]
+    # other episodes, another env or its keywords: not the same evaluation
+    assert R.recorded_evaluation(run, 3, 1000) is None
+    assert R.recorded_evaluation(run, 2, 1001) is None
+    assert R.recorded_evaluation({**run, "env_kwargs": {"w": 1.0}}, 2, 1000) is None
+    now = {
+        s: {**record["policies"][s], "initial_obs_sha256": ["h0", "h1"]}
+        for s in ("ctrl:pd", "zero")
+    }
+    assert R.reusable(rec, now)
+    # the env changed since the run: a recorded policy scores differently, or
+    # starts elsewhere, or is not evaluated now
+    changed = json.loads(json.dumps(now))
+    changed["zero"]["episodes"][1]["return"] = -8.0 + 1e-12
+    assert not R.reusable(rec, changed)
+    moved = json.loads(json.dumps(now))
+    moved["ctrl:pd"]["initial_obs_sha256"] = ["h0", "h2"]
+    assert not R.reusable(rec, moved)
+    assert not R.reusable(rec, {"zero": now["zero"]})
+    # a model saved after its evaluation (a resumed run) is evaluated afresh
+    later = Path(run["dir"]) / "eval" / "eval.json"
+    os.utime(Path(run["dir"]) / "model.zip", (later.stat().st_mtime + 10,) * 2)
+    assert R.recorded_evaluation(run, 2, 1000) is None
+
+
 def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
     a = [_fake_run(tmp_path, "A", "ppo", s, v) for s, v in enumerate([0.2, 0.4, 0.7])]
     a += [_fake_run(tmp_path, "A", "sac", s, v) for s, v in enumerate([0.9, 1.1])]
@@ -396,9 +452,11 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
     assert rep["tasks"]["Pendulum-v0"]["best_controller"] == "pd"
     assert sum("not finished" in n for n in rep["notes"]) == 2  # the broken runs, skipped
     assert "| ppo | 2 |" in r.stdout
+    # the runs' own evaluations (eval_episodes=2, seeds 1000+) were taken
+    assert any(n.startswith("2 agents' evaluations were taken") for n in rep["notes"]), rep
 
-    # two processes evaluate the same seeded episodes: the same numbers (the
-    # plugin is imported in the spawned workers too)
+    # evaluated afresh by two processes: the same numbers as the reused
+    # evaluations (the plugin is imported in the spawned workers too)
     r2 = train_py(
         "report",
         str(sweep),
@@ -406,6 +464,7 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
         "500",
         "--gym-packages",
         "pendulum_plugin",
+        "--no-reuse",
         "--jobs",
         "2",
         "--out",
@@ -417,6 +476,7 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
     assert rep2["tasks"]["Pendulum-v0"]["returns"] == rep["tasks"]["Pendulum-v0"]["returns"]
     assert rep2["per_task"] == rep["per_task"]
     assert f"evaluated zero on {PEND}" in r2.stderr
+    assert not any("evaluations were taken" in n for n in rep2["notes"])
 
 
 @pytest.mark.slow

@@ -259,6 +259,7 @@ def report(
     progress=None,
     jobs: int = 1,
     gym_packages=(),
+    reuse: bool = True,
 ) -> dict:
     """Evaluate, aggregate and write the report (module docstring); returns
     what ``report.json`` holds.
@@ -266,7 +267,15 @@ def report(
     ``jobs`` > 1 evaluates that many policies at once, each in its own
     process (spawned; ``gym_packages`` are imported there first, as
     ``--gym-packages`` does here). Every policy runs on the same seeded
-    episodes either way, so the report does not depend on ``jobs``."""
+    episodes either way, so the report does not depend on ``jobs``.
+
+    ``reuse``: an agent whose run already holds its own evaluation on the
+    same episodes (``eval/eval.json`` of ``train.py``, newer than
+    ``model.zip``) is not evaluated again *if* the analytic policies and
+    ``zero`` recorded beside it score exactly as they do now, episode by
+    episode and from the same initial states (so the env has not changed
+    since); otherwise it is evaluated afresh. The notes say how many were
+    reused."""
     require_rliable()
     runs, notes = find_runs(sweep_dirs)
     out = Path(out) if out else Path(sweep_dirs[0]) / "report"
@@ -290,12 +299,33 @@ def report(
         work += [(name, spec, n_ep) for spec in specs]
         if progress:
             progress(f"{name}: evaluating {len(specs)} policies on {n_ep} episodes (seed {seed}+)")
-    evaluated = evaluate_all(
-        [(tasks[n]["env_id"], spec, n_ep, seed, tasks[n]["env_kwargs"]) for n, spec, n_ep in work],
-        jobs,
-        gym_packages,
-        progress,
-    )
+    run_of = {f"sb3:{r['dir']}": r for r in runs}
+    recorded = {}  # work index -> the run's own evaluation of its agent
+    if reuse:
+        for i, (_, spec, n_ep) in enumerate(work):
+            if spec in run_of and (rec := recorded_evaluation(run_of[spec], n_ep, seed)):
+                recorded[i] = rec
+
+    def evaluate_indices(indices):
+        args = [(tasks[work[i][0]]["env_id"], work[i][1], work[i][2], seed) for i in indices]
+        args = [(*a, tasks[work[i][0]]["env_kwargs"]) for a, i in zip(args, indices)]
+        return dict(zip(indices, evaluate_all(args, jobs, gym_packages, progress)))
+
+    evaluated = evaluate_indices([i for i in range(len(work)) if i not in recorded])
+    stale = []
+    for i, rec in recorded.items():
+        now = {work[j][1]: e for j, e in evaluated.items() if work[j][0] == work[i][0]}
+        if reusable(rec, now):
+            evaluated[i] = rec["agent"]
+        else:
+            stale.append(i)
+    evaluated.update(evaluate_indices(stale))
+    if recorded:
+        notes.append(
+            f"{len(recorded) - len(stale)} agents' evaluations were taken from their runs' "
+            f"own eval/eval.json (the policies recorded there scored identically now); "
+            f"{len(stale)} with a differing record were evaluated afresh"
+        )
     for name, t in tasks.items():
         ctrl = t.pop("controller_names")
         policies = {spec: evaluated[i] for i, (n, spec, _) in enumerate(work) if n == name}
@@ -329,6 +359,54 @@ def report(
     summary["notes"] = notes
     summary["files"] = write_report(summary, out)
     return summary
+
+
+def recorded_evaluation(run: dict, episodes: int, seed: int) -> dict | None:
+    """The run's own evaluation at the end of training (``eval/eval.json``,
+    written by ``train.py``) if it covers ``episodes`` episodes from
+    ``seed`` on the env the report uses and is newer than ``model.zip``:
+    ``{"agent": entry, "others": {spec: entry}}`` (entries as
+    :func:`_evaluate_one` returns), else None."""
+    path = Path(run["dir"]) / "eval" / "eval.json"
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+        newer = path.stat().st_mtime >= (Path(run["dir"]) / "model.zip").stat().st_mtime
+        same = (d["env_id"], d["env_kwargs"], d["episodes"], d["seed"]) == (
+            run["env_id"],
+            run["env_kwargs"],
+            episodes,
+            seed,
+        )
+        agents = [s for s in d["policies"] if s.startswith("sb3:")]
+        if not (newer and same and len(agents) == 1):
+            return None
+        entries = {
+            s: {**p, "initial_obs_sha256": d["initial_obs_sha256"][s]}
+            for s, p in d["policies"].items()
+        }
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return {"agent": entries.pop(agents[0]), "others": entries}
+
+
+def reusable(recorded: dict, now: dict) -> bool:
+    """Whether a :func:`recorded_evaluation` still holds: every other policy
+    recorded with it (the env's default analytic policy, ``zero``) is in
+    ``now`` (spec -> :func:`_evaluate_one` entry of today's evaluation) with
+    the same episodes, metric by metric, from the same initial states."""
+    others = recorded["others"]
+    return bool(others) and all(
+        s in now
+        and list(now[s]["initial_obs_sha256"]) == list(e["initial_obs_sha256"])
+        and _same_rows(now[s]["episodes"], e["episodes"])
+        for s, e in others.items()
+    )
+
+
+def _same_rows(a, b) -> bool:
+    return len(a) == len(b) and all(
+        x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x) for x, y in zip(a, b)
+    )
 
 
 def _evaluate_one(env_id: str, spec: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
