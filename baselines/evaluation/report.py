@@ -1,7 +1,7 @@
 """Statistics of trained agents against the analytic controllers (``train.py report``).
 
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
-                           [--jobs N]
+                           [--jobs N] [--no-reuse]
 
 Every finished run directory found in the sweep directories (a directory
 holding a run directory counts too) is evaluated with every analytic
