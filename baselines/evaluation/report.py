@@ -47,8 +47,8 @@ tables), ``report.json`` (every number, the per-episode returns and the
 runs' steps and wall time), ``intervals.png``, ``profiles.png`` and
 ``learning_curves.png`` (normalised training-episode returns from the runs'
 monitor files against env steps, mean over seeds with a 95 % bootstrap
-band; training episodes use the stochastic policy, so they sit below the
-evaluation).
+band, on a log step axis when one task's budgets differ tenfold; training
+episodes use the stochastic policy, so they sit below the evaluation).
 """
 
 from __future__ import annotations
@@ -702,6 +702,7 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
         by_agent: dict[str, list] = {}
         for r in t["runs"]:
             by_agent.setdefault(r["agent"], []).append(r)
+        ends = []
         for a, rs in by_agent.items():
             grid, curves = learning_curves(rs, r_zero, r_best)
             if curves is None:
@@ -709,10 +710,16 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
             lo, mid, hi = curve_band(curves)
             ax.plot(grid, mid, label=f"{a} ({len(rs)} seeds)")
             ax.fill_between(grid, lo, hi, alpha=0.25)
+            ends.append(float(np.max(grid)))
         ax.axhline(1.0, color="0.5", ls="--", lw=0.8)
         ax.axhline(0.0, color="0.7", lw=0.8)
         ax.set_title(name, fontsize=9)
-        ax.set_xlabel("env steps")
+        if ends and max(ends) >= 10 * min(ends):  # budgets 10x apart: all visible on a log axis
+            ax.set_xscale("log")
+            ax.set_xlabel("env steps (log scale)")
+        else:
+            ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+            ax.set_xlabel("env steps")
         ax.set_ylabel("normalised training return")
         ax.legend(fontsize=8)
     files.append(_save(fig, out / "learning_curves.png"))
