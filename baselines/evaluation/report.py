@@ -307,8 +307,10 @@ def report(
                 recorded[i] = rec
 
     def evaluate_indices(indices):
-        args = [(tasks[work[i][0]]["env_id"], work[i][1], work[i][2], seed) for i in indices]
-        args = [(*a, tasks[work[i][0]]["env_kwargs"]) for a, i in zip(args, indices)]
+        args = []
+        for i in indices:
+            name, spec, n_ep = work[i]
+            args.append((tasks[name]["env_id"], spec, n_ep, seed, tasks[name]["env_kwargs"]))
         return dict(zip(indices, evaluate_all(args, jobs, gym_packages, progress)))
 
     evaluated = evaluate_indices([i for i in range(len(work)) if i not in recorded])
