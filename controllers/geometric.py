@@ -77,12 +77,24 @@ part of f_des moves R_des at rates comparable to the attitude loop's slow
 pole (k_R / k_Omega = 3.5 rad/s versus the position loop's 4 rad/s), and
 only the commanded derivative feeds that motion forward.
 
-Allocation (the ``allocation`` gain; docs/theory.md (109)). With c = 8e-4 m
-the yaw authority is tiny (|M3| <= 4 c f_max), so an infeasible yaw demand
-clipped rotor by rotor would wreck f, M1 and M2 (Lee's case I diverges that
-way at the "lee2010" limits). ``"yaw-last"`` (default) limits M3 to the
-interval that keeps all four rotors inside the action box for the commanded
-f, M1, M2; ``"clip"`` is the plain inverse (95) followed by the box.
+Bounded force command (gains ``tilt_max``, ``lift_min``; docs/theory.md
+(99a)). Before R_des is built, A = -f_des is bounded to at least
+``lift_min`` m g upward and to a tilt of at most ``tilt_max`` (45 deg, as
+PX4's default) from e3, with the derivatives of the bounded A in the
+feed-forward. A start above the target and climbing otherwise asks for an
+almost zero A, whose direction b3_des = A/|A| turns at tens of rad/s: the
+default env's hover seed 16 flipped and crashed that way.
+
+Allocation (the ``allocation`` gain; docs/theory.md (109), (109a)). With
+c = 8e-4 m the yaw authority is tiny (|M3| <= 4 c f_max), so an infeasible
+yaw demand clipped rotor by rotor would wreck f, M1 and M2 (Lee's case I
+diverges that way at the "lee2010" limits). ``"priority"`` (default) keeps
+the roll and pitch moments (scaled down, direction kept, only if no
+collective thrust fits them), then moves f to the nearest collective that
+fits, then limits M3 to the interval that keeps all four rotors inside the
+action box; ``"yaw-last"`` does the last step only; ``"clip"`` is the plain
+inverse (95) followed by the box. Where the commanded rotor thrusts fit the
+box all three are the plain inverse.
 
 b3_des x b1c vanishes when the commanded thrust axis is horizontal along b1c;
 |.| is then floored at 1e-9 (the yaw is undefined there, as in Lee's paper).
@@ -99,10 +111,24 @@ from .base import ModelBasedPolicy, choice, gain, positive, validate_gains
 from .flatness import E3, allocation_inverse, hat, thrust_allocation, vee
 
 FEEDFORWARD = ("commanded", "reference", "off")
-ALLOCATION = ("yaw-last", "clip")
+ALLOCATION = ("priority", "yaw-last", "clip")
 _EPS = 1e-9
 _feedforward = choice(*FEEDFORWARD)
 _allocation = choice(*ALLOCATION)
+
+
+def _tilt(v):
+    ok = isinstance(v, int | float | np.floating) and 0.0 < v < np.pi / 2
+    return bool(ok), "a number in (0, pi/2)"
+
+
+def _fraction(v):
+    ok = isinstance(v, int | float | np.floating) and 0.0 <= v < 1.0
+    return bool(ok), "a number in [0, 1)"
+
+
+_TILT_DOC = "largest commanded tilt of b3_des from e3 (PX4's default MPC_TILTMAX_AIR is 45 deg)"
+_LIFT_DOC = "smallest commanded upward force A . e3, as a fraction of m g"
 
 
 # --- SO(3) helpers (batched: leading axis k; hat and vee from .flatness) ------
@@ -171,6 +197,80 @@ def desired_frame(A, A_dot, A_ddot, yaw):
     return R_des, Omega_des, Omega_des_dot
 
 
+def bound_force_command(A, A_dot, A_ddot, lift_min, tan_tilt_max):
+    """The commanded force A = -f_des (batched (k, 3), Lee's frame, [N]) and
+    its two time derivatives, bounded to what the vehicle can fly
+    (docs/theory.md (99a)): the upward component A_3 is at least
+    ``lift_min`` [N] (a rotor can only push up), and the tilt of
+    b3_des = A / |A| from e3 is at most atan(``tan_tilt_max``), by scaling
+    the horizontal part (A_1, A_2) down to A_3 tan(tilt_max) with its
+    direction kept. The derivatives are those of the bounded A (a clamped
+    A_3 is constant, the horizontal part of a tilt-bounded A has the bound's
+    length and the direction's derivatives), so the commanded feed-forward
+    stays the exact derivative of the R_des actually commanded. Rows where
+    no bound is active are returned unchanged, bit for bit."""
+    z, z_dot, z_ddot = A[:, 2], A_dot[:, 2], A_ddot[:, 2]
+    low = z < lift_min
+    zs = np.where(low, lift_min, z)
+    zs_dot = np.where(low, 0.0, z_dot)
+    zs_ddot = np.where(low, 0.0, z_ddot)
+    h = A[:, :2]
+    r_max = zs * tan_tilt_max
+    wide = np.einsum("ij,ij->i", h, h) > r_max * r_max
+    if not (low.any() or wide.any()):
+        return A, A_dot, A_ddot
+    u, u_dot, u_ddot = _unit_with_derivatives(h, A_dot[:, :2], A_ddot[:, :2])
+    w = wide[:, None]
+    r, r_dot, r_ddot = (
+        r_max[:, None],
+        (zs_dot * tan_tilt_max)[:, None],
+        (zs_ddot * tan_tilt_max)[:, None],
+    )
+    out = []
+    for x, xs, xs_h in (
+        (A, zs, r * u),
+        (A_dot, zs_dot, r_dot * u + r * u_dot),
+        (A_ddot, zs_ddot, r_ddot * u + 2 * r_dot * u_dot + r * u_ddot),
+    ):
+        y = x.copy()
+        y[:, 2] = xs
+        y[:, :2] = np.where(w, xs_h, x[:, :2])
+        out.append(y)
+    return tuple(out)
+
+
+def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi) -> np.ndarray:
+    """[f, M1, M2] (batched (k, 3)) made feasible for rotor limits lo, hi
+    (per rotor, [N]) in priority order, as a flight stack's mixer
+    desaturates (docs/theory.md (109a)): roll and pitch first, then the
+    collective thrust (yaw, M3, comes last, in :meth:`SE3.rotor_thrusts`).
+
+    With f_i = q f + b_i (b = the roll/pitch columns of ``alloc_inv`` times
+    (M1, M2); q = 1/4 for every rotor of (95)): (M1, M2) is kept if some
+    collective fits it in the box, else scaled by the largest s < 1 that
+    fits, s = min over rotor pairs of (hi_j - lo_i) / (b_j - b_i); then f is
+    moved to the nearest collective that keeps every rotor in the box.
+    Rows that already fit are returned unchanged, bit for bit."""
+    q = alloc_inv[0, 0]
+    b = _mv(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
+    spread = b[:, None, :] - b[:, :, None]  # [row, i, j] = b_j - b_i
+    room = hi[None, None, :] - lo[None, :, None]  # hi_j - lo_i
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(spread > 0, room / spread, np.inf)
+    s = np.minimum(1.0, ratio.min(axis=(1, 2)))
+    c_lo = np.max(lo - s[:, None] * b, axis=1)  # the collective per rotor, q f
+    c_hi = np.min(hi - s[:, None] * b, axis=1)
+    c = q * w[:, 0]
+    need = (s < 1.0) | (c < c_lo) | (c > c_hi)
+    if not need.any():
+        return w
+    c_new = np.where(c_lo <= c_hi, np.clip(c, c_lo, c_hi), 0.5 * (c_lo + c_hi))
+    out = w.copy()
+    out[:, 0] = np.where(need, c_new / q, w[:, 0])
+    out[:, 1:3] = np.where(need[:, None], s[:, None] * w[:, 1:3], w[:, 1:3])
+    return out
+
+
 def attitude_error_function(R, R_des) -> np.ndarray:
     """Psi = 1/2 tr(I - R_des^T R) (Lee 2010), batched; 0 at R = R_des, 2 at
     180 deg."""
@@ -197,13 +297,15 @@ class SE3Gains:
         _feedforward,
     )
     allocation: str = gain(
-        "yaw-last",
+        "priority",
         "-",
-        "'yaw-last' (saturate M3 first so the clip keeps f, "
-        "M1, M2) or 'clip' (plain inverse (95) of docs/theory.md, then the "
-        "box)",
+        "'priority' (keep M1, M2, then f, then M3 inside the rotor limits; (109a) of "
+        "docs/theory.md), 'yaw-last' (limit M3 only) or 'clip' (plain inverse (95), "
+        "then the box)",
         _allocation,
     )
+    tilt_max: float = gain(np.pi / 4, "rad", _TILT_DOC, _tilt)
+    lift_min: float = gain(0.25, "-", _LIFT_DOC, _fraction)
 
     def __post_init__(self):
         validate_gains(self)
@@ -225,7 +327,11 @@ class SE3SimpleGains:
         "Omega_des in e_Omega: 'commanded', 'reference' or 'off' (as for se3)",
         _feedforward,
     )
-    allocation: str = gain("yaw-last", "-", "'yaw-last' or 'clip' (as for se3)", _allocation)
+    allocation: str = gain(
+        "priority", "-", "'priority', 'yaw-last' or 'clip' (as for se3)", _allocation
+    )
+    tilt_max: float = gain(np.pi / 4, "rad", _TILT_DOC, _tilt)
+    lift_min: float = gain(0.25, "-", _LIFT_DOC, _fraction)
 
     def __post_init__(self):
         validate_gains(self)
@@ -269,18 +375,24 @@ class SE3(ModelBasedPolicy):
         g, m = self.gains, self.m
         ex, ev, R, W, a_des, j_des, s_des, yaw = self.split(obs)
         A = g.k_x * ex + g.k_v * ev + m * self.g * E3 - m * a_des  # -f_des
+        lift, tan_tilt = g.lift_min * m * self.g, np.tan(g.tilt_max)
+        zero = np.zeros_like(A)
+        A_cmd = bound_force_command(A, zero, zero, lift, tan_tilt)[0]
         b3 = R[:, :, 2]  # R e3
-        f = np.sum(A * b3, axis=-1)  # f = -f_des . R e3
+        f = np.sum(A_cmd * b3, axis=-1)  # f = -f_des . R e3
         if g.feedforward == "commanded":
             b3_dot = _mv(R, _cross(W, E3))  # R hat(Omega) e3
             ev_dot = self.g * E3 - f[:, None] * b3 / m - a_des
             A_dot = g.k_x * ev + g.k_v * ev_dot - m * j_des
-            f_dot = np.sum(A_dot * b3, -1) + np.sum(A * b3_dot, -1)
+            A_cmd_dot = bound_force_command(A, A_dot, zero, lift, tan_tilt)[1]
+            f_dot = np.sum(A_cmd_dot * b3, -1) + np.sum(A_cmd * b3_dot, -1)
             ev_ddot = -(f_dot[:, None] * b3 + f[:, None] * b3_dot) / m - j_des
             A_ddot = g.k_x * ev_dot + g.k_v * ev_ddot - m * s_des
-            R_des, W_des, W_des_dot = desired_frame(A, A_dot, A_ddot, yaw)
+            A_cmd = bound_force_command(A, A_dot, A_ddot, lift, tan_tilt)
+            R_des, W_des, W_des_dot = desired_frame(*A_cmd, yaw)
         else:
-            R_des, W_des, W_des_dot = desired_frame(A, -m * j_des, -m * s_des, yaw)
+            A_cmd = bound_force_command(A, -m * j_des, -m * s_des, lift, tan_tilt)
+            R_des, W_des, W_des_dot = desired_frame(*A_cmd, yaw)
             if g.feedforward == "reference":
                 _, W_des, W_des_dot = desired_frame(
                     m * self.g * E3 - m * a_des, -m * j_des, -m * s_des, yaw
@@ -304,14 +416,18 @@ class SE3(ModelBasedPolicy):
 
     def rotor_thrusts(self, f, M):
         """f_i = A^-1 [f, M] (docs/theory.md (95)); with
-        ``allocation="yaw-last"`` M3 is first limited to the interval that
-        keeps every rotor inside the action box given f, M1, M2 (the midpoint
-        of the violation if none does; (109))."""
+        ``allocation="priority"`` (M1, M2) and then f are first made to fit
+        the box (:func:`prioritised_roll_pitch_thrust`, (109a)); with
+        ``"priority"`` or ``"yaw-last"`` M3 is then limited to the interval
+        that keeps every rotor inside the action box given f, M1, M2 (the
+        midpoint of the violation if none does; (109))."""
         wrench = np.concatenate([np.asarray(f, float).reshape(-1, 1), M], axis=1)
-        if self.gains.allocation == "yaw-last":
+        lo, hi = self.action_space.low, self.action_space.high
+        if self.gains.allocation == "priority":
+            wrench[:, :3] = prioritised_roll_pitch_thrust(wrench[:, :3], self.alloc_inv, lo, hi)
+        if self.gains.allocation in ("priority", "yaw-last"):
             base = _mv(self.alloc_inv[:, :3], wrench[:, :3])  # rotor thrusts for M3 = 0
             s = self.alloc_inv[:, 3]  # d f_i / d M3 = (-1, 1, -1, 1) / (4 c)
-            lo, hi = self.action_space.low, self.action_space.high
             a, b = (lo - base) / s, (hi - base) / s  # bounds on M3 from each rotor
             m3_lo = np.max(np.minimum(a, b), axis=1)
             m3_hi = np.min(np.maximum(a, b), axis=1)
