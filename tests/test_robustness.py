@@ -752,7 +752,12 @@ def test_quadrotor_policies_at_the_edge_return_finite_clipped_actions(case):
         a, _ = controllers.make(name, env).predict(o)
         assert np.isfinite(a).all() and env.action_space.contains(a), (name, a)
         if case == "beyond-thrust" and name != "zero":
-            assert np.all(a == f_max)  # every rotor saturated, none wrapped around
+            # the collective is the largest that fits beside the roll/pitch
+            # moments ('priority', docs/theory.md (109a)): a rotor at the
+            # limit, none wrapped around; limiting the yaw alone saturates all
+            assert a.max() == pytest.approx(f_max, abs=1e-9), (name, a)
+            yaw_last = controllers.make(name, env, allocation="yaw-last")
+            assert np.all(yaw_last.predict(o)[0] == f_max), name
     # batched like a vector env, with the healthy observation alongside
     healthy = _quad_obs(env)
     a, _ = controllers.make("se3", env).predict(np.stack([healthy, o]))
