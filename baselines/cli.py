@@ -26,6 +26,9 @@
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
                            [--jobs N] [--no-reuse]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
+    python train.py starts --env ID [--policy NAME ...] [--episodes 1000] [--seed 0]
+                           [--variant NAME ...] [--env-kw k=v ...] [--set POLICY.k=v ...]
+                           [--out DIR]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
 (as rl-baselines3-zoo's flag): the modules are imported before the env id is
@@ -64,13 +67,13 @@ import gymnasium as gym
 import numpy as np
 
 from .. import controllers
-from ..envs.registration import ARM_ID, ENV_IDS
+from ..envs.registration import ARM_ID, ENV_IDS, env_class
 from .evaluation.evaluate import evaluate
 from .evaluation.tables import format_table
 from .experiments import arm, fjr, hierarchy, quad
 from .rl.config import ALGOS, HYPERPARAMS_DIR, parse_overrides, resolve, rounded_budget
 from .rl.rundir import TrainingInterrupted, default_run_dir
-from .tools import bench, bench_rl, bench_vec, soak
+from .tools import bench, bench_rl, bench_vec, soak, starts
 
 #: What ``python train.py`` with no arguments does: train this agent with the
 #: budget of its YAML entry (``baselines/rl/hyperparams/ppo.yml``), then
@@ -263,6 +266,14 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
             parents=[plugins],
             help="random and adversarial actions for many steps; "
             "exit 1 on any violation (non-finite value, memory growth)",
+        )
+    )
+    _add_starts(
+        sub.add_parser(
+            "starts",
+            parents=[plugins],
+            help="fly analytic policies from many seeded starts at once; exit 1 if any "
+            "episode fails (each failure listed with its cause)",
         )
     )
     return p
@@ -485,6 +496,36 @@ def _add_soak(s) -> None:
         help=f"frames rendered per env under load (default {soak.RENDER_FRAMES}; "
         "0: no rendering part)",
     )
+
+
+def _add_starts(s) -> None:
+    s.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
+    s.add_argument(
+        "--policy",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="an analytic policy of the env, or zero (repeat; default the env's default policy)",
+    )
+    s.add_argument("--episodes", type=int, default=1000, help="seeded starts (default 1000)")
+    s.add_argument("--seed", type=int, default=0, help="episode i is reset with seed S+i (S >= 0)")
+    s.add_argument(
+        "--variant",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="one of the env's named variants (train.py bench lists them) or 'all' "
+        "(repeat; default: the env keywords alone)",
+    )
+    s.add_argument("--env-kw", action="append", metavar="KEY=VALUE", help="env keyword argument")
+    s.add_argument(
+        "--set",
+        action="append",
+        metavar="POLICY.KEY=VALUE",
+        dest="gain",
+        help="a gain of an analytic policy, e.g. --set se3.tilt_max=0.5",
+    )
+    s.add_argument("--out", default=None, help="also write starts.json into this directory")
 
 
 def _progress(msg: str) -> None:
@@ -835,6 +876,51 @@ def cmd_soak(steps: int, env_ids, seed: int, extra_ids=(), render_frames=None) -
     return 1 if bad else 0
 
 
+def cmd_starts(args) -> int:
+    env_id = check_env(args.env)
+    check_seed(args.seed)
+    if isinstance(args.episodes, bool) or args.episodes < 1:
+        raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    policies = args.policy or [controllers.default_name(env_id)]
+    known = list(dict.fromkeys(["zero", *controllers.names(env_id)]))
+    for name in policies:
+        if name not in known:
+            raise UsageError(f"--policy {name!r} is not a policy of {env_id}; known: {known}")
+    gains = parse_gains(args.gain)
+    for name in gains:
+        if name not in policies:
+            raise UsageError(f"--set {name}.*: {name!r} is not among the policies {policies}")
+    env_kw = parse_assignments(args.env_kw, "--env-kw")
+    variants = dict(getattr(env_class(env_id), "VARIANTS", {"default": {}}))
+    names = args.variant or []
+    if "all" in names:
+        names = list(variants)
+    for name in names:
+        if name not in variants:
+            raise UsageError(f"--variant {name!r} of {env_id} is unknown; known: {list(variants)}")
+    configs = [(n, {**variants[n], **env_kw}) for n in names] or [(None, env_kw)]
+    created = prepare_dir(Path(args.out), "--out") if args.out else []
+    results = []
+    try:
+        for variant, kw in configs:
+            for name in policies:
+                r = starts.starts(env_id, name, args.episodes, args.seed, kw, gains.get(name))
+                r["variant"] = variant
+                print(starts.format_starts(r), flush=True)
+                results.append(r)
+    except BaseException:
+        remove_empty(created)
+        raise
+    failed = sum(r["episodes"] - r["success"] for r in results)
+    total = sum(r["episodes"] for r in results)
+    if args.out:
+        path = Path(args.out) / "starts.json"
+        path.write_text(json.dumps(results, indent=1))
+        print(f"wrote {path}")
+    print(f"starts: {total - failed}/{total} episodes succeed" + (" (FAILED)" if failed else ""))
+    return 1 if failed else 0
+
+
 def cmd_default(timesteps=None, seed=None, progress: bool = True) -> int:
     """The default job, with ``--timesteps``/``--seed`` given before any command."""
     job = DEFAULT_JOB
@@ -938,6 +1024,8 @@ def main(argv=None, prog: str | None = None) -> int:
             return cmd_sweep(args)
         if args.command == "soak":
             return cmd_soak(args.steps, args.env, args.seed, extra, args.render_frames)
+        if args.command == "starts":
+            return cmd_starts(args)
     except (UsageError, ValueError, TypeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

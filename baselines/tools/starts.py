@@ -1,0 +1,173 @@
+"""Many seeded starts of one env, each flown by an analytic policy:
+``python train.py starts``.
+
+``starts(env_id, policy, episodes, seed)`` runs the episodes of seeds
+``seed .. seed + episodes - 1`` (world i reset with seed ``seed + i``: the
+episodes of ``train.py eval --seed S --episodes N``) all at once, in the
+env's batched vector env (``gym.make_vec``: the native batched env where the
+env registers one, else Gymnasium's ``SyncVectorEnv``), with the policy
+predicting for the whole batch. An episode counts from its reset to its first
+``terminated`` or ``truncated``; a world that ended is auto-reset by the
+vector env and its later steps are ignored.
+
+Per episode it keeps the return, the steps, ``info["is_success"]`` at the
+end (the env's ``SUCCESS`` says what it means) and, for an episode that did
+not succeed, its cause, read from the env's own ``info`` at the end:
+
+- ``"diverged"``: the simulation diverged (``info["diverged"]``);
+- ``"terminated: KEY, ..."``: the episode ended early with these boolean
+  ``info`` flags set (the quadrotor's ``ground_contact``, ``out_of_box``);
+- ``"missed the success criterion"``: it ran to the end but was not within the
+  env's success bound (the final value of the env's ``ERROR_SERIES`` is kept
+  with the cause).
+
+This is the check behind the README's claim that each env's reference
+policies succeed from every start of seeds 0-999 (docs/theory.md states the
+controllers' guarantees; this measures them on the seeded resets).
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from ..evaluation.evaluate import make_policy
+
+#: ``info`` keys that are not failure flags even when boolean and true
+_NOT_CAUSES = frozenset({"is_success", "diverged", "TimeLimit.truncated"})
+
+
+def _vector_env(env_id: str, n: int, env_kwargs: dict):
+    spec = gym.spec(env_id)
+    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
+    return gym.make_vec(env_id, n, vectorization_mode=mode, **env_kwargs), mode
+
+
+def _flags(info: dict, i: int) -> list[str]:
+    """The boolean info flags that are set for world ``i``."""
+    out = []
+    for key, value in info.items():
+        if key.startswith("_") or key in _NOT_CAUSES:
+            continue
+        v = np.asarray(value)
+        present = np.asarray(info.get("_" + key, np.ones(v.shape[:1], bool)))
+        if v.dtype == bool and v.ndim == 1 and present[i] and v[i]:
+            out.append(key)
+    return out
+
+
+def starts(
+    env_id: str,
+    policy: str,
+    episodes: int = 1000,
+    seed: int = 0,
+    env_kwargs: dict | None = None,
+    gains: dict | None = None,
+    progress=None,
+) -> dict:
+    """Fly ``policy`` (an analytic policy's name or ``zero``) from the
+    ``episodes`` seeded starts ``seed, seed + 1, ...`` of ``env_id`` (see the
+    module docstring). Returns ``{"env_id", "env_kwargs", "policy", "seed",
+    "episodes", "vectorization", "success" (count), "seconds", "steps"
+    (env steps in all), "returns", "failures": [{"seed", "cause", "steps",
+    "return", ERROR_SERIES key: final value}, ...]}``."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if policy.startswith("sb3:") or policy == "random":
+        raise ValueError(
+            f"starts flies analytic policies (a name or zero), got {policy!r}; "
+            "evaluate agents with train.py eval"
+        )
+    env_kwargs = dict(env_kwargs or {})
+    single = gym.make(env_id, **env_kwargs)
+    try:
+        pi = make_policy(policy, single, gains)
+        err_key = getattr(single.unwrapped, "ERROR_SERIES", ("", ""))[0]
+    finally:
+        single.close()
+    envs, mode = _vector_env(env_id, episodes, env_kwargs)
+    t0 = time.perf_counter()
+    try:
+        obs, info = envs.reset(seed=seed)
+        first = np.ones(episodes, bool)
+        state = None
+        done = np.zeros(episodes, bool)
+        returns = np.zeros(episodes)
+        steps = np.zeros(episodes, int)
+        success = np.zeros(episodes, bool)
+        failures = []
+        while not done.all():
+            action, state = pi.predict(obs, state=state, episode_start=first, deterministic=True)
+            first[:] = False
+            obs, reward, terminated, truncated, info = envs.step(action)
+            live = ~done
+            returns[live] += reward[live]
+            steps[live] += 1
+            ended = (terminated | truncated) & live
+            for i in np.flatnonzero(ended):
+                ok = bool(np.asarray(info.get("is_success", np.zeros(episodes, bool)))[i])
+                success[i] = ok
+                if ok:
+                    continue
+                if bool(np.asarray(info.get("diverged", np.zeros(episodes, bool)))[i]):
+                    cause = "diverged"
+                elif terminated[i]:
+                    cause = "terminated: " + (", ".join(_flags(info, i)) or "(no info flag)")
+                else:
+                    cause = "missed the success criterion"
+                row = {"seed": seed + int(i), "cause": cause, "steps": int(steps[i])}
+                if err_key and err_key in info:
+                    row[err_key] = float(np.asarray(info[err_key])[i])
+                failures.append(row)
+            done |= ended
+            if progress and ended.any():
+                progress(f"{policy}: {int(done.sum())}/{episodes} episodes ended")
+    finally:
+        envs.close()
+    seconds = time.perf_counter() - t0
+    for row in failures:
+        row["return"] = float(returns[row["seed"] - seed])
+    failures.sort(key=lambda r: r["seed"])
+    return {
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "policy": policy,
+        "gains": dict(gains or {}),
+        "seed": seed,
+        "episodes": episodes,
+        "vectorization": mode,
+        "success": int(success.sum()),
+        "steps": int(steps.sum()),
+        "seconds": seconds,
+        "mean_return": float(returns.mean()),
+        "min_return": float(returns.min()),
+        "returns": returns.tolist(),
+        "failures": failures,
+    }
+
+
+def format_starts(result: dict) -> str:
+    """One line per result, then one per failing seed."""
+    kw = ", ".join(f"{k}={v!r}" for k, v in result["env_kwargs"].items()) or "defaults"
+    lines = [
+        f"{result['env_id']} ({kw}), {result['policy']}: {result['success']}/"
+        f"{result['episodes']} episodes succeed (seeds {result['seed']}.."
+        f"{result['seed'] + result['episodes'] - 1}); return mean {result['mean_return']:.2f}, "
+        f"min {result['min_return']:.2f}; {result['steps']} steps in {result['seconds']:.1f} s "
+        f"({result['vectorization']})"
+    ]
+    for row in result["failures"]:
+        extra = "".join(
+            f", {k} {v:.4g}"
+            for k, v in row.items()
+            if k not in ("seed", "cause", "steps", "return")
+        )
+        lines.append(
+            f"  seed {row['seed']}: {row['cause']} after {row['steps']} steps, return "
+            f"{row['return']:.2f}{extra}"
+        )
+    return "\n".join(lines)
