@@ -51,6 +51,17 @@ What this class does the same way for every env:
   a child forked after OpenGL was initialised, or with MuJoCo bound to GLFW
   headless, raises a ``RuntimeError`` naming the fix instead of hanging or
   failing inside MuJoCo;
+- sensor noise and actuation delay, off by default: ``obs_noise={slice:
+  std}`` adds Gaussian noise (each slice's units; one value or one per
+  entry) to the observation returned, never to the state that rewards,
+  termination, success and ``info`` are computed from. It is drawn per
+  episode from a child of the env's generator (``np_random.spawn``), so the
+  same seed gives the same noise and the start states and in-episode draws
+  (the quadrotor's gust) are those of the noise-free env. A noisy
+  observation is clipped to ``observation_space``. ``action_delay=k``
+  applies the action received k agent steps earlier (the neutral action,
+  :meth:`MujocoControlEnv.neutral_action`, for the first k steps of an
+  episode); the reward's effort terms see the action applied;
 - pickling drops the renderer and re-binds the cached views of ``MjData``.
 """
 
@@ -227,6 +238,23 @@ COMMON_OPTIONS = (
     ),
     options.Option("width", 480, "px", options.integer(16, 4096), "rendered image width"),
     options.Option("height", 480, "px", options.integer(16, 4096), "rendered image height"),
+    options.Option(
+        "obs_noise",
+        None,
+        "slice units",
+        options.optional(options.slice_table("standard deviation")),
+        "Gaussian noise added to the returned observation, {slice: std} in each slice's "
+        "units (e.g. {'q': 0.001}); seeded per episode, clipped to the observation space; "
+        "rewards, termination and info use the true state. None: none",
+    ),
+    options.Option(
+        "action_delay",
+        0,
+        "steps",
+        options.integer(0, 1000),
+        "the plant applies the action received this many agent steps earlier (the neutral "
+        "action until then); 0: none",
+    ),
 )
 
 
@@ -347,6 +375,40 @@ class MujocoControlEnv(gym.Env):
         self._steps = 0
         self._setup()
         self._bind()
+        self._noise_sigma = self._noise_vector(cfg["obs_noise"])
+        self._noise_table = None
+        self.action_delay = cfg["action_delay"]
+        self._delay_buf = self._fresh_delay_buffer()
+
+    def _noise_vector(self, table) -> np.ndarray | None:
+        """The ``obs_noise`` table as one standard deviation per observation
+        entry (None when off), checked against ``obs_slices``."""
+        if table is None:
+            return None
+        slices = dict(getattr(self, "obs_slices", None) or {})
+        sigma = np.zeros(self.observation_space.shape[0])
+        for key, std in table.items():
+            if key not in slices:
+                raise ValueError(
+                    f"{self.env_id}: obs_noise names the slice {key!r}, which the observation "
+                    f"does not have; its slices: {list(slices)}"
+                )
+            sl = slices[key]
+            n = len(range(*sl.indices(sigma.size)))
+            if isinstance(std, tuple) and len(std) != n:
+                raise ValueError(
+                    f"{self.env_id}: obs_noise[{key!r}] needs one standard deviation or {n} "
+                    f"(the slice's entries), got {len(std)}"
+                )
+            sigma[sl] = std
+        return sigma
+
+    def _fresh_delay_buffer(self) -> np.ndarray | None:
+        """The ``action_delay`` queue at an episode start: the neutral action
+        in every slot (None when there is no delay)."""
+        if not self.action_delay:
+            return None
+        return np.tile(self.neutral_action(), (self.action_delay, 1))
 
     # --- hooks ------------------------------------------------------------
 
@@ -411,12 +473,39 @@ class MujocoControlEnv(gym.Env):
         self._reset_state(options)
         obs, info = self._observe()
         info.update(self._reset_info(), clipped_fraction=0.0, diverged=False)
+        self._delay_buf = self._fresh_delay_buffer()
+        if self._noise_sigma is not None:
+            # a child generator: the noise leaves the env's own stream (the
+            # start states, the gusts) exactly as without it
+            rng = self.np_random.spawn(1)[0]
+            self._noise_table = rng.standard_normal((self._max_steps + 1, obs.shape[0]))
+            self._noise_table *= self._noise_sigma
+            obs = self._noisy(obs)
         if self.render_mode == "human":
             self.render()
         return obs, info
 
+    def _noisy(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` plus this step's row of the episode's noise table, clipped
+        to the observation space."""
+        table = self._noise_table
+        space = self.observation_space
+        noisy = obs + table[self._steps % table.shape[0]]
+        return np.minimum(np.maximum(noisy, space.low), space.high)
+
+    def _delayed(self, action: np.ndarray) -> np.ndarray:
+        """Queue ``action``; return the one received ``action_delay`` steps ago."""
+        if self._delay_buf is None:  # stepped before any reset
+            self._delay_buf = self._fresh_delay_buffer()
+        slot = self._steps % self.action_delay
+        applied = self._delay_buf[slot].copy()
+        self._delay_buf[slot] = action
+        return applied
+
     def step(self, action):
         action, clipped = self._check_action(action)
+        if self.action_delay:
+            action = self._delayed(action)
         saved = self._save_state()
         self._simulate(action)
         diverged = self._finish_physics(saved)
@@ -435,6 +524,8 @@ class MujocoControlEnv(gym.Env):
         truncated = (not terminated) and self._steps >= self._max_steps
         if terminated or truncated:
             info["is_success"] = (not diverged) and bool(self._is_success(info))
+        if self._noise_table is not None:
+            obs = self._noisy(obs)
         return obs, float(reward), terminated, truncated, info
 
     def vector_option(self, key, value, n: int, what: str = "numbers") -> np.ndarray:

@@ -151,6 +151,32 @@ def optional(check: Check) -> Check:
     return Check(fn, f"None | {check.text}")
 
 
+def slice_table(what: str) -> Check:
+    """A mapping ``{observation slice name: value}``, each value a number
+    >= 0 or a sequence of them (one per entry of the slice) -> dict of
+    floats or tuples. The slice names and lengths are checked against the
+    env's ``obs_slices`` once the env is built
+    (:meth:`ctrlgym.envs.base.MujocoControlEnv._noise_vector`)."""
+
+    def fn(env, name, v, n=None):
+        if not isinstance(v, dict) or not v:
+            raise ValueError(
+                f"{env}: {name} must be a non-empty dict {{slice name: {what}}}, got {v!r}"
+            )
+        out = {}
+        for key, x in v.items():
+            vals = x if isinstance(x, (list, tuple, np.ndarray)) else (x,)
+            if not isinstance(key, str) or not all(is_real(y) and y >= 0 for y in vals):
+                raise ValueError(
+                    f"{env}: {name}[{key!r}] must be a {what} (a number >= 0 or one per "
+                    f"entry of the slice), got {x!r}"
+                )
+            out[key] = float(x) if vals is not x else tuple(float(y) for y in vals)
+        return out
+
+    return Check(fn, f"None | {{slice: {what}}}")
+
+
 def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) -> Check:
     """A finite (low, high) pair with low <= high inside [lo_limit, hi_limit]
     (and low >= ``min_low``) -> tuple of two floats."""

@@ -455,3 +455,30 @@ def test_the_quadrotor_crash_cost_to_go_is_the_single_envs_in_the_batch(mode):
         crashes += int((term & (info["reward_crash"] < 0)).sum())
     vec.close()
     assert crashes >= 2  # the case the test is for did happen
+
+
+NOISE = {
+    ARM_ID: {"q": 0.01, "null_dot": 0.05},
+    FJR_ID: {"q": (0.001, 0.002), "tau_j": 0.5},
+    QUAD_ID: {"pos_error": 0.01, "omega": 0.02},
+}
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("env_id", [*registration.ENV_IDS, "stack"])
+def test_noise_and_delay_are_the_single_envs_in_the_batch(env_id, mode):
+    """Observation noise and action delay through autoresets: each world's
+    noise and queue are the single env's, bit for bit (the arm's stacked
+    energies within REDUCED as always); "stack" is the arm's task-stack
+    variant, whose batch steps each world through the single env's step."""
+    kw = {"episode_seconds": 0.25, "action_delay": 3}
+    if env_id == "stack":
+        env_id = ARM_ID
+        kw.update(env_class(ARM_ID).VARIANTS["stack"])
+        compare = None
+    else:
+        compare = dict(kw, backend="compiled") if env_id == ARM_ID else None
+    kw["obs_noise"] = NOISE[env_id]
+    if compare is not None:
+        compare["obs_noise"] = NOISE[env_id]
+    assert _drive(env_id, kw, mode, steps=70, compare_kw=compare) >= 2 * N

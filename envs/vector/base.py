@@ -222,6 +222,17 @@ class BatchedEnv(gym.vector.VectorEnv):
         self._all = np.ones(N, bool)
         self._all.flags.writeable = False  # shared by the masks of a step
         self._world_setup()
+        # observation noise and action delay: each world's episode noise table
+        # and action queue come from the template env's reset (so they are the
+        # single env's), then are indexed by the step count
+        self._arange = np.arange(N)
+        self._noise = None
+        if env._noise_sigma is not None:
+            self._noise = np.zeros((N, env._max_steps + 1) + env.observation_space.shape)
+        self._delay = env.action_delay
+        self._delay_buf = None
+        if self._delay:
+            self._delay_buf = np.zeros((N, self._delay) + env.action_space.shape)
         # the C call's arguments: every buffer is persistent, so they are fixed
         self._u = np.zeros((N, self._n_input()))
         self._xfrc_in = np.zeros((N, 6))
@@ -316,6 +327,10 @@ class BatchedEnv(gym.vector.VectorEnv):
             self._rngs[i] = env._np_random
             self._obs[i] = obs
             self._steps[i] = 0
+            if self._noise is not None:
+                self._noise[i] = env._noise_table
+            if self._delay:
+                self._delay_buf[i] = env._delay_buf
             self._import_world(i)
             infos.append((i, info))
         return infos
@@ -374,6 +389,12 @@ class BatchedEnv(gym.vector.VectorEnv):
             )
         stepped = self._all if resetting is None else ~resetting
         self._active[:] = stepped
+        if self._delay:  # the single env's queue, one row per world
+            slot = self._steps % self._delay
+            applied = self._delay_buf[self._arange, slot]
+            rows = np.flatnonzero(stepped)
+            self._delay_buf[rows, slot[rows]] = a[rows]
+            a = applied
         if _OMP_INHERITED and self.num_threads > 1:  # built before a fork
             _check_threads_usable(self.env_id, self.num_threads)
         u, xfrc = self._controls(a)
@@ -400,6 +421,10 @@ class BatchedEnv(gym.vector.VectorEnv):
         if done.any():
             info["is_success"] = ~diverged & self._is_success_batch(info) & done
             masks["is_success"] = done
+        if self._noise is not None:
+            space = self.single_observation_space
+            noisy = obs + self._noise[self._arange, self._steps % self._noise.shape[1]]
+            obs = np.minimum(np.maximum(noisy, space.low), space.high)
         if stepped is self._all:
             self._obs[:] = obs
         else:

@@ -132,6 +132,10 @@ class RedundantArmVectorEnv(BatchedEnv):
             env._np_random = self._rngs[i]
             env._steps = int(self._steps[i])
             env._tau_null[:] = self._tau_null[i]
+            if self._noise is not None:
+                env._noise_table = self._noise[i]
+            if self._delay:
+                env._delay_buf = self._delay_buf[i]  # a view: the queue is updated in place
             if env._stack_ctrl is not None:
                 env._stack_ctrl.sigmas = self._sigmas[i]
             obs, r, te, tr, inf = env.step(actions[i])
