@@ -90,9 +90,10 @@ c = 8e-4 m the yaw authority is tiny (|M3| <= 4 c f_max), so an infeasible
 yaw demand clipped rotor by rotor would wreck f, M1 and M2 (Lee's case I
 diverges that way at the "lee2010" limits). ``"priority"`` (default) keeps
 the roll and pitch moments (scaled down, direction kept, only if no
-collective thrust fits them), then moves f to the nearest collective that
-fits, then limits M3 to the interval that keeps all four rotors inside the
-action box; ``"yaw-last"`` does the last step only; ``"clip"`` is the plain
+collective at or below the commanded one fits them), lowers f only as far
+as the rotors' upper limits need (never raises it: a flight stack's mixer
+with "air mode" off), then limits M3 to the interval that keeps all four
+rotors inside the action box; ``"yaw-last"`` does the last step only; ``"clip"`` is the plain
 inverse (95) followed by the box. Where the commanded rotor thrusts fit the
 box all three are the plain inverse.
 
@@ -239,31 +240,47 @@ def bound_force_command(A, A_dot, A_ddot, lift_min, tan_tilt_max):
     return tuple(out)
 
 
-def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi) -> np.ndarray:
+def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> np.ndarray:
     """[f, M1, M2] (batched (k, 3)) made feasible for rotor limits lo, hi
     (per rotor, [N]) in priority order, as a flight stack's mixer
-    desaturates (docs/theory.md (109a)): roll and pitch first, then the
-    collective thrust (yaw, M3, comes last, in :meth:`SE3.rotor_thrusts`).
+    desaturates with its "air mode" off (docs/theory.md (109a)): the
+    collective thrust is never raised above the command (or above the idle
+    collective ``f_idle`` [N], whichever is larger: the thrust a stack keeps
+    so that a vehicle commanded to zero thrust can still turn), only
+    lowered; roll and pitch are kept where that suffices, else scaled down
+    (direction kept); yaw, M3, comes last, in :meth:`SE3.rotor_thrusts`.
 
     With f_i = q f + b_i (b = the roll/pitch columns of ``alloc_inv`` times
-    (M1, M2); q = 1/4 for every rotor of (95)): (M1, M2) is kept if some
-    collective fits it in the box, else scaled by the largest s < 1 that
-    fits, s = min over rotor pairs of (hi_j - lo_i) / (b_j - b_i); then f is
-    moved to the nearest collective that keeps every rotor in the box.
-    Rows that already fit are returned unchanged, bit for bit."""
+    (M1, M2); q = 1/4 for every rotor of (95)) and c = q max(f, f_idle): (M1, M2) is
+    scaled by the largest s <= 1 for which some collective c' <= c fits every
+    rotor in the box, s = min(1, over rotor pairs (hi_j - lo_i) / (b_j -
+    b_i), over rotors with b_i < 0 (c - lo_i) / -b_i) (0 if c is below a
+    rotor's minimum), and c' = min(c, min_i(hi_i - s b_i)) (raised to
+    max_i(lo_i - s b_i) only when c itself is below every rotor's range).
+    Rows that already fit are returned unchanged, bit for bit.
+
+    Raising the collective to keep a roll/pitch demand ("air mode") holds a
+    vehicle up that the position loop commands down: a start above the
+    target with the lift bound of (99a) active then chatters at a constant
+    height instead of descending (hover seeds 103 and 456 of the default
+    env with ``se3-simple``)."""
     q = alloc_inv[0, 0]
     b = _mv(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
+    c0 = q * w[:, 0]
+    fit = np.all((c0[:, None] + b >= lo) & (c0[:, None] + b <= hi), axis=1)
+    if fit.all():
+        return w
+    c = np.maximum(c0, q * f_idle)
     spread = b[:, None, :] - b[:, :, None]  # [row, i, j] = b_j - b_i
     room = hi[None, None, :] - lo[None, :, None]  # hi_j - lo_i
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(spread > 0, room / spread, np.inf)
-    s = np.minimum(1.0, ratio.min(axis=(1, 2)))
+        # rotors pushed below their minimum by the roll/pitch part at c
+        floor = np.where(b < 0, np.maximum(c[:, None] - lo[None, :], 0.0) / -b, np.inf)
+    s = np.minimum(1.0, np.minimum(ratio.min(axis=(1, 2)), floor.min(axis=1)))
     c_lo = np.max(lo - s[:, None] * b, axis=1)  # the collective per rotor, q f
     c_hi = np.min(hi - s[:, None] * b, axis=1)
-    c = q * w[:, 0]
-    need = (s < 1.0) | (c < c_lo) | (c > c_hi)
-    if not need.any():
-        return w
+    need = ~fit
     c_new = np.where(c_lo <= c_hi, np.clip(c, c_lo, c_hi), 0.5 * (c_lo + c_hi))
     out = w.copy()
     out[:, 0] = np.where(need, c_new / q, w[:, 0])
@@ -299,7 +316,7 @@ class SE3Gains:
     allocation: str = gain(
         "priority",
         "-",
-        "'priority' (keep M1, M2, then f, then M3 inside the rotor limits; (109a) of "
+        "'priority' (keep M1, M2, then f, never raised, then M3 inside the rotor limits; (109a) of "
         "docs/theory.md), 'yaw-last' (limit M3 only) or 'clip' (plain inverse (95), "
         "then the box)",
         _allocation,
@@ -424,7 +441,10 @@ class SE3(ModelBasedPolicy):
         wrench = np.concatenate([np.asarray(f, float).reshape(-1, 1), M], axis=1)
         lo, hi = self.action_space.low, self.action_space.high
         if self.gains.allocation == "priority":
-            wrench[:, :3] = prioritised_roll_pitch_thrust(wrench[:, :3], self.alloc_inv, lo, hi)
+            idle = self.gains.lift_min * self.m * self.g
+            wrench[:, :3] = prioritised_roll_pitch_thrust(
+                wrench[:, :3], self.alloc_inv, lo, hi, idle
+            )
         if self.gains.allocation in ("priority", "yaw-last"):
             base = _mv(self.alloc_inv[:, :3], wrench[:, :3])  # rotor thrusts for M3 = 0
             s = self.alloc_inv[:, 3]  # d f_i / d M3 = (-1, 1, -1, 1) / (4 c)

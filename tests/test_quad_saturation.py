@@ -115,27 +115,49 @@ def test_priority_fits_every_rotor_and_changes_nothing_that_fits():
     assert np.array_equal(out[fits], w[fits])
 
 
-def test_priority_keeps_roll_pitch_before_thrust():
-    """Against a scan over the collective: (M1, M2) is kept exactly whenever
-    some collective fits it, and f is then the nearest such collective;
-    otherwise (M1, M2) keeps its direction and no larger scale fits."""
+@pytest.mark.parametrize("idle", [0.0, 10.6])
+def test_priority_keeps_roll_pitch_before_thrust_and_never_raises_it(idle):
+    """Against a scan over the collective f' (1 mN apart), with F = max(f,
+    f_idle) for a row that does not fit: (M1, M2) is kept exactly whenever
+    some f' <= F fits it, and f is then the largest such f' (lowered only as
+    far as needed); otherwise (M1, M2) keeps its direction and no 0.1 %
+    larger scale fits at any f' <= F. A command below every rotor's range
+    (F <= 4 f_min, here f < 0 and no idle) keeps no roll/pitch and gets the smallest collective of the
+    box. (10.6 N is the default env's idle collective, lift_min m g.)"""
     w = _wrenches(400, seed=1)
-    out = prioritised_roll_pitch_thrust(w, ALLOC_INV, LO, HI)
-    grid = np.linspace(-50.0, 200.0, 250_001)  # collectives f, 1 mN apart
+    out = prioritised_roll_pitch_thrust(w, ALLOC_INV, LO, HI, idle)
+    grid = np.linspace(-50.0, 200.0, 250_001)
+    kinds = set()
     for row, new in zip(w, out):
-        b = ALLOC_INV[:, 1:3] @ row[1:]
-        rotors = grid[:, None] / 4 + b[None, :]
-        ok = np.all((rotors >= LO) & (rotors <= HI), axis=1)
+        if np.all((_rotors(row) >= LO) & (_rotors(row) <= HI)):
+            assert np.array_equal(new, row)
+            continue
+        top = max(row[0], idle)
+        below = grid <= top + 1e-12
+
+        def fits(scale):
+            rotors = grid[:, None] / 4 + scale * (ALLOC_INV[:, 1:3] @ row[1:])[None, :]
+            return below & np.all((rotors >= LO) & (rotors <= HI), axis=1)
+
+        if top <= 4 * LO.max():
+            kinds.add("below")
+            assert np.array_equal(new[1:], [0.0, 0.0])
+            assert new[0] == pytest.approx(4 * LO.max(), abs=1e-9)
+            continue
+        ok = fits(1.0)
         if ok.any():
+            kinds.add("kept")
             assert np.array_equal(new[1:], row[1:])
-            nearest = grid[ok][np.argmin(np.abs(grid[ok] - row[0]))]
-            assert new[0] == pytest.approx(nearest, abs=2e-3)
+            assert new[0] == pytest.approx(grid[ok].max(), abs=2e-3)
+            assert new[0] <= top
         else:
+            kinds.add("scaled")
             s = np.linalg.norm(new[1:]) / np.linalg.norm(row[1:])
-            assert 0 < s < 1
+            assert 0 <= s < 1
             np.testing.assert_allclose(new[1:], s * row[1:], rtol=1e-12)
-            wider = (1.001 * s) * b
-            assert np.ptp(wider) > HI[0] - LO[0]  # a 0.1 % larger scale fits no collective
+            assert new[0] <= top + 1e-9
+            assert not fits(1.001 * s + 1e-9).any()  # no larger scale fits
+    assert kinds == ({"below", "kept", "scaled"} if idle == 0 else {"kept", "scaled"})
 
 
 @pytest.mark.parametrize("cls", [SE3, SE3Simple])

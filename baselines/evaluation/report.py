@@ -62,9 +62,9 @@ import numpy as np
 
 from ... import controllers
 from ..rl.rundir import read_record
+from .parallel import CONFIDENCE, episode_interval, evaluate_all
 
 INSTALL_HINT = 'rliable is not installed; install it with: pip install -e ".[sweep]"'
-CONFIDENCE = 0.95
 #: bootstrap resamples of the probabilities of improvement (each one a Mann-Whitney test)
 PI_REPS = 2000
 
@@ -236,16 +236,6 @@ def improvement_probabilities(x_scores: dict, y_scores: dict, reps: int, seed: i
     return out
 
 
-def episode_interval(scores, reps: int, seed: int = 0) -> list[float]:
-    """[lo, mean, hi]: the mean of ``scores`` with its 95 % percentile
-    bootstrap interval (resampling the episodes)."""
-    x = np.asarray(scores, dtype=float)
-    rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, x.size, (reps, x.size))].mean(axis=1)
-    a = (1 - CONFIDENCE) / 2
-    return [float(np.quantile(means, a)), float(x.mean()), float(np.quantile(means, 1 - a))]
-
-
 # --------------------------------------------------------------------------- the report
 
 
@@ -368,7 +358,7 @@ def recorded_evaluation(run: dict, episodes: int, seed: int) -> dict | None:
     written by ``train.py``) if it covers ``episodes`` episodes from
     ``seed`` on the env the report uses and is newer than ``model.zip``:
     ``{"agent": entry, "others": {spec: entry}}`` (entries as
-    :func:`_evaluate_one` returns), else None."""
+    :func:`.parallel.evaluate_one` returns), else None."""
     path = Path(run["dir"]) / "eval" / "eval.json"
     try:
         d = json.loads(path.read_text(encoding="utf-8"))
@@ -394,7 +384,7 @@ def recorded_evaluation(run: dict, episodes: int, seed: int) -> dict | None:
 def reusable(recorded: dict, now: dict) -> bool:
     """Whether a :func:`recorded_evaluation` still holds: every other policy
     recorded with it (the env's default analytic policy, ``zero``) is in
-    ``now`` (spec -> :func:`_evaluate_one` entry of today's evaluation) with
+    ``now`` (spec -> :func:`.parallel.evaluate_one` entry of today's evaluation) with
     the same episodes, metric by metric, from the same initial states."""
     others = recorded["others"]
     return bool(others) and all(
@@ -409,60 +399,6 @@ def _same_rows(a, b) -> bool:
     return len(a) == len(b) and all(
         x.keys() == y.keys() and all(np.array_equal(x[k], y[k]) for k in x) for x, y in zip(a, b)
     )
-
-
-def _evaluate_one(env_id: str, spec: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
-    """One policy's evaluation (:func:`.evaluate.evaluate` with one spec):
-    ``{"episodes", "mean", "std", "initial_obs_sha256"}``."""
-    from .evaluate import evaluate
-
-    result = evaluate(env_id, [spec], episodes, seed, env_kwargs=env_kwargs)
-    return {**result["policies"][spec], "initial_obs_sha256": result["initial_obs_sha256"][spec]}
-
-
-def _worker_init(gym_packages) -> None:
-    import torch
-
-    from ..cli import import_gym_packages
-
-    torch.set_num_threads(1)
-    import_gym_packages(gym_packages)
-
-
-def evaluate_all(work, jobs: int, gym_packages=(), progress=None) -> list[dict]:
-    """:func:`_evaluate_one` for each ``(env_id, spec, episodes, seed,
-    env_kwargs)`` of ``work``, in order; ``jobs`` processes at a time."""
-    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
-        raise ReportError(f"jobs must be a positive integer, got {jobs!r}")
-    done = []
-
-    def note(i):
-        done.append(i)
-        if progress:
-            env_id, spec = work[i][:2]
-            progress(f"  evaluated {spec} on {env_id} ({len(done)}/{len(work)})")
-
-    if jobs == 1 or len(work) <= 1:
-        results = []
-        for i, w in enumerate(work):
-            results.append(_evaluate_one(*w))
-            note(i)
-        return results
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(
-        max_workers=min(int(jobs), len(work)),
-        mp_context=mp.get_context("spawn"),
-        initializer=_worker_init,
-        initargs=(list(gym_packages),),
-    ) as pool:
-        futures = {pool.submit(_evaluate_one, *w): i for i, w in enumerate(work)}
-        results = [None] * len(work)
-        for f in as_completed(futures):
-            results[futures[f]] = f.result()
-            note(futures[f])
-    return results
 
 
 def summarise(tasks: dict, reps: int) -> dict:

@@ -1,0 +1,96 @@
+"""Evaluations in parallel processes, and the episode bootstrap interval:
+shared by ``train.py report`` and ``train.py robustness``.
+
+Each evaluation is :func:`.evaluate.evaluate` of one policy spec on seeded
+episodes, so running them in separate processes (spawned, one torch thread
+each) gives the same numbers as running them one after the other: the
+initial states come from the seeds, not from the process.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the level of every interval the package reports
+CONFIDENCE = 0.95
+
+
+def evaluate_one(
+    env_id: str,
+    spec: str,
+    episodes: int,
+    seed: int,
+    env_kwargs: dict,
+    gains: dict | None = None,
+) -> dict:
+    """One policy's evaluation: ``{"episodes", "mean", "std",
+    "initial_obs_sha256"}`` (see :func:`.evaluate.evaluate`)."""
+    from .evaluate import evaluate
+
+    name = spec[5:] if spec.startswith("ctrl:") else spec
+    result = evaluate(
+        env_id,
+        [spec],
+        episodes,
+        seed,
+        env_kwargs=env_kwargs,
+        gains={name: gains} if gains else None,
+    )
+    return {**result["policies"][spec], "initial_obs_sha256": result["initial_obs_sha256"][spec]}
+
+
+def _worker_init(gym_packages) -> None:
+    import torch
+
+    from ..cli import import_gym_packages
+
+    torch.set_num_threads(1)
+    import_gym_packages(gym_packages)
+
+
+def evaluate_all(work, jobs: int, gym_packages=(), progress=None) -> list[dict]:
+    """:func:`evaluate_one` for each argument tuple ``(env_id, spec,
+    episodes, seed, env_kwargs[, gains])`` of ``work``, results in order;
+    ``jobs`` processes at a time (``--gym-packages`` modules imported in
+    each)."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    done = []
+
+    def note(i):
+        done.append(i)
+        if progress:
+            env_id, spec = work[i][:2]
+            progress(f"  evaluated {spec} on {env_id} ({len(done)}/{len(work)})")
+
+    if jobs == 1 or len(work) <= 1:
+        results = []
+        for i, w in enumerate(work):
+            results.append(evaluate_one(*w))
+            note(i)
+        return results
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(
+        max_workers=min(int(jobs), len(work)),
+        mp_context=mp.get_context("spawn"),
+        initializer=_worker_init,
+        initargs=(list(gym_packages),),
+    ) as pool:
+        futures = {pool.submit(evaluate_one, *w): i for i, w in enumerate(work)}
+        results = [None] * len(work)
+        for f in as_completed(futures):
+            results[futures[f]] = f.result()
+            note(futures[f])
+    return results
+
+
+def episode_interval(scores, reps: int, seed: int = 0) -> list[float]:
+    """[lo, mean, hi]: the mean of ``scores`` with its 95 % percentile
+    bootstrap interval (resampling the episodes, ``reps`` times)."""
+    x = np.asarray(scores, dtype=float)
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, x.size, (reps, x.size))].mean(axis=1)
+    a = (1 - CONFIDENCE) / 2
+    return [float(np.quantile(means, a)), float(x.mean()), float(np.quantile(means, 1 - a))]
