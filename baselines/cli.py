@@ -26,6 +26,9 @@
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
                            [--jobs N] [--no-reuse]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
+    python train.py robustness --env ID --policy SPEC [--policy SPEC ...]
+                               --vary PARAM=LO:HI:N [--vary ...] [--episodes N] [--seed S]
+                               [--env-kw k=v ...] [--set POLICY.k=v ...] [--out DIR] [--jobs N]
     python train.py starts --env ID [--policy NAME ...] [--episodes 1000] [--seed 0]
                            [--variant NAME ...] [--env-kw k=v ...] [--set POLICY.k=v ...]
                            [--out DIR]
@@ -268,6 +271,14 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
             "exit 1 on any violation (non-finite value, memory growth)",
         )
     )
+    _add_robustness(
+        sub.add_parser(
+            "robustness",
+            parents=[plugins],
+            help="every policy on the same seeded episodes along a sweep of env keywords "
+            "(noise, delay, wind, ...): curves with 95 %% bootstrap bands",
+        )
+    )
     _add_starts(
         sub.add_parser(
             "starts",
@@ -495,6 +506,41 @@ def _add_soak(s) -> None:
         metavar="N",
         help=f"frames rendered per env under load (default {soak.RENDER_FRAMES}; "
         "0: no rendering part)",
+    )
+
+
+def _add_robustness(r) -> None:
+    r.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
+    r.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
+    )
+    r.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="PARAM=LO:HI:N",
+        help="sweep one env keyword over N values from LO to HI (NAME, NAME.KEY of a dict "
+        "keyword as obs_noise.omega, NAME[I] of a vector keyword as wind[0]); repeat for "
+        "several one-dimensional sweeps",
+    )
+    r.add_argument("--episodes", type=int, default=20, help="episodes per point (default 20)")
+    r.add_argument(
+        "--seed", type=int, default=1000, help="episode i is reset with seed S+i (default 1000)"
+    )
+    r.add_argument("--env-kw", action="append", metavar="KEY=VALUE", help="env keyword argument")
+    r.add_argument(
+        "--set",
+        action="append",
+        metavar="POLICY.KEY=VALUE",
+        dest="gain",
+        help="a gain of an analytic policy",
+    )
+    r.add_argument("--out", default=None, help="output directory (default runs/robustness-<time>)")
+    r.add_argument(
+        "--jobs", type=int, default=1, help="evaluations run at once, one process each (default 1)"
     )
 
 
@@ -876,6 +922,45 @@ def cmd_soak(steps: int, env_ids, seed: int, extra_ids=(), render_frames=None) -
     return 1 if bad else 0
 
 
+def cmd_robustness(args, extra_modules=()) -> int:
+    from .evaluation import robustness as RB
+
+    env_id = check_env(args.env)
+    check_seed(args.seed)
+    if isinstance(args.episodes, bool) or args.episodes < 1:
+        raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    if isinstance(args.jobs, bool) or args.jobs < 1:
+        raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
+    dupes = sorted({p for p in args.policy if args.policy.count(p) > 1})
+    if dupes:
+        raise UsageError(f"policies given more than once: {dupes}")
+    varies = [RB.parse_vary(v) for v in args.vary]
+    gains = parse_gains(args.gain)
+    out = Path(args.out or f"runs/robustness-{time.strftime('%Y%m%d-%H%M%S')}")
+    created = prepare_dir(out, "--out")
+    t0 = time.perf_counter()
+    try:
+        result = RB.robustness(
+            env_id,
+            args.policy,
+            varies,
+            args.episodes,
+            args.seed,
+            parse_assignments(args.env_kw, "--env-kw"),
+            gains,
+            args.jobs,
+            args.gym_packages,
+            progress=_progress,
+        )
+        files = RB.write(result, out)
+    except BaseException:
+        remove_empty(created)
+        raise
+    print(RB.format_result(result))
+    print(f"\nwrote {len(files)} files to {out} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def cmd_starts(args) -> int:
     env_id = check_env(args.env)
     check_seed(args.seed)
@@ -1024,6 +1109,8 @@ def main(argv=None, prog: str | None = None) -> int:
             return cmd_sweep(args)
         if args.command == "soak":
             return cmd_soak(args.steps, args.env, args.seed, extra, args.render_frames)
+        if args.command == "robustness":
+            return cmd_robustness(args)
         if args.command == "starts":
             return cmd_starts(args)
     except (UsageError, ValueError, TypeError) as exc:

@@ -1,0 +1,259 @@
+"""Robustness curves: ``python train.py robustness``.
+
+Each ``--vary PARAM=LO:HI:N`` is a one-dimensional sweep of one env keyword
+over N evenly spaced values from LO to HI, the other keywords at their
+given (or default) values. At every grid point every policy (analytic
+controllers, ``zero``, ``sb3:RUN_DIR`` agents, residual agents) runs the
+same seeded episodes through :func:`.evaluate.evaluate` (the code of
+``train.py eval``; the initial states are checked equal across policies at
+each point), and each metric gets its mean with a 95 % percentile bootstrap
+interval over the episodes (:func:`.parallel.episode_interval`).
+
+PARAM names an env keyword, or one entry of it:
+
+- ``NAME``: a scalar keyword (``gust``, ``motor_tau``, ``action_delay``;
+  integer keywords take integral grid values only);
+- ``NAME.KEY``: an entry of a dict keyword, e.g. ``obs_noise.omega`` (the
+  standard deviation of the noise on the ``omega`` slice);
+- ``NAME[I]``: entry I of a vector keyword, e.g. ``wind[0]`` (the wind
+  force along x; the other entries keep their value, zero for ``None``).
+
+A keyword that describes the plant (link masses, ``K``, ``B``, the vehicle)
+is compiled into the MJCF that the analytic controllers read their model
+from, so varying it moves the controllers' model with the plant; what the
+controllers do not know about is noise, delay, wind, gusts and rotor lag.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ...envs.registration import env_class
+from .evaluate import metrics_for
+from .parallel import CONFIDENCE, episode_interval, evaluate_all
+
+#: bootstrap resamples per interval
+REPS = 2000
+_PARAM = re.compile(r"^([A-Za-z_]\w*)(?:\.(\w+)|\[(\d+)\])?$")
+
+
+class RobustnessError(ValueError):
+    """A bad ``--vary`` or argument, named."""
+
+
+def parse_vary(text: str) -> tuple[str, list[float]]:
+    """``"PARAM=LO:HI:N"`` -> (PARAM, the N values from LO to HI)."""
+    param, eq, grid = str(text).partition("=")
+    parts = grid.split(":")
+    if not eq or not _PARAM.match(param) or len(parts) != 3:
+        raise RobustnessError(
+            f"--vary must look like PARAM=LO:HI:N (e.g. gust=0:2:5, obs_noise.omega=0:0.1:5, "
+            f"wind[0]=0:4:5), got {text!r}"
+        )
+    try:
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise RobustnessError(f"--vary {text!r}: LO and HI must be numbers, N an integer") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or n < 2 or hi <= lo:
+        raise RobustnessError(f"--vary {text!r}: needs finite LO < HI and N >= 2")
+    return param, np.linspace(lo, hi, n).tolist()
+
+
+def _option(env_id: str, name: str):
+    for opt in env_class(env_id).options():
+        if opt.name == name:
+            return opt
+    known = [o.name for o in env_class(env_id).options()]
+    raise RobustnessError(f"--vary: {env_id} has no keyword {name!r}; known: {known}")
+
+
+def apply(env_id: str, env_kwargs: dict, param: str, value: float) -> dict:
+    """``env_kwargs`` with PARAM set to ``value`` (see the module docstring);
+    the env checks the value when it is built."""
+    name, key, index = _PARAM.match(param).groups()
+    opt = _option(env_id, name)
+    kw = dict(env_kwargs)
+    current = kw.get(name, opt.default)
+    if key is not None:
+        if current is not None and not isinstance(current, dict):
+            raise RobustnessError(f"--vary {param}: {name} is not a dict keyword")
+        kw[name] = {**(current or {}), key: float(value)}
+    elif index is not None:
+        size = opt.count if isinstance(opt.count, int) else None
+        base = np.zeros(size or int(index) + 1) if current is None else np.array(current, float)
+        if base.ndim != 1 or int(index) >= base.size:
+            raise RobustnessError(
+                f"--vary {param}: {name} has no entry {index} (its value: {current!r})"
+            )
+        base[int(index)] = value
+        kw[name] = tuple(base.tolist())
+    elif isinstance(opt.default, bool) or not isinstance(opt.default, int | float | type(None)):
+        raise RobustnessError(f"--vary {param}: {name} is not a numeric keyword")
+    elif isinstance(opt.default, int):
+        if value != round(value):
+            raise RobustnessError(
+                f"--vary {param}: {name} takes integers; the grid gives {value!r} "
+                "(choose LO, HI and N so that every value is whole)"
+            )
+        kw[name] = int(round(value))
+    else:
+        kw[name] = float(value)
+    return kw
+
+
+def robustness(
+    env_id: str,
+    policies: list[str],
+    varies: list[tuple[str, list[float]]],
+    episodes: int = 20,
+    seed: int = 1000,
+    env_kwargs: dict | None = None,
+    gains: dict | None = None,
+    jobs: int = 1,
+    gym_packages=(),
+    progress=None,
+) -> dict:
+    """Every policy at every grid point of every sweep (module docstring).
+    Returns ``{"env_id", "env_kwargs", "episodes", "seed", "confidence",
+    "metrics": {name: unit}, "sweeps": [{"param", "values", "points":
+    [{"value", "env_kwargs", "policies": {spec: {metric: [lo, mean, hi]}},
+    "episodes": {spec: [metrics per episode]}}]}]}``."""
+    if not policies:
+        raise RobustnessError("give at least one --policy")
+    if not varies:
+        raise RobustnessError("give at least one --vary PARAM=LO:HI:N")
+    env_kwargs = dict(env_kwargs or {})
+    gains = dict(gains or {})
+    work, where = [], []
+    for s, (param, values) in enumerate(varies):
+        for p, value in enumerate(values):
+            kw = apply(env_id, env_kwargs, param, value)
+            for spec in policies:
+                name = spec[5:] if spec.startswith("ctrl:") else spec
+                work.append((env_id, spec, episodes, seed, kw, gains.get(name)))
+                where.append((s, p))
+    # a bad point fails here, before any episode runs
+    import gymnasium as gym
+
+    for (_, _, _, _, kw, _), (s, p) in zip(work[:: len(policies)], where[:: len(policies)]):
+        try:
+            gym.make(env_id, **kw).close()
+        except (ValueError, TypeError) as exc:
+            param, values = varies[s]
+            raise RobustnessError(f"--vary {param}={values[p]!r}: {exc}") from None
+    results = evaluate_all(work, jobs, gym_packages, progress)
+    probe = env_class(env_id)(**env_kwargs)
+    metric_units = {k: v[0] for k, v in metrics_for(probe).items()}
+    probe.close()
+    sweeps = []
+    for s, (param, values) in enumerate(varies):
+        points = []
+        for p, value in enumerate(values):
+            rows = [(w, r) for w, r, at in zip(work, results, where) if at == (s, p)]
+            hashes = {w[1]: r["initial_obs_sha256"] for w, r in rows}
+            if len({tuple(h) for h in hashes.values()}) != 1:
+                raise RuntimeError(
+                    f"{param}={value}: the policies did not start from the same states"
+                )
+            points.append(
+                {
+                    "value": value,
+                    "env_kwargs": rows[0][0][4],
+                    "policies": {
+                        w[1]: {
+                            m: episode_interval([e[m] for e in r["episodes"]], REPS)
+                            for m in metric_units
+                        }
+                        for w, r in rows
+                    },
+                    "episodes": {w[1]: r["episodes"] for w, r in rows},
+                }
+            )
+        name, key, _ = _PARAM.match(param).groups()
+        unit = _option(env_id, name).unit
+        sweeps.append(
+            {
+                "param": param,
+                "unit": "" if key is not None else unit,
+                "values": values,
+                "points": points,
+            }
+        )
+    return {
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "episodes": episodes,
+        "seed": seed,
+        "confidence": CONFIDENCE,
+        "policies": list(policies),
+        "metrics": metric_units,
+        "sweeps": sweeps,
+    }
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
+
+
+def write(result: dict, out: Path) -> list[str]:
+    """``robustness.json`` and one PNG per (sweep, metric) in ``out``:
+    each policy's mean with its 95 % band against the varied value."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "robustness.json"
+    path.write_text(json.dumps(result, indent=1))
+    files = [str(path)]
+    for sweep in result["sweeps"]:
+        x = np.array(sweep["values"])
+        for metric, unit in result["metrics"].items():
+            fig, ax = plt.subplots(figsize=(5.5, 3.6))
+            for spec in result["policies"]:
+                ci = np.array([pt["policies"][spec][metric] for pt in sweep["points"]])
+                (line,) = ax.plot(x, ci[:, 1], marker="o", ms=3, label=spec)
+                ax.fill_between(x, ci[:, 0], ci[:, 2], color=line.get_color(), alpha=0.2)
+            unit = sweep.get("unit", "")
+            ax.set_xlabel(f"{sweep['param']} [{unit}]" if unit not in ("", "-") else sweep["param"])
+            ax.set_ylabel(f"{metric} [{unit}]" if unit not in ("", "-") else metric)
+            ax.set_title(
+                f"{result['env_id']}: {result['episodes']} episodes per point, "
+                f"{int(100 * result['confidence'])} % bootstrap bands",
+                fontsize=9,
+            )
+            ax.legend(fontsize=8)
+            fig.tight_layout()
+            png = out / f"{_slug(sweep['param'])}__{metric}.png"
+            fig.savefig(png, dpi=120)
+            plt.close(fig)
+            files.append(str(png))
+    return files
+
+
+def format_result(result: dict) -> str:
+    """Per sweep, one line per (point, policy): return and success, each
+    mean [95 % CI]."""
+    shown = [m for m in ("return", "success") if m in result["metrics"]]
+    lines = []
+    for sweep in result["sweeps"]:
+        lines.append(
+            f"\n{result['env_id']}: {sweep['param']} (episodes {result['seed']}.."
+            f"{result['seed'] + result['episodes'] - 1}; mean [95 % CI])"
+        )
+        width = max(len(s) for s in result["policies"])
+        for pt in sweep["points"]:
+            for spec in result["policies"]:
+                cells = []
+                for m in shown:
+                    lo, mean, hi = pt["policies"][spec][m]
+                    cells.append(f"{m} {mean:.4g} [{lo:.4g}, {hi:.4g}]")
+                lines.append(f"  {pt['value']:>10.4g}  {spec:<{width}}  " + "   ".join(cells))
+    return "\n".join(lines)

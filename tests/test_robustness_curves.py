@@ -1,0 +1,138 @@
+"""``train.py robustness``: sweeps of env keywords, every policy on the same
+seeded episodes at each point.
+
+The curves are checked against the theory where it gives a number. A
+constant wind force F along x on a vehicle flown by ``se3`` (no integral
+action, ``feedforward="commanded"``) settles at rest with a position error
+larger than F / k_x: the commanded feed-forward predicts e_v' from the
+nominal model, which does not know F, so it sees e_v' = -F/m and turns
+b3_des at Omega_d = k_v F / (m * m g), with Omega_d' = k_x F / (m * m g).
+At rest the moment (docs/theory.md (105)) is then zero only with an
+attitude lag e_R = (k_Omega Omega_d + J_yy Omega_d') / k_R, and the thrust
+balances F only when k_x e_x = F + m g e_R:
+
+    e_x / F = (1 + (k_Omega k_v + J_yy k_x) / (k_R m)) / k_x
+
+(2.77 F / k_x with Lee's gains; ``se3-simple`` has no J term: 2.40). The
+small-angle steps drop terms of relative size theta^2, theta the tilt of
+b3_des (0.13 rad at F = 2 N), so rtol = 2 %.
+"""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ctrlgym.baselines.cli import main
+from ctrlgym.baselines.evaluation import robustness as RB
+from ctrlgym.controllers.geometric import SE3Gains, SE3SimpleGains
+
+QUAD, FJR = "ctrlgym/Quadrotor-v0", "ctrlgym/FlexibleJointArm-v0"
+
+
+def test_the_wind_curve_is_the_steady_state_error_of_the_theory():
+    """10 s episodes: the position loop's slowest pole, Re s = -k_v / (2 m)
+    = -2.8 1/s, has decayed by e^-28 (the module docstring derives the
+    steady state)."""
+    r = RB.robustness(QUAD, ["se3", "se3-simple"], [RB.parse_vary("wind[0]=0:2:3")], episodes=2)
+    (sweep,) = r["sweeps"]
+    assert sweep["values"] == [0.0, 1.0, 2.0] and sweep["unit"] == "N"
+    vehicle = gym.make(QUAD).unwrapped.params  # Lee 2010's: 4.34 kg, J_yy 0.0845 kg m^2
+    m, J_yy = vehicle["m"], vehicle["J"][1, 1]  # a wind along x pitches about y
+    for pt in sweep["points"]:
+        F = pt["value"]
+        assert pt["env_kwargs"]["wind"] == (F, 0.0, 0.0)
+        for spec, g, J in (("se3", SE3Gains(), J_yy), ("se3-simple", SE3SimpleGains(), 0.0)):
+            gain = (1 + (g.k_Omega * g.k_v + J * g.k_x) / (g.k_R * m)) / g.k_x
+            final = [e["final_pos_error"] for e in pt["episodes"][spec]]
+            np.testing.assert_allclose(final, gain * F, rtol=0.02, atol=1e-6, err_msg=spec)
+            if F > 0:  # and not the F / k_x of a controller that knew F
+                assert min(final) > 2 * F / g.k_x
+            lo, mean, hi = pt["policies"][spec]["final_pos_error"]
+            assert lo <= mean <= hi
+
+
+def test_each_point_is_evals_episodes_for_every_policy():
+    """The same episodes as train.py eval at that point, every policy from
+    the same starts (the sha256 of the initial observations)."""
+    from ctrlgym.baselines.evaluation.evaluate import evaluate
+
+    r = RB.robustness(
+        FJR,
+        ["motor-pd", "zero"],
+        [RB.parse_vary("action_delay=0:2:2")],
+        episodes=2,
+        seed=7,
+        env_kwargs={"episode_seconds": 0.5},
+    )
+    for pt in r["sweeps"][0]["points"]:
+        ev = evaluate(FJR, ["motor-pd", "zero"], 2, 7, env_kwargs=pt["env_kwargs"])
+        for spec in ("motor-pd", "zero"):
+            assert [e["return"] for e in pt["episodes"][spec]] == [
+                e["return"] for e in ev["policies"][spec]["episodes"]
+            ]
+    # and the delay matters: the delayed motor-pd does worse
+    pts = r["sweeps"][0]["points"]
+    assert pts[1]["policies"]["motor-pd"]["return"][1] < pts[0]["policies"]["motor-pd"]["return"][1]
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("gust", "PARAM=LO:HI:N"),
+        ("gust=0:1", "PARAM=LO:HI:N"),
+        ("gust=a:1:3", "LO and HI must be numbers"),
+        ("gust=1:0:3", "LO < HI and N >= 2"),
+        ("gust=0:1:1", "LO < HI and N >= 2"),
+        ("gust=0:inf:3", "finite"),
+        ("2gust=0:1:3", "PARAM=LO:HI:N"),
+    ],
+)
+def test_a_bad_vary_is_named(text, match):
+    with pytest.raises(RB.RobustnessError, match=match):
+        RB.parse_vary(text)
+
+
+@pytest.mark.parametrize(
+    "param, value, match",
+    [
+        ("windy", 1.0, "has no keyword 'windy'"),
+        ("action_delay", 1.5, "takes integers; the grid gives 1.5"),
+        ("wind[3]", 1.0, "has no entry 3"),
+        ("task", 1.0, "not a numeric keyword"),
+        ("gust.x", 1.0, "not a dict keyword"),
+    ],
+)
+def test_a_bad_parameter_is_named(param, value, match):
+    kw = {"gust": 0.5} if param == "gust.x" else {}
+    with pytest.raises(RB.RobustnessError, match=match):
+        RB.apply(QUAD, kw, param, value)
+
+
+def test_entries_of_dict_and_vector_keywords_keep_the_others():
+    kw = {"obs_noise": {"q": 0.1}, "wind": (1.0, 2.0, 3.0)}
+    assert RB.apply(QUAD, kw, "obs_noise.omega", 0.2)["obs_noise"] == {"q": 0.1, "omega": 0.2}
+    assert RB.apply(QUAD, kw, "wind[1]", 5.0)["wind"] == (1.0, 5.0, 3.0)
+    assert RB.apply(QUAD, {}, "wind[2]", 5.0)["wind"] == (0.0, 0.0, 5.0)
+    assert kw == {"obs_noise": {"q": 0.1}, "wind": (1.0, 2.0, 3.0)}  # not modified
+
+
+def test_an_invalid_point_fails_before_any_episode_with_the_envs_message():
+    with pytest.raises(RB.RobustnessError, match=r"--vary gust=-1.0: .*gust"):
+        RB.robustness(QUAD, ["se3"], [RB.parse_vary("gust=-1:1:3")], episodes=1)
+
+
+def test_the_command_writes_json_and_a_figure_per_metric(tmp_path, capsys):
+    out = tmp_path / "rb"
+    argv = ["robustness", "--env", FJR, "--policy", "motor-pd", "--vary", "action_delay=0:1:2"]
+    argv += ["--episodes", "2", "--env-kw", "episode_seconds=0.3", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "action_delay (episodes 1000..1001" in text
+    saved = json.loads((out / "robustness.json").read_text())
+    assert [p["value"] for p in saved["sweeps"][0]["points"]] == [0.0, 1.0]
+    for metric in saved["metrics"]:
+        assert (out / f"action_delay__{metric}.png").stat().st_size > 1000
+    assert main(["robustness", "--env", FJR, "--policy", "motor-pd", "--vary", "K"]) == 2
+    assert "--vary must look like PARAM=LO:HI:N" in capsys.readouterr().err
