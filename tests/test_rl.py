@@ -13,6 +13,7 @@ import json
 import math
 import os
 import pickle
+import re
 import shutil
 import signal
 import subprocess
@@ -390,17 +391,31 @@ def test_killed_run_keeps_a_checkpoint_and_resume_continues_steps_and_schedule(t
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(signal.SIGKILL)
     proc.wait(30)
-    killed_at = json.loads(latest.read_text())["step"]
+    killed = json.loads(latest.read_text())
+    killed_at = killed["step"]
     assert 512 <= killed_at < total
+    # the training time up to the checkpoint is in it (the record, never
+    # updated by the killed process, still says 0)
+    assert killed["train_seconds"] > 0
+    assert yaml.safe_load((run / "config.yaml").read_text())["train_seconds"] == 0.0
+    # a long first session, as a sweep trial killed after an hour would have had
+    latest.write_text(json.dumps(dict(killed, train_seconds=1000.0)))
     assert not (run / "model.zip").exists()  # never finished: the checkpoint is what is left
     agent = load_agent(run, gym.make(FJR))  # usable as it is
     assert np.all(np.isfinite(agent.predict(gym.make(FJR).reset(seed=0)[0])[0]))
     episodes_before = len(_monitor_episodes(run))
 
     assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
-    assert f"from step {killed_at} of {total}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"from step {killed_at} of {total}" in out
     record = yaml.safe_load((run / "config.yaml").read_text())
     assert record["num_timesteps"] == total and record["status"] == "done"
+    # both sessions counted: "(..., A this session, B in total)", B - A = the
+    # killed session's time, which the checkpoint said was 1000 s (set below)
+    m = re.search(r"(?:(\d+) min )?(\d+) s this session, (?:(\d+) min )?(\d+) s in total", out)
+    this, whole = (int(m[1] or 0) * 60 + int(m[2])), (int(m[3] or 0) * 60 + int(m[4]))
+    assert abs((whole - this) - 1000.0) <= 1.0, out
+    assert record["train_seconds"] == pytest.approx(whole, abs=0.5)
     assert len(_monitor_episodes(run)) > episodes_before  # appended, not overwritten
     rows = _progress_rows(run, 1)
     assert int(float(rows[0]["time/total_timesteps"])) > killed_at

@@ -56,12 +56,18 @@ def _step_of(path: Path) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def save_checkpoint(model, run_dir: Path, off_policy: bool, keep: int = 2) -> dict:
-    """Write checkpoint files for the current step, then point latest.json at them."""
+def save_checkpoint(
+    model, run_dir: Path, off_policy: bool, keep: int = 2, train_seconds: float | None = None
+) -> dict:
+    """Write checkpoint files for the current step, then point latest.json at
+    them; ``train_seconds``: the run's training time up to this step [s],
+    kept in the entry so that a resume after a hard kill counts it."""
     ck = run_dir / "checkpoints"
     ck.mkdir(parents=True, exist_ok=True)
     n = int(model.num_timesteps)
     entry = {"step": n, "model": f"step_{n}.zip", "time": time.time()}
+    if train_seconds is not None:
+        entry["train_seconds"] = float(train_seconds)
     atomic_save(model.save, ck / entry["model"])
     venv = model.get_vec_normalize_env()
     if venv is not None:
@@ -98,7 +104,7 @@ class Checkpointer(CheckpointCallback):
     neither ``latest.json`` (written last) nor pruning to the newest two.
     """
 
-    def __init__(self, run_dir: Path, every: int, off_policy: bool):
+    def __init__(self, run_dir: Path, every: int, off_policy: bool, seconds_before: float = 0.0):
         super().__init__(
             save_freq=1,  # set from every and n_envs in _init_callback
             save_path=str(run_dir / "checkpoints"),
@@ -107,15 +113,21 @@ class Checkpointer(CheckpointCallback):
             save_vecnormalize=True,
         )
         self.run_dir, self.every = run_dir, every
+        self.seconds_before = float(seconds_before)  # training time of earlier sessions [s]
+        self._t0 = time.perf_counter()
 
     def _init_callback(self):
         super()._init_callback()
+        self._t0 = time.perf_counter()
         # every `every` env steps: the first env.step call at or past it
         self.save_freq = max(math.ceil(self.every / self.training_env.num_envs), 1)
 
     def _on_step(self):
         if self.n_calls % self.save_freq == 0:
-            save_checkpoint(self.model, self.run_dir, self.save_replay_buffer)
+            seconds = self.seconds_before + time.perf_counter() - self._t0
+            save_checkpoint(
+                self.model, self.run_dir, self.save_replay_buffer, train_seconds=seconds
+            )
         return True
 
 
@@ -180,9 +192,17 @@ class Progress(ProgressBarCallback):
             super()._on_training_end()
 
 
-def callbacks(run_dir: Path, total: int, every: int, off_policy: bool, progress: bool) -> list:
-    """The callbacks of a training run (``total``: the rounded step budget)."""
-    cbs = [Checkpointer(run_dir, every, off_policy)]
+def callbacks(
+    run_dir: Path,
+    total: int,
+    every: int,
+    off_policy: bool,
+    progress: bool,
+    seconds_before: float = 0.0,
+) -> list:
+    """The callbacks of a training run (``total``: the rounded step budget;
+    ``seconds_before``: its training time before this session [s])."""
+    cbs = [Checkpointer(run_dir, every, off_policy, seconds_before)]
     if progress:
         cbs.append(Progress(total))
     return cbs

@@ -351,6 +351,11 @@ def resume(
             f"{cfg['n_timesteps']}; pass a larger --timesteps to extend it"
         )
     model = _load_checkpoint(run_dir, record, cfg, candidates, device, warn)
+    # the training time up to the checkpoint loaded: after a hard kill the
+    # record still holds that of the last clean stop (0 for a first session)
+    at = next((e for e in candidates if e["step"] == model.num_timesteps), None)
+    if at is not None and "train_seconds" in at:
+        record["train_seconds"] = at["train_seconds"]
     if not (run_dir / ENV_SPEC).exists():  # a run made before env_spec.json
         write_env_spec(run_dir, env_id, cfg, record["residual"])
     record.update(status="running", device=device, hyperparams=cfg)
@@ -431,7 +436,15 @@ def _learn(
         model.learn(
             total_timesteps=total - start,
             reset_num_timesteps=False,
-            callback=callbacks(run_dir, rounded, every, algo in OFF_POLICY, progress) + extra,
+            callback=callbacks(
+                run_dir,
+                rounded,
+                every,
+                algo in OFF_POLICY,
+                progress,
+                record.get("train_seconds", 0.0),
+            )
+            + extra,
         )
     except KeyboardInterrupt:
         interrupted = True
@@ -439,7 +452,9 @@ def _learn(
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     seconds = time.perf_counter() - t0
-    save_checkpoint(model, run_dir, algo in OFF_POLICY)
+    save_checkpoint(
+        model, run_dir, algo in OFF_POLICY, train_seconds=record.get("train_seconds", 0.0) + seconds
+    )
     save_final(model, run_dir)
     if cfg["select_best"] and not interrupted:
         record["selected"] = install_best(run_dir)
