@@ -429,20 +429,26 @@ def _add_eval(e) -> None:
     )
     e.add_argument("--episodes", type=int, default=10)
     e.add_argument("--seed", type=int, default=0, help="episode i is reset with seed S+i (S >= 0)")
-    e.add_argument("--env-kw", action="append", metavar="KEY=VALUE", help="env keyword argument")
-    e.add_argument(
-        "--set",
-        "--gain",
-        action="append",
-        metavar="POLICY.KEY=VALUE",
-        dest="gain",
-        help="a gain of an analytic policy, e.g. --set joint-damping.D=2.0",
-    )
+    _add_env_kw_and_gains(e, "joint-damping.D=2.0")
     e.add_argument("--out", default=None, help="output directory (default runs/eval-<time>)")
     e.add_argument(
         "--video",
         action="store_true",
         help="also record the first episode of each policy as an MP4",
+    )
+
+
+def _add_env_kw_and_gains(p, example: str) -> None:
+    """``--env-kw KEY=VALUE`` and ``--set/--gain POLICY.KEY=VALUE`` (both
+    Python literals, repeatable) of the commands that run policies."""
+    p.add_argument("--env-kw", action="append", metavar="KEY=VALUE", help="env keyword argument")
+    p.add_argument(
+        "--set",
+        "--gain",
+        action="append",
+        metavar="POLICY.KEY=VALUE",
+        dest="gain",
+        help=f"a gain of an analytic policy, e.g. --set {example}",
     )
 
 
@@ -530,14 +536,7 @@ def _add_robustness(r) -> None:
     r.add_argument(
         "--seed", type=int, default=1000, help="episode i is reset with seed S+i (default 1000)"
     )
-    r.add_argument("--env-kw", action="append", metavar="KEY=VALUE", help="env keyword argument")
-    r.add_argument(
-        "--set",
-        action="append",
-        metavar="POLICY.KEY=VALUE",
-        dest="gain",
-        help="a gain of an analytic policy",
-    )
+    _add_env_kw_and_gains(r, "se3.k_x=50")
     r.add_argument("--out", default=None, help="output directory (default runs/robustness-<time>)")
     r.add_argument(
         "--jobs", type=int, default=1, help="evaluations run at once, one process each (default 1)"
@@ -563,14 +562,7 @@ def _add_starts(s) -> None:
         help="one of the env's named variants (train.py bench lists them) or 'all' "
         "(repeat; default: the env keywords alone)",
     )
-    s.add_argument("--env-kw", action="append", metavar="KEY=VALUE", help="env keyword argument")
-    s.add_argument(
-        "--set",
-        action="append",
-        metavar="POLICY.KEY=VALUE",
-        dest="gain",
-        help="a gain of an analytic policy, e.g. --set se3.tilt_max=0.5",
-    )
+    _add_env_kw_and_gains(s, "se3.tilt_max=0.5")
     s.add_argument("--out", default=None, help="also write starts.json into this directory")
 
 
