@@ -93,6 +93,7 @@ def test_the_command_exits_1_on_a_failure_and_writes_every_result(tmp_path, caps
     assert rc == 1
     assert "se3: 2/2 episodes succeed" in text
     assert "seed 0: terminated: ground_contact" in text
+    assert "  2 x terminated: ground_contact" in text
     assert "starts: 2/4 episodes succeed (FAILED)" in text
     saved = json.loads((out / "starts.json").read_text())
     assert [(r["policy"], r["success"]) for r in saved] == [("se3", 2), ("zero", 0)]
@@ -123,3 +124,14 @@ def test_every_hover_start_of_a_subset_succeeds(policy):
     every hover option with the same command."""
     r = starts(QUAD, policy, episodes=200, seed=0)
     assert r["success"] == 200, r["failures"]
+
+
+def test_a_long_list_of_failures_is_counted_and_cut():
+    from ctrlgym.baselines.tools.starts import format_starts
+
+    r = starts(QUAD, "zero", episodes=25, seed=0, env_kwargs={"episode_seconds": 1.0})
+    text = format_starts(r, limit=20)
+    assert "  25 x terminated: ground_contact" in text
+    assert "seed 19:" in text and "seed 20:" not in text
+    assert "... and 5 more seeds" in text
+    assert len(r["failures"]) == 25

@@ -150,8 +150,9 @@ def starts(
     }
 
 
-def format_starts(result: dict) -> str:
-    """One line per result, then one per failing seed."""
+def format_starts(result: dict, limit: int = 20) -> str:
+    """One line per result, the failures counted by cause, then the first
+    ``limit`` failing seeds (all of them are in the result)."""
     kw = ", ".join(f"{k}={v!r}" for k, v in result["env_kwargs"].items()) or "defaults"
     lines = [
         f"{result['env_id']} ({kw}), {result['policy']}: {result['success']}/"
@@ -160,7 +161,13 @@ def format_starts(result: dict) -> str:
         f"min {result['min_return']:.2f}; {result['steps']} steps in {result['seconds']:.1f} s "
         f"({result['vectorization']})"
     ]
-    for row in result["failures"]:
+    failures = result["failures"]
+    causes: dict[str, int] = {}
+    for row in failures:
+        causes[row["cause"]] = causes.get(row["cause"], 0) + 1
+    for cause, n in causes.items():
+        lines.append(f"  {n} x {cause}")
+    for row in failures[:limit]:
         extra = "".join(
             f", {k} {v:.4g}"
             for k, v in row.items()
@@ -170,4 +177,6 @@ def format_starts(result: dict) -> str:
             f"  seed {row['seed']}: {row['cause']} after {row['steps']} steps, return "
             f"{row['return']:.2f}{extra}"
         )
+    if len(failures) > limit:
+        lines.append(f"  ... and {len(failures) - limit} more seeds (all in the result's failures)")
     return "\n".join(lines)
