@@ -464,7 +464,7 @@ NOISE = {
 }
 
 
-@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+@pytest.mark.parametrize("mode", ["NextStep", pytest.param("SameStep", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("env_id", [*registration.ENV_IDS, "stack"])
 def test_noise_and_delay_are_the_single_envs_in_the_batch(env_id, mode):
     """Observation noise and action delay through autoresets: each world's
