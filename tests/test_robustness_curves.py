@@ -136,3 +136,12 @@ def test_the_command_writes_json_and_a_figure_per_metric(tmp_path, capsys):
         assert (out / f"action_delay__{metric}.png").stat().st_size > 1000
     assert main(["robustness", "--env", FJR, "--policy", "motor-pd", "--vary", "K"]) == 2
     assert "--vary must look like PARAM=LO:HI:N" in capsys.readouterr().err
+
+
+def test_the_axes_carry_the_varied_keywords_and_the_metrics_units():
+    sweep = {"param": "wind[0]", "unit": "N"}
+    assert RB.axis_labels(sweep, "final_pos_error", "m") == ("wind[0] [N]", "final_pos_error [m]")
+    assert RB.axis_labels({"param": "obs_noise.omega", "unit": ""}, "success", "-") == (
+        "obs_noise.omega",
+        "success",
+    )

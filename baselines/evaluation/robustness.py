@@ -200,6 +200,15 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
 
+def _label(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit not in ("", "-") else name
+
+
+def axis_labels(sweep: dict, metric: str, metric_unit: str) -> tuple[str, str]:
+    """(x label: the varied keyword and its unit, y label: the metric and its unit)."""
+    return _label(sweep["param"], sweep.get("unit", "")), _label(metric, metric_unit)
+
+
 def write(result: dict, out: Path) -> list[str]:
     """``robustness.json`` and one PNG per (sweep, metric) in ``out``:
     each policy's mean with its 95 % band against the varied value."""
@@ -221,9 +230,9 @@ def write(result: dict, out: Path) -> list[str]:
                 ci = np.array([pt["policies"][spec][metric] for pt in sweep["points"]])
                 (line,) = ax.plot(x, ci[:, 1], marker="o", ms=3, label=spec)
                 ax.fill_between(x, ci[:, 0], ci[:, 2], color=line.get_color(), alpha=0.2)
-            unit = sweep.get("unit", "")
-            ax.set_xlabel(f"{sweep['param']} [{unit}]" if unit not in ("", "-") else sweep["param"])
-            ax.set_ylabel(f"{metric} [{unit}]" if unit not in ("", "-") else metric)
+            xlabel, ylabel = axis_labels(sweep, metric, unit)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
             ax.set_title(
                 f"{result['env_id']}: {result['episodes']} episodes per point, "
                 f"{int(100 * result['confidence'])} % bootstrap bands",
