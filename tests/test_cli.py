@@ -209,7 +209,11 @@ def test_reproduce_quad_writes_the_lee_figures_and_numbers(tmp_path):
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["case_I"]["max_ex_after_2p5"] < 0.01 and s["case_I"]["rms_ex_5_10"] < 0.002
-    assert s["case_II_no_feedforward"]["terminated"]
+    # without the Omega_d feed-forward case II no longer leaves the box since
+    # the bounded force command (docs/theory.md (99a)), but it ends far off:
+    # 0.93 m after 6 s, against 0.1 mm with it
+    assert s["case_II_no_feedforward"]["final_ex"] > 0.5
+    assert s["case_II"]["max_ex_after_5"] < 1e-3
     pngs = sorted(p.name for p in out.glob("*.png"))
     assert pngs == ["quad_lee_case_I.png", "quad_lee_case_II.png", "quad_minsnap.png"]
     assert "case II" in r.stdout
