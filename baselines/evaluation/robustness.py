@@ -129,23 +129,20 @@ def robustness(
         raise RobustnessError("give at least one --vary PARAM=LO:HI:N")
     env_kwargs = dict(env_kwargs or {})
     gains = dict(gains or {})
+    import gymnasium as gym
+
     work, where = [], []
     for s, (param, values) in enumerate(varies):
         for p, value in enumerate(values):
             kw = apply(env_id, env_kwargs, param, value)
+            try:  # a bad point fails here, before any episode runs
+                gym.make(env_id, **kw).close()
+            except (ValueError, TypeError) as exc:
+                raise RobustnessError(f"--vary {param}={value!r}: {exc}") from None
             for spec in policies:
                 name = spec[5:] if spec.startswith("ctrl:") else spec
                 work.append((env_id, spec, episodes, seed, kw, gains.get(name)))
                 where.append((s, p))
-    # a bad point fails here, before any episode runs
-    import gymnasium as gym
-
-    for (_, _, _, _, kw, _), (s, p) in zip(work[:: len(policies)], where[:: len(policies)]):
-        try:
-            gym.make(env_id, **kw).close()
-        except (ValueError, TypeError) as exc:
-            param, values = varies[s]
-            raise RobustnessError(f"--vary {param}={values[p]!r}: {exc}") from None
     results = evaluate_all(work, jobs, gym_packages, progress)
     probe = env_class(env_id)(**env_kwargs)
     metric_units = {k: v[0] for k, v in metrics_for(probe).items()}
