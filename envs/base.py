@@ -62,6 +62,13 @@ What this class does the same way for every env:
   applies the action received k agent steps earlier (the neutral action,
   :meth:`MujocoControlEnv.neutral_action`, for the first k steps of an
   episode); the reward's effort terms see the action applied;
+- plants that differ from the nominal model, off by default: ``plant=
+  {name: scale}`` and ``randomize={name: (low, high)}`` scale the physical
+  parameters an env lists in ``PLANT`` (:mod:`ctrlgym.envs.plant`;
+  docs/theory.md §5). The env simulates the scaled plant
+  (``env.model``, ``env.plant``, ``info["plant_<name>"]`` at reset); the
+  nominal MJCF stays ``env.mjcf``, the model every reference policy
+  compiles;
 - pickling drops the renderer and re-binds the cached views of ``MjData``.
 """
 
@@ -79,7 +86,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import options
+from . import options, plant
 
 #: Most physics steps per action: more is a unit slip (action_dt in ms) or a
 #: sim_dt far below what any model here needs, and one ``step`` would run for
@@ -248,6 +255,24 @@ COMMON_OPTIONS = (
         "rewards, termination and info use the true state. None: none",
     ),
     options.Option(
+        "plant",
+        None,
+        "-",
+        options.optional(options.scale_table()),
+        "the simulated plant's physical parameters as scale factors of the nominal ones "
+        "(env.plant_nominal), e.g. {'link_masses': 1.2}; the reference policies keep the "
+        "nominal model (env.mjcf). None: the nominal plant",
+    ),
+    options.Option(
+        "randomize",
+        None,
+        "-",
+        options.optional(options.range_table()),
+        "per-episode scale factors of plant parameters, each entry drawn uniformly in "
+        "(low, high) at reset from a child of the env's generator, e.g. {'K': (0.7, 1.3)}; "
+        "on top of plant. None: no randomisation",
+    ),
+    options.Option(
         "action_delay",
         0,
         "steps",
@@ -356,7 +381,18 @@ class MujocoControlEnv(gym.Env):
         action_dt = cfg["action_dt"]
         self.n_substeps = substeps(sim_dt, action_dt, self.env_id)
         self.sim_dt, self.action_dt = float(sim_dt), float(action_dt)
-        self.mjcf = xml
+        self.mjcf = xml  # the nominal model: what the reference policies compile
+        self.plant_nominal = self._plant_nominal()
+        self._plant_scale = plant.resolve(self.env_id, "plant", cfg["plant"], self.plant_nominal)
+        self._randomize = plant.resolve(
+            self.env_id, "randomize", cfg["randomize"], self.plant_nominal
+        )
+        self.plant = plant.scaled(self.plant_nominal, self._plant_scale)
+        for extra in plant.corners(self._randomize, self.plant_nominal) if self._randomize else ():
+            self._check_plant(plant.scaled(self.plant_nominal, self._plant_scale, extra))
+        if self._plant_scale:
+            self._check_plant(self.plant)
+            xml = self._plant_xml(self.plant)
         self.model = mujoco.MjModel.from_xml_string(xml)
         if abs(self.model.opt.timestep - self.sim_dt) > 1e-15:
             raise ValueError(
@@ -374,6 +410,7 @@ class MujocoControlEnv(gym.Env):
         self._max_steps = max(1, int(round(self.episode_seconds / self.action_dt)))
         self._steps = 0
         self._setup()
+        self._use_plant(self.plant)
         self._bind()
         self._noise_sigma = self._noise_vector(cfg["obs_noise"])
         self._noise_table = None
@@ -445,6 +482,39 @@ class MujocoControlEnv(gym.Env):
         """Success of an episode that ends with this step (``SUCCESS``)."""
         return False
 
+    #: the plant parameters that ``plant`` and ``randomize`` scale: name ->
+    #: (unit, what it is); their nominal values are ``_plant_nominal()``
+    PLANT: dict[str, tuple[str, str]] = {}
+    #: parameters of ``PLANT`` that ``randomize`` scales by one factor for all
+    #: their entries
+    PLANT_SHARED: frozenset[str] = frozenset()
+
+    def _plant_nominal(self) -> dict:
+        """The nominal value of every parameter of ``PLANT`` (floats or float
+        arrays, in the units of ``PLANT``), from the env's keywords."""
+        return {}
+
+    def _plant_xml(self, values: dict) -> str:
+        """The MJCF of the plant with these parameter values (the builder of
+        the nominal MJCF, fed the scaled values)."""
+        raise NotImplementedError
+
+    def _check_plant(self, values: dict) -> None:
+        """Raise ``ValueError`` naming the values if the simulation cannot
+        resolve this plant (e.g. a stiffness too high for ``sim_dt``)."""
+
+    def _use_plant(self, values: dict) -> None:
+        """After ``self.model`` holds the plant ``values``: the constants the
+        env keeps outside the model (e.g. the FJR's K for tau_j = -K phi)."""
+
+    def _apply_plant(self, values: dict) -> None:
+        """Make ``values`` the simulated plant: checked, compiled, written into
+        ``self.model`` in place (:func:`ctrlgym.envs.plant.copy_parameters`)."""
+        self._check_plant(values)
+        plant.copy_parameters(self.model, mujoco.MjModel.from_xml_string(self._plant_xml(values)))
+        self.plant = values
+        self._use_plant(values)
+
     def neutral_action(self) -> np.ndarray:
         """The action that holds the plant at its nominal operating point, in
         the action's units: the centre of the action Box here (zero torque
@@ -468,16 +538,26 @@ class MujocoControlEnv(gym.Env):
                 f"{self.env_id}: unknown reset options {sorted(unknown)}; "
                 f"known: {', '.join(self.RESET_OPTIONS) or 'none'}"
             )
+        # child generators (spawning draws nothing from the env's own stream:
+        # the start states and the gusts are those of the env without noise
+        # or randomisation); the noise's child first, so that its draws do
+        # not depend on whether the plant is randomised
+        noise_rng = self.np_random.spawn(1)[0] if self._noise_sigma is not None else None
+        if self._randomize:
+            draw = plant.draw(
+                self.np_random.spawn(1)[0], self._randomize, self.plant_nominal, self.PLANT_SHARED
+            )
+            self._apply_plant(plant.scaled(self.plant_nominal, self._plant_scale, draw))
         mujoco.mj_resetData(self.model, self.data)
         self._steps = 0
         self._reset_state(options)
         obs, info = self._observe()
         info.update(self._reset_info(), clipped_fraction=0.0, diverged=False)
+        if self._plant_scale or self._randomize:
+            info.update(plant.info_items(self.plant))
         self._delay_buf = self._fresh_delay_buffer()
-        if self._noise_sigma is not None:
-            # a child generator: the noise leaves the env's own stream (the
-            # start states, the gusts) exactly as without it
-            rng = self.np_random.spawn(1)[0]
+        if noise_rng is not None:
+            rng = noise_rng
             self._noise_table = rng.standard_normal((self._max_steps + 1, obs.shape[0]))
             self._noise_table *= self._noise_sigma
             obs = self._noisy(obs)

@@ -343,6 +343,61 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         # (obs, the reward's capped squared error) of the last _observe
         self._err_sq = (None, 0.0)
 
+    PLANT = {
+        "link_masses": ("kg", "m_i, the link masses"),
+        "link_lengths": ("m", "l_i, the link lengths"),
+        "B": ("kg m^2", "the motor inertias"),
+        "K": ("N m/rad", "the joint stiffnesses"),
+        "viscous_friction": ("N m s/rad", "the motors' viscous friction b"),
+        "coulomb_friction": ("N m", "the motors' Coulomb friction c"),
+    }
+
+    def _plant_nominal(self) -> dict:
+        return {
+            "link_masses": np.array(self.link_masses, dtype=float),
+            "link_lengths": np.array(self.link_lengths, dtype=float),
+            "B": self.B.copy(),
+            "K": self.K.copy(),
+            "viscous_friction": self.viscous_friction.copy(),
+            "coulomb_friction": self.coulomb_friction.copy(),
+        }
+
+    def _plant_xml(self, values) -> str:
+        v = values
+        return build_fjr_xml(
+            v["link_lengths"],
+            v["link_masses"],
+            v["B"],
+            v["K"],
+            self.sim_dt,
+            v["viscous_friction"],
+            9.81 if self.gravity else 0.0,
+        )
+
+    def _check_plant(self, values) -> None:
+        """The plant's fastest elastic mode and Coulomb slope must be resolved
+        by the env's sim_dt (the checks of the nominal plant, docs/theory.md)."""
+        v, h = values, self.sim_dt
+        probe = mujoco.MjModel.from_xml_string(self._plant_xml(v))
+        omega = stiffness_frequency(probe, v["K"])
+        rate = float(np.max(v["coulomb_friction"] / (v["B"] * self.coulomb_smoothing)))
+        if h * omega >= 2.0 or h * rate >= 2.0:
+            raise ValueError(
+                f"{self.env_id}: sim_dt={h!r} s does not resolve the plant K={v['K'].tolist()} "
+                f"N m/rad, B={v['B'].tolist()} kg m^2, link_masses={v['link_masses'].tolist()} kg, "
+                f"coulomb_friction={v['coulomb_friction'].tolist()} N m: sim_dt * omega = "
+                f"{h * omega:.2f} (omega = {omega:.1f} rad/s, the fastest elastic mode) and "
+                f"sim_dt * c / (B v_s) = {h * rate:.2f} must both be < 2; narrow the plant's "
+                "scales or set a smaller sim_dt"
+            )
+
+    def _use_plant(self, values) -> None:
+        # the simulated plant's stiffness (tau_j = -K phi, the reset's spring
+        # preload) and Coulomb friction (applied outside the model)
+        self.K = np.array(values["K"], dtype=float)
+        self.coulomb_friction = np.array(values["coulomb_friction"], dtype=float)
+        self._neg_K = (-self.K).tolist()
+
     def _auto_substeps(self, action_dt) -> int:
         """The smallest k (physics steps per action) with action_dt / k <= 1 ms
         resolving the stiffness and the Coulomb slope (sim_dt * rate < 2);

@@ -174,7 +174,64 @@ def slice_table(what: str) -> Check:
             out[key] = float(x) if vals is not x else tuple(float(y) for y in vals)
         return out
 
-    return Check(fn, f"None | {{slice: {what}}}")
+    return Check(fn, f"{{slice: {what}}}")
+
+
+def _scale_entries(v) -> tuple | None:
+    """One scale factor or a sequence of them as a tuple of floats (None if
+    any entry is not a finite number > 0)."""
+    vals = tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else (v,)
+    if not vals or not all(is_real(x) and x > 0 for x in vals):
+        return None
+    return tuple(float(x) for x in vals)
+
+
+def scale_table() -> Check:
+    """``{plant parameter: scale}``, each scale a finite number > 0 or a
+    sequence of them (one per entry, e.g. per link) -> dict of floats or
+    tuples. The names and entry counts are checked against the env's plant
+    parameters once the env has its nominal values
+    (:mod:`ctrlgym.envs.plant`)."""
+
+    def fn(env, name, v, n=None):
+        if not isinstance(v, dict):
+            raise ValueError(f"{env}: {name} must be a dict {{parameter: scale > 0}}, got {v!r}")
+        out = {}
+        for key, x in v.items():
+            vals = _scale_entries(x)
+            if not isinstance(key, str) or vals is None:
+                raise ValueError(
+                    f"{env}: {name}[{key!r}] must be a scale factor > 0 (or one per entry), "
+                    f"got {x!r}"
+                )
+            out[key] = vals[0] if not isinstance(x, (list, tuple, np.ndarray)) else vals
+        return out
+
+    return Check(fn, "{parameter: scale > 0}")
+
+
+def range_table() -> Check:
+    """``{plant parameter: (low, high)}`` with 0 < low <= high, finite ->
+    dict of float pairs (the ranges of per-episode scale factors)."""
+
+    def fn(env, name, v, n=None):
+        if not isinstance(v, dict):
+            raise ValueError(
+                f"{env}: {name} must be a dict {{parameter: (low, high)}} of scale ranges, "
+                f"got {v!r}"
+            )
+        out = {}
+        for key, x in v.items():
+            vals = _scale_entries(x) if isinstance(x, (list, tuple, np.ndarray)) else None
+            if not isinstance(key, str) or vals is None or len(vals) != 2 or vals[0] > vals[1]:
+                raise ValueError(
+                    f"{env}: {name}[{key!r}] must be a (low, high) range of scale factors "
+                    f"with 0 < low <= high, got {x!r}"
+                )
+            out[key] = vals
+        return out
+
+    return Check(fn, "{parameter: (low, high)}")
 
 
 def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) -> Check:

@@ -155,6 +155,29 @@ def vehicle_parameters(model) -> dict:
     }
 
 
+def _set_vehicle(root, values) -> None:
+    """Write mass [kg], J (3 principal moments) [kg m^2], arm_length d [m] and
+    c_tf [m] into the parsed ``assets/quadrotor.xml`` (rotor i at (d, 0),
+    (0, -d), (-d, 0), (0, d) in its z-up body frame; the arms and rotor discs
+    drawn to match)."""
+    body = root.find("worldbody").find("body[@name='quad']")
+    inertial = body.find("inertial")
+    inertial.set("mass", repr(float(values["mass"])))
+    inertial.set("diaginertia", " ".join(repr(float(j)) for j in values["J"]))
+    d = float(values["arm_length"])
+    spots = ((d, 0.0), (0.0, -d), (-d, 0.0), (0.0, d))
+    for i, (x, y) in enumerate(spots, start=1):
+        body.find(f"site[@name='rotor{i}']").set("pos", f"{x!r} {y!r} 0")
+        disc = body.find(f"geom[@name='rotor{i}']")
+        z = disc.get("pos").split()[2]
+        disc.set("pos", f"{x!r} {y!r} {z}")
+    body.find("geom[@name='arm13']").set("fromto", f"{-d!r} 0 0 {d!r} 0 0")
+    body.find("geom[@name='arm24']").set("fromto", f"0 {-d!r} 0 0 {d!r} 0")
+    c = float(values["c_tf"])
+    for i, act in enumerate(root.find("actuator"), start=1):
+        act.set("gear", f"0 0 1 0 0 {(c if i % 2 else -c)!r}")
+
+
 O = options
 QUAD_OPTIONS = (
     O.Option("task", "hover", "", O.choice(*TASKS), "the reference (module docstring)"),
@@ -295,9 +318,52 @@ class QuadrotorEnv(MujocoControlEnv):
                 )
         return self._xml(sim_dt)
 
+    PLANT = {
+        "mass": ("kg", "m, the vehicle's mass"),
+        "J": ("kg m^2", "the principal moments of inertia J_11, J_22, J_33 (Lee's b1, b2, b3)"),
+        "arm_length": ("m", "d, the distance of each rotor from the centre"),
+        "c_tf": ("m", "c_tf, the rotor's reaction torque per newton of thrust"),
+        "motor_tau": ("s", "the rotor time constant (only with motor_tau set)"),
+    }
+
+    PLANT_SHARED = frozenset({"J"})
+
+    def _plant_nominal(self) -> dict:
+        p = vehicle_parameters(mujoco.MjModel.from_xml_string(self.mjcf))
+        out = {"mass": p["m"], "J": np.diag(p["J"]).copy(), "arm_length": p["d"], "c_tf": p["c"]}
+        if self.motor_tau is not None:
+            out["motor_tau"] = float(self.motor_tau)
+        return out
+
+    def _plant_xml(self, values) -> str:
+        return self._xml(self.sim_dt, values)
+
+    def _check_plant(self, values) -> None:
+        tau, sim_dt = values.get("motor_tau"), self.sim_dt
+        J = np.sort(values["J"])
+        if J[0] + J[1] < J[2]:
+            raise ValueError(
+                f"{self.env_id}: the plant's inertia J={np.asarray(values['J']).tolist()} kg m^2 "
+                "is no rigid body's (each principal moment must be at most the sum of the "
+                "other two)"
+            )
+        if tau is not None and tau < sim_dt / 2.5:
+            raise ValueError(
+                f"{self.env_id}: the plant's motor_tau={tau!r} s is too fast for sim_dt="
+                f"{sim_dt} s (RK4 needs sim_dt / motor_tau < 2.78)"
+            )
+
     def _setup(self) -> None:
         env = self.env_id
-        self.params = vehicle_parameters(self.model)
+        # the nominal vehicle (the reward's hover thrust and the neutral action
+        # are the task's, whatever the simulated plant: env.plant)
+        nom = self.plant_nominal
+        self.params = {
+            "m": nom["mass"],
+            "J": np.diag(nom["J"]),
+            "d": nom["arm_length"],
+            "c": nom["c_tf"],
+        }
         self.hover_thrust = self.params["m"] * G / 4.0
         lim = self.config["thrust_limits"]
         if lim is None:
@@ -333,18 +399,24 @@ class QuadrotorEnv(MujocoControlEnv):
                     f"box={self.box!r} m: {exc}"
                 ) from None
 
-    def _xml(self, sim_dt) -> str:
+    def _xml(self, sim_dt, values=None) -> str:
+        """The MJCF: the asset's vehicle, or one with the plant ``values``
+        (mass, J, arm_length, c_tf, motor_tau; :attr:`PLANT`)."""
         root = load_asset("quadrotor.xml", sim_dt)
-        floor = root.find("worldbody").find("geom[@name='floor']")
-        floor.set("pos", f"0 0 {-self.floor_depth!r}")
-        if self.motor_tau is not None:
+        world = root.find("worldbody")
+        world.find("geom[@name='floor']").set("pos", f"0 0 {-self.floor_depth!r}")
+        motor_tau = self.motor_tau
+        if values is not None:
+            _set_vehicle(root, values)
+            motor_tau = values.get("motor_tau", motor_tau)
+        if motor_tau is not None:
             # "filter" (not "filterexact"): under RK4 MuJoCo integrates the
             # plain first-order filter to x^5/120 per step (x = h/tau), while
             # its exact-filter factor compounds with RK4's averaging and
             # makes the time constant too slow (2x at tau = sim_dt)
             for act in root.find("actuator"):
                 act.set("dyntype", "filter")
-                act.set("dynprm", repr(self.motor_tau))
+                act.set("dynprm", repr(float(motor_tau)))
         return ET.tostring(root, encoding="unicode")
 
     # --- references -----------------------------------------------------------

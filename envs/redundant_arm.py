@@ -43,6 +43,16 @@ r_torque`` with r_torque = -||tau_null||^2 [N^2 m^2] and r_objective chosen by
 ``clipped_fraction``, ``diverged``, ``time`` [s], ``reward_<term>``, and on
 the last step of an episode ``is_success`` (:attr:`RedundantArmEnv.SUCCESS`).
 
+Model error (docs/theory.md §5): ``controller_model`` gives the built-in
+controller a model of its own (``"exact"``: the simulated plant's, the
+default; ``"nominal"``: the keywords' arm whatever ``plant``/``randomize``
+make the plant; or scale factors of the nominal ``link_masses`` and
+``link_lengths``). It then computes M, h, J and J_dot on a private
+``MjData`` of that model at the measured state, every physics step, and
+tau_null leaks into the task by J M^-1 N_hat^T (docs/theory.md (125)).
+``reset`` adds ``info["controller_<name>"]`` (the controller model's
+values) when it is not exact.
+
 Reset: a uniformly random configuration moved onto the task manifold
 (|x - x_des| <= ``init_task_error``, away from singularities), at rest in the
 task and with a random null-space velocity of joint speed in
@@ -59,7 +69,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import disturbances, dynamics, hierarchy, options, registration
+from . import disturbances, dynamics, hierarchy, options, plant, registration
 from .arm_model import build_arm_xml
 from .base import Metric, MujocoControlEnv, dot
 from .task_space import TaskGains, TaskSpaceController
@@ -78,6 +88,18 @@ def _consecutive(sizes) -> dict[str, slice]:
         out[name] = slice(i, i + k)
         i += k
     return out
+
+
+def _controller_model(env, name, value, n=None):
+    """'exact', 'nominal' or a scale table (:func:`options.scale_table`)."""
+    if isinstance(value, str):
+        if value not in ("exact", "nominal"):
+            raise ValueError(
+                f"{env}: {name} must be 'exact', 'nominal' or a dict of scale factors, "
+                f"got {value!r}"
+            )
+        return value
+    return options.scale_table()(env, name, value)
 
 
 def obs_layout(n_links: int, task: str) -> dict[str, slice]:
@@ -194,6 +216,16 @@ ARM_OPTIONS = (
         "",
         O.Check(_raw, "None | dict"),
         "an external force on a link (:class:`ctrlgym.envs.disturbances.Push`)",
+    ),
+    O.Option(
+        "controller_model",
+        "exact",
+        "-",
+        O.Check(_controller_model, "'exact' | 'nominal' | {parameter: scale > 0}"),
+        "the built-in task controller's model of the arm: 'exact' (the simulated plant's, "
+        "randomised or not), 'nominal' (the keywords' arm, whatever plant/randomize say) or "
+        "scale factors of the nominal link_masses/link_lengths as in plant; any model but the "
+        "plant's lets tau_null leak into the task. Not with task_stack or backend='compiled'",
     ),
     O.Option(
         "backend",
@@ -340,13 +372,69 @@ class RedundantArmEnv(MujocoControlEnv):
         if cfg["push"] is not None:
             self.push = disturbances.Push(cfg["push"], lengths, f"{env}: push")
         self.backend = backend
+        self.controller_model = cfg["controller_model"]
+        if self.controller_model != "exact" and (self.task_stack is not None or backend != "numpy"):
+            raise ValueError(
+                f"{env}: controller_model={self.controller_model!r} runs the single built-in "
+                "task on the numpy backend only (no task_stack, backend='numpy')"
+            )
         return build_arm_xml(
             lengths, masses, self.gravity, cfg["sim_dt"], (x_target, y_target), m == 2
         )
 
+    PLANT = {
+        "link_masses": ("kg", "m_i, the link masses"),
+        "link_lengths": ("m", "l_i, the link lengths"),
+    }
+
+    def _plant_nominal(self) -> dict:
+        return {
+            "link_masses": np.array(self.link_masses, dtype=float),
+            "link_lengths": np.array(self.link_lengths, dtype=float),
+        }
+
+    def _plant_xml(self, values) -> str:
+        x, y = self.target.tolist()
+        return build_arm_xml(
+            tuple(values["link_lengths"].tolist()),
+            tuple(values["link_masses"].tolist()),
+            self.gravity,
+            self.sim_dt,
+            (x, y),
+            self.m == 2,
+        )
+
+    def _reset_info(self) -> dict:
+        if self.controller_values is None:
+            return {}
+        return {f"controller_{k}": np.array(v) for k, v in self.controller_values.items()}
+
+    def _check_plant(self, values) -> None:
+        """The task's target must stay inside the plant's reach."""
+        reach = float(values["link_lengths"].sum())
+        target, m = self._goal_dim()
+        if self.task_stack is None and (
+            math.hypot(*target) > reach or (m == 1 and abs(target[0]) >= reach)
+        ):
+            raise ValueError(
+                f"{self.env_id}: the target {target.tolist()} m is outside the reach {reach!r} m "
+                f"of the plant's link_lengths {values['link_lengths'].tolist()} m"
+            )
+
     def _setup(self) -> None:
         n_links, target = self.n, self.target
         self.site_id = self.model.site("ee").id
+        self.controller_values = None  # the controller model's parameters (None: exact)
+        ctrl_model = None
+        if self.controller_model != "exact":
+            nominal = self.plant_nominal
+            scales = {}
+            if self.controller_model != "nominal":
+                scales = plant.resolve(
+                    self.env_id, "controller_model", self.controller_model, nominal
+                )
+            self.controller_values = plant.scaled(nominal, scales)
+            ctrl_model = mujoco.MjModel.from_xml_string(self._plant_xml(self.controller_values))
         self._ctrl = TaskSpaceController(
             self.model,
             self.data,
@@ -356,6 +444,7 @@ class RedundantArmEnv(MujocoControlEnv):
             target,
             self.singularity_threshold,
             self.singularity_damping,
+            ctrl_model,
         )
         # [kp, kd, x_target, y_target, w0, damping_max] for the compiled loop
         self._loop_params = np.array(

@@ -92,8 +92,15 @@ class TaskSpaceController:
         target,
         singularity_threshold,
         singularity_damping,
+        ctrl_model=None,
     ):
-        self.model = model
+        # the model the law computes with (M, h, J, J_dot): the plant's own
+        # (exact), or ``ctrl_model``, a model of the same structure with other
+        # parameters, on a private MjData that mirrors the plant's state
+        self.model = model if ctrl_model is None else ctrl_model
+        self.plant_model = model
+        self.exact = ctrl_model is None
+        self._cdata = None if ctrl_model is None else mujoco.MjData(ctrl_model)
         self.site_id = int(site_id)
         self.body_id = int(model.site_bodyid[site_id])
         self.m = int(m)
@@ -117,15 +124,33 @@ class TaskSpaceController:
         self._jacp, self._jdot, self._AT = B[0:3], B[3:6], B[6:]
         self._J = B[0:m]
         self._j, self._a = B[0], B[6]
-        self.data = data
-        self._qvel = data.qvel
-        self._bias = data.qfrc_bias
-        self._out = data.qfrc_applied
-        self._ee = data.site_xpos[self.site_id]
+        self.plant_data = data
+        if self._cdata is not None and self._cdata.qpos.shape != data.qpos.shape:
+            raise ValueError("TaskSpaceController: ctrl_model and the plant differ in structure")
+        self.data = cdata = data if self._cdata is None else self._cdata
+        self._qvel = cdata.qvel
+        self._bias = cdata.qfrc_bias
+        self._out = data.qfrc_applied  # the torque acts on the plant
+        self._ee = cdata.site_xpos[self.site_id]
         self._xt = float(self.target[0])
+
+    def sync(self) -> None:
+        """With a ``ctrl_model``: copy the plant's state (time, q, q_dot) into
+        the controller's data and run its position and velocity stages, so
+        that M, h, J, J_dot are the model's at the measured state. A no-op
+        for the exact model (the plant's stages are current)."""
+        if self._cdata is None:
+            return
+        c, d = self._cdata, self.plant_data
+        c.time = d.time
+        c.qpos[:] = d.qpos
+        c.qvel[:] = d.qvel
+        mujoco.mj_fwdPosition(self.model, c)
+        mujoco.mj_fwdVelocity(self.model, c)
 
     def apply(self, tau_null) -> None:
         """Compute tau for the current state and write it to qfrc_applied."""
+        self.sync()
         if self.m == 1:
             self._core_1d(tau_null.tolist())
         else:
@@ -187,16 +212,19 @@ class TaskSpaceController:
         """``n`` physics steps with tau_null held: the loop of
         :func:`physics_step` with everything bound to locals (the env's
         substep loop)."""
-        model, data = self.model, self.data
+        model, data = self.plant_model, self.plant_data
         fwd_pos, fwd_vel = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
         fwd_skip, rk = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta
         if self.m == 1:
             core, arg = self._core_1d, tau_null.tolist()
         else:
             core, arg = self._apply_nd, tau_null
+        sync = None if self._cdata is None else self.sync
         for _ in range(n):
             fwd_pos(model, data)
             fwd_vel(model, data)
+            if sync is not None:
+                sync()
             core(arg)
             fwd_skip(model, data, _STAGE_VEL, 0)
             rk(model, data, 4)

@@ -16,12 +16,18 @@ PARAM names an env keyword, or one entry of it:
 - ``NAME.KEY``: an entry of a dict keyword, e.g. ``obs_noise.omega`` (the
   standard deviation of the noise on the ``omega`` slice);
 - ``NAME[I]``: entry I of a vector keyword, e.g. ``wind[0]`` (the wind
-  force along x; the other entries keep their value, zero for ``None``).
+  force along x; the other entries keep their value, zero for ``None``);
+- ``NAME.KEY[I]``: entry I of a dict keyword's per-entry value, e.g.
+  ``plant.link_masses[0]`` (the first link's mass factor; the other links
+  keep theirs, 1 for a scale factor not given, 0 for a noise level).
 
-A keyword that describes the plant (link masses, ``K``, ``B``, the vehicle)
-is compiled into the MJCF that the analytic controllers read their model
-from, so varying it moves the controllers' model with the plant; what the
-controllers do not know about is noise, delay, wind, gusts and rotor lag.
+Model error: ``plant.KEY`` (e.g. ``plant.K``, ``plant.mass``) scales the
+simulated plant only, and the analytic controllers keep the nominal model
+of the keywords (docs/theory.md §5); ``controller_model.KEY`` scales the
+arm's built-in controller's model. A plain keyword that describes the plant
+(``link_masses``, ``K``, ``B``) is compiled into the MJCF that the analytic
+controllers read their model from, so varying it moves the controllers'
+model with the plant: a change of plant, not a model error.
 """
 
 from __future__ import annotations
@@ -39,7 +45,9 @@ from .parallel import CONFIDENCE, episode_interval, evaluate_all
 
 #: bootstrap resamples per interval
 REPS = 2000
-_PARAM = re.compile(r"^([A-Za-z_]\w*)(?:\.(\w+)|\[(\d+)\])?$")
+_PARAM = re.compile(r"^([A-Za-z_]\w*)(?:\.(\w+))?(?:\[(\d+)\])?$")
+#: dict keywords whose values are scale factors (1: unchanged)
+_SCALE_TABLES = ("plant", "controller_model")
 
 
 class RobustnessError(ValueError):
@@ -80,9 +88,18 @@ def apply(env_id: str, env_kwargs: dict, param: str, value: float) -> dict:
     kw = dict(env_kwargs)
     current = kw.get(name, opt.default)
     if key is not None:
+        if isinstance(current, str) and name in _SCALE_TABLES:
+            current = None  # e.g. controller_model="exact": no scale given yet
         if current is not None and not isinstance(current, dict):
             raise RobustnessError(f"--vary {param}: {name} is not a dict keyword")
-        kw[name] = {**(current or {}), key: float(value)}
+        table = dict(current or {})
+        if index is None:
+            table[key] = float(value)
+        else:
+            table[key] = _with_entry(
+                env_id, kw, param, name, key, table.get(key), int(index), value
+            )
+        kw[name] = table
     elif index is not None:
         size = opt.count if isinstance(opt.count, int) else None
         base = np.zeros(size or int(index) + 1) if current is None else np.array(current, float)
@@ -104,6 +121,36 @@ def apply(env_id: str, env_kwargs: dict, param: str, value: float) -> dict:
     else:
         kw[name] = float(value)
     return kw
+
+
+def _with_entry(env_id, env_kwargs, param, name, key, current, index, value) -> tuple:
+    """The per-entry value of ``name[key]`` with entry ``index`` set to
+    ``value``: the size is the env's (its plant parameter's entries, or the
+    observation slice's), the other entries keep ``current`` (a number or
+    one per entry) or, without it, 1 for a scale factor and 0 otherwise."""
+    env = env_class(env_id)(**{k: v for k, v in env_kwargs.items() if k != name})
+    try:
+        if name in _SCALE_TABLES:
+            if key not in env.plant_nominal:
+                raise RobustnessError(
+                    f"--vary {param}: {env_id} has no plant parameter {key!r}; "
+                    f"its plant parameters: {sorted(env.plant_nominal)}"
+                )
+            size, fill = int(np.size(env.plant_nominal[key])), 1.0
+        else:
+            slices = dict(getattr(env, "obs_slices", None) or {})
+            if key not in slices:
+                raise RobustnessError(f"--vary {param}: {env_id} has no observation slice {key!r}")
+            size, fill = len(range(*slices[key].indices(env.observation_space.shape[0]))), 0.0
+    finally:
+        env.close()
+    base = np.full(size, fill) if current is None else np.broadcast_to(current, size).astype(float)
+    if index >= size:
+        raise RobustnessError(
+            f"--vary {param}: {name}[{key!r}] has {size} entries, not {index + 1}"
+        )
+    base[index] = value
+    return tuple(base.tolist())
 
 
 def robustness(

@@ -102,8 +102,9 @@ def make_train_env(
     with ``seed + i`` at the first reset, monitor files
     ``run_dir/monitor/<i>.monitor.csv`` (appended to with ``append_monitor``).
 
-    ``native`` (default: ``n_envs > 1`` and the env has a ctrlgym native
-    batch, :func:`.vec.has_native_batch`): ``BatchLearnerAction(BatchMonitor(
+    ``native`` (default: ``n_envs > 1``, the env has a ctrlgym native
+    batch, :func:`.vec.has_native_batch`, and the env keywords do not
+    ``randomize`` the plant, which the batch's one model cannot): ``BatchLearnerAction(BatchMonitor(
     NativeVecEnv))``, the N worlds stepped by one C call (:mod:`.vec`);
     ``native=False`` (and any env without a native batch): the per-env path,
     ``DummyVecEnv`` of ``LearnerAction(Monitor(env))``. Both give the same
@@ -113,8 +114,8 @@ def make_train_env(
     mon = run_dir / "monitor"
     mon.mkdir(parents=True, exist_ok=True)
     n, rs, rg = cfg["n_envs"], cfg["residual_scale"], cfg["residual_gains"]
-    if native is None:
-        native = n > 1 and has_native_batch(env_id)
+    if native is None:  # randomize draws a plant per world: the batch has one model
+        native = n > 1 and has_native_batch(env_id) and not cfg["env_kwargs"].get("randomize")
     elif native and not has_native_batch(env_id):
         raise C.ConfigError(f"{env_id} has no ctrlgym native vector env (vector entry point)")
     if native:

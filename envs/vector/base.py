@@ -187,6 +187,13 @@ class BatchedEnv(gym.vector.VectorEnv):
                 "(render() returns one frame per world)"
             )
         self._env = env = self.SINGLE(**kwargs)
+        if env._randomize:
+            raise ValueError(
+                f"{name}: randomize={kwargs['randomize']!r} draws a plant per world and episode, "
+                "and the native batch steps one model for all its worlds (a fixed plant= works); "
+                "use gym.make_vec(..., vectorization_mode='sync') or, in training, the per-env "
+                "path (the default when randomize is set)"
+            )
         self.env_id = env.env_id
         self.config = env.config
         self.render_mode = env.render_mode

@@ -1,0 +1,134 @@
+"""Plants that differ from the nominal model: the ``plant`` and ``randomize`` keywords.
+
+Every env names the physical parameters that can be scaled
+(``MujocoControlEnv.PLANT``, e.g. the quadrotor's ``mass`` or the FJR's
+``K``) and their nominal values, which its other keywords set
+(``env.plant_nominal``). Two keywords scale them, as factors of the nominal
+values:
+
+- ``plant={name: s}`` fixes the plant for the env's life; ``s`` is one
+  factor or one per entry (per link, per axis);
+- ``randomize={name: (lo, hi)}`` draws a factor per entry and per episode,
+  uniformly in [lo, hi], at every ``reset``, on top of ``plant`` (one
+  factor for all entries of the parameters an env lists in
+  ``PLANT_SHARED``, e.g. the quadrotor's inertia, so that a draw is always
+  a rigid body's).
+
+The env builds the plant's MJCF from the scaled values with the same
+builder as the nominal one (so a scaled link length moves its child bodies,
+its centre of mass and its inertia together) and simulates that; the
+nominal MJCF stays ``env.mjcf``, which is what every model-based reference
+policy compiles: the policies keep the nominal model. A randomised plant is
+written into the env's compiled ``MjModel`` in place (:func:`copy_parameters`),
+so ``env.model`` and every ``MjData`` of it stay valid.
+
+The draws come from a child of the env's generator (``np_random.spawn``):
+the same seed gives the same plants, and the start states of a randomised
+env are those of the nominal env with the same seed. A plant that the
+simulation cannot resolve (the FJR's stiffness against ``sim_dt``) is
+refused with a ``ValueError`` that names the values, never redrawn: the
+construction checks the two corners of the ranges (every factor at its low,
+every factor at its high end), and every reset checks its own draw.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+#: float fields of MjModel that a plant may change: the float64 arrays of a
+#: compiled model (the plant's topology is the nominal one; only values
+#: differ). Filled on first use (:func:`copy_parameters`).
+_FLOAT_FIELDS: list[str] = []
+
+
+def resolve(env_id: str, what: str, table: dict | None, nominal: dict) -> dict:
+    """``{name: scale factors}`` (float arrays shaped like the nominal
+    values) of the checked ``table`` of the keyword ``what``; a ``ValueError``
+    names an unknown parameter or a wrong number of entries. Ranges (the
+    ``randomize`` table) keep their (low, high) pair per parameter."""
+    out = {}
+    for name, value in (table or {}).items():
+        if name not in nominal:
+            raise ValueError(
+                f"{env_id}: {what} names the plant parameter {name!r}, which this env does not "
+                f"have; its plant parameters: {sorted(nominal)}"
+            )
+        size = np.size(nominal[name])
+        if what == "randomize":
+            out[name] = (float(value[0]), float(value[1]))
+            continue
+        scale = np.asarray(value, dtype=float)
+        if scale.size not in (1, size):
+            raise ValueError(
+                f"{env_id}: {what}[{name!r}] needs one scale factor or {size} (one per entry), "
+                f"got {len(value)}"
+            )
+        out[name] = np.broadcast_to(scale.reshape(-1) if scale.size > 1 else scale, (size,))
+    return out
+
+
+def scaled(nominal: dict, *scale_sets: dict) -> dict:
+    """The plant's values: every nominal value times its factors in each of
+    ``scale_sets`` (a missing name: factor 1); float arrays, or floats where
+    the nominal value is a float."""
+    out = {}
+    for name, value in nominal.items():
+        v = np.array(value, dtype=float).reshape(-1)
+        for scales in scale_sets:
+            if name in scales:
+                v = v * scales[name]
+        out[name] = float(v[0]) if np.ndim(value) == 0 else v
+    return out
+
+
+def draw(rng: np.random.Generator, ranges: dict, nominal: dict, shared=()) -> dict:
+    """Factors uniform in each parameter's (low, high), in the order of
+    ``ranges``: one per entry, or one for all entries of a parameter in
+    ``shared`` (e.g. the quadrotor's inertia, scaled as a whole so that it
+    stays a rigid body's)."""
+    out = {}
+    for name, (lo, hi) in ranges.items():
+        size = np.size(nominal[name])
+        out[name] = (
+            np.full(size, rng.uniform(lo, hi)) if name in shared else rng.uniform(lo, hi, size)
+        )
+    return out
+
+
+def corners(ranges: dict, nominal: dict) -> list[dict]:
+    """The two corners of the ranges: every factor at its low end, every
+    factor at its high end."""
+    return [
+        {name: np.full(np.size(nominal[name]), r[k]) for name, r in ranges.items()} for k in (0, 1)
+    ]
+
+
+def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
+    """Write every float64 array of ``src`` into ``dst`` in place (two
+    compiled models of the same topology: masses, inertias, positions,
+    stiffnesses, gears and the quantities MuJoCo derives from them, such as
+    ``body_subtreemass`` and ``dof_invweight0``)."""
+    if not _FLOAT_FIELDS:
+        for name in dir(src):
+            if name.startswith("_"):
+                continue
+            try:
+                v = getattr(src, name)
+            except Exception:  # noqa: BLE001 - properties MuJoCo refuses to read here
+                continue
+            if isinstance(v, np.ndarray) and v.dtype == np.float64:
+                _FLOAT_FIELDS.append(name)
+    for name in _FLOAT_FIELDS:
+        d, s = getattr(dst, name), getattr(src, name)
+        if d.shape != s.shape:
+            raise RuntimeError(
+                f"ctrlgym: the plant's model has another structure ({name}: {s.shape} vs "
+                f"{d.shape}); only parameter values may differ"
+            )
+        d[...] = s
+
+
+def info_items(values: dict) -> dict:
+    """The plant's values as ``info`` entries ``plant_<name>`` (copies)."""
+    return {f"plant_{k}": (np.array(v) if np.ndim(v) else float(v)) for k, v in values.items()}
