@@ -118,6 +118,37 @@ def test_entries_of_dict_and_vector_keywords_keep_the_others():
     assert kw == {"obs_noise": {"q": 0.1}, "wind": (1.0, 2.0, 3.0)}  # not modified
 
 
+def test_entries_of_per_entry_values_keep_the_others_at_their_neutral_value():
+    ARM = "ctrlgym/RedundantArm-v0"
+    # controller_model="exact" (the default) becomes a table of scale factors
+    kw = RB.apply(ARM, {}, "controller_model.link_masses[0]", 1.3)
+    assert kw == {"controller_model": {"link_masses": (1.3, 1.0)}}
+    kw = RB.apply(ARM, {"n_links": 3}, "plant.link_lengths[2]", 0.9)
+    assert kw["plant"] == {"link_lengths": (1.0, 1.0, 0.9)}
+    kw = RB.apply(QUAD, {"plant": {"J": 1.2, "mass": 0.9}}, "plant.J[1]", 1.5)
+    assert kw["plant"] == {"J": (1.2, 1.5, 1.2), "mass": 0.9}
+    assert RB.apply(QUAD, {}, "obs_noise.omega[2]", 0.1)["obs_noise"] == {"omega": (0, 0, 0.1)}
+    with pytest.raises(RB.RobustnessError, match="no plant parameter 'K'"):
+        RB.apply(ARM, {}, "plant.K[0]", 1.0)
+    with pytest.raises(RB.RobustnessError, match="has 2 entries, not 3"):
+        RB.apply(ARM, {}, "plant.link_masses[2]", 1.0)
+    with pytest.raises(RB.RobustnessError, match="no observation slice 'spin'"):
+        RB.apply(QUAD, {}, "obs_noise.spin[0]", 1.0)
+
+
+def test_the_mass_error_curve_is_the_hover_offset_of_the_theory():
+    """plant.mass scales the vehicle, not se3's model: the hover settles
+    (k_v / (2 m) = 2.8 1/s, 10 s) at |e_z| = |m - m_hat| g / k_x
+    (docs/theory.md (127)); of the start, e^-28 is left."""
+    r = RB.robustness(QUAD, ["se3"], [RB.parse_vary("plant.mass=0.8:1.2:3")], episodes=2)
+    g, m_hat = SE3Gains(), gym.make(QUAD).unwrapped.params["m"]
+    for pt in r["sweeps"][0]["points"]:
+        s = pt["value"]
+        assert pt["env_kwargs"]["plant"] == {"mass": s}
+        final = [e["final_pos_error"] for e in pt["episodes"]["se3"]]
+        np.testing.assert_allclose(final, abs(s - 1) * m_hat * 9.81 / g.k_x, rtol=1e-6, atol=1e-9)
+
+
 def test_an_invalid_point_fails_before_any_episode_with_the_envs_message():
     with pytest.raises(RB.RobustnessError, match=r"--vary gust=-1.0: .*gust"):
         RB.robustness(QUAD, ["se3"], [RB.parse_vary("gust=-1:1:3")], episodes=1)

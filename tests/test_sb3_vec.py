@@ -383,6 +383,22 @@ def test_make_train_env_picks_the_native_batch_for_several_envs(tmp_path):
         T.make_train_env("Pendulum-v1", pend, 0, tmp_path / "p", None, native=True)
 
 
+def test_training_with_randomize_takes_the_per_env_path_with_a_plant_per_env(tmp_path):
+    """The native batch steps one model for all worlds, so a randomised
+    plant trains on DummyVecEnv; each env draws its own plants from its seed."""
+    cfg = C.resolve("ppo", FJR_ID, {"n_envs": 2, "env_kwargs": {"randomize": {"K": [0.6, 1.4]}}})
+    venv = T.make_train_env(FJR_ID, cfg, 0, tmp_path, None)
+    assert isinstance(venv, DummyVecEnv)
+    venv.reset()
+    K = [e.unwrapped.plant["K"] for e in venv.envs]
+    assert not np.array_equal(K[0], K[1])
+    for k in K:
+        assert np.all((0.6 * 1000 <= k) & (k <= 1.4 * 1000))
+    venv.close()
+    with pytest.raises(C.ConfigError, match="refused the env keywords"):
+        T.make_train_env(FJR_ID, cfg, 0, tmp_path / "n", None, native=True)
+
+
 # --------------------------------------------------------------------------- train
 
 
