@@ -90,6 +90,16 @@ def load_library() -> ctypes.CDLL:
     return ctypes.CDLL(str(out))
 
 
+#: doubles after the arm loop's 8 nv of scratch: its saturation record
+#: [smallest task-acceleration factor, smallest tau_null factor, clipped]
+ARM_RECORD = 3
+
+
+def arm_work_size(nv: int) -> int:
+    """Doubles of the arm loop's ``work`` buffer (``csrc/arm_loop.c``)."""
+    return 8 * nv + ARM_RECORD
+
+
 def load_arm_loop():
     """The arm's C loop (``ctrlgym_arm_steps``) as a ctypes function."""
     fn = load_library().ctrlgym_arm_steps

@@ -84,7 +84,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from . import dynamics
+from . import dynamics, saturation
 from .options import is_real
 
 #: Default regularisation threshold sigma_min on the eigenvalues of Phi_i.
@@ -92,8 +92,8 @@ SIGMA_MIN = 0.1
 #: Relative numerical-rank tolerance of the regularised inverse.
 RANK_RTOL = 1e-9
 
-_POSITION_KEYS = {"kind", "body", "offset", "axes", "target", "kp", "kd"}
-_POSTURE_KEYS = {"kind", "target", "kp", "kd"}
+_POSITION_KEYS = {"kind", "body", "offset", "axes", "target", "kp", "kd", "u_max"}
+_POSTURE_KEYS = {"kind", "target", "kp", "kd", "u_max"}
 _AXES = {"x": (0,), "y": (1,), "xy": (0, 1)}
 
 
@@ -108,6 +108,7 @@ class PositionTask:
     kp: float = 100.0
     kd: float = 20.0
     kind: str = "position"
+    u_max: float | None = None
 
     @property
     def dim(self) -> int:
@@ -127,6 +128,7 @@ class PostureTask:
     kd: float = 10.0
     kind: str = "posture"
     n: int = 0
+    u_max: float | None = None
 
     @property
     def dim(self) -> int:
@@ -149,6 +151,11 @@ def _vec(where, key, v, size):
     if len(vals) != size:
         raise ValueError(f"{where}: {key} must be {size} numbers, got {v!r}")
     return tuple(_num(where, key, x) for x in vals)
+
+
+def _u_max(where, item):
+    v = item.get("u_max")
+    return None if v is None else _num(where, "u_max", v, True)
 
 
 def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_stack"):
@@ -204,6 +211,7 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
                     target,
                     _num(where, "kp", item.get("kp", 100.0), True),
                     _num(where, "kd", item.get("kd", 20.0), True),
+                    u_max=_u_max(where, item),
                 )
             )
         elif kind == "posture":
@@ -222,6 +230,7 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
                     _num(where, "kp", item.get("kp", 25.0), True),
                     _num(where, "kd", item.get("kd", 10.0), True),
                     n=n,
+                    u_max=_u_max(where, item),
                 )
             )
         else:
@@ -232,7 +241,7 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
 def task_to_dict(task) -> dict:
     """A task dataclass back to plain data (JSON-serialisable)."""
     if isinstance(task, PositionTask):
-        return {
+        out = {
             "kind": "position",
             "body": task.body,
             "offset": task.offset,
@@ -241,7 +250,11 @@ def task_to_dict(task) -> dict:
             "kp": task.kp,
             "kd": task.kd,
         }
-    return {"kind": "posture", "target": list(task.target), "kp": task.kp, "kd": task.kd}
+    else:
+        out = {"kind": "posture", "target": list(task.target), "kp": task.kp, "kd": task.kd}
+    if task.u_max is not None:
+        out["u_max"] = task.u_max
+    return out
 
 
 # --- kinematics of a task on (model, data) ---------------------------------
@@ -279,8 +292,14 @@ def task_error(task, x) -> np.ndarray:
 
 
 def pd_law(task, x, x_dot) -> np.ndarray:
-    """u_i = -kp (x - x_des) - kd x_dot, the task's commanded acceleration."""
-    return -task.kp * task_error(task, x) - task.kd * np.asarray(x_dot, float)
+    """u_i = -kp (x - x_des) - kd x_dot, the task's commanded acceleration,
+    scaled to the norm ``task.u_max`` if it is larger (docs/theory.md §2.8)."""
+    u = -task.kp * task_error(task, x) - task.kd * np.asarray(x_dot, float)
+    if task.u_max is not None:
+        norm = float(np.sqrt(u @ u))
+        if norm > task.u_max:
+            u = u * (task.u_max / norm)
+    return u
 
 
 # --- pure functions of the matrices -----------------------------------------
@@ -386,13 +405,23 @@ class StackController:
     allocation-free). Writes tau into ``data.qfrc_applied``; ``feedforward``
     ({task index: F}) adds a force through a task's own projector."""
 
-    def __init__(self, model, data, tasks, sigma_min=SIGMA_MIN):
+    def __init__(self, model, data, tasks, sigma_min=SIGMA_MIN, torque_limit=None):
         self.model, self.data = model, data
         self.tasks = tuple(tasks)
         self.sigma_min = float(sigma_min)
         self.feedforward = {}
         self.sigmas = [np.zeros(t.dim) for t in self.tasks]
         self.manipulability = 0.0
+        self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
+        self.reset_saturation()
+
+    def reset_saturation(self) -> None:
+        """Forget the saturation record: ``scales`` holds, per level below
+        the top task's hold torque (task 1's acceleration, tasks 2..r,
+        tau_null), the smallest factor since the last reset; ``clipped``
+        whether task 1's hold torque alone exceeded the limit."""
+        self.scales = [1.0] * (len(self.tasks) + 1)
+        self.clipped = False
 
     def bind(self, data) -> None:
         self.data = data
@@ -414,8 +443,30 @@ class StackController:
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             d.qfrc_applied[:] = 0.0  # diverged: the env detects it after the step
             return
-        r = stack_torque(
-            self.model, self.data, self.tasks, tau_null, self.sigma_min, self.feedforward or None
+        M = dynamics.mass_matrix(self.model, d)
+        terms = stack_terms(self.model, d, self.tasks)
+        r = prioritized_torque(
+            M,
+            d.qfrc_bias.copy(),
+            [t[1] for t in terms],
+            [t[2] for t in terms],
+            [t[4] for t in terms],
+            tau_null,
+            self.sigma_min,
+            self.feedforward or None,
         )
-        self.data.qfrc_applied[:] = r["tau"]
+        tau = r["tau"]
+        lim = self.torque_limit
+        if lim is not None and np.any(np.abs(tau) > lim):
+            # task 1 = hold (its bias and drift compensation) + acceleration
+            F_acc = r["Lambdas"][0] @ terms[0][4]
+            if self.feedforward and 0 in self.feedforward:
+                F_acc = F_acc + np.asarray(self.feedforward[0], float)
+            acc = r["J_restricted"][0].T @ F_acc
+            null = r["NT"] @ np.asarray(tau_null, float)
+            levels = [r["taus"][0] - acc, acc, *r["taus"][1:], null]
+            tau, scales, clipped = saturation.saturate(levels, lim)
+            self.scales = [min(a, b) for a, b in zip(self.scales, scales)]
+            self.clipped = self.clipped or clipped
+        self.data.qfrc_applied[:] = tau
         self.sigmas = r["sigmas"]

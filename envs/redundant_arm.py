@@ -69,7 +69,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import disturbances, dynamics, hierarchy, options, plant, registration
+from . import compiled, disturbances, dynamics, hierarchy, options, plant, registration
 from .arm_model import build_arm_xml
 from .base import Metric, MujocoControlEnv, dot
 from .task_space import TaskGains, TaskSpaceController
@@ -216,6 +216,24 @@ ARM_OPTIONS = (
         "",
         O.Check(_raw, "None | dict"),
         "an external force on a link (:class:`ctrlgym.envs.disturbances.Push`)",
+    ),
+    O.Option(
+        "joint_torque_limit",
+        None,
+        "N m",
+        O.optional(O.per_item("joint")),
+        "|tau_j| of the built-in controller's total torque, one value or one per joint; "
+        "beyond it the lower levels (tau_null, then lower tasks, then the top task's "
+        "acceleration) are scaled first (docs/theory.md §2.8). None: no limit",
+        count="n_links",
+    ),
+    O.Option(
+        "u_max",
+        None,
+        "m/s^2",
+        O.optional(O.positive()),
+        "bound on the norm of the single task's commanded acceleration u (a task_stack "
+        "takes u_max per task). None: no bound",
     ),
     O.Option(
         "controller_model",
@@ -372,6 +390,14 @@ class RedundantArmEnv(MujocoControlEnv):
         if cfg["push"] is not None:
             self.push = disturbances.Push(cfg["push"], lengths, f"{env}: push")
         self.backend = backend
+        limit = cfg["joint_torque_limit"]
+        self.joint_torque_limit = None if limit is None else np.array(limit, dtype=float)
+        self.u_max = cfg["u_max"]
+        if self.u_max is not None and cfg["task_stack"] is not None:
+            raise ValueError(
+                f"{env}: u_max bounds the single built-in task; with task_stack give u_max "
+                "in each task's dict"
+            )
         self.controller_model = cfg["controller_model"]
         if self.controller_model != "exact" and (self.task_stack is not None or backend != "numpy"):
             raise ValueError(
@@ -445,6 +471,8 @@ class RedundantArmEnv(MujocoControlEnv):
             self.singularity_threshold,
             self.singularity_damping,
             ctrl_model,
+            self.joint_torque_limit,
+            self.u_max,
         )
         # [kp, kd, x_target, y_target, w0, damping_max] for the compiled loop
         self._loop_params = np.array(
@@ -456,16 +484,26 @@ class RedundantArmEnv(MujocoControlEnv):
                 self.singularity_threshold,
                 self.singularity_damping,
                 *self._push_params(),
+                math.inf if self.u_max is None else self.u_max,
+                0.0 if self.joint_torque_limit is None else 1.0,
+                *(
+                    np.zeros(n_links)
+                    if self.joint_torque_limit is None
+                    else self.joint_torque_limit
+                ),
             ]
         )
-        self._loop_work = np.zeros(8 * self.model.nv)
+        # scratch of the C loop, then its saturation record (compiled.ARM_WORK)
+        self._loop_work = np.zeros(compiled.arm_work_size(self.model.nv))
         self._loop = None
         self._stack_ctrl = None
         if self.task_stack is not None:
             dims = [t.dim for t in self.task_stack]
             self.m = int(sum(dims))
             self.null_dim = max(0, n_links - self.m)
-            self._stack_ctrl = hierarchy.StackController(self.model, self.data, self.task_stack)
+            self._stack_ctrl = hierarchy.StackController(
+                self.model, self.data, self.task_stack, torque_limit=self.joint_torque_limit
+            )
             self.obs_slices = stack_obs_layout(n_links, dims, self.null_dim)
             obs_dim = 2 * n_links + 2 * self.m + self.null_dim
         else:
@@ -565,6 +603,12 @@ class RedundantArmEnv(MujocoControlEnv):
             obs, info = self._observe_task()
         if self.push is not None:
             info["push_active"] = bool(np.any(self.data.xfrc_applied != 0.0))
+        if self.joint_torque_limit is not None:
+            ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+            # per level below the top task's hold torque, the smallest factor
+            # of the action's physics steps (1: untouched)
+            info["torque_scales"] = np.array(ctrl.scales)
+            info["torque_clipped"] = bool(ctrl.clipped)
         return obs, info
 
     def _observe_two_link(self):
@@ -649,6 +693,9 @@ class RedundantArmEnv(MujocoControlEnv):
         else:
             q_dot = self._random_null_velocity(q)
         dynamics.set_state(self.model, self.data, q, q_dot)
+        self._ctrl.reset_saturation()
+        if self._stack_ctrl is not None:
+            self._stack_ctrl.reset_saturation()
         self._tau_null[:] = 0.0
         self.data.qfrc_applied[:] = 0.0
         if self._stack_ctrl is not None:  # no physics step yet: no last Phi_i
@@ -704,10 +751,17 @@ class RedundantArmEnv(MujocoControlEnv):
 
     def _simulate(self, tau_null) -> None:
         self._tau_null[:] = tau_null
+        limited = self.joint_torque_limit is not None
+        ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+        if limited:
+            ctrl.reset_saturation()
         if self._stack_ctrl is not None or (self.push is not None and self._loop is None):
             self._run_python(self.n_substeps)
         elif self._loop is not None:
             self._ctrl.manipulability = self._loop(*self._loop_args)
+            if limited:  # the C loop's saturation record (compiled.ARM_RECORD)
+                rec = self._loop_work[-3:].tolist()
+                self._ctrl.scales, self._ctrl.clipped = rec[:2], rec[2] != 0.0
         else:
             self._ctrl.run(self.n_substeps, self._tau_null)
 

@@ -37,6 +37,8 @@ from math import sqrt
 import mujoco
 import numpy as np
 
+from . import saturation
+
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 
 
@@ -93,6 +95,8 @@ class TaskSpaceController:
         singularity_threshold,
         singularity_damping,
         ctrl_model=None,
+        torque_limit=None,
+        u_max=None,
     ):
         # the model the law computes with (M, h, J, J_dot): the plant's own
         # (exact), or ``ctrl_model``, a model of the same structure with other
@@ -108,6 +112,11 @@ class TaskSpaceController:
         self.target = np.array(target[: self.m], dtype=float)
         self.w0 = float(singularity_threshold)
         self.damp = float(singularity_damping)
+        # bounded effort (docs/theory.md §2.8): |u| <= u_max [m/s^2] and
+        # |tau_j| <= torque_limit_j [N m] by prioritised saturation
+        self.u_max = None if u_max is None else float(u_max)
+        self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
+        self.reset_saturation()
         nv = model.nv
         # rows 0-2: position Jacobian, 3-5: its time derivative, 6..6+m: A^T
         self._B = np.zeros((6 + self.m, nv))
@@ -148,6 +157,21 @@ class TaskSpaceController:
         mujoco.mj_fwdPosition(self.model, c)
         mujoco.mj_fwdVelocity(self.model, c)
 
+    def reset_saturation(self) -> None:
+        """Forget the saturation record (``scales``: the smallest factor of
+        the task acceleration and of tau_null since the last reset;
+        ``clipped``: whether the hold torque alone exceeded the limit)."""
+        self.scales = [1.0, 1.0]
+        self.clipped = False
+
+    def _saturate(self, levels) -> None:
+        """Write the prioritised saturation of (hold, acceleration, null)
+        torques into qfrc_applied and record the factors."""
+        tau, (a_acc, a_null), clipped = saturation.saturate(levels, self.torque_limit)
+        self._out[:] = tau
+        self.scales = [min(self.scales[0], a_acc), min(self.scales[1], a_null)]
+        self.clipped = self.clipped or clipped
+
     def apply(self, tau_null) -> None:
         """Compute tau for the current state and write it to qfrc_applied."""
         self.sync()
@@ -186,9 +210,19 @@ class TaskSpaceController:
         w = sqrt(jj)
         lam2 = 0.0 if w >= self.w0 else singular_damping(w, self.w0, self.damp)
         u = self.kp * (self._xt - self._ee.item(0)) - self.kd * x_dot
+        if self.u_max is not None:
+            u = max(-self.u_max, min(self.u_max, u))
         s = (u - jdot_qdot + ahmt) / (aj + lam2)
         self._out[:] = list(map(_add, map(_mul, j, repeat(s)), tn))
         self.manipulability = w
+        lim = self.torque_limit
+        if lim is not None and np.any(np.abs(self._out) > lim):
+            D = aj + lam2
+            jv = np.array(j)
+            s_hold = (sum(map(_mul, a, self._bias.tolist())) - jdot_qdot) / D
+            s_null = -sum(map(_mul, a, tn)) / D
+            tnv = np.array(tn)
+            self._saturate([jv * s_hold, jv * (u / D), tnv + jv * s_null])
 
     def _apply_nd(self, tau_null) -> None:
         model, data, m = self.model, self.data, self.m
@@ -200,6 +234,10 @@ class TaskSpaceController:
         w = sqrt(max(np.linalg.det(J @ J.T), 0.0))
         lam2 = singular_damping(w, self.w0, self.damp)
         u = self.kp * (self.target - self._ee[:m]) - self.kd * (J @ qvel)
+        if self.u_max is not None:
+            norm = sqrt(float(u @ u))
+            if norm > self.u_max:
+                u = u * (self.u_max / norm)
         rhs = u - self._jdot[:m] @ qvel + self._AT @ (self._bias - tau_null)
         G = self._AT @ J.T
         if lam2:
@@ -207,6 +245,17 @@ class TaskSpaceController:
         np.dot(J.T, np.linalg.solve(G, rhs), out=self._out)
         np.add(self._out, tau_null, out=self._out)
         self.manipulability = w
+        lim = self.torque_limit
+        if lim is not None and np.any(np.abs(self._out) > lim):
+            hold = self._AT @ self._bias - self._jdot[:m] @ qvel
+            null = -(self._AT @ tau_null)
+            self._saturate(
+                [
+                    J.T @ np.linalg.solve(G, hold),
+                    J.T @ np.linalg.solve(G, u),
+                    tau_null + J.T @ np.linalg.solve(G, null),
+                ]
+            )
 
     def run(self, n: int, tau_null) -> None:
         """``n`` physics steps with tau_null held: the loop of

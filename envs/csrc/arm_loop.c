@@ -48,9 +48,73 @@ static void apply_push(const mjModel* m, mjData* d, const double* push) {
   x[5] = r[0] * F[1] - r[1] * F[0];
 }
 
+/* The largest a in [0, 1] with |rest_i + a t_i| <= lim_i for every i, for
+ * a rest that fits (ctrlgym.envs.saturation.level_scale). */
+static double level_scale(int n, const double* L0, const double* L1, const double* t,
+                          const double* lim) {
+  double a = 1.0;
+  for (int i = 0; i < n; i++) {
+    const double r = L1 ? L0[i] + L1[i] : L0[i];
+    if (t[i] > 0.0) {
+      const double b = (lim[i] - r) / t[i];
+      a = b < a ? b : a;
+    } else if (t[i] < 0.0) {
+      const double b = (-lim[i] - r) / t[i];
+      a = b < a ? b : a;
+    }
+  }
+  return a > 0.0 ? a : 0.0;
+}
+
+static double clip(double x, double l) {
+  const double y = x > -l ? x : -l;
+  return y < l ? y : l;
+}
+
+/* Prioritised saturation of the three levels hold (L0), acceleration (L1)
+ * and null (L2) against lim (ctrlgym.envs.saturation.saturate): tau_null's
+ * level is scaled first, then the task acceleration; the hold torque is
+ * clipped only if it alone exceeds the limit. rec: [min acceleration
+ * factor, min null factor, clipped] of the action so far. */
+static void saturate_levels(int n, const double* L0, const double* L1, const double* L2,
+                            const double* lim, double* out, double* rec) {
+  int fits = 1;
+  for (int i = 0; i < n; i++)
+    if (!(fabs(L0[i] + L1[i]) <= lim[i])) fits = 0;
+  if (fits) {
+    const double a = level_scale(n, L0, L1, L2, lim);
+    for (int i = 0; i < n; i++) out[i] = clip((L0[i] + L1[i]) + a * L2[i], lim[i]);
+    if (a < rec[1]) rec[1] = a;
+    return;
+  }
+  rec[1] = 0.0;
+  fits = 1;
+  for (int i = 0; i < n; i++)
+    if (!(fabs(L0[i]) <= lim[i])) fits = 0;
+  if (fits) {
+    const double a = level_scale(n, L0, NULL, L1, lim);
+    for (int i = 0; i < n; i++) out[i] = clip(L0[i] + a * L1[i], lim[i]);
+    if (a < rec[0]) rec[0] = a;
+    return;
+  }
+  rec[0] = 0.0;
+  rec[2] = 1.0;
+  for (int i = 0; i < n; i++) out[i] = clip(L0[i], lim[i]);
+}
+
+static int exceeds(int n, const double* tau, const double* lim) {
+  for (int i = 0; i < n; i++)
+    if (fabs(tau[i]) > lim[i]) return 1;
+  return 0;
+}
+
 /* params: kp [1/s^2], kd [1/s], x_target, y_target [m], w0, damping_max,
- * push flag (0: none), then the push (apply_push; 7 entries).
- * work: at least 8 * nv doubles. Returns the manipulability of the last step. */
+ * push flag (0: none), then the push (apply_push; 7 entries), u_max [m/s^2]
+ * (inf: none), the torque-limit flag (0: none), then the limit per joint
+ * [N m] (nv entries).
+ * work: at least 8 * nv + 3 doubles (ctrlgym.envs.compiled.arm_work_size);
+ * its last 3 are the saturation record of the call (saturate_levels).
+ * Returns the manipulability of the last step. */
 double ctrlgym_arm_steps(const mjModel* m, mjData* d, int nsteps, int site, int mdim,
                          const double* params, const double* tau_null, double* work) {
   const int nv = m->nv, body = m->site_bodyid[site];
@@ -58,6 +122,14 @@ double ctrlgym_arm_steps(const mjModel* m, mjData* d, int nsteps, int site, int 
   double* jacp = work;        /* 3 x nv */
   double* jdot = work + 3 * nv; /* 3 x nv */
   double* AT = work + 6 * nv;   /* mdim x nv: rows of (M^-1 J^T)^T */
+  double* rec = work + 8 * nv;  /* the saturation record */
+  const double u_max = params[14];
+  const double* lim = params[15] != 0.0 ? params + 16 : NULL;
+  /* the saturation's three levels reuse the J_dot rows (no longer needed then) */
+  double *L0 = jdot, *L1 = jdot + nv, *L2 = jdot + 2 * nv;
+  rec[0] = 1.0;
+  rec[1] = 1.0;
+  rec[2] = 0.0;
   double w = 0.0;
   for (int k = 0; k < nsteps; k++) {
     mj_fwdPosition(m, d);
@@ -81,8 +153,27 @@ double ctrlgym_arm_steps(const mjModel* m, mjData* d, int nsteps, int site, int 
       w = sqrt(jj);
       double lam2 = singular_damping(w, w0, dmax);
       double u = kp * (params[2] - x[0]) - kd * x_dot;
+      if (u_max < INFINITY) {
+        u = u < u_max ? u : u_max;
+        u = u > -u_max ? u : -u_max;
+      }
       double s = (u - jdot_qdot + ahmt) / (aj + lam2);
       for (int i = 0; i < nv; i++) out[i] = jacp[i] * s + tau_null[i];
+      if (lim && exceeds(nv, out, lim)) {
+        double ah = 0, atn = 0;
+        for (int i = 0; i < nv; i++) {
+          ah += AT[i] * h[i];
+          atn += AT[i] * tau_null[i];
+        }
+        const double D = aj + lam2;
+        const double s_hold = (ah - jdot_qdot) / D, s_acc = u / D, s_null = -atn / D;
+        for (int i = 0; i < nv; i++) {
+          L0[i] = jacp[i] * s_hold;
+          L1[i] = jacp[i] * s_acc;
+          L2[i] = tau_null[i] + jacp[i] * s_null;
+        }
+        saturate_levels(nv, L0, L1, L2, lim, out, rec);
+      }
     } else { /* mdim == 2 */
       const double* j0 = jacp;
       const double* j1 = jacp + nv;
@@ -107,12 +198,38 @@ double ctrlgym_arm_steps(const mjModel* m, mjData* d, int nsteps, int site, int 
       double lam2 = singular_damping(w, w0, dmax);
       g00 += lam2;
       g11 += lam2;
-      r0 += kp * (params[2] - x[0]) - kd * x_dot0;
-      r1 += kp * (params[3] - x[1]) - kd * x_dot1;
+      double u0 = kp * (params[2] - x[0]) - kd * x_dot0;
+      double u1 = kp * (params[3] - x[1]) - kd * x_dot1;
+      const double un = sqrt(u0 * u0 + u1 * u1);
+      if (un > u_max) {
+        u0 *= u_max / un;
+        u1 *= u_max / un;
+      }
+      r0 += u0;
+      r1 += u1;
       double gd = g00 * g11 - g01 * g10;
       double s0 = (g11 * r0 - g01 * r1) / gd;
       double s1 = (g00 * r1 - g10 * r0) / gd;
       for (int i = 0; i < nv; i++) out[i] = j0[i] * s0 + j1[i] * s1 + tau_null[i];
+      if (lim && exceeds(nv, out, lim)) {
+        /* r = hold + u + null: split the right-hand side by level */
+        double h0 = 0, h1 = 0, n0 = 0, n1 = 0;
+        for (int i = 0; i < nv; i++) {
+          h0 += AT[i] * h[i] - jdot[i] * qv[i];
+          h1 += AT[nv + i] * h[i] - jdot[nv + i] * qv[i];
+          n0 -= AT[i] * tau_null[i];
+          n1 -= AT[nv + i] * tau_null[i];
+        }
+        const double sh0 = (g11 * h0 - g01 * h1) / gd, sh1 = (g00 * h1 - g10 * h0) / gd;
+        const double sa0 = (g11 * u0 - g01 * u1) / gd, sa1 = (g00 * u1 - g10 * u0) / gd;
+        const double sn0 = (g11 * n0 - g01 * n1) / gd, sn1 = (g00 * n1 - g10 * n0) / gd;
+        for (int i = 0; i < nv; i++) { /* J_dot rows are read above, then overwritten */
+          L0[i] = j0[i] * sh0 + j1[i] * sh1;
+          L1[i] = j0[i] * sa0 + j1[i] * sa1;
+          L2[i] = tau_null[i] + (j0[i] * sn0 + j1[i] * sn1);
+        }
+        saturate_levels(nv, L0, L1, L2, lim, out, rec);
+      }
     }
     if (params[6] != 0.0) apply_push(m, d, params + 7);
     mj_forwardSkip(m, d, mjSTAGE_VEL, 0);

@@ -217,7 +217,7 @@ class BatchedEnv(gym.vector.VectorEnv):
             raise RuntimeError("ctrlgym: batch.c and OutLayout disagree on the row size")
         self._out = np.zeros((N, self.layout.size))
         self._save = np.zeros((N, save_size(m._address)))
-        self._work = np.zeros((N, 8 * m.nv))
+        self._work = np.zeros((N, compiled.arm_work_size(m.nv)))
         self._diverged = np.zeros(N, np.uint8)
         self._active = np.ones(N, np.uint8)
         self._obs = np.zeros((N,) + env.observation_space.shape)

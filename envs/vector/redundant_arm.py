@@ -90,6 +90,10 @@ class RedundantArmVectorEnv(BatchedEnv):
         }
         if env.push is not None:
             info["push_active"] = self._rows("xfrc_active")[:, 0] != 0.0
+        if env.joint_torque_limit is not None:  # the C loop's saturation record
+            rec = np.where(self._active[:, None] != 0, self._work[:, -3:], [1.0, 1.0, 0.0])
+            info["torque_scales"] = rec[:, :2].copy()
+            info["torque_clipped"] = rec[:, 2] != 0.0
         return obs, info
 
     def _reward_terms_batch(self, obs, info, tau_null) -> dict:
