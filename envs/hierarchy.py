@@ -413,6 +413,10 @@ class StackController:
         self.sigmas = [np.zeros(t.dim) for t in self.tasks]
         self.manipulability = 0.0
         self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
+        #: "priority" (docs/theory.md (51b)) or "clip": a plain clip of the
+        #: summed torque, kept only to show what the priorities buy
+        #: (``train.py reproduce hierarchy``)
+        self.saturation_mode = "priority"
         self.reset_saturation()
 
     def reset_saturation(self) -> None:
@@ -457,7 +461,10 @@ class StackController:
         )
         tau = r["tau"]
         lim = self.torque_limit
-        if lim is not None and np.any(np.abs(tau) > lim):
+        if lim is not None and self.saturation_mode == "clip" and np.any(np.abs(tau) > lim):
+            tau = np.clip(tau, -lim, lim)
+            self.clipped = True
+        elif lim is not None and np.any(np.abs(tau) > lim):
             # task 1 = hold (its bias and drift compensation) + acceleration
             F_acc = r["Lambdas"][0] @ terms[0][4]
             if self.feedforward and 0 in self.feedforward:

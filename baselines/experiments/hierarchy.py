@@ -24,7 +24,14 @@ Figures (PNG, in ``out_dir``):
   external wrench at task 2's point, via ``xfrc_applied``) against the same
   force produced by task 2's own control torque (N_1^T J_2^T F): the push
   disturbs task 1 (the inverse of the stacked Jacobian's transpose is upper
-  triangular), the control torque does not.
+  triangular), the control torque does not;
+- ``hierarchy_effort.png``: bounded effort (docs/theory.md §2.8). The stack
+  with the tip at (2, 1) m and the elbow sent to y = 3 m, out of its 2 m
+  reach, at 1 kHz from the start of seed 4: unbounded, the controller
+  commands kN m and the joints whip; with ``joint_torque_limit`` 100 N m and
+  ``u_max`` 1 (tasks 2 and 3) the prioritised saturation keeps task 1 on the
+  path it has with the lower tasks removed, where a plain clip of the
+  summed torque at the same limit does not.
 """
 
 from __future__ import annotations
@@ -214,6 +221,101 @@ def push_experiment(force=30.0, start=2.0, duration=0.2, seconds=4.0):
     return base, ext, ctl, dev
 
 
+#: the bounded-effort scenario: limit [N m], u_max of tasks 2 and 3
+EFFORT_LIMIT, EFFORT_U_MAX = 100.0, 1.0
+
+
+def effort_stack(elbow_y, u_max=None, lower=True):
+    """Tip (x, y) to (2, 1) m, elbow (link 2's end) y to ``elbow_y``, posture."""
+    bound = {} if u_max is None else {"u_max": u_max}
+    tasks = [{"kind": "position", "body": "link4", "axes": "xy", "target": (2.0, 1.0)}]
+    if lower:
+        tasks += [
+            {"kind": "position", "body": "link2", "axes": "y", "target": (elbow_y,), **bound},
+            {"kind": "posture", "kp": 25.0, "kd": 10.0, **bound},
+        ]
+    return tasks
+
+
+def effort_run(elbow_y, seconds=3.0, limit=None, u_max=None, lower=True, mode="priority"):
+    """One run of the bounded-effort scenario (1 kHz, start of seed 4,
+    tau_null = 0): t, task 1's point, task errors, joint torques and speeds."""
+    env = RedundantArmEnv(
+        **ARM,
+        task_stack=effort_stack(elbow_y, u_max, lower),
+        joint_torque_limit=limit,
+        action_dt=0.001,
+        episode_seconds=seconds,
+    )
+    env._stack_ctrl.saturation_mode = mode
+    tr = rollout(
+        env,
+        Constant(np.zeros(env.n)),
+        seed=4,
+        record=("task_errors", "joint_torque", "time"),
+    )
+    tau = np.vstack([np.zeros((1, env.n)), tr["joint_torque"][1:]])
+    return {
+        "t": np.r_[0.0, tr["time"][1:]],
+        "norms": tr["task_errors"],
+        "tau": tau,
+        "speed": np.abs(tr.slice("q_dot")).max(axis=1),
+        "e1": tr.slice("task1_error"),
+    }
+
+
+def effort_experiment(seconds=3.0):
+    """The runs of ``hierarchy_effort.png`` and their numbers."""
+    lim, um = EFFORT_LIMIT, EFFORT_U_MAX
+    runs = {
+        "reachable (elbow y = 0.5 m), no limit": effort_run(0.5, seconds),
+        "no limit": effort_run(3.0, seconds),
+        "u_max only": effort_run(3.0, seconds, None, um),
+        "limit + u_max, prioritised": effort_run(3.0, seconds, lim, um),
+        "limit + u_max, plain clip": effort_run(3.0, seconds, lim, um, mode="clip"),
+        "task 1 alone, limit": effort_run(3.0, seconds, lim, lower=False),
+    }
+    alone = runs["task 1 alone, limit"]["e1"]
+    numbers = {
+        name: {
+            "max_torque": float(np.abs(r["tau"]).max()),
+            "max_joint_speed": float(r["speed"].max()),
+            "task1_from_alone": float(np.abs(r["e1"] - alone).max()),
+            "final_errors": r["norms"][-1].tolist(),
+        }
+        for name, r in runs.items()
+    }
+    return runs, numbers
+
+
+def _fig_effort(runs, path):
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    alone = runs["task 1 alone, limit"]["e1"]
+    for k, (name, r) in enumerate(runs.items()):
+        if name.startswith("task 1 alone"):
+            continue
+        dev = np.linalg.norm(r["e1"] - alone, axis=1)
+        axes[0].semilogy(r["t"], np.maximum(dev, 1e-12), color=f"C{k}", label=name)
+        axes[1].semilogy(r["t"], np.maximum(np.abs(r["tau"]).max(axis=1), 1e-3), color=f"C{k}")
+    axes[1].axhline(EFFORT_LIMIT, color="k", ls=":", label=f"limit {EFFORT_LIMIT:g} N m")
+    axes[0].set_title("task 1 (tip): distance from its path without the lower tasks", fontsize=9)
+    axes[0].set_ylabel("[m]")
+    axes[1].set_title("max_j |tau_j|", fontsize=9)
+    axes[1].set_ylabel("[N m]")
+    for ax in axes:
+        ax.set_xlabel("t [s]")
+    axes[0].legend(fontsize=7)
+    axes[1].legend(fontsize=7)
+    fig.suptitle(
+        f"elbow sent out of reach (y = 3 m): limit {EFFORT_LIMIT:g} N m, "
+        f"u_max {EFFORT_U_MAX:g} on tasks 2 and 3, 1 kHz"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def reproduce(out_dir, verbose: bool = False) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -240,6 +342,11 @@ def reproduce(out_dir, verbose: bool = False) -> dict:
     summary["push"] = {"force": 30.0, "start": 2.0, "duration": 0.2, "max_deviation": dev}
     p = out / "hierarchy_push.png"
     _fig_push(base, ext, ctl, (2.0, 0.2), p)
+    files.append(str(p))
+    runs, numbers = effort_experiment()
+    summary["effort"] = {"limit": EFFORT_LIMIT, "u_max": EFFORT_U_MAX, "runs": numbers}
+    p = out / "hierarchy_effort.png"
+    _fig_effort(runs, p)
     files.append(str(p))
     summary["files"] = files
     summary["elapsed"] = time.perf_counter() - t0
@@ -272,4 +379,16 @@ def format_summary(summary: dict) -> str:
         f"    task 2's own torque:    task 1 moves {d['control']['task1']:.3g} m, "
         f"task 2 {d['control']['task2']:.3g} m"
     )
+    if "effort" in summary:
+        e = summary["effort"]
+        lines.append(
+            f"  bounded effort, elbow sent to y = 3 m (out of reach): limit {e['limit']:g} N m, "
+            f"u_max {e['u_max']:g} on tasks 2 and 3"
+        )
+        for name, r in e["runs"].items():
+            lines.append(
+                f"    {name:38s} max |tau| {r['max_torque']:8.4g} N m, max |q_dot| "
+                f"{r['max_joint_speed']:6.3g} rad/s, task 1 off its path alone "
+                f"{r['task1_from_alone']:.3g} m"
+            )
     return "\n".join(lines)
