@@ -103,6 +103,7 @@ b3_des x b1c vanishes when the commanded thrust axis is horizontal along b1c;
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -297,6 +298,38 @@ def attitude_error_function(R, R_des) -> np.ndarray:
 # --- policies ------------------------------------------------------------------
 
 
+#: Lee 2010's vehicle, for which the gains are stated: mass [kg] and the
+#: mean roll/pitch moment of inertia [kg m^2]
+LEE_MASS, LEE_J_ROLL_PITCH = 4.34, 0.5 * (0.0820 + 0.0845)
+
+
+def vehicle_gains(gains, vehicle: str):
+    """The gains for the env's ``vehicle`` preset. They are stated for Lee
+    2010's vehicle; Lee's own gains scale with the vehicle (k_x = 16 m,
+    k_v = 5.6 m, and k_R, k_Omega with the inertia), so on another preset
+    k_x, k_v are multiplied by m / 4.34 kg and k_R, k_Omega by J / J_Lee (the
+    mean roll/pitch moments): the same closed-loop poles in position, roll
+    and pitch (yaw, with its larger inertia ratio, a little slower). The
+    default and lee2010 presets are Lee's vehicle: unchanged."""
+    if vehicle in ("default", "lee2010"):
+        return gains
+    from ..envs.quadrotor import CRAZYFLIE
+
+    presets = {"crazyflie": CRAZYFLIE}
+    if vehicle not in presets:
+        raise ValueError(f"no gain scaling for the vehicle preset {vehicle!r}")
+    v = presets[vehicle]
+    s_m = v["mass"] / LEE_MASS
+    s_J = 0.5 * (v["J"][0] + v["J"][1]) / LEE_J_ROLL_PITCH
+    return dataclasses.replace(
+        gains,
+        k_x=gains.k_x * s_m,
+        k_v=gains.k_v * s_m,
+        k_R=gains.k_R * s_J,
+        k_Omega=gains.k_Omega * s_J,
+    )
+
+
 @dataclass(frozen=True)
 class SE3Gains:
     """Lee 2010's gains for m = 4.34 kg: k_x = 16 m, k_v = 5.6 m."""
@@ -366,11 +399,23 @@ class SE3(ModelBasedPolicy):
         super().__init__(env, self.Gains() if gains is None else gains, perturb)
         if not isinstance(self.gains, self.Gains):
             raise ValueError(f"{self.name}: gains must be a {self.Gains.__name__}, got {gains!r}")
+        self.gains = vehicle_gains(self.gains, getattr(env.unwrapped, "vehicle", "default"))
         p = vehicle_parameters(self.model)
         self.m, self.J, self.d, self.c = p["m"], p["J"], p["d"], p["c"]
         self.g = G
-        self.alloc = thrust_allocation(self.d, self.c)
-        self.alloc_inv = allocation_inverse(self.d, self.c)
+        A = p["allocation"]  # of the vehicle's rotor layout, docs/theory.md (94)
+        if np.array_equal(A, thrust_allocation(self.d, self.c)):
+            # the "+" layout of (94): its exact inverse in closed form
+            self.alloc = thrust_allocation(self.d, self.c)
+            self.alloc_inv = allocation_inverse(self.d, self.c)
+        else:
+            self.alloc, self.alloc_inv = A, np.linalg.inv(A)
+        if not np.allclose(self.alloc_inv[:, 0], self.alloc_inv[0, 0], rtol=1e-12, atol=0):
+            raise ValueError(
+                f"{self.name}: the vehicle's rotors do not share the collective thrust equally "
+                f"(A^-1 first column {self.alloc_inv[:, 0].tolist()}); the desaturation of "
+                "(109a) needs a symmetric layout"
+            )
 
     # the pieces, exposed for tests and plots
     def split(self, obs):

@@ -143,8 +143,24 @@ def rotation(axis, angle) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
+def allocation_matrix(model) -> np.ndarray:
+    """The 4x4 A of [f, M1, M2, M3] = A [f_1..f_4] (docs/theory.md (94)),
+    from the compiled model in Lee's frame: rotor i at r_i = P s_i (s_i its
+    site, MuJoCo's body frame) pushes f_i along -b3, which gives the moment
+    r_i x (-f_i b3) = (-r_i,y f_i, r_i,x f_i, 0), and its reaction torque
+    gear_i[5] f_i about MuJoCo's body z, i.e. -gear_i[5] f_i about b3. For
+    the "+" vehicle of the asset this is (94) exactly (up to signed zeros)."""
+    A = np.zeros((4, 4))
+    for i in range(4):
+        r = P @ model.site_pos[model.site(f"rotor{i + 1}").id]
+        A[:, i] = (1.0, -r[1], r[0], -model.actuator_gear[i, 5])
+    return A
+
+
 def vehicle_parameters(model) -> dict:
-    """m [kg], J [kg m^2] (Lee's body frame), d [m], c [m] from the model."""
+    """m [kg], J [kg m^2] (Lee's body frame), d [m] (rotor 1's distance from
+    the centre), c [m] (|reaction torque| per newton) and the allocation
+    matrix A (:func:`allocation_matrix`) from the model."""
     body = model.body("quad").id
     sites = [model.site(f"rotor{i}").id for i in range(1, 5)]
     return {
@@ -152,30 +168,105 @@ def vehicle_parameters(model) -> dict:
         "J": P @ np.diag(model.body_inertia[body]) @ P,
         "d": float(np.linalg.norm(model.site_pos[sites[0]])),
         "c": float(abs(model.actuator_gear[0, 5])),
+        "allocation": allocation_matrix(model),
     }
+
+
+#: The Crazyflie 2.x of RotorPy's parameter set (rotorpy/vehicles/
+#: crazyflie_params.py, RotorPy 3.0.0; Folk et al. 2023, its rotor
+#: coefficients from Forster 2015), stated here once: mass [kg], principal
+#: moments [kg m^2], arm length [m] (rotors on the diagonals: an "X"),
+#: thrust and yaw-moment coefficients k_eta [N/(rad/s)^2], k_m [N m/(rad/s)^2],
+#: rotor speed range [rad/s], motor time constant [s] (RotorPy's lag acts on
+#: the rotor speed; to first order about hover it is the same lag of the
+#: thrust, which is what ``motor_tau`` models) and the rotors' spin
+#: directions (+1: reaction torque +k_m w^2 about the body's up axis).
+#: RotorPy's I_zz = 2.89e-5 kg m^2 exceeds I_xx + I_yy = 2.86e-5, which no
+#: rigid body has (MuJoCo refuses it); the preset takes the largest valid
+#: value, 2.86e-5 (1 % less).
+CRAZYFLIE = {
+    "mass": 0.03,
+    "J": (1.43e-5, 1.43e-5, 2.86e-5),
+    "arm_length": 0.043,
+    "k_eta": 2.3e-8,
+    "k_m": 7.8e-10,
+    "rotor_speed": (0.0, 2500.0),
+    "tau_m": 0.072,
+    "directions": (1.0, -1.0, 1.0, -1.0),
+}
+#: rotor i of the Crazyflie preset at arm_length * (cos, sin) of these angles
+#: in MuJoCo's body frame (x forward, y left): RotorPy's r1..r4 at +-45 deg
+CRAZYFLIE_ANGLES = (math.pi / 4, -math.pi / 4, -3 * math.pi / 4, 3 * math.pi / 4)
+
+
+def crazyflie_thrust_limits() -> tuple[float, float]:
+    """(f_min, f_max) [N] per rotor: k_eta w^2 at the rotor speed limits."""
+    lo, hi = CRAZYFLIE["rotor_speed"]
+    return CRAZYFLIE["k_eta"] * lo * lo, CRAZYFLIE["k_eta"] * hi * hi
+
+
+def _set_crazyflie(root) -> None:
+    """Make the asset's vehicle the Crazyflie of :data:`CRAZYFLIE`: mass,
+    inertia, rotors on the diagonals with RotorPy's numbering and spin
+    directions (gear[5] = direction * k_m / k_eta [m]), the drawing scaled."""
+    cf = CRAZYFLIE
+    body = root.find("worldbody").find("body[@name='quad']")
+    inertial = body.find("inertial")
+    inertial.set("mass", repr(cf["mass"]))
+    inertial.set("diaginertia", " ".join(repr(j) for j in cf["J"]))
+    d = cf["arm_length"]
+    body.find("geom[@name='hull']").set("size", "0.015 0.015 0.005")
+    pos = [(d * math.cos(a), d * math.sin(a)) for a in CRAZYFLIE_ANGLES]
+    for i, (x, y) in enumerate(pos, start=1):
+        body.find(f"site[@name='rotor{i}']").set("pos", f"{x!r} {y!r} 0")
+        disc = body.find(f"geom[@name='rotor{i}']")
+        disc.set("pos", f"{x!r} {y!r} 0.006")
+        disc.set("size", "0.023 0.001")
+    for name, (a, b) in (("arm13", (0, 2)), ("arm24", (1, 3))):
+        arm = body.find(f"geom[@name='{name}']")
+        (x0, y0), (x1, y1) = pos[a], pos[b]
+        arm.set("fromto", f"{x0!r} {y0!r} 0 {x1!r} {y1!r} 0")
+        arm.set("size", "0.003")
+    c = cf["k_m"] / cf["k_eta"]
+    for act, direction in zip(root.find("actuator"), cf["directions"]):
+        act.set("gear", f"0 0 1 0 0 {direction * c!r}")
+    body.find("camera[@name='onboard']").set("pos", "-0.08 0 0.035")
 
 
 def _set_vehicle(root, values) -> None:
     """Write mass [kg], J (3 principal moments) [kg m^2], arm_length d [m] and
-    c_tf [m] into the parsed ``assets/quadrotor.xml`` (rotor i at (d, 0),
-    (0, -d), (-d, 0), (0, d) in its z-up body frame; the arms and rotor discs
-    drawn to match)."""
+    c_tf [m] into the parsed vehicle of ``assets/quadrotor.xml``: every
+    rotor site (and its drawing) is moved along its arm to the distance d,
+    and every reaction-torque gear keeps its sign with magnitude c_tf (the
+    layout, "+" or "X", stays)."""
     body = root.find("worldbody").find("body[@name='quad']")
     inertial = body.find("inertial")
     inertial.set("mass", repr(float(values["mass"])))
     inertial.set("diaginertia", " ".join(repr(float(j)) for j in values["J"]))
     d = float(values["arm_length"])
-    spots = ((d, 0.0), (0.0, -d), (-d, 0.0), (0.0, d))
-    for i, (x, y) in enumerate(spots, start=1):
-        body.find(f"site[@name='rotor{i}']").set("pos", f"{x!r} {y!r} 0")
+
+    def along(text, k=None):
+        v = [float(x) for x in text.split()]
+        xy = v[:2] if k is None else v[k : k + 2]
+        r = math.hypot(*xy)
+        scale = d / r if r > 0 else 1.0
+        if k is None:
+            return f"{v[0] * scale!r} {v[1] * scale!r} " + " ".join(repr(x) for x in v[2:])
+        v[k], v[k + 1] = v[k] * scale, v[k + 1] * scale
+        return " ".join(repr(x) for x in v)
+
+    for i in range(1, 5):
+        site = body.find(f"site[@name='rotor{i}']")
+        site.set("pos", along(site.get("pos")))
         disc = body.find(f"geom[@name='rotor{i}']")
-        z = disc.get("pos").split()[2]
-        disc.set("pos", f"{x!r} {y!r} {z}")
-    body.find("geom[@name='arm13']").set("fromto", f"{-d!r} 0 0 {d!r} 0 0")
-    body.find("geom[@name='arm24']").set("fromto", f"0 {-d!r} 0 0 {d!r} 0")
+        disc.set("pos", along(disc.get("pos")))
+    for name in ("arm13", "arm24"):
+        arm = body.find(f"geom[@name='{name}']")
+        arm.set("fromto", along(along(arm.get("fromto"), 0), 3))
     c = float(values["c_tf"])
-    for i, act in enumerate(root.find("actuator"), start=1):
-        act.set("gear", f"0 0 1 0 0 {(c if i % 2 else -c)!r}")
+    for act in root.find("actuator"):
+        g = float(act.get("gear").split()[5])
+        act.set("gear", f"0 0 1 0 0 {math.copysign(c, g)!r}")
 
 
 O = options
@@ -185,8 +276,10 @@ QUAD_OPTIONS = (
         "vehicle",
         "default",
         "",
-        O.choice("default", "lee2010"),
-        "Lee 2010's airframe; 'lee2010' widens the thrust limits to LEE2010_THRUST_LIMITS",
+        O.choice("default", "lee2010", "crazyflie"),
+        "'default' and 'lee2010': Lee 2010's airframe ('lee2010' widens the thrust limits to "
+        "LEE2010_THRUST_LIMITS); 'crazyflie': the Crazyflie 2.x of RotorPy's parameters "
+        "(CRAZYFLIE; rotors on the diagonals)",
     ),
     O.Option(
         "thrust_limits",
@@ -194,7 +287,8 @@ QUAD_OPTIONS = (
         "N",
         O.optional(O.pair(-O.MAX_ACTION, O.MAX_ACTION, "N")),
         "(f_min, f_max) per rotor; None: (0, 2.5 m g / 4) for 'default', "
-        "LEE2010_THRUST_LIMITS for 'lee2010'",
+        "LEE2010_THRUST_LIMITS for 'lee2010', k_eta w^2 at the rotor speed limits for "
+        "'crazyflie'",
     ),
     O.Option(
         "motor_tau",
@@ -283,6 +377,7 @@ class QuadrotorEnv(MujocoControlEnv):
         "minsnap": {"task": "minsnap"},
         "recovery": {"task": "recovery", "vehicle": "lee2010"},
         "motor-lag-wind": {"motor_tau": 0.02, "wind": (1.0, 0.0, 0.0), "gust": 0.5},
+        "crazyflie": {"vehicle": "crazyflie", "motor_tau": CRAZYFLIE["tau_m"]},
     }
 
     def _configure(self, cfg) -> str:
@@ -367,11 +462,11 @@ class QuadrotorEnv(MujocoControlEnv):
         self.hover_thrust = self.params["m"] * G / 4.0
         lim = self.config["thrust_limits"]
         if lim is None:
-            lim = (
-                (0.0, THRUST_MAX_HOVER_MULTIPLE * self.hover_thrust)
-                if self.vehicle == "default"
-                else LEE2010_THRUST_LIMITS
-            )
+            lim = {
+                "default": (0.0, THRUST_MAX_HOVER_MULTIPLE * self.hover_thrust),
+                "lee2010": LEE2010_THRUST_LIMITS,
+                "crazyflie": crazyflie_thrust_limits(),
+            }[self.vehicle]
         lo, hi = (float(x) for x in lim)
         self.thrust_limits = (lo, hi)
         self.body_id = self.model.body("quad").id
@@ -405,6 +500,8 @@ class QuadrotorEnv(MujocoControlEnv):
         root = load_asset("quadrotor.xml", sim_dt)
         world = root.find("worldbody")
         world.find("geom[@name='floor']").set("pos", f"0 0 {-self.floor_depth!r}")
+        if self.vehicle == "crazyflie":
+            _set_crazyflie(root)
         motor_tau = self.motor_tau
         if values is not None:
             _set_vehicle(root, values)
