@@ -19,7 +19,10 @@ frame, so the controllers are the paper's equations verbatim. Its origin is
 ``floor_depth`` above the floor. Rotors 1..4 sit on +b1, +b2, -b1, -b2 and
 spin so that the allocation holds as written:
 [f, M1, M2, M3] = [[1,1,1,1],[0,-d,0,d],[d,0,-d,0],[-c,c,-c,c]] f_i
-(docs/theory.md (94)).
+(docs/theory.md (94)). ``vehicle="crazyflie"`` is the Crazyflie 2.x of
+RotorPy's parameters (:data:`CRAZYFLIE`), rotors on the diagonals; the
+controllers read the allocation of either layout from the compiled model
+(:func:`allocation_matrix`).
 
 Observation (float64, ``env.obs_slices``): ``pos_error`` p - p_des [m],
 ``vel_error`` v - v_des [m/s], ``R`` (rotation body -> world, 9 entries row
