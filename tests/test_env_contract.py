@@ -190,13 +190,15 @@ DIVERGE: dict[str, list[Provocation]] = {
             (0, 0),
         ),
         # faster than max_qvel = 1e3 m/s: 1e5 N per rotor reaches 922 m/s in
-        # one step and more in the next (a step later with motor lag); the box
+        # one step and more in the next (later with motor lag: 20 ms, a step;
+        # the Crazyflie's 72 ms, three); the box
         # and the floor far enough not to end the episode first
         Provocation(
             "speed-limit",
             lambda kw: {"thrust_limits": (0.0, 1e5), "box": 1e6, "floor_depth": 1e5},
-            lambda env: np.full(4, 1e5),
-            (1, 2),
+            # 1e5 N on Lee's 4.34 kg, as much per kg on another vehicle
+            lambda env: np.full(4, 1e5 * env.params["m"] / 4.34),
+            (1, 4),
         ),
     ],
 }

@@ -429,7 +429,7 @@ def test_rgb_array_frame_shows_the_vehicle_and_its_heading():
     "kwargs, match",
     [
         ({"task": "loop"}, "task must be one of"),
-        ({"vehicle": "crazyflie"}, "vehicle"),
+        ({"vehicle": "bebop"}, "vehicle"),
         ({"thrust_limits": (10.0, 5.0)}, "thrust_limits"),
         ({"thrust_limits": (0.0, math.inf)}, "thrust_limits"),
         ({"thrust_limits": (0.0, math.nan)}, "thrust_limits"),

@@ -142,3 +142,23 @@ def test_the_preset_is_rotorpys_vehicle():
     # Lee's [f, M1, M2, M3] (b2, b3 flipped: M2, M3 change sign)
     A = vehicle_parameters(env.model)["allocation"]
     np.testing.assert_allclose(A * np.array([[1], [1], [-1], [-1]]), rp.f_to_TM, rtol=1e-9)
+
+
+def test_closed_loop_the_simulators_agree_and_se3_tracks_better():
+    """RotorPy's SE3Control and ctrlgym's se3 on the circle (3 s, with the
+    72 ms motor lag), each flown in both simulators: for each controller the
+    two RMS errors agree to 1 % (the motor models differ at second order:
+    RotorPy lags the rotor speed, ctrlgym the thrust), and se3, which feeds
+    the commanded attitude's rates forward, tracks better: 2.85 times over
+    these 3 s (1.85 cm against 5.27 cm, the start transient included), 5.3
+    times over 10 s (``reproduce crazyflie``)."""
+    from ctrlgym.baselines.experiments import crazyflie as C
+
+    rms = {
+        (c, sim): fly(c, "circle", 0, 3.0)
+        for c in ("se3", "rotorpy")
+        for sim, fly in (("ctrlgym", C.fly_ctrlgym), ("rotorpy", C.fly_rotorpy))
+    }
+    for c in ("se3", "rotorpy"):
+        assert rms[(c, "ctrlgym")] == pytest.approx(rms[(c, "rotorpy")], rel=0.01), rms
+    assert rms[("rotorpy", "rotorpy")] > 2.5 * rms[("se3", "rotorpy")], rms
