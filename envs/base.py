@@ -557,8 +557,7 @@ class MujocoControlEnv(gym.Env):
             info.update(plant.info_items(self.plant))
         self._delay_buf = self._fresh_delay_buffer()
         if noise_rng is not None:
-            rng = noise_rng
-            self._noise_table = rng.standard_normal((self._max_steps + 1, obs.shape[0]))
+            self._noise_table = noise_rng.standard_normal((self._max_steps + 1, obs.shape[0]))
             self._noise_table *= self._noise_sigma
             obs = self._noisy(obs)
         if self.render_mode == "human":

@@ -259,3 +259,25 @@ def test_saturate_scales_from_the_lowest_level_up():
     tau, scales, clipped = saturation.saturate([np.array([2.0, 0.0]), acc, null], lim)
     assert clipped and scales == [0.0, 0.0]
     np.testing.assert_array_equal(tau, [1.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"joint_torque_limit": (1.0, 2.0, 3.0)}, "joint_torque_limit needs 2 values"),
+        ({"joint_torque_limit": 0.0}, "joint_torque_limit must be positive"),
+        ({"u_max": -1.0}, "u_max"),
+        ({"u_max": 1.0, "task_stack": _stack(0.5), "n_links": 4}, "give u_max in each task"),
+    ],
+)
+def test_bad_bounds_are_named(kw, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make(ARM_ID, **kw)
+
+
+def test_numpy_scalars_set_the_bounds():
+    env = gym.make(ARM_ID, joint_torque_limit=np.float32(3.0), u_max=np.int64(2)).unwrapped
+    np.testing.assert_array_equal(env.joint_torque_limit, [3.0, 3.0])
+    assert env.u_max == 2.0
+    with pytest.raises(ValueError, match="u_max"):
+        hierarchy.parse_stack([{"kind": "posture", "u_max": -2.0}], (1.0, 1.0))
