@@ -270,10 +270,15 @@ def write(result: dict, out: Path) -> list[str]:
         x = np.array(sweep["values"])
         for metric, unit in result["metrics"].items():
             fig, ax = plt.subplots(figsize=(5.5, 3.6))
+            means = []
             for spec in result["policies"]:
                 ci = np.array([pt["policies"][spec][metric] for pt in sweep["points"]])
                 (line,) = ax.plot(x, ci[:, 1], marker="o", ms=3, label=spec)
                 ax.fill_between(x, ci[:, 0], ci[:, 2], color=line.get_color(), alpha=0.2)
+                means.extend(ci[:, 1].tolist())
+            means = np.array(means)
+            if means.size and np.all(means > 0) and means.max() > 100 * means.min():
+                ax.set_yscale("log")  # policies decades apart (a crash beside a cm error)
             xlabel, ylabel = axis_labels(sweep, metric, unit)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
