@@ -46,12 +46,12 @@ def _raw_rate(vec, seconds: float) -> float:
     k = env.n_substeps
     clock = time.perf_counter
     if base.KIND == 2:  # the arm: its substeps with the task-space law in C
-        from ...envs.compiled import load_arm_loop
+        from ...envs.compiled import arm_work_size, load_arm_loop
 
         loop = load_arm_loop()
         params = env._loop_params
         tau = np.zeros(model.nv)
-        work = np.zeros(8 * model.nv)
+        work = np.zeros(arm_work_size(model.nv))
         args = (k, env.site_id, env.m, params.ctypes.data, tau.ctypes.data, work.ctypes.data)
 
         def physics():
