@@ -389,11 +389,12 @@ class MujocoControlEnv(gym.Env):
         )
         self.plant = plant.scaled(self.plant_nominal, self._plant_scale)
         for extra in plant.corners(self._randomize, self.plant_nominal) if self._randomize else ():
-            self._check_plant(plant.scaled(self.plant_nominal, self._plant_scale, extra))
-        if self._plant_scale:
-            self._check_plant(self.plant)
-            xml = self._plant_xml(self.plant)
-        self.model = mujoco.MjModel.from_xml_string(xml)
+            self._compile_plant(plant.scaled(self.plant_nominal, self._plant_scale, extra))
+        self.model = (
+            self._compile_plant(self.plant)
+            if self._plant_scale
+            else mujoco.MjModel.from_xml_string(xml)
+        )
         if abs(self.model.opt.timestep - self.sim_dt) > 1e-15:
             raise ValueError(
                 f"{self.env_id}: the MJCF's timestep "
@@ -499,9 +500,16 @@ class MujocoControlEnv(gym.Env):
         the nominal MJCF, fed the scaled values)."""
         raise NotImplementedError
 
-    def _check_plant(self, values: dict) -> None:
+    def _check_plant(self, values: dict, model: mujoco.MjModel) -> None:
         """Raise ``ValueError`` naming the values if the simulation cannot
-        resolve this plant (e.g. a stiffness too high for ``sim_dt``)."""
+        resolve this plant (``model``: it compiled; e.g. a stiffness too high
+        for ``sim_dt``)."""
+
+    def _compile_plant(self, values: dict) -> mujoco.MjModel:
+        """The checked, compiled model of the plant ``values``."""
+        model = mujoco.MjModel.from_xml_string(self._plant_xml(values))
+        self._check_plant(values, model)
+        return model
 
     def _use_plant(self, values: dict) -> None:
         """After ``self.model`` holds the plant ``values``: the constants the
@@ -510,8 +518,7 @@ class MujocoControlEnv(gym.Env):
     def _apply_plant(self, values: dict) -> None:
         """Make ``values`` the simulated plant: checked, compiled, written into
         ``self.model`` in place (:func:`ctrlgym.envs.plant.copy_parameters`)."""
-        self._check_plant(values)
-        plant.copy_parameters(self.model, mujoco.MjModel.from_xml_string(self._plant_xml(values)))
+        plant.copy_parameters(self.model, self._compile_plant(values))
         self.plant = values
         self._use_plant(values)
 

@@ -374,12 +374,11 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             9.81 if self.gravity else 0.0,
         )
 
-    def _check_plant(self, values) -> None:
+    def _check_plant(self, values, model) -> None:
         """The plant's fastest elastic mode and Coulomb slope must be resolved
         by the env's sim_dt (the checks of the nominal plant, docs/theory.md)."""
         v, h = values, self.sim_dt
-        probe = mujoco.MjModel.from_xml_string(self._plant_xml(v))
-        omega = stiffness_frequency(probe, v["K"])
+        omega = stiffness_frequency(model, v["K"])
         rate = float(np.max(v["coulomb_friction"] / (v["B"] * self.coulomb_smoothing)))
         if h * omega >= 2.0 or h * rate >= 2.0:
             raise ValueError(

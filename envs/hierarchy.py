@@ -384,11 +384,12 @@ def stack_terms(model, data, tasks):
     return out
 
 
-def stack_torque(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None):
-    """:func:`prioritized_torque` at the current state of ``data``."""
+def stack_solution(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None):
+    """(:func:`prioritized_torque` at the current state of ``data``, the
+    per-task terms of :func:`stack_terms` it was computed from)."""
     M = dynamics.mass_matrix(model, data)
     terms = stack_terms(model, data, tasks)
-    return prioritized_torque(
+    r = prioritized_torque(
         M,
         data.qfrc_bias.copy(),
         [t[1] for t in terms],
@@ -398,6 +399,12 @@ def stack_torque(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedfor
         sigma_min,
         feedforward,
     )
+    return r, terms
+
+
+def stack_torque(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None):
+    """:func:`prioritized_torque` at the current state of ``data``."""
+    return stack_solution(model, data, tasks, tau_null, sigma_min, feedforward)[0]
 
 
 class StackController:
@@ -447,17 +454,8 @@ class StackController:
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             d.qfrc_applied[:] = 0.0  # diverged: the env detects it after the step
             return
-        M = dynamics.mass_matrix(self.model, d)
-        terms = stack_terms(self.model, d, self.tasks)
-        r = prioritized_torque(
-            M,
-            d.qfrc_bias.copy(),
-            [t[1] for t in terms],
-            [t[2] for t in terms],
-            [t[4] for t in terms],
-            tau_null,
-            self.sigma_min,
-            self.feedforward or None,
+        r, terms = stack_solution(
+            self.model, d, self.tasks, tau_null, self.sigma_min, self.feedforward or None
         )
         tau = r["tau"]
         lim = self.torque_limit

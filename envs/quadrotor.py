@@ -434,10 +434,7 @@ class QuadrotorEnv(MujocoControlEnv):
         return out
 
     def _plant_xml(self, values) -> str:
-        return self._xml(self.sim_dt, values)
-
-    def _check_plant(self, values) -> None:
-        tau, sim_dt = values.get("motor_tau"), self.sim_dt
+        # before MuJoCo's compiler, which refuses such an inertia less clearly
         J = np.sort(values["J"])
         if J[0] + J[1] < J[2]:
             raise ValueError(
@@ -445,6 +442,10 @@ class QuadrotorEnv(MujocoControlEnv):
                 "is no rigid body's (each principal moment must be at most the sum of the "
                 "other two)"
             )
+        return self._xml(self.sim_dt, values)
+
+    def _check_plant(self, values, model) -> None:
+        tau, sim_dt = values.get("motor_tau"), self.sim_dt
         if tau is not None and tau < sim_dt / 2.5:
             raise ValueError(
                 f"{self.env_id}: the plant's motor_tau={tau!r} s is too fast for sim_dt="

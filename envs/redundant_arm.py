@@ -435,7 +435,7 @@ class RedundantArmEnv(MujocoControlEnv):
             return {}
         return {f"controller_{k}": np.array(v) for k, v in self.controller_values.items()}
 
-    def _check_plant(self, values) -> None:
+    def _check_plant(self, values, model) -> None:
         """The task's target must stay inside the plant's reach."""
         reach = float(values["link_lengths"].sum())
         target, m = self._goal_dim()

@@ -416,3 +416,10 @@ def test_the_batch_steps_a_controller_model_through_the_numpy_path():
         obs_s, r_s, *_ = single.step(a[1])
     np.testing.assert_array_equal(obs_v[1], obs_s)
     assert r_v[1] == r_s
+
+
+def test_a_plant_that_is_no_rigid_body_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"inertia J=\[0.082, 0.0845, 0.413.*no rigid body"):
+        gym.make(QUAD_ID, plant={"J": (1.0, 1.0, 3.0)})
+    with pytest.raises(ValueError, match=r"motor_tau=0.0002 s is too fast"):
+        gym.make(QUAD_ID, motor_tau=0.02, plant={"motor_tau": 0.01})

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from ctrlgym.baselines.experiments import hierarchy as H
 from ctrlgym.envs import dynamics, hierarchy, saturation
 from ctrlgym.envs.registration import ARM_ID
 
@@ -24,14 +25,7 @@ STACK_KW = dict(n_links=4, link_lengths=1.0, action_dt=0.001)
 
 
 def _stack(y2, u_max=None, lower=True):
-    bound = {} if u_max is None else {"u_max": u_max}
-    tasks = [{"kind": "position", "body": "link4", "axes": "xy", "target": (2.0, 1.0)}]
-    if lower:
-        tasks += [
-            {"kind": "position", "body": "link2", "axes": "y", "target": (y2,), **bound},
-            {"kind": "posture", "kp": 25.0, "kd": 10.0, **bound},
-        ]
-    return tasks
+    return H.effort_stack(y2, u_max, lower)
 
 
 def _run_stack(y2, seconds, limit=None, u_max=None, lower=True, sim_dt=0.001):
