@@ -17,6 +17,7 @@
     python train.py reproduce quad [--out DIR]
     python train.py reproduce hierarchy [--out DIR]
     python train.py reproduce crazyflie [--out DIR]   (needs rotorpy)
+    python train.py reproduce hexarotor [--out DIR]
     python train.py bench [all|step|rl|vec|ENV] [--steps N]
     python train.py sweep --env ID [--env ID ...] --algo ALGO [--algo ALGO ...]
                           [--seeds 0-4] [--timesteps N] [--set key=value ...]
@@ -74,7 +75,7 @@ from .. import controllers
 from ..envs.registration import ARM_ID, ENV_IDS, env_class
 from .evaluation.evaluate import evaluate
 from .evaluation.tables import format_table
-from .experiments import arm, crazyflie, fjr, hierarchy, quad
+from .experiments import arm, crazyflie, fjr, hexarotor, hierarchy, quad
 from .rl.config import ALGOS, HYPERPARAMS_DIR, parse_overrides, resolve, rounded_budget
 from .rl.rundir import TrainingInterrupted, default_run_dir
 from .tools import bench, bench_rl, bench_vec, soak, starts
@@ -87,7 +88,14 @@ DEFAULT_JOB = {"env": ARM_ID, "algo": "ppo", "seed": 0, "overrides": {}}
 #: the largest seed: SB3 seeds numpy's legacy generator, which takes [0, 2**32 - 1]
 MAX_SEED = 2**32 - 1
 #: the experiments of ``reproduce``: name -> module (``reproduce``, ``format_summary``)
-EXPERIMENTS = {"arm": arm, "fjr": fjr, "quad": quad, "hierarchy": hierarchy, "crazyflie": crazyflie}
+EXPERIMENTS = {
+    "arm": arm,
+    "fjr": fjr,
+    "quad": quad,
+    "hierarchy": hierarchy,
+    "crazyflie": crazyflie,
+    "hexarotor": hexarotor,
+}
 
 
 class UsageError(Exception):

@@ -26,7 +26,11 @@ def __getattr__(name: str):
         from .quadrotor import QuadrotorEnv
 
         return QuadrotorEnv
+    if name == "HexarotorEnv":
+        from .hexarotor import HexarotorEnv
+
+        return HexarotorEnv
     raise AttributeError(f"module 'ctrlgym.envs' has no attribute {name!r}")
 
 
-__all__ = ["RedundantArmEnv", "FlexibleJointArmEnv", "QuadrotorEnv"]
+__all__ = ["RedundantArmEnv", "FlexibleJointArmEnv", "QuadrotorEnv", "HexarotorEnv"]

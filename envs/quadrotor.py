@@ -146,18 +146,36 @@ def rotation(axis, angle) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
+def wrench_matrix(model) -> np.ndarray:
+    """The 6 x n matrix W of [F; M] = W [f_1..f_n]: the body force F [N] and
+    moment M [N m] about the centre of mass, in Lee's body frame (b3 down),
+    per newton of each rotor thrust, from the compiled model
+    (docs/theory.md (95a), (128)). Rotor i's actuator acts at its site s_i (position
+    r_i, rotation R_i in MuJoCo's body frame) with gear (g_F, g_M) in the
+    site's frame, so it pushes u_i = R_i g_F and turns R_i g_M + r_i x u_i;
+    P maps both into Lee's frame. For an untilted rotor u_i = (0, 0, 1) up,
+    i.e. -b3."""
+    n = model.nu
+    W = np.zeros((6, n))
+    R = np.zeros(9)
+    for i in range(n):
+        site = model.actuator_trnid[i, 0]
+        mujoco.mju_quat2Mat(R, model.site_quat[site])
+        Ri = R.reshape(3, 3)
+        r = model.site_pos[site]
+        gear = model.actuator_gear[i]
+        u = Ri @ gear[:3]
+        W[:3, i] = P @ u
+        W[3:, i] = P @ (Ri @ gear[3:] + np.cross(r, u))
+    return W
+
+
 def allocation_matrix(model) -> np.ndarray:
-    """The 4x4 A of [f, M1, M2, M3] = A [f_1..f_4] (docs/theory.md (94)),
-    from the compiled model in Lee's frame: rotor i at r_i = P s_i (s_i its
-    site, MuJoCo's body frame) pushes f_i along -b3, which gives the moment
-    r_i x (-f_i b3) = (-r_i,y f_i, r_i,x f_i, 0), and its reaction torque
-    gear_i[5] f_i about MuJoCo's body z, i.e. -gear_i[5] f_i about b3. For
-    the "+" vehicle of the asset this is (94) exactly (up to signed zeros)."""
-    A = np.zeros((4, 4))
-    for i in range(4):
-        r = P @ model.site_pos[model.site(f"rotor{i + 1}").id]
-        A[:, i] = (1.0, -r[1], r[0], -model.actuator_gear[i, 5])
-    return A
+    """The 4 x n A of [f, M1, M2, M3] = A [f_1..f_n] (docs/theory.md (94)):
+    the rows -F_3 (thrust along -b3), M of :func:`wrench_matrix`. For the
+    "+" vehicle of the asset this is (94) exactly (up to signed zeros)."""
+    W = wrench_matrix(model)
+    return np.vstack([-W[2], W[3:]]) + 0.0
 
 
 def vehicle_parameters(model) -> dict:
@@ -165,11 +183,11 @@ def vehicle_parameters(model) -> dict:
     the centre), c [m] (|reaction torque| per newton) and the allocation
     matrix A (:func:`allocation_matrix`) from the model."""
     body = model.body("quad").id
-    sites = [model.site(f"rotor{i}").id for i in range(1, 5)]
+    rotor1 = model.site("rotor1").id
     return {
         "m": float(model.body_mass[body]),
         "J": P @ np.diag(model.body_inertia[body]) @ P,
-        "d": float(np.linalg.norm(model.site_pos[sites[0]])),
+        "d": float(np.linalg.norm(model.site_pos[rotor1])),
         "c": float(abs(model.actuator_gear[0, 5])),
         "allocation": allocation_matrix(model),
     }
@@ -234,6 +252,21 @@ def _set_crazyflie(root) -> None:
     for act, direction in zip(root.find("actuator"), cf["directions"]):
         act.set("gear", f"0 0 1 0 0 {direction * c!r}")
     body.find("camera[@name='onboard']").set("pos", "-0.08 0 0.035")
+
+
+def set_motor_lag(root, motor_tau) -> None:
+    """Give every rotor actuator of the parsed MJCF the first-order lag (96)
+    with time constant ``motor_tau`` [s] (None: none).
+
+    "filter" (not "filterexact"): under RK4 MuJoCo integrates the plain
+    first-order filter to x^5/120 per step (x = h/tau), while its
+    exact-filter factor compounds with RK4's averaging and makes the time
+    constant too slow (2x at tau = sim_dt)."""
+    if motor_tau is None:
+        return
+    for act in root.find("actuator"):
+        act.set("dyntype", "filter")
+        act.set("dynprm", repr(float(motor_tau)))
 
 
 def _set_vehicle(root, values) -> None:
@@ -463,14 +496,11 @@ class QuadrotorEnv(MujocoControlEnv):
             "d": nom["arm_length"],
             "c": nom["c_tf"],
         }
-        self.hover_thrust = self.params["m"] * G / 4.0
+        self.n_rotors = self.model.nu
+        self.hover_thrust = self._hover_thrust()
         lim = self.config["thrust_limits"]
         if lim is None:
-            lim = {
-                "default": (0.0, THRUST_MAX_HOVER_MULTIPLE * self.hover_thrust),
-                "lee2010": LEE2010_THRUST_LIMITS,
-                "crazyflie": crazyflie_thrust_limits(),
-            }[self.vehicle]
+            lim = self._default_thrust_limits()
         lo, hi = (float(x) for x in lim)
         self.thrust_limits = (lo, hi)
         self.body_id = self.model.body("quad").id
@@ -478,10 +508,10 @@ class QuadrotorEnv(MujocoControlEnv):
         self.obs_slices = obs_layout()
         dim = sum(n for _, n in OBS_LAYOUT)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float64)
-        self.action_space = gym.spaces.Box(lo, hi, (4,), np.float64)
+        self.action_space = gym.spaces.Box(lo, hi, (self.n_rotors,), np.float64)
         self.reference = refs.Setpoint(np.zeros(3))
         self._wind = disturbances.Wind(self.wind, self.gust, self.gust_tau, self.action_dt, P)
-        self._thrust_cmd = np.zeros(4)
+        self._thrust_cmd = np.zeros(self.n_rotors)
         self._obs_sq = (None, ())  # (obs, ||e_x||^2, ||e_v||^2, ||Omega||^2) of the last _observe
         if self.task == "minsnap":  # refuse a floor/box that no waypoint path fits, at construction
             if self.floor_depth < 0.5 or self.box < 1.0:  # the path starts at the origin
@@ -498,6 +528,18 @@ class QuadrotorEnv(MujocoControlEnv):
                     f"box={self.box!r} m: {exc}"
                 ) from None
 
+    def _hover_thrust(self) -> float:
+        """The thrust per rotor [N] that holds the nominal vehicle level: m g / 4."""
+        return self.params["m"] * G / 4.0
+
+    def _default_thrust_limits(self) -> tuple[float, float]:
+        """(f_min, f_max) [N] per rotor when ``thrust_limits`` is None."""
+        return {
+            "default": (0.0, THRUST_MAX_HOVER_MULTIPLE * self.hover_thrust),
+            "lee2010": LEE2010_THRUST_LIMITS,
+            "crazyflie": crazyflie_thrust_limits(),
+        }[self.vehicle]
+
     def _xml(self, sim_dt, values=None) -> str:
         """The MJCF: the asset's vehicle, or one with the plant ``values``
         (mass, J, arm_length, c_tf, motor_tau; :attr:`PLANT`)."""
@@ -510,14 +552,7 @@ class QuadrotorEnv(MujocoControlEnv):
         if values is not None:
             _set_vehicle(root, values)
             motor_tau = values.get("motor_tau", motor_tau)
-        if motor_tau is not None:
-            # "filter" (not "filterexact"): under RK4 MuJoCo integrates the
-            # plain first-order filter to x^5/120 per step (x = h/tau), while
-            # its exact-filter factor compounds with RK4's averaging and
-            # makes the time constant too slow (2x at tau = sim_dt)
-            for act in root.find("actuator"):
-                act.set("dyntype", "filter")
-                act.set("dynprm", repr(float(motor_tau)))
+        set_motor_lag(root, motor_tau)
         return ET.tostring(root, encoding="unicode")
 
     # --- references -----------------------------------------------------------
@@ -678,9 +713,10 @@ class QuadrotorEnv(MujocoControlEnv):
         return terms
 
     def neutral_action(self) -> np.ndarray:
-        """The hover thrust m g / 4 [N] on each rotor (clipped to the limits)."""
+        """The hover thrust (m g / 4 [N] for a quadrotor) on each rotor,
+        clipped to the limits."""
         lo, hi = self.thrust_limits
-        return np.full(4, min(max(self.hover_thrust, lo), hi))
+        return np.full(self.n_rotors, min(max(self.hover_thrust, lo), hi))
 
     def _is_success(self, info) -> bool:
         return not (info["ground_contact"] or info["out_of_box"]) and info["pos_error"] < 0.05

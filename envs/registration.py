@@ -16,12 +16,14 @@ import gymnasium
 ARM_ID = "ctrlgym/RedundantArm-v0"
 FJR_ID = "ctrlgym/FlexibleJointArm-v0"
 QUAD_ID = "ctrlgym/Quadrotor-v0"
+HEXA_ID = "ctrlgym/Hexarotor-v0"
 
 #: env id -> entry point
 ENV_IDS: dict[str, str] = {
     ARM_ID: "ctrlgym.envs.redundant_arm:RedundantArmEnv",
     FJR_ID: "ctrlgym.envs.flexible_joint:FlexibleJointArmEnv",
     QUAD_ID: "ctrlgym.envs.quadrotor:QuadrotorEnv",
+    HEXA_ID: "ctrlgym.envs.hexarotor:HexarotorEnv",
 }
 
 
@@ -30,6 +32,7 @@ VECTOR_ENTRY_POINTS: dict[str, str] = {
     ARM_ID: "ctrlgym.envs.vector.redundant_arm:RedundantArmVectorEnv",
     FJR_ID: "ctrlgym.envs.vector.flexible_joint:FlexibleJointArmVectorEnv",
     QUAD_ID: "ctrlgym.envs.vector.quadrotor:QuadrotorVectorEnv",
+    HEXA_ID: "ctrlgym.envs.vector.hexarotor:HexarotorVectorEnv",
 }
 
 

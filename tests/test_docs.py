@@ -12,11 +12,12 @@ import pytest
 from ctrlgym import controllers
 from ctrlgym.envs import options
 from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+from ctrlgym.envs.hexarotor import HexarotorEnv
 from ctrlgym.envs.quadrotor import QuadrotorEnv
 from ctrlgym.envs.redundant_arm import RedundantArmEnv
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-ENV_CLASSES = [RedundantArmEnv, FlexibleJointArmEnv, QuadrotorEnv]
+ENV_CLASSES = [RedundantArmEnv, FlexibleJointArmEnv, QuadrotorEnv, HexarotorEnv]
 
 
 def _table(header: str, occurrence: int = 0):

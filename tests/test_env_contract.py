@@ -43,7 +43,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ctrlgym
 from ctrlgym.envs import options, registration
-from ctrlgym.envs.registration import ARM_ID, FJR_ID, QUAD_ID, env_class
+from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID, env_class
 
 ENV_IDS = list(ctrlgym.ENV_IDS)
 #: short episodes: 10 actions at the default action_dt = 0.01 s
@@ -103,12 +103,16 @@ def _hover(env):
 
 
 #: an action that keeps a short episode healthy (no termination)
-BENIGN: dict[str, Callable] = {ARM_ID: _zeros, FJR_ID: _zeros, QUAD_ID: _hover}
+BENIGN: dict[str, Callable] = {ARM_ID: _zeros, FJR_ID: _zeros, QUAD_ID: _hover, HEXA_ID: _hover}
 #: the ``info`` key reporting the (clipped) action that acted
-ACTION_INFO = {ARM_ID: "tau_null", FJR_ID: "tau_m", QUAD_ID: "thrust_cmd"}
+ACTION_INFO = {ARM_ID: "tau_null", FJR_ID: "tau_m", QUAD_ID: "thrust_cmd", HEXA_ID: "thrust_cmd"}
 #: variants whose reset does not depend on the seed: Lee's helix starts at
 #: rest at the origin, the circle on its reference, whatever the seed
-SEED_INDEPENDENT_START = {(QUAD_ID, "lee2010-helix"), (QUAD_ID, "circle")}
+SEED_INDEPENDENT_START = {
+    (QUAD_ID, "lee2010-helix"),
+    (QUAD_ID, "circle"),
+    (HEXA_ID, "circle-sway"),
+}
 
 
 def _table(table: dict, env_id: str):
@@ -186,7 +190,7 @@ DIVERGE: dict[str, list[Provocation]] = {
         Provocation(
             "huge-thrust",
             lambda kw: {"thrust_limits": (0.0, 1e12)},
-            lambda env: np.full(4, 1e12),
+            lambda env: np.full(env.n_rotors, 1e12),
             (0, 0),
         ),
         # faster than max_qvel = 1e3 m/s: 1e5 N per rotor reaches 922 m/s in
@@ -196,12 +200,17 @@ DIVERGE: dict[str, list[Provocation]] = {
         Provocation(
             "speed-limit",
             lambda kw: {"thrust_limits": (0.0, 1e5), "box": 1e6, "floor_depth": 1e5},
-            # 1e5 N on Lee's 4.34 kg, as much per kg on another vehicle
-            lambda env: np.full(4, 1e5 * env.params["m"] / 4.34),
+            # 1e5 N per rotor of Lee's 4.34 kg quadrotor, as much per kg upward
+            # on another vehicle (six rotors tilted by `tilt`: 4e5 N in all)
+            lambda env: np.full(
+                env.n_rotors,
+                1e5 * env.params["m"] / 4.34 * 4 / env.n_rotors / math.cos(getattr(env, "tilt", 0)),
+            ),
             (1, 4),
         ),
     ],
 }
+DIVERGE[HEXA_ID] = DIVERGE[QUAD_ID]  # the same provocations, per rotor
 DIVERGE_CASES = [
     pytest.param(env_id, variant, p, id=f"{_name(env_id)}[{variant}]-{p.name}")
     for env_id in ENV_IDS
@@ -236,6 +245,12 @@ CHECKER_EXTRA = {
         {"thrust_limits": (2.0, 30.0)},
         {"sim_dt": 0.0005, "action_dt": 0.02, "episode_seconds": 0.2},
         {"task": "recovery", "recovery_angle": math.pi, "motor_tau": 0.02, "gust": 0.5},
+    ],
+    HEXA_ID: [
+        *({"task": t} for t in ("setpoint", "helix", "figure8")),
+        {"attitude": "tilted", "attitude_roll": -0.5, "attitude_pitch": 0.3, "tilt": 0.3},
+        {"attitude": "sway", "task": "setpoint", "motor_tau": 0.03, "gust": 1.0},
+        {"thrust_limits": (2.0, 30.0), "sim_dt": 0.0005, "action_dt": 0.02},
     ],
 }
 CHECKER_CASES = [

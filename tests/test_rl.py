@@ -33,7 +33,7 @@ from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
 from ctrlgym.baselines.rl.agent import ActionMap, LearnerAction, load_agent
 
-ARM, FJR, QUAD = ENV_IDS
+ARM, FJR, QUAD = list(ENV_IDS)[:3]  # the arm, the FJR, the quadrotor
 REPO = Path(__file__).resolve().parents[1]
 
 #: tiny, fast settings per algo; short training episodes so monitors fill

@@ -26,7 +26,7 @@ from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
 from ctrlgym.baselines.rl.agent import LearnerAction, load_agent, train_env_spec
 
-ARM, FJR, QUAD = ENV_IDS
+ARM, FJR, QUAD = list(ENV_IDS)[:3]  # the arm, the FJR, the quadrotor
 
 # the same settings as test_rl.py's _complete_run("ppo"): trained_run shares that run
 TINY_PPO = {

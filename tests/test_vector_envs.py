@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from ctrlgym.envs import registration
-from ctrlgym.envs.registration import ARM_ID, FJR_ID, QUAD_ID, env_class
+from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID, env_class
 
 N = 3
 #: info keys whose batch value is a stacked product (the arm's, relative)
@@ -461,6 +461,7 @@ NOISE = {
     ARM_ID: {"q": 0.01, "null_dot": 0.05},
     FJR_ID: {"q": (0.001, 0.002), "tau_j": 0.5},
     QUAD_ID: {"pos_error": 0.01, "omega": 0.02},
+    HEXA_ID: {"pos_error": 0.01, "R": 0.005, "omega_des": 0.01},
 }
 
 

@@ -41,7 +41,7 @@ class QuadrotorVectorEnv(BatchedEnv):
         env, N = self._env, self.num_envs
         self._xfrc_body = env.body_id
         self._geom = env.hull_id
-        self._thrust_cmd = np.zeros((N, 4))
+        self._thrust_cmd = np.zeros((N, env.n_rotors))
         self._gust = np.zeros((N, 3))
         self._xfrc = np.zeros((N, 6))
         self._refs = [None] * N

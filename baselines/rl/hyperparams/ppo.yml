@@ -39,6 +39,10 @@ ctrlgym/Quadrotor-v0:
   <<: *default
   n_timesteps: 1000000
 
+ctrlgym/Hexarotor-v0:
+  <<: *default
+  n_timesteps: 1000000
+
 Pendulum-v1:
   <<: *default
   n_timesteps: 100000

@@ -27,3 +27,7 @@ ctrlgym/FlexibleJointArm-v0:
 ctrlgym/Quadrotor-v0:
   <<: *default
   n_timesteps: 200000
+
+ctrlgym/Hexarotor-v0:
+  <<: *default
+  n_timesteps: 200000

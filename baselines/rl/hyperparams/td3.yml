@@ -29,3 +29,7 @@ ctrlgym/FlexibleJointArm-v0:
 ctrlgym/Quadrotor-v0:
   <<: *default
   n_timesteps: 200000
+
+ctrlgym/Hexarotor-v0:
+  <<: *default
+  n_timesteps: 200000

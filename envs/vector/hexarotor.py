@@ -1,0 +1,53 @@
+"""``ctrlgym/Hexarotor-v0`` as a native vector env (:mod:`.base`).
+
+The quadrotor's batch (:mod:`.quadrotor`) with six rotors, plus the
+attitude reference: R_des, Omega_des, Omega_des_dot are evaluated per world
+by the single env's own function on that world's time and yaw, and the
+attitude term of the reward and ``info["att_error"]`` use the single env's
+expressions, so every entry is bit-identical to the single env's
+(tests/test_vector_envs.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import attitude_reference as att
+from ..hexarotor import ATT_SUCCESS, HexarotorEnv
+from .quadrotor import QuadrotorVectorEnv
+
+
+class HexarotorVectorEnv(QuadrotorVectorEnv):
+    """N hexarotors of one model; keywords as the single env, plus
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+
+    SINGLE = HexarotorEnv
+
+    def _observe_batch(self):
+        obs, info = super()._observe_batch()
+        env, s = self._env, self._env.obs_slices
+        yaw = obs[:, s["yaw_des"]]
+        rows = [
+            att.attitude_des_flat(env._att_ref, t, y)
+            for t, y in zip(info["time"].tolist(), yaw.tolist())
+        ]
+        obs = np.concatenate([obs, np.array(rows)], 1)
+        self._att_psi = psi = att.attitude_error_psi(obs[:, s["R"]], obs[:, s["R_des"]])
+        info["att_error"] = np.arccos(np.minimum(np.maximum(1.0 - psi, -1.0), 1.0))
+        return obs, info
+
+    def _reward_terms_batch(self, obs, info, thrust) -> dict:
+        env = self._env
+        terms = super()._reward_terms_batch(obs, info, thrust)
+        att_term = -env.weights["w_att"] * self._att_psi
+        crashed = info["ground_contact"] | info["out_of_box"]
+        if env.crash_cost_to_go and crashed.any():
+            left = self._max_steps - (self._steps + 1)
+            terms["crash"] = np.where(
+                crashed, terms["crash"] + left * (att_term - terms["att"]), terms["crash"]
+            )
+        terms["att"] = att_term
+        return terms
+
+    def _is_success_batch(self, info) -> np.ndarray:
+        return super()._is_success_batch(info) & (info["att_error"] < ATT_SUCCESS)
