@@ -152,6 +152,43 @@ def test_attitude_reference_rates_are_the_derivatives_of_R_des(ref):
         np.testing.assert_allclose(W_dot, (Wp - Wm) / (2 * h), atol=1e-8)
 
 
+def test_euler_zyx_rates_with_all_three_angles_moving():
+    """(129) with roll, pitch and yaw all moving (the references above move
+    at most two at a time): central differences of R and Omega."""
+
+    def angles(t):
+        a = (0.3 + 0.8 * t - 0.5 * t * t, -0.2 + 0.6 * t + 0.4 * t * t, 1.0 - 0.7 * t + 0.3 * t * t)
+        da = (0.8 - t, 0.6 + 0.8 * t, -0.7 + 0.6 * t)
+        dda = (-1.0, 0.8, 0.6)
+        return a, da, dda
+
+    h = 1e-5
+    for t in (0.0, 0.4, 1.3):
+        R, W, W_dot = att.euler_zyx(*angles(t))
+        Rp, Wp, _ = att.euler_zyx(*angles(t + h))
+        Rm, Wm, _ = att.euler_zyx(*angles(t - h))
+        np.testing.assert_allclose(W, vee(R.T @ (Rp - Rm) / (2 * h)), atol=1e-8)
+        np.testing.assert_allclose(W_dot, (Wp - Wm) / (2 * h), atol=1e-8)
+
+
+def test_on_the_reference_the_moment_is_eulers_equation():
+    """At R = R_des, Omega = Omega_des (e_R = e_Omega = 0), (131) is the
+    rigid body's inverse dynamics M = J Omega_des_dot + Omega x J Omega."""
+    env = gym.make(HEXA_ID)
+    policy = controllers.make("fully-actuated-se3", env)
+    s = env.unwrapped.obs_slices
+    R, W, W_dot = att.euler_zyx((0.4, -0.3, 1.2), (1.5, -2.0, 3.0), (4.0, 1.0, -2.0))
+    obs = np.zeros(env.observation_space.shape)
+    obs[s["R"]] = obs[s["R_des"]] = R.ravel()
+    obs[s["omega"]] = obs[s["omega_des"]] = W
+    obs[s["omega_dot_des"]] = W_dot
+    _, M, eR, eW = policy.commands(obs)
+    J = policy.J
+    np.testing.assert_allclose(eR, 0.0, atol=1e-15)
+    np.testing.assert_allclose(eW, 0.0, atol=1e-15)
+    np.testing.assert_allclose(M[0], J @ W_dot + np.cross(W, J @ W), rtol=1e-12, atol=1e-14)
+
+
 def test_euler_zyx_is_yaw_then_pitch_then_roll_in_lees_frame():
     R = att.euler_zyx((0.0, 0.0, 0.7), (0, 0, 0), (0, 0, 0))[0]
     np.testing.assert_allclose(R[:, 0], (math.cos(0.7), math.sin(0.7), 0.0), atol=1e-15)  # b1c
