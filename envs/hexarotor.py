@@ -194,6 +194,13 @@ HEXA_OPTIONS = O.merge(
             "amplitude of the 'sway' roll and yaw offset",
         ),
         O.Option("sway_period", 4.0, "s", O.positive(), "period of the 'sway' roll"),
+        O.Option(
+            "w_att",
+            1.0,
+            "-",
+            O.nonneg(O.MAX_WEIGHT),
+            "weight of -Psi(R, R_des) = -(1 - cos(attitude error))",
+        ),
     ),
 )
 
