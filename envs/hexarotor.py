@@ -34,8 +34,8 @@ frame (e3 down, b3 down), the tasks, the termination, the keyword options
   Omega_des [rad/s] and ``omega_dot_des`` [rad/s^2] (body rates of R_des,
   R_des^T R_des_dot = hat(Omega_des));
 - the reward's attitude term is -w_att Psi(R, R_des), Psi = 1/2 tr(I -
-  R_des^T R) = 1 - cos(attitude error angle) (the quadrotor's 1 - b3 . e3
-  is Psi against a level R_des without yaw); the hover thrust of the
+  R_des^T R) = 1 - cos(attitude error angle), yaw included (the
+  quadrotor's is the tilt term 1 - b3 . e3); the hover thrust of the
   thrust term is the level hover share m g / (6 cos tilt);
 - ``info["att_error"]``: the angle of R_des^T R [rad]; success also needs
   it below 5 deg at the end.
