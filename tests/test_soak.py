@@ -70,8 +70,14 @@ def test_every_step_is_accounted_for_and_nothing_is_non_finite(report, env_id):
     names = controllers.names(env_id)
     assert set(e["policy_steps"]) == set(names)
     assert min(e["policy_steps"].values()) >= 0.5 * soak.POLICY_SHARE * STEPS / len(names)
+    # the refusals that are expected: the arm's single-task policies on a
+    # task stack, the hexarotor's fully-actuated-se3 with untilted rotors
+    allowed = {
+        "stack:": "single built-in task",
+        "untilted:fully-actuated-se3": "not fully actuated",
+    }
     for key, msg in e["skipped_policies"].items():
-        assert key.startswith("stack:") and "single built-in task" in msg
+        assert any(key.startswith(k) and m in msg for k, m in allowed.items()), (key, msg)
     assert e["rss_growth_mb"] < soak.RSS_GROWTH_LIMIT_MB and e["fds_end"] == e["fds_warm"]
     assert e["steps_per_s"] > 100
 
