@@ -47,9 +47,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.quadrotor import G, vehicle_parameters, wrench_matrix
-from .base import ModelBasedPolicy, choice, flag, gain, positive, validate_gains
+from ..envs.quadrotor import G, vehicle_parameters, wrench_matrix, wrench_rank
+from .base import ModelBasedPolicy, choice, flag, gain
 from .flatness import E3, hat, vee
+from .geometric import LeeGains
 
 ALLOCATION = ("priority", "clip")
 
@@ -75,13 +76,9 @@ def box_scale(base: np.ndarray, step: np.ndarray, lo, hi) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class FullyActuatedSE3Gains:
+class FullyActuatedSE3Gains(LeeGains):
     """Lee 2010's gains (its vehicle's mass and inertia are the hexarotor's)."""
 
-    k_x: float = gain(16.0 * 4.34, "N/m", "position gain (Lee: 16 m)", positive)
-    k_v: float = gain(5.6 * 4.34, "N s/m", "velocity gain (Lee: 5.6 m)", positive)
-    k_R: float = gain(8.81, "N m/rad", "attitude gain", positive)
-    k_Omega: float = gain(2.54, "N m s/rad", "angular-rate gain", positive)
     allocation: str = gain(
         "priority",
         "-",
@@ -96,9 +93,6 @@ class FullyActuatedSE3Gains:
         "a_des + j_des h/2 (h = action_dt; (130a) of docs/theory.md)",
         flag,
     )
-
-    def __post_init__(self):
-        validate_gains(self)
 
 
 class FullyActuatedSE3(ModelBasedPolicy):
@@ -121,12 +115,12 @@ class FullyActuatedSE3(ModelBasedPolicy):
         p = vehicle_parameters(self.model)
         self.m, self.J, self.g = p["m"], p["J"], G
         W = wrench_matrix(self.model)
-        sv = np.linalg.svd(W, compute_uv=False)
-        if W.shape != (6, 6) or sv[-1] <= 1e-9 * sv[0]:
+        rank = wrench_rank(W)
+        if W.shape != (6, 6) or rank < 6:
             tilt = getattr(env.unwrapped, "tilt", None)
             raise ValueError(
                 f"{self.name}: the vehicle is not fully actuated (wrench matrix {W.shape[0]} x "
-                f"{W.shape[1]} of rank {int(np.sum(sv > 1e-9 * sv[0]))}"
+                f"{W.shape[1]} of rank {rank}"
                 + (f", tilt={tilt!r} rad" if tilt is not None else "")
                 + "): it cannot make a lateral body force; use se3, or tilt > 0"
             )

@@ -331,13 +331,23 @@ def vehicle_gains(gains, vehicle: str):
 
 
 @dataclass(frozen=True)
-class SE3Gains:
-    """Lee 2010's gains for m = 4.34 kg: k_x = 16 m, k_v = 5.6 m."""
+class LeeGains:
+    """Lee 2010's four gains for m = 4.34 kg (k_x = 16 m, k_v = 5.6 m), the
+    first fields of ``se3``'s and ``fully-actuated-se3``'s gains."""
 
     k_x: float = gain(16.0 * 4.34, "N/m", "position gain (Lee: 16 m)", positive)
     k_v: float = gain(5.6 * 4.34, "N s/m", "velocity gain (Lee: 5.6 m)", positive)
     k_R: float = gain(8.81, "N m/rad", "attitude gain", positive)
     k_Omega: float = gain(2.54, "N m s/rad", "angular-rate gain", positive)
+
+    def __post_init__(self):
+        validate_gains(self)
+
+
+@dataclass(frozen=True)
+class SE3Gains(LeeGains):
+    """Lee 2010's gains for m = 4.34 kg: k_x = 16 m, k_v = 5.6 m."""
+
     feedforward: str = gain(
         "commanded",
         "-",
@@ -356,9 +366,6 @@ class SE3Gains:
     )
     tilt_max: float = gain(np.pi / 4, "rad", _TILT_DOC, _tilt)
     lift_min: float = gain(0.25, "-", _LIFT_DOC, _fraction)
-
-    def __post_init__(self):
-        validate_gains(self)
 
 
 @dataclass(frozen=True)

@@ -132,12 +132,13 @@ def attitude_des_flat(ref, t: float, yaw) -> list[float]:
     return euler_zyx_flat(*ref.angles(t, yaw))
 
 
-def attitude_error_psi(R, R_des) -> float:
+def attitude_error_psi(R, R_des):
     """Psi = 1/2 tr(I - R_des^T R) = 1 - cos(angle of R_des^T R), in [0, 2],
-    for flat 9-entry rotations (row by row; lists, tuples or arrays, or (k,
-    9) arrays for a batch), summed entry by entry in a fixed order, so that a
-    batch row and a single call give the same bits."""
-    s = R_des[..., 0] * R[..., 0] if hasattr(R, "shape") else R_des[0] * R[0]
+    for rotations given by their 9 entries (row by row): floats, or for a
+    batch arrays of the entry over the worlds (a (9, k) array, i.e. the
+    transposed (k, 9) rows). The entries are summed one by one in a fixed
+    order, so that a batch and a single call give the same bits."""
+    s = R_des[0] * R[0]
     for k in range(1, 9):
-        s = s + (R_des[..., k] * R[..., k] if hasattr(R, "shape") else R_des[k] * R[k])
+        s = s + R_des[k] * R[k]
     return 0.5 * (3.0 - s)

@@ -53,14 +53,14 @@ import numpy as np
 from . import attitude_reference as att
 from . import options, registration
 from .base import Metric
-from .mjcf import fmt, load_asset
+from .mjcf import fmt
 from .quadrotor import (
     OBS_LAYOUT,
     QUAD_OPTIONS,
     G,
     QuadrotorEnv,
-    set_motor_lag,
     wrench_matrix,
+    wrench_rank,
 )
 
 N_ROTORS = 6
@@ -241,15 +241,9 @@ class HexarotorEnv(QuadrotorEnv):
         }[self.attitude]
         return super()._configure({**cfg, "vehicle": "default"})
 
-    def _xml(self, sim_dt, values=None) -> str:
-        root = load_asset("quadrotor.xml", sim_dt)
+    def _set_airframe(self, root, values) -> None:
         root.set("model", "hexarotor")
-        world = root.find("worldbody")
-        world.find("geom[@name='floor']").set("pos", f"0 0 {-self.floor_depth!r}")
         build_hexarotor(root, self.tilt, values)
-        motor_tau = self.motor_tau if values is None else values.get("motor_tau", self.motor_tau)
-        set_motor_lag(root, motor_tau)
-        return ET.tostring(root, encoding="unicode")
 
     def _hover_thrust(self) -> float:
         """m g / (6 cos tilt) [N]: the equal thrusts that hold it level."""
@@ -261,8 +255,7 @@ class HexarotorEnv(QuadrotorEnv):
     def _setup(self) -> None:
         super()._setup()
         self.wrench = wrench_matrix(self.model)
-        sv = np.linalg.svd(self.wrench, compute_uv=False)
-        self.allocation_rank = int(np.sum(sv > 1e-9 * sv[0]))
+        self.allocation_rank = wrench_rank(self.wrench)
         self.fully_actuated = self.allocation_rank == 6
         if not self.fully_actuated:
             warnings.warn(
@@ -289,9 +282,9 @@ class HexarotorEnv(QuadrotorEnv):
 
     def _observe(self):
         obs, info = super()._observe()
-        t = info["time"]
-        ref = att.attitude_des_flat(self._att_ref, t, self.reference.yaw(t))
-        R = obs[self.obs_slices["R"]].tolist()
+        s = self.obs_slices
+        ref = att.attitude_des_flat(self._att_ref, info["time"], obs[s["yaw_des"]].tolist())
+        R = obs[s["R"]].tolist()
         obs = np.concatenate([obs, ref])
         self._att_psi = psi = att.attitude_error_psi(R, ref[:9])
         info["att_error"] = math.acos(max(-1.0, min(1.0, 1.0 - psi)))

@@ -170,6 +170,12 @@ def wrench_matrix(model) -> np.ndarray:
     return W
 
 
+def wrench_rank(W) -> int:
+    """The rank of a wrench matrix: its singular values above 1e-9 of the largest."""
+    sv = np.linalg.svd(W, compute_uv=False)
+    return int(np.sum(sv > 1e-9 * sv[0]))
+
+
 def allocation_matrix(model) -> np.ndarray:
     """The 4 x n A of [f, M1, M2, M3] = A [f_1..f_n] (docs/theory.md (94)):
     the rows -F_3 (thrust along -b3), M of :func:`wrench_matrix`. For the
@@ -546,14 +552,18 @@ class QuadrotorEnv(MujocoControlEnv):
         root = load_asset("quadrotor.xml", sim_dt)
         world = root.find("worldbody")
         world.find("geom[@name='floor']").set("pos", f"0 0 {-self.floor_depth!r}")
-        if self.vehicle == "crazyflie":
-            _set_crazyflie(root)
-        motor_tau = self.motor_tau
-        if values is not None:
-            _set_vehicle(root, values)
-            motor_tau = values.get("motor_tau", motor_tau)
+        self._set_airframe(root, values)
+        motor_tau = self.motor_tau if values is None else values.get("motor_tau", self.motor_tau)
         set_motor_lag(root, motor_tau)
         return ET.tostring(root, encoding="unicode")
+
+    def _set_airframe(self, root, values) -> None:
+        """Make the parsed asset's vehicle this env's: the preset, then the
+        plant ``values`` (None: the nominal vehicle)."""
+        if self.vehicle == "crazyflie":
+            _set_crazyflie(root)
+        if values is not None:
+            _set_vehicle(root, values)
 
     # --- references -----------------------------------------------------------
 

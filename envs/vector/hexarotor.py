@@ -32,7 +32,7 @@ class HexarotorVectorEnv(QuadrotorVectorEnv):
             for t, y in zip(info["time"].tolist(), yaw.tolist())
         ]
         obs = np.concatenate([obs, np.array(rows)], 1)
-        self._att_psi = psi = att.attitude_error_psi(obs[:, s["R"]], obs[:, s["R_des"]])
+        self._att_psi = psi = att.attitude_error_psi(obs[:, s["R"]].T, obs[:, s["R_des"]].T)
         info["att_error"] = np.arccos(np.minimum(np.maximum(1.0 - psi, -1.0), 1.0))
         return obs, info
 
