@@ -25,6 +25,8 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from ..envs.options import is_real
+
 
 class Policy:
     """Base class: subclasses set ``name`` and ``Gains`` and implement
@@ -154,8 +156,8 @@ def gain(default, unit: str, doc: str = "", check=None):
 
 
 def _finite_number(v) -> bool:
-    """A finite int or float, not a bool."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+    """A finite real number, Python or numpy (``np.float32(9.0)``), not a bool."""
+    return is_real(v)
 
 
 def positive(v):
@@ -169,8 +171,8 @@ def nonneg(v):
 
 
 def flag(v):
-    """Check: True or False."""
-    return isinstance(v, bool), "True or False"
+    """Check: True or False (numpy's too)."""
+    return isinstance(v, (bool, np.bool_)), "True or False"
 
 
 def choice(*options: str):
@@ -183,7 +185,8 @@ def choice(*options: str):
 
 
 def validate_gains(g) -> None:
-    """Check every gain against its declared check (default: :func:`nonneg`)."""
+    """Check every gain against its declared check (default: :func:`nonneg`);
+    a numpy scalar that passes is stored as its Python value."""
     for f in dataclasses.fields(g):
         v = getattr(g, f.name)
         ok, msg = (f.metadata.get("check") or nonneg)(v)
@@ -191,3 +194,5 @@ def validate_gains(g) -> None:
             raise ValueError(
                 f"{type(g).__name__}.{f.name} must be {msg} [{f.metadata['unit']}], got {v!r}"
             )
+        if isinstance(v, np.generic):
+            object.__setattr__(g, f.name, v.item())

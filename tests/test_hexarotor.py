@@ -414,3 +414,20 @@ def test_a_mass_error_leaves_the_static_offset_of_theory_127():
     e, _, _ = _fly(env, policy, seed=0)
     expected = 0.15 * 4.34 * 9.81 / policy.gains.k_x
     np.testing.assert_allclose(e[-1], (0.0, 0.0, expected), rtol=1e-6, atol=1e-9)
+
+
+def test_numpy_scalars_are_numbers_for_the_env_and_the_policy():
+    """What sweep tools hand out: numpy scalars as keywords and as gains
+    (stored as Python numbers), numpy booleans as flags."""
+    env = gym.make(HEXA_ID, tilt=np.float32(0.4), sway_period=np.int64(3), attitude="sway")
+    assert env.unwrapped.tilt == pytest.approx(0.4) and env.unwrapped.allocation_rank == 6
+    policy = controllers.make(
+        "fully-actuated-se3", env, k_x=np.float32(60.0), k_R=np.int64(9), hold_compensation=np.True_
+    )
+    g = policy.gains
+    assert (g.k_x, g.k_R, g.hold_compensation) == (60.0, 9, True)
+    assert type(g.k_x) is float and type(g.k_R) is int and type(g.hold_compensation) is bool
+    with pytest.raises(ValueError, match="k_x must be a finite number > 0"):
+        controllers.make("fully-actuated-se3", env, k_x=np.float64("nan"))
+    with pytest.raises(ValueError, match="k_x must be a finite number > 0"):
+        controllers.make("fully-actuated-se3", env, k_x=np.True_)
