@@ -108,7 +108,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.quadrotor import G, vehicle_parameters, wrench_matrix
+from ..envs.quadrotor import G, allocation_inverse_matrix, vehicle_parameters
 from .base import ModelBasedPolicy, choice, gain, positive, validate_gains
 from .flatness import E3, allocation_inverse, hat, thrust_allocation, vee
 
@@ -415,15 +415,11 @@ class SE3(ModelBasedPolicy):
             # the "+" layout of (94): its exact inverse in closed form
             self.alloc = thrust_allocation(self.d, self.c)
             self.alloc_inv = allocation_inverse(self.d, self.c)
-        elif A.shape == (4, 4):
-            self.alloc, self.alloc_inv = A, np.linalg.inv(A)
         else:
-            # more rotors than four (ctrlgym/Hexarotor-v0): the thrusts of
-            # [f, M] with no lateral body force, the columns (-F3, M) of the
-            # pseudo-inverse of the 6 x n wrench matrix (docs/theory.md
-            # (128)); with untilted rotors (rank 4) the least-norm thrusts
-            W_pinv = np.linalg.pinv(wrench_matrix(self.model))
-            self.alloc, self.alloc_inv = A, np.column_stack([-W_pinv[:, 2], W_pinv[:, 3:]])
+            # the "X" of the Crazyflie: A^-1; more rotors than four
+            # (ctrlgym/Hexarotor-v0): the thrusts of [f, M] with no lateral
+            # body force (allocation_inverse_matrix)
+            self.alloc, self.alloc_inv = A, allocation_inverse_matrix(self.model)
         if not np.allclose(self.alloc_inv[:, 0], self.alloc_inv[0, 0], rtol=1e-12, atol=0):
             raise ValueError(
                 f"{self.name}: the vehicle's rotors do not share the collective thrust equally "

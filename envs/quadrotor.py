@@ -184,6 +184,19 @@ def allocation_matrix(model) -> np.ndarray:
     return np.vstack([-W[2], W[3:]]) + 0.0
 
 
+def allocation_inverse_matrix(model) -> np.ndarray:
+    """The n x 4 B with A B = I for the A of :func:`allocation_matrix`: the
+    rotor thrusts [N] of a collective thrust f [N] and body moments M [N m],
+    u = B [f; M]. Four rotors: A^-1 (theory (95)). More rotors
+    (ctrlgym/Hexarotor-v0): the columns (-F3, M) of the pseudo-inverse of the
+    6 x n wrench matrix (theory (128)), i.e. with no lateral body force; with
+    untilted rotors (rank 4) the least-norm thrusts."""
+    if model.nu == 4:
+        return np.linalg.inv(allocation_matrix(model))
+    W_pinv = np.linalg.pinv(wrench_matrix(model))
+    return np.column_stack([-W_pinv[:, 2], W_pinv[:, 3:]])
+
+
 def vehicle_parameters(model) -> dict:
     """m [kg], J [kg m^2] (Lee's body frame), d [m] (rotor 1's distance from
     the centre), c [m] (|reaction torque| per newton) and the allocation

@@ -10,7 +10,8 @@ controller of its env and ``zero`` on the same seeded episodes, as
 checked). Runs are grouped into *tasks* (env id and the keywords of the
 env they are evaluated on: ``eval_env_kwargs``, none by default, i.e. the
 env's defaults, as ``train.py``'s own evaluation; the keywords they trained
-on are recorded per run) and *agents* (algorithm, plus ``-residual-NAME`` for residual
+on are recorded per run) and *agents* (algorithm, plus ``-rates``/``-wrench``
+for a multirotor action interface and ``-residual-NAME`` for residual
 agents, plus the budget when one task has runs of the same algorithm with
 different budgets); each training seed is one run of its agent.
 
@@ -117,7 +118,7 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
             # evaluated as train.py's own evaluation is: on eval_env_kwargs
             # (none: the env's defaults, whatever the agent trained on)
             env_kwargs = dict(cfg.get("eval_env_kwargs") or {})
-            agent = rec["algo"] + (f"-residual-{rec['residual']}" if rec.get("residual") else "")
+            agent = agent_name(rec)
             runs.append(
                 {
                     "dir": str(d),
@@ -141,6 +142,15 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
             f"{', '.join(map(str, sweep_dirs))}"
         )
     return runs, notes
+
+
+def agent_name(record: dict) -> str:
+    """The agent of a run record: the algorithm, ``-rates``/``-wrench`` for a
+    multirotor action interface, ``-residual-NAME`` for a residual agent
+    (``ppo``, ``ppo-rates``, ``ppo-residual-se3``)."""
+    interface = record["hyperparams"].get("action_interface", "direct")
+    name = record["algo"] + ("" if interface == "direct" else f"-{interface}")
+    return name + (f"-residual-{record['residual']}" if record.get("residual") else "")
 
 
 def _label_budgets(runs) -> None:

@@ -10,6 +10,10 @@ action the agent's is added to:
     plain:     u = c + h ⊙ a                          c = (high + low)/2, h = (high - low)/2
     residual:  u = clip(u_ctrl(obs) + s h ⊙ a, low, high)    s = residual_scale
 
+or, for the multirotors, through a learner-side interface (``interface``:
+``"wrench"`` collective thrust and body moments, ``"rates"`` collective
+thrust and body rates; :mod:`.interfaces`) that ends in the same thrusts.
+
 ``LearnerAction`` applies it inside a training env; ``AgentPolicy`` applies
 the same map around a trained model at evaluation time, so an agent and an
 analytic controller are evaluated on the very same, unwrapped env;
@@ -43,6 +47,7 @@ from gymnasium.envs.registration import EnvSpec
 
 from ... import controllers
 from . import config as C
+from .interfaces import MultirotorInterface, check_interface
 from .rundir import ENV_SPEC, model_files, read_record
 
 
@@ -56,10 +61,13 @@ class ActionMap:
         residual_scale: float = 0.2,
         residual_gains: dict | None = None,
         bounds=None,
+        interface: str = "direct",
     ):
         """``bounds=(low, high)``: the map of a trained agent, as recorded at
         training time (its env may have had other action bounds than ``env``);
-        default: ``env``'s action Box."""
+        default: ``env``'s action Box. ``interface``: ``"direct"`` (the
+        affine map above), ``"wrench"`` or ``"rates"`` (multirotors, plain
+        mode only; :mod:`.interfaces`)."""
         space = env.unwrapped.action_space
         if (
             not isinstance(space, gym.spaces.Box)
@@ -75,6 +83,15 @@ class ActionMap:
         self.residual = residual
         self.residual_scale = float(residual_scale)
         self.controller = None
+        self.interface = check_interface(interface)
+        self.multirotor = None
+        if interface != "direct":
+            if residual is not None:
+                raise ValueError(
+                    f"action_interface={interface!r} is for plain agents; a residual agent "
+                    f"(on {residual!r}) corrects the controller's thrusts directly"
+                )
+            self.multirotor = MultirotorInterface(env, interface, self.low, self.high)
         if residual is not None:
             self.controller = controllers.make(residual, env, **dict(residual_gains or {}))
 
@@ -82,12 +99,21 @@ class ActionMap:
         """(env action, new controller state) for observation(s) ``obs`` and
         learner action(s) ``a`` in [-1, 1] (clipped there first)."""
         a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
+        if self.multirotor is not None:
+            return self.multirotor.thrusts(obs, a), None
         if self.controller is None:
             return self.center + self.half * a, None
         u, ctrl_state = self.controller.predict(
             obs, state=ctrl_state, episode_start=episode_start, deterministic=True
         )
         return np.clip(u + self.residual_scale * self.half * a, self.low, self.high), ctrl_state
+
+    def learner_action(self, u) -> np.ndarray:
+        """The plain learner action (unclipped) whose env action is ``u`` (at
+        rest for ``rates``): the inverse of the map, for ``initial_action``."""
+        if self.multirotor is not None:
+            return self.multirotor.learner_action(u)
+        return (np.asarray(u, dtype=float) - self.center) / self.half
 
 
 class LearnerAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -104,15 +130,17 @@ class LearnerAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
         residual: str | None = None,
         residual_scale: float = 0.2,
         residual_gains: dict | None = None,
+        interface: str = "direct",
     ):
         gym.utils.RecordConstructorArgs.__init__(
             self,
             residual=residual,
             residual_scale=float(residual_scale),
             residual_gains=dict(residual_gains or {}),
+            interface=interface,
         )
         gym.Wrapper.__init__(self, env)
-        self.map = ActionMap(env, residual, residual_scale, residual_gains)
+        self.map = ActionMap(env, residual, residual_scale, residual_gains, interface=interface)
         k = self.map.low.shape
         self.action_space = gym.spaces.Box(-1.0, 1.0, k, dtype=np.float32)
         self._obs = None
@@ -174,7 +202,9 @@ class AgentPolicy:
         return np.clip(u, self.env_low, self.env_high), state
 
 
-def train_env_spec(env_id: str, env_kwargs: dict, residual, residual_scale, residual_gains):
+def train_env_spec(
+    env_id: str, env_kwargs: dict, residual, residual_scale, residual_gains, interface="direct"
+):
     """The ``EnvSpec`` of one training env of a run: ``env_id`` with the
     training ``env_kwargs``, wrapped in ``LearnerAction`` (the action map).
 
@@ -182,7 +212,9 @@ def train_env_spec(env_id: str, env_kwargs: dict, residual, residual_scale, resi
     to 1e-6) and the ``VecNormalize`` around them (``vecnormalize.pkl``) are
     not part of it. Raises ``ValueError`` if a keyword is not JSON-serialisable.
     """
-    env = LearnerAction(gym.make(env_id, **env_kwargs), residual, residual_scale, residual_gains)
+    env = LearnerAction(
+        gym.make(env_id, **env_kwargs), residual, residual_scale, residual_gains, interface
+    )
     try:
         spec = env.spec
     finally:
@@ -262,6 +294,7 @@ def load_agent(run_dir: str | Path, env=None, device: str = "cpu") -> AgentPolic
         cfg["residual_scale"],
         cfg["residual_gains"],
         bounds=record.get("action_bounds"),
+        interface=cfg.get("action_interface", "direct"),  # runs before it: direct
     )
     space = env.unwrapped.action_space
     policy = AgentPolicy(

@@ -40,6 +40,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .interfaces import INTERFACES
+
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: ctrlgym's own settings (``CTRLGYM_KEYS``), kept out of the zoo tables
 CTRLGYM_TABLE = HYPERPARAMS_DIR / "ctrlgym.yml"
@@ -63,6 +65,9 @@ META_KEYS = {
     "noise_std": "its standard deviation (in [-1, 1] action units)",
     "residual_scale": "residual mode: agent action 1 = this fraction of the action half-range",
     "residual_gains": "residual mode: gains of the analytic controller",
+    "action_interface": "direct: the agent's [-1, 1] action is the env's action Box; "
+    "multirotors also wrench (collective thrust, body moments) or rates (collective "
+    "thrust, body rates through a rate loop): interfaces.py",
     "checkpoint_freq": "env steps between checkpoints (default: n_timesteps / 10)",
     "eval_episodes": "seeded episodes of the evaluation at the end of training",
     "eval_env_kwargs": "keyword arguments of that evaluation's env (default: none, the default env)",
@@ -77,6 +82,7 @@ META_KEYS = {
 CTRLGYM_KEYS = (
     "residual_scale",
     "residual_gains",
+    "action_interface",
     "checkpoint_freq",
     "eval_episodes",
     "eval_env_kwargs",
@@ -96,6 +102,7 @@ META_DEFAULTS = {
     "policy_kwargs": {},
     "residual_scale": 0.2,
     "residual_gains": {},
+    "action_interface": "direct",
     "checkpoint_freq": None,
     "eval_episodes": 20,
     "eval_env_kwargs": {},
@@ -421,6 +428,10 @@ def validate(algo: str, cfg: dict) -> dict:
     rs = cfg["residual_scale"]
     if isinstance(rs, bool) or not isinstance(rs, (int, float)) or not 0 < rs <= 1:
         raise ConfigError(f"residual_scale must be in (0, 1], got {rs!r}")
+    if cfg["action_interface"] not in INTERFACES:
+        raise ConfigError(
+            f"action_interface must be one of {INTERFACES}, got {cfg['action_interface']!r}"
+        )
     if cfg["initial_action"] not in (None, "neutral"):
         raise ConfigError(f"initial_action must be null or neutral, got {cfg['initial_action']!r}")
     if not isinstance(cfg["select_best"], bool):

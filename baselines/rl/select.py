@@ -38,7 +38,13 @@ BEST_DIR = "best"
 def validation_env(env_id: str, cfg: dict, residual: str | None):
     """The single training env (action map and residual controller), unmonitored."""
     env = gym.make(env_id, **cfg["env_kwargs"])
-    return LearnerAction(env, residual, cfg["residual_scale"], cfg["residual_gains"])
+    return LearnerAction(
+        env,
+        residual,
+        cfg["residual_scale"],
+        cfg["residual_gains"],
+        cfg.get("action_interface", "direct"),
+    )
 
 
 def validation_returns(model, env, seeds) -> list[float]:

@@ -114,6 +114,7 @@ def make_train_env(
     mon = run_dir / "monitor"
     mon.mkdir(parents=True, exist_ok=True)
     n, rs, rg = cfg["n_envs"], cfg["residual_scale"], cfg["residual_gains"]
+    ai = cfg["action_interface"]
     if native is None:  # randomize draws a plant per world: the batch has one model
         native = n > 1 and has_native_batch(env_id) and not cfg["env_kwargs"].get("randomize")
     elif native and not has_native_batch(env_id):
@@ -133,7 +134,7 @@ def make_train_env(
                 f"({exc}); train with --set n_envs=1"
             ) from None
         venv = BatchMonitor(venv, mon, override_existing=not append_monitor)
-        return BatchLearnerAction(venv, residual, rs, rg)
+        return BatchLearnerAction(venv, residual, rs, rg, ai)
     return make_vec_env(
         env_id,
         n_envs=n,
@@ -142,7 +143,12 @@ def make_train_env(
         monitor_dir=str(mon),
         monitor_kwargs={"override_existing": not append_monitor},
         wrapper_class=LearnerAction,
-        wrapper_kwargs={"residual": residual, "residual_scale": rs, "residual_gains": rg},
+        wrapper_kwargs={
+            "residual": residual,
+            "residual_scale": rs,
+            "residual_gains": rg,
+            "interface": ai,
+        },
     )
 
 
@@ -150,7 +156,12 @@ def write_env_spec(run_dir: Path, env_id: str, cfg: dict, residual) -> None:
     """``env_spec.json``: one training env (without Monitor) as a Gymnasium ``EnvSpec``."""
     try:
         spec = train_env_spec(
-            env_id, cfg["env_kwargs"], residual, cfg["residual_scale"], cfg["residual_gains"]
+            env_id,
+            cfg["env_kwargs"],
+            residual,
+            cfg["residual_scale"],
+            cfg["residual_gains"],
+            cfg["action_interface"],
         )
     except ValueError as exc:  # the run still trains; load_agent falls back to config.yaml
         _warn(f"{ENV_SPEC} not written: {exc}")
@@ -162,10 +173,17 @@ def _warn(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr, flush=True)
 
 
-def _check_env_kwargs(env_id, cfg):
-    """Build one env with the config's env_kwargs so a bad keyword fails early and clearly."""
+def _check_env_kwargs(env_id, cfg, residual=None):
+    """Build one env with the config's env_kwargs, and its action map, so
+    that a bad keyword or a bad ``action_interface`` fails early and clearly."""
     env = gym.make(env_id, **cfg["env_kwargs"])
-    env.close()
+    try:
+        if cfg["action_interface"] != "direct":
+            ActionMap(env, residual, interface=cfg["action_interface"])
+    except ValueError as exc:
+        raise C.ConfigError(str(exc)) from None
+    finally:
+        env.close()
 
 
 def build_model(
@@ -196,18 +214,17 @@ def build_model(
         raise C.ConfigError(f"{algo} rejected the hyperparameters: {exc}") from None
     if cfg["initial_action"] == "neutral":
         # residual: a zero correction, so that the start policy is the controller
-        a0 = 0.0 if residual else learner_action(env_id, cfg["env_kwargs"])
+        a0 = 0.0 if residual else learner_action(env_id, cfg["env_kwargs"], cfg["action_interface"])
         start_policy_at(model, np.broadcast_to(a0, venv.action_space.shape))
     return model
 
 
-def learner_action(env_id: str, env_kwargs: dict) -> np.ndarray:
+def learner_action(env_id: str, env_kwargs: dict, interface: str = "direct") -> np.ndarray:
     """The env's ``neutral_action()`` as the learner's action in [-1, 1]
-    (the inverse of the map u = c + h a of :class:`~.agent.ActionMap`)."""
+    (the inverse of the map of :class:`~.agent.ActionMap`)."""
     env = gym.make(env_id, **env_kwargs)
     try:
-        amap = ActionMap(env)
-        return (env.unwrapped.neutral_action() - amap.center) / amap.half
+        return ActionMap(env, interface=interface).learner_action(env.unwrapped.neutral_action())
     finally:
         env.close()
 
@@ -283,7 +300,7 @@ def train(
             f"{run_dir} already holds a run; continue it with --resume {run_dir} "
             "or choose another --run-dir"
         )
-    _check_env_kwargs(env_id, cfg)
+    _check_env_kwargs(env_id, cfg, residual)
     run_dir.mkdir(parents=True, exist_ok=True)
     record = {
         "env_id": env_id,

@@ -388,11 +388,12 @@ class BatchLearnerAction(VecEnvWrapper):
         residual: str | None = None,
         residual_scale: float = 0.2,
         residual_gains: dict | None = None,
+        interface: str = "direct",
     ):
         env = getattr(venv.unwrapped, "single_env", None)
         if env is None:
             env = venv.get_attr("unwrapped", [0])[0]
-        self.map = ActionMap(env, residual, residual_scale, residual_gains)
+        self.map = ActionMap(env, residual, residual_scale, residual_gains, interface=interface)
         self.residual = residual
         space = gym.spaces.Box(-1.0, 1.0, self.map.low.shape, dtype=np.float32)
         self.action_space = space

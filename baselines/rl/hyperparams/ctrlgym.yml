@@ -10,6 +10,7 @@ default:
   checkpoint_freq: null  # env steps between checkpoints (null: n_timesteps / 10)
   residual_scale: 0.2    # residual mode: agent action 1 = this fraction of the action half-range
   residual_gains: {}     # residual mode: gains of the analytic controller
+  action_interface: direct  # direct: the env's action Box; multirotors: wrench or rates (interfaces.py)
   vec_threads: 1         # n_envs > 1: threads of the native batch's physics (OpenMP)
   initial_action: null   # null: the untrained policy's mean is the Box centre; neutral: env.neutral_action()
   select_best: false     # true: the run's model is the best on validation episodes (seeds 5000...)

@@ -1,0 +1,277 @@
+"""The multirotors' learner-side action interfaces (baselines/rl/interfaces.py):
+``wrench`` (collective thrust, body moments) and ``rates`` (collective
+thrust, body rates through a rate loop), checked against the allocation and
+against the simulated vehicle; their plumbing through training, the run
+directory and loading."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import EnvSpec
+
+from ctrlgym import ENV_IDS
+from ctrlgym.baselines.rl import config as C
+from ctrlgym.baselines.rl import train as T
+from ctrlgym.baselines.rl.agent import ActionMap, load_agent
+from ctrlgym.baselines.rl.interfaces import RATE_MAX, RATE_TAU
+from ctrlgym.envs.quadrotor import allocation_matrix, wrench_matrix
+
+ARM, FJR, QUAD, HEXA = list(ENV_IDS)[:4]
+MULTIROTORS = [QUAD, HEXA]
+INTERFACES = ["wrench", "rates"]
+
+
+def _model(env):
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(env.unwrapped.mjcf)
+
+
+@pytest.mark.parametrize("env_id", MULTIROTORS)
+def test_wrench_actions_are_the_collective_and_moments_of_the_thrusts(env_id):
+    """Where no thrust limit is active, A u = c + h a exactly (A the
+    allocation (94)/(128)); the hexarotor's thrusts have no lateral body
+    force."""
+    env = gym.make(env_id)
+    amap = ActionMap(env, interface="wrench")
+    mr = amap.multirotor
+    A, W = allocation_matrix(_model(env)), wrench_matrix(_model(env))
+    a = np.random.default_rng(0).uniform(-0.3, 0.3, (200, 4))
+    a[:, 0] += amap.learner_action(env.unwrapped.neutral_action())[0]
+    u, _ = amap(None, a)
+    inside = np.all((u > amap.low) & (u < amap.high), axis=1)
+    assert inside.sum() > 100
+    np.testing.assert_allclose(
+        u[inside] @ A.T, (mr.center + mr.half * a)[inside], rtol=0, atol=1e-12
+    )
+    np.testing.assert_allclose(u[inside] @ W[:2].T, 0.0, atol=1e-12)
+    assert np.all(u >= amap.low) and np.all(u <= amap.high)
+
+
+@pytest.mark.parametrize("env_id", MULTIROTORS)
+def test_full_moment_action_puts_a_rotor_exactly_on_its_limit(env_id):
+    """h_M is the largest moment about each axis that hover thrust can take:
+    at a_j = +-1 (the rest at hover) some rotor touches its limit and none
+    passes it; 1 % more would leave the box."""
+    env = gym.make(env_id)
+    amap = ActionMap(env, interface="wrench")
+    mr = amap.multirotor
+    a0 = amap.learner_action(env.unwrapped.neutral_action())
+    for j in (1, 2, 3):
+        for sign in (1.0, -1.0):
+            a = a0.copy()
+            a[j] = sign
+            w = mr.center + mr.half * a
+            u = w @ mr.B.T  # unclipped
+            room = np.minimum(u - amap.low, amap.high - u)
+            assert room.min() == pytest.approx(0.0, abs=1e-9)
+            assert room.min() >= -1e-9
+            w[j] *= 1.01
+            u = w @ mr.B.T
+            assert np.minimum(u - amap.low, amap.high - u).min() < -1e-6
+
+
+@pytest.mark.parametrize("interface", ["direct", *INTERFACES])
+@pytest.mark.parametrize("env_id", MULTIROTORS)
+def test_learner_action_inverts_the_map_at_hover(env_id, interface):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0, options={"omega": [0.0, 0.0, 0.0]})
+    amap = ActionMap(env, interface=interface)
+    hover = env.unwrapped.neutral_action()
+    a0 = amap.learner_action(hover)
+    assert np.all(np.abs(a0) <= 1)
+    np.testing.assert_allclose(amap(obs, a0)[0], hover, rtol=1e-13)
+
+
+def test_rate_loop_makes_the_body_rate_first_order_in_simulation():
+    """``rates`` on the simulated quadrotor: a roll-rate command from rest
+    (a principal axis, so Ω × JΩ = 0 and the moment is constant over each
+    10 ms hold) gives Ω₁ₖ = Ω_cmd (1 − (1 − h/τ)ᵏ), h = 10 ms, τ = RATE_TAU,
+    exactly (RK4 integrates a constant moment exactly), with Ω₂ = Ω₃ = 0."""
+    env = gym.make(QUAD, task="setpoint")
+    amap = ActionMap(env, interface="rates")
+    obs, _ = env.reset(seed=0)
+    sl = env.unwrapped.obs_slices["omega"]
+    cmd = 1.0  # rad/s
+    a = amap.learner_action(env.unwrapped.neutral_action())
+    a[1] = cmd / RATE_MAX
+    h = env.unwrapped.action_dt
+    for k in range(1, 16):
+        obs, *_ = env.step(amap(obs, a)[0])
+        omega = obs[sl]
+        assert omega[0] == pytest.approx(cmd * (1 - (1 - h / RATE_TAU) ** k), abs=1e-12)
+        np.testing.assert_allclose(omega[1:], 0.0, atol=1e-12)
+
+
+def test_rate_loop_cancels_the_gyroscopic_moment():
+    """Commanding the current body rate leaves M = Ω × JΩ (Euler's equation
+    at zero angular acceleration), to rounding."""
+    env = gym.make(QUAD)
+    amap = ActionMap(env, interface="rates")
+    mr = amap.multirotor
+    obs = np.zeros(env.observation_space.shape)
+    omega = np.array([0.4, -0.7, 0.9])
+    obs[env.unwrapped.obs_slices["omega"]] = omega
+    a = np.concatenate([[0.0], omega / RATE_MAX])
+    J = mr.J
+    np.testing.assert_allclose(
+        mr.wrench(obs, a)[1:], np.cross(omega, J @ omega), rtol=0, atol=1e-15
+    )
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+def test_a_batch_maps_as_its_rows(interface):
+    env = gym.make(QUAD)
+    amap = ActionMap(env, interface=interface)
+    rng = np.random.default_rng(1)
+    obs = np.array([env.reset(seed=s)[0] for s in range(8)])
+    a = rng.uniform(-1.2, 1.2, (8, 4))
+    batch = amap(obs, a)[0]
+    rows = np.array([amap(o, x)[0] for o, x in zip(obs, a)])
+    np.testing.assert_array_equal(batch, rows)
+
+
+@pytest.mark.parametrize(
+    "env_id, residual, interface, match",
+    [
+        (ARM, None, "wrench", "multirotors"),
+        (FJR, None, "rates", "multirotors"),
+        (QUAD, "se3", "wrench", "plain agents"),
+        (QUAD, None, "moments", "action_interface must be one of"),
+    ],
+)
+def test_a_bad_interface_is_refused_by_name(tmp_path, env_id, residual, interface, match):
+    with pytest.raises(C.ConfigError, match=match):
+        T.train(
+            env_id,
+            "ppo",
+            timesteps=64,
+            residual=residual,
+            overrides={"action_interface": interface},
+            run_dir=tmp_path / "run",
+            progress=False,
+        )
+    assert not (tmp_path / "run" / "config.yaml").exists()
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+def test_initial_action_neutral_starts_an_interface_agent_at_hover(tmp_path, interface):
+    env = gym.make(QUAD)
+    amap = ActionMap(env, interface=interface)
+    obs = np.array([env.reset(seed=s, options={"omega": [0, 0, 0]})[0] for s in range(10)])
+    cfg = C.resolve(
+        "ppo",
+        QUAD,
+        {
+            "n_steps": 128,
+            "batch_size": 128,
+            "initial_action": "neutral",
+            "action_interface": interface,
+        },
+    )
+    model = T.build_model(QUAD, "ppo", cfg, 0, tmp_path)
+    a, _ = model.predict(model.get_env().normalize_obs(obs), deterministic=True)
+    # float32 network: 1e-6 of the collective half-range (53 N)
+    u = amap(obs, a)[0]
+    np.testing.assert_allclose(
+        u, np.broadcast_to(env.unwrapped.neutral_action(), u.shape), atol=1e-4
+    )
+    model.get_env().close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_an_interface_agent_trains_records_and_loads(tmp_path, n_envs):
+    """``action_interface=rates``: the per-env (n_envs 1) and the native-batch
+    path train; the run records the interface in its config and its
+    env_spec.json, and load_agent acts through it (its actions equal the
+    map applied to the saved model's own)."""
+    run = tmp_path / "run"
+    T.train(
+        QUAD,
+        "ppo",
+        timesteps=256,
+        overrides={
+            "n_steps": 128,
+            "batch_size": 64,
+            "n_envs": n_envs,
+            "action_interface": "rates",
+            "eval_episodes": 1,
+            "eval_env_kwargs": {"episode_seconds": 0.5},
+            "env_kwargs": {"episode_seconds": 0.5},
+        },
+        run_dir=run,
+        progress=False,
+        log=lambda *a, **k: None,
+    )
+    spec = EnvSpec.from_json((run / "env_spec.json").read_text())
+    (wrapper,) = spec.additional_wrappers
+    assert wrapper.kwargs["interface"] == "rates"
+    assert gym.make(spec).get_wrapper_attr("map").interface == "rates"
+    agent = load_agent(run)
+    assert agent.map.interface == "rates"
+    env = agent.env
+    amap = ActionMap(env, interface="rates")
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(10):
+            u, _ = agent.predict(obs)
+            a, _ = agent.model.predict(agent.normalizer.normalize_obs(obs), deterministic=True)
+            np.testing.assert_array_equal(u, amap(obs, a)[0])
+            obs, *_ = env.step(u)
+    cfg = json.loads(json.dumps(C.resolve("ppo", QUAD, {"action_interface": "rates"})))
+    assert cfg["action_interface"] == "rates"
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+@pytest.mark.parametrize("env_id", MULTIROTORS)
+def test_the_native_batch_maps_as_learner_action_per_env(env_id, interface):
+    """The native training batch (BatchLearnerAction) and DummyVecEnv of
+    LearnerAction give bit-identical episodes through an interface."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ctrlgym.baselines.rl import vec as V
+    from ctrlgym.baselines.rl.agent import LearnerAction
+
+    kw, n = {"episode_seconds": 0.25}, 3
+    native = V.BatchLearnerAction(
+        V.make_native_vec_env(env_id, n, env_kwargs=kw), interface=interface
+    )
+    dummy = DummyVecEnv(
+        [lambda: LearnerAction(gym.make(env_id, **kw), interface=interface) for _ in range(n)]
+    )
+    native.seed(4)
+    dummy.seed(4)
+    np.testing.assert_array_equal(native.reset(), dummy.reset())
+    rng = np.random.default_rng(3)
+    ends = 0
+    for t in range(40):
+        a = rng.uniform(-1.2, 1.2, (n, 4)).astype(np.float32)
+        o1, r1, d1, _ = native.step(a)
+        o2, r2, d2, _ = dummy.step(a)
+        np.testing.assert_array_equal(o1, o2, err_msg=f"step {t}")
+        np.testing.assert_array_equal(r1, r2, err_msg=f"step {t}")
+        np.testing.assert_array_equal(d1, d2)
+        ends += int(d1.sum())
+    assert ends >= n
+
+
+def test_rl_zoo3_builds_the_interface_from_its_wrapper_keyword():
+    """The zoo's env_wrapper with keywords, as the README writes it."""
+    from rl_zoo3.utils import get_wrapper_class
+
+    wrapper = get_wrapper_class({"env_wrapper": [{C.ENV_WRAPPER: {"interface": "rates"}}]})
+    env = wrapper(gym.make(QUAD))
+    assert env.map.interface == "rates"
+    obs, _ = env.reset(seed=0)
+    a = np.zeros(4, np.float32)
+    expect = ActionMap(gym.make(QUAD), interface="rates")(obs, a)[0]
+    inner = env.env.step
+    sent = []
+    env.env.step = lambda u: (sent.append(np.array(u)), inner(u))[1]
+    env.step(a)
+    np.testing.assert_array_equal(sent[0], expect)
