@@ -27,7 +27,8 @@ run directory records the interface), not of the env:
     the thrusts as in ``wrench``. J is the nominal model's inertia. The rate
     loop is a fixed part of the agent, as a flight controller's is.
 
-All three are pure numpy on one observation or a batch (rows).
+All three are pure numpy on one observation or a batch (rows). The
+equations are docs/theory.md (133)-(135).
 """
 
 from __future__ import annotations
