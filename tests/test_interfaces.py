@@ -275,3 +275,25 @@ def test_rl_zoo3_builds_the_interface_from_its_wrapper_keyword():
     env.env.step = lambda u: (sent.append(np.array(u)), inner(u))[1]
     env.step(a)
     np.testing.assert_array_equal(sent[0], expect)
+
+
+@pytest.mark.slow
+def test_a_run_recorded_before_the_interface_key_resumes_as_direct(tmp_path):
+    """config.yaml of earlier runs has no action_interface: resume (and
+    load_agent) read it as direct."""
+    import yaml
+
+    run = tmp_path / "run"
+    quiet = {"progress": False, "log": lambda *a, **k: None}
+    small = {"n_steps": 128, "batch_size": 64, "env_kwargs": {"episode_seconds": 0.5}}
+    T.train(
+        QUAD, "ppo", timesteps=128, overrides=small, run_dir=run, evaluate_at_end=False, **quiet
+    )
+    path = run / "config.yaml"
+    record = yaml.safe_load(path.read_text())
+    del record["hyperparams"]["action_interface"]
+    path.write_text(yaml.safe_dump(record))
+    T.resume(run, timesteps=1024, evaluate_at_end=False, **quiet)
+    record = yaml.safe_load(path.read_text())
+    assert record["num_timesteps"] == 1024
+    assert load_agent(run).map.interface == "direct"

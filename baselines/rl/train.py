@@ -349,6 +349,7 @@ def resume(
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     algo, env_id, cfg = record["algo"], record["env_id"], record["hyperparams"]
+    cfg.setdefault("action_interface", "direct")  # a run recorded before the key existed
     if timesteps is not None:
         cfg["n_timesteps"] = C.positive_int("--timesteps", timesteps)
     device = check_device(record["device"] if device is None else device)
