@@ -65,6 +65,7 @@ def test_the_saved_env_spec_rebuilds_the_learner_env_bit_for_bit(env_id, residua
             "residual": residual,
             "residual_scale": 0.3,
             "residual_gains": {},
+            "interface": "direct",
         }
     )
     rebuilt = gym.make(EnvSpec.from_json(spec.to_json()))
