@@ -508,6 +508,15 @@ def test_tune_with_two_trials_writes_a_table_the_package_loads(tmp_path):
     assert cfg["learning_rate"] == pytest.approx(want["learning_rate"])
     assert cfg["n_timesteps"] == 4096
     assert "best of 2 trials" in (tdir / "best.yml").read_text()
+    # a trial that ran its whole budget is a finished run directory (its last
+    # evaluation is reported after the run is saved, so ASHA does not cut it off)
+    full = [row for row in rows if row["timesteps"] >= 10 * (4096 // 10)]
+    assert full
+    for row in full:
+        run = tdir / "trials" / row["trial"].split("_")[3]
+        assert (run / "model.zip").exists()
+        # trained (the search evaluates it itself, not train's end-of-run evaluation)
+        assert yaml.safe_load((run / "config.yaml").read_text())["status"] == "trained"
 
 
 def test_runs_of_one_algorithm_with_different_budgets_are_different_agents():

@@ -111,7 +111,8 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
             except Exception as exc:  # a damaged record is reported, not fatal
                 notes.append(f"{d}: unreadable config.yaml ({exc})")
                 continue
-            if rec.get("status") != "done" or not (d / "model.zip").exists():
+            # done, or trained without train's end-of-run evaluation (a tune trial)
+            if rec.get("status") not in ("done", "trained") or not (d / "model.zip").exists():
                 notes.append(f"{d}: not finished (status {rec.get('status')!r}); skipped")
                 continue
             cfg = rec["hyperparams"]

@@ -158,7 +158,10 @@ def _eval_callback(env_id, algo, cfg, seed, run_dir, report):
     EVAL_EPISODES episodes of one separate env with the training env's
     wrappers (per-env path) and its observation statistics copied, frozen
     (SB3's ``evaluate_policy``); reports ``{"timesteps", "score"}``, the
-    mean return in env reward units."""
+    mean return in env reward units. The last evaluation is kept as
+    ``final`` instead, for :func:`_tune_trial` to report once the run is
+    saved: a report at the full budget makes ASHA stop the trial at once,
+    which would leave its run directory unfinished (no ``model.zip``)."""
     import copy
 
     from stable_baselines3.common.callbacks import BaseCallback
@@ -174,6 +177,8 @@ def _eval_callback(env_id, algo, cfg, seed, run_dir, report):
     every = max(cfg["n_timesteps"] // EVALUATIONS, 1)
 
     class Evaluate(BaseCallback):
+        final = None
+
         def _on_training_start(self):
             self.next = self.num_timesteps + every
             self.t0, self.n0 = time.perf_counter(), self.num_timesteps
@@ -189,9 +194,15 @@ def _eval_callback(env_id, algo, cfg, seed, run_dir, report):
                 self.model, venv, n_eval_episodes=EVAL_EPISODES, deterministic=True
             )
             rate = (self.num_timesteps - self.n0) / max(time.perf_counter() - self.t0, 1e-9)
-            report(
-                {"timesteps": int(self.num_timesteps), "score": float(mean), "steps_per_s": rate}
-            )
+            metrics = {
+                "timesteps": int(self.num_timesteps),
+                "score": float(mean),
+                "steps_per_s": rate,
+            }
+            if self.next > cfg["n_timesteps"]:  # the last one: reported after the run is saved
+                self.final = metrics
+            else:
+                report(metrics)
             return True
 
         def _on_training_end(self):
@@ -233,6 +244,8 @@ def _tune_trial(config, spec):
         log=lambda m: None,
         extra_callbacks=[cb],
     )
+    if cb.final is not None:
+        tune.report(cb.final)
 
 
 def tune_hyperparams(
