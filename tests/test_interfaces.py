@@ -297,3 +297,17 @@ def test_a_run_recorded_before_the_interface_key_resumes_as_direct(tmp_path):
     record = yaml.safe_load(path.read_text())
     assert record["num_timesteps"] == 1024
     assert load_agent(run).map.interface == "direct"
+
+
+def test_the_report_names_interface_agents_apart():
+    from ctrlgym.baselines.evaluation.report import agent_name
+
+    def rec(interface=None, residual=None):
+        hp = {} if interface is None else {"action_interface": interface}
+        return {"algo": "ppo", "residual": residual, "hyperparams": hp}
+
+    assert agent_name(rec()) == "ppo"  # a run recorded before the key existed
+    assert agent_name(rec("direct")) == "ppo"
+    assert agent_name(rec("wrench")) == "ppo-wrench"
+    assert agent_name(rec("rates")) == "ppo-rates"
+    assert agent_name(rec("direct", "se3")) == "ppo-residual-se3"
