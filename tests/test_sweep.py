@@ -600,3 +600,31 @@ def test_a_trial_on_an_env_without_reference_policies_ends_done(tmp_path):
     stamp = (run_dir / "model.zip").stat().st_mtime_ns
     S.run_trial(plan["trials"][0], plan, run_dir, report=reports.append)
     assert reports[-1]["skipped"] and (run_dir / "model.zip").stat().st_mtime_ns == stamp
+
+
+def test_tune_keeps_a_trials_last_evaluation_for_after_the_run_is_saved(tmp_path):
+    """The search's evaluation callback reports the first EVALUATIONS - 1
+    evaluations and keeps the last one as ``final`` (reported by the trial
+    once train has saved the run: a report at the full budget lets ASHA stop
+    the trial before model.zip exists)."""
+    from ctrlgym.baselines.rl import train as T
+
+    env_id = "ctrlgym/RedundantArm-v0"
+    cfg = C.resolve(
+        "ppo",
+        env_id,
+        {
+            "n_timesteps": 1024,
+            "n_steps": 64,
+            "batch_size": 64,
+            "n_epochs": 1,
+            "env_kwargs": {"episode_seconds": 0.05},
+        },
+    )
+    reports = []
+    cb = hpo._eval_callback(env_id, "ppo", cfg, 0, tmp_path, reports.append)
+    model = T.build_model(env_id, "ppo", cfg, 0, tmp_path)
+    model.learn(cfg["n_timesteps"], callback=cb)
+    assert len(reports) == hpo.EVALUATIONS - 1
+    assert cb.final is not None and cb.final["timesteps"] >= 10 * (1024 // 10)
+    assert all(r["timesteps"] < cb.final["timesteps"] for r in reports)
