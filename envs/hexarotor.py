@@ -299,8 +299,8 @@ class HexarotorEnv(QuadrotorEnv):
         else:
             psi = att.attitude_error_psi(obs[s["R"]].tolist(), obs[s["R_des"]].tolist())
         att_term = -self.weights["w_att"] * psi
-        crashed = info["ground_contact"] or info["out_of_box"]
-        if crashed and self.crash_cost_to_go:  # the cost-to-go of a crash counts this att term
+        # the cost-to-go of a crash counts this att term
+        if self.crash_cost_to_go and self._crashed(info):
             terms["crash"] += (self._max_steps - self._steps) * (att_term - terms["att"])
         terms["att"] = att_term
         return terms

@@ -47,7 +47,9 @@ b3 . e3) - w_rate ||Omega||^2 - w_thrust ||(f - f_hover) / f_hover||^2. The
 position term is the distance, not its square, so that the last centimetres
 to the reference are still worth flying (a squared error makes a 0.2 m
 offset nearly free, and RL agents hovered there). Episodes end on ground
-contact (``info["ground_contact"]``), on leaving the box |p_i| <= ``box``
+contact (``info["ground_contact"]``; with ``floor_ends_episode=False`` the
+hull rests on the floor instead and may take off again; docs/theory.md
+(123)), on leaving the box |p_i| <= ``box``
 (``info["out_of_box"]``), or on divergence; truncated after
 ``episode_seconds``. The step that ends an episode early by floor contact or
 leaving the box also pays its own reward once more for every step left in
@@ -389,6 +391,13 @@ QUAD_OPTIONS = (
         O.boolean(),
         "a crash also pays the crashing step's reward once per step left in the episode",
     ),
+    O.Option(
+        "floor_ends_episode",
+        True,
+        "",
+        O.boolean(),
+        "floor contact is a crash; False: the vehicle may rest on the floor and take off again",
+    ),
 )
 
 
@@ -459,6 +468,7 @@ class QuadrotorEnv(MujocoControlEnv):
         self.weights = {k: cfg[k] for k in ("w_pos", "w_vel", "w_att", "w_rate", "w_thrust")}
         self.crash_penalty = cfg["crash_penalty"]
         self.crash_cost_to_go = cfg["crash_cost_to_go"]
+        self.floor_ends_episode = cfg["floor_ends_episode"]
         if cfg["thrust_limits"] is not None:
             lo, hi = cfg["thrust_limits"]
             if not lo < hi:
@@ -707,7 +717,12 @@ class QuadrotorEnv(MujocoControlEnv):
         ground = bool(d.ncon) and bool(np.any(d.contact.geom == self.hull_id))
         out = max(map(abs, info["position"].tolist())) > self.box
         info.update(ground_contact=ground, out_of_box=out)
-        return ground or out
+        return self._crashed(info)
+
+    def _crashed(self, info) -> bool:
+        """Leaving the box, or floor contact if ``floor_ends_episode``: the
+        steps that end the episode and pay the crash terms."""
+        return info["out_of_box"] or (info["ground_contact"] and self.floor_ends_episode)
 
     def _reward_terms(self, obs, info, thrust) -> dict[str, float]:
         w, s = self.weights, self.obs_slices
@@ -727,7 +742,7 @@ class QuadrotorEnv(MujocoControlEnv):
             "thrust": -w["w_thrust"] * dot(df, df),
             "crash": 0.0,
         }
-        if info["ground_contact"] or info["out_of_box"]:
+        if self._crashed(info):
             crash = -self.crash_penalty
             if self.crash_cost_to_go:  # this step's reward for each step left
                 r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]

@@ -513,6 +513,41 @@ def test_reward_terms_add_up_and_are_documented():
         assert key in info
 
 
+@pytest.mark.parametrize("env_id", [ID, "ctrlgym/Hexarotor-v0"])
+def test_without_floor_ends_episode_the_vehicle_rests_on_the_floor_and_takes_off_again(env_id):
+    """floor_ends_episode=False: zero thrust from rest falls as with the
+    default, bit for bit, up to the contact step; then the hull rests at
+    floor_depth - 0.035 m (half its height) with no crash term, the episode
+    is truncated, not terminated, and 1.5 x hover thrust lifts it off the
+    floor again."""
+    kw = {"floor_depth": 0.5, "episode_seconds": 2.0, "crash_penalty": 7.0}
+    ends, rests = gym.make(env_id, **kw), gym.make(env_id, floor_ends_episode=False, **kw)
+    n_rotors = ends.action_space.shape[0]
+    for e in (ends, rests):
+        e.reset(seed=0, options=REST)
+    zero = np.zeros(n_rotors)
+    while True:
+        _, r_end, term_end, _, info_end = ends.step(zero)
+        _, r, term, trunc, info = rests.step(zero)
+        if term_end:
+            break
+        assert (r, term, trunc) == (r_end, False, False)
+    assert info_end["ground_contact"] and info_end["reward_crash"] < -7.0
+    assert info["ground_contact"] and not (term or trunc)
+    assert info["reward_crash"] == 0.0
+    assert r == pytest.approx(r_end - info_end["reward_crash"], rel=1e-13)
+    for _ in range(50):  # 0.5 s on the floor
+        _, r, term, trunc, info = rests.step(zero)
+        assert info["ground_contact"] and info["reward_crash"] == 0.0 and not term
+    assert abs(info["position"][2] - (0.5 - 0.035)) < 1e-3 and info["vel_error"] < 1e-3
+    lift = np.full(n_rotors, 1.5 * rests.unwrapped.hover_thrust)
+    while not (term or trunc):
+        _, r, term, trunc, info = rests.step(lift)
+    assert trunc and not term and not info["ground_contact"]
+    assert rests.unwrapped._steps == rests.unwrapped._max_steps
+    assert info["position"][2] < 0.5 - 0.035 - 0.1  # climbed (z is down)
+
+
 def test_crash_penalty_is_paid_once_on_the_crashing_step():
     """With zero thrust the vehicle falls onto the floor; the penalty changes
     only the reward of the terminating step, by exactly -crash_penalty."""

@@ -457,6 +457,25 @@ def test_the_quadrotor_crash_cost_to_go_is_the_single_envs_in_the_batch(mode):
     assert crashes >= 2  # the case the test is for did happen
 
 
+@pytest.mark.parametrize("env_id", [QUAD_ID, HEXA_ID])
+def test_a_floor_that_does_not_end_the_episode_is_the_single_envs_in_the_batch(env_id):
+    """floor_ends_episode=False with the floor 0.6 m below: worlds touch it
+    at different steps and fly on, bit-identical to the single envs."""
+    kw = {"floor_ends_episode": False, "floor_depth": 0.6, "hover_radius": 0.3}
+    kw["episode_seconds"] = 1.0
+    _drive(env_id, kw, "NextStep", 150)
+    vec = gym.make_vec(env_id, N, vectorization_mode="vector_entry_point", **kw)
+    vec.reset(seed=11)
+    vec.action_space.seed(0)
+    touches = 0
+    for _ in range(150):
+        _, _, term, _, info = vec.step(vec.action_space.sample())
+        assert not term.any()  # nothing else ends these episodes
+        touches += int(info["ground_contact"].sum())
+    vec.close()
+    assert touches >= 2  # the case the test is for did happen
+
+
 NOISE = {
     ARM_ID: {"q": 0.01, "null_dot": 0.05},
     FJR_ID: {"q": (0.001, 0.002), "tau_j": 0.5},

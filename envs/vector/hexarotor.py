@@ -40,7 +40,7 @@ class HexarotorVectorEnv(QuadrotorVectorEnv):
         env = self._env
         terms = super()._reward_terms_batch(obs, info, thrust)
         att_term = -env.weights["w_att"] * self._att_psi
-        crashed = info["ground_contact"] | info["out_of_box"]
+        crashed = self._crashed_batch(info)
         if env.crash_cost_to_go and crashed.any():
             left = self._max_steps - (self._steps + 1)
             terms["crash"] = np.where(

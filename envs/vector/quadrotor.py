@@ -112,7 +112,13 @@ class QuadrotorVectorEnv(BatchedEnv):
         ground = self._rows("contact")[:, 0] != 0.0
         out = np.abs(info["position"]).max(1) > self._env.box
         info["ground_contact"], info["out_of_box"] = ground, out
-        return ground | out
+        return self._crashed_batch(info)
+
+    def _crashed_batch(self, info) -> np.ndarray:
+        """The single env's ``_crashed``, per row."""
+        if self._env.floor_ends_episode:
+            return info["ground_contact"] | info["out_of_box"]
+        return info["out_of_box"]
 
     def _reward_terms_batch(self, obs, info, thrust) -> dict:
         env = self._env
@@ -120,7 +126,7 @@ class QuadrotorVectorEnv(BatchedEnv):
         sq = self._sq
         up = obs[:, env.obs_slices["R"]][:, 8]
         df = (thrust - h) / h
-        crashed = info["ground_contact"] | info["out_of_box"]
+        crashed = self._crashed_batch(info)
         terms = {
             "pos": -w["w_pos"] * info["pos_error"],
             "vel": -w["w_vel"] * sq["v"],
