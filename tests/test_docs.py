@@ -78,3 +78,15 @@ def test_readme_marks_the_default_policy(occurrence, env_id):
     rows = _table("| policy | law | gains |", occurrence)
     marked = [r[0].split()[0].strip("`") for r in rows if "(default)" in r[0]]
     assert marked == [controllers.default_name(env_id)]
+
+
+def test_ci_runs_exactly_the_readmes_test_command():
+    """``.ci/run`` ends with the second command of the README's quick start,
+    and the README's fast tier is that command with ``-m "not slow"``."""
+    root = Path(__file__).resolve().parents[1]
+    quick = README.split("## Quick start", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    install, test = [line.strip() for line in quick.strip().splitlines()]
+    assert install.startswith("bash install.sh && python train.py")
+    ci = (root / ".ci" / "run").read_text().strip().splitlines()
+    assert ci[-1] == test
+    assert f'{test} -m "not slow"' in README
