@@ -446,15 +446,22 @@ def test_the_quadrotor_crash_cost_to_go_is_the_single_envs_in_the_batch(mode):
     pay the crash cost to go) at different steps: rewards bit-identical."""
     kw = {"box": 0.55, "episode_seconds": 5.0}
     assert _drive(QUAD_ID, kw, mode, 150) >= N
-    vec = gym.make_vec(QUAD_ID, N, vectorization_mode="vector_entry_point", **kw)
+    steps = _random_steps(QUAD_ID, kw, 150)
+    crashes = sum(int((term & (info["reward_crash"] < 0)).sum()) for term, info in steps)
+    assert crashes >= 2  # the case the test is for did happen
+
+
+def _random_steps(env_id, kw, steps):
+    """(terminated, info) of ``steps`` uniformly random action batches."""
+    vec = gym.make_vec(env_id, N, vectorization_mode="vector_entry_point", **kw)
     vec.reset(seed=11)
     vec.action_space.seed(0)
-    crashes = 0
-    for _ in range(150):
+    out = []
+    for _ in range(steps):
         _, _, term, _, info = vec.step(vec.action_space.sample())
-        crashes += int((term & (info["reward_crash"] < 0)).sum())
+        out.append((term, info))
     vec.close()
-    assert crashes >= 2  # the case the test is for did happen
+    return out
 
 
 @pytest.mark.parametrize("env_id", [QUAD_ID, HEXA_ID])
@@ -464,15 +471,9 @@ def test_a_floor_that_does_not_end_the_episode_is_the_single_envs_in_the_batch(e
     kw = {"floor_ends_episode": False, "floor_depth": 0.6, "hover_radius": 0.3}
     kw["episode_seconds"] = 1.0
     _drive(env_id, kw, "NextStep", 150)
-    vec = gym.make_vec(env_id, N, vectorization_mode="vector_entry_point", **kw)
-    vec.reset(seed=11)
-    vec.action_space.seed(0)
-    touches = 0
-    for _ in range(150):
-        _, _, term, _, info = vec.step(vec.action_space.sample())
-        assert not term.any()  # nothing else ends these episodes
-        touches += int(info["ground_contact"].sum())
-    vec.close()
+    steps = _random_steps(env_id, kw, 150)
+    assert not any(term.any() for term, _ in steps)  # nothing else ends these episodes
+    touches = sum(int(info["ground_contact"].sum()) for _, info in steps)
     assert touches >= 2  # the case the test is for did happen
 
 
