@@ -24,6 +24,8 @@ hook / attribute                      what the env supplies
                                       the metrics an evaluation reports
                                       (:class:`Metric`)
 ``VARIANTS``                          named keyword sets of the main variants
+``_privileged_extra_layout()``,       the env-specific part of
+``_privileged_extra()``               ``privileged_state()`` (default: none)
 ====================================  ==========================================
 
 What this class does the same way for every env:
@@ -69,6 +71,14 @@ What this class does the same way for every env:
   (``env.model``, ``env.plant``, ``info["plant_<name>"]`` at reset); the
   nominal MJCF stays ``env.mjcf``, the model every reference policy
   compiles;
+- privileged state for asymmetric critics: ``privileged_state()`` is what
+  the simulator knows and the observation does not show, a 1-D float64
+  array of a length fixed per env instance, its parts named by
+  ``privileged_slices``: the simulated plant's parameters ``plant_<name>``
+  (``env.plant[name]`` flattened, in the units and order of ``PLANT``; so a
+  ``plant``/``randomize`` change shows), then the env's own part
+  (``_privileged_extra``; the multirotors': the external force, the
+  disturbance torque and the rotors' actual thrusts);
 - pickling drops the renderer and re-binds the cached views of ``MjData``.
 """
 
@@ -337,6 +347,10 @@ class MujocoControlEnv(gym.Env):
     METRICS: tuple[Metric, ...] = ()
     #: (info key, axis label) of the error drawn in rollout figures
     ERROR_SERIES: tuple[str, str] = ("", "")
+    #: the tracking error e(o) as (observation slice, slice subtracted or None)
+    #: pairs of ``obs_slices``: what a learner's error integral integrates
+    #: (ctrlgym.baselines.rl.features); () for an env without one
+    ERROR_SLICES: tuple[tuple[str, str | None], ...] = ()
     #: unit of the action entries
     ACTION_UNIT = ""
     #: named keyword sets of the env's main variants ("default" is {})
@@ -345,6 +359,8 @@ class MujocoControlEnv(gym.Env):
     CAMERA = ""
     #: (action space, its shape, low and high as lists) of ``_check_action``
     _box_cache: tuple = (None,)
+    #: (plant dict, its flat vector) of the last ``_privileged_plant``
+    _plant_vec: tuple = (None, None)
 
     @classmethod
     def options(cls) -> tuple[options.Option, ...]:
@@ -413,6 +429,7 @@ class MujocoControlEnv(gym.Env):
         self._setup()
         self._use_plant(self.plant)
         self._bind()
+        self.privileged_slices = self._privileged_layout()
         self._noise_sigma = self._noise_vector(cfg["obs_noise"])
         self._noise_table = None
         self.action_delay = cfg["action_delay"]
@@ -521,6 +538,65 @@ class MujocoControlEnv(gym.Env):
         plant.copy_parameters(self.model, self._compile_plant(values))
         self.plant = values
         self._use_plant(values)
+
+    # --- privileged state -------------------------------------------------
+
+    def _privileged_extra_layout(self) -> tuple[tuple[str, int], ...]:
+        """(name, number of entries) of each part of ``_privileged_extra``,
+        in order (after ``_setup``: the sizes may depend on the keywords)."""
+        return ()
+
+    def _privileged_extra(self) -> np.ndarray:
+        """The env's part of ``privileged_state()`` at the current state, 1-D
+        float64 (``_privileged_extra_layout``)."""
+        return np.zeros(0)
+
+    def _privileged_plant_keys(self) -> list[str]:
+        """The parameters of ``PLANT`` this env instance has, in ``PLANT``'s
+        order (the quadrotor's ``motor_tau`` only with ``motor_tau`` set)."""
+        return [k for k in self.PLANT if k in self.plant_nominal]
+
+    def _privileged_layout(self) -> dict[str, slice]:
+        parts = [
+            (f"plant_{k}", int(np.size(self.plant_nominal[k])))
+            for k in self._privileged_plant_keys()
+        ]
+        parts += list(self._privileged_extra_layout())
+        out, i = {}, 0
+        for name, n in parts:
+            out[name] = slice(i, i + n)
+            i += n
+        return out
+
+    def _privileged_plant(self) -> np.ndarray:
+        """The simulated plant's parameters, ``env.plant[k]`` flattened for
+        each key of ``PLANT`` (the plant part of ``privileged_state``; the
+        native vector envs share it: one plant per batch). Do not modify."""
+        if self._plant_vec[0] is not self.plant:
+            parts = [
+                np.ravel(np.asarray(self.plant[k], dtype=float))
+                for k in self._privileged_plant_keys()
+            ]
+            self._plant_vec = (self.plant, np.concatenate(parts) if parts else np.zeros(0))
+        return self._plant_vec[1]
+
+    def privileged_state(self) -> np.ndarray:
+        """What a critic may see that the observation does not: a new 1-D
+        float64 array of ``len`` fixed per env instance, its parts named by
+        ``privileged_slices`` (name -> slice):
+
+        - ``plant_<name>`` for each parameter of ``PLANT`` the env has, in
+          that order: the simulated plant's ``env.plant[name]`` flattened, in
+          the units of ``PLANT`` (a ``plant=`` or ``randomize=`` change shows
+          here; the plant of the current episode);
+        - then the env's own part (``_privileged_extra``), e.g. the
+          multirotors' ``external_force`` [N] (Lee's world frame),
+          ``disturbance_torque`` [N m] (Lee's body frame) and ``thrust`` [N]
+          (the rotors' actual thrusts).
+
+        Read at the current state (after ``reset`` or ``step``); never
+        noisy or delayed."""
+        return np.concatenate([self._privileged_plant(), self._privileged_extra()])
 
     def neutral_action(self) -> np.ndarray:
         """The action that holds the plant at its nominal operating point, in

@@ -3,9 +3,11 @@
 - :class:`Push`: a force on a point of an arm's link over a window of time
   (``RedundantArm-v0``'s ``push``);
 - :class:`Wind`: a constant force plus an Ornstein-Uhlenbeck gust on a body
-  (``Quadrotor-v0``'s ``wind``, ``gust``, ``gust_tau``).
+  (``Quadrotor-v0``'s ``wind``, ``gust``, ``gust_tau``);
+- :class:`RandomWrench`: a force and a torque drawn once per episode and
+  held constant over it (``Quadrotor-v0``'s ``disturbance``).
 
-Both act through MuJoCo's ``data.xfrc_applied`` (a force at the body's
+All act through MuJoCo's ``data.xfrc_applied`` (a force at the body's
 centre of mass and a moment about it, world frame).
 """
 
@@ -13,8 +15,10 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
+from .base import dot
 from .hierarchy import _num, _vec
 
 
@@ -75,8 +79,10 @@ class Wind:
     Ornstein-Uhlenbeck process of standard deviation ``gust`` [N] and
     correlation time ``gust_tau`` [s], updated exactly once per action
     (g <- a g + gust sqrt(1 - a^2) xi, a = exp(-action_dt / gust_tau),
-    xi ~ N(0, I)) and held over its physics steps. Forces are given in the
-    env's world frame and mapped to MuJoCo's by ``to_mujoco`` (3 x 3).
+    xi ~ N(0, I)) and held over its physics steps, plus an optional
+    per-episode constant force (``reset(offset)``: the force of a
+    :class:`RandomWrench`). Forces are given in the env's world frame and
+    mapped to MuJoCo's by ``to_mujoco`` (3 x 3).
     """
 
     def __init__(self, wind, gust: float, gust_tau: float, action_dt: float, to_mujoco):
@@ -85,11 +91,22 @@ class Wind:
         self._a = math.exp(-action_dt / gust_tau)
         self._to_mujoco = np.asarray(to_mujoco, dtype=float)
         self.value = np.zeros(3)  # the gust g [N]
+        self.offset = None  # the episode's constant extra force [N] (None: none)
         # without a gust the gust stays 0 and the force is constant: computed once
-        self._steady = self._to_mujoco @ (self.wind + self.value)
+        self._steady = self._to_mujoco @ self.total()
 
-    def reset(self) -> None:
+    def reset(self, offset=None) -> None:
+        """A new episode: the gust back to 0; ``offset`` [N] (env's world
+        frame, or None) added to the force until the next reset."""
         self.value[:] = 0.0
+        self.offset = None if offset is None else np.array(offset, dtype=float)
+        self._steady = self._to_mujoco @ self.total()
+
+    def total(self) -> np.ndarray:
+        """The force [N] of the current action in the env's world frame:
+        (wind + gust) + offset (a new array)."""
+        force = self.wind + self.value
+        return force if self.offset is None else force + self.offset
 
     def apply(self, data, body_id: int, rng) -> None:
         """Advance the gust by one action (draws from ``rng`` only if
@@ -97,7 +114,67 @@ class Wind:
         if self.gust > 0.0:
             a = self._a
             self.value = a * self.value + self.gust * math.sqrt(1 - a * a) * rng.normal(size=3)
-            force = self._to_mujoco @ (self.wind + self.value)
+            force = self._to_mujoco @ self.total()
         else:
             force = self._steady
         data.xfrc_applied[body_id, :3] = force
+
+
+class RandomWrench:
+    """A constant force F [N] in the env's world frame and a constant torque
+    tau [N m] about the centre of mass in the env's body frame, drawn at
+    every reset and held over the whole episode (docs/theory.md (136),
+    (137)):
+
+        F ~ N(0, force_std^2 I_3),    tau ~ N(0, torque_std^2 I_3),
+
+    from six standard normals of the generator :meth:`draw` is given (the
+    env passes a child of its own, so that its other draws do not move).
+    ``signs`` is the diagonal of the fixed rotation P that maps the env's
+    world and body frames to MuJoCo's (the quadrotor's P = diag(1, -1, -1),
+    the same for both).
+
+    The force is the caller's to add (the quadrotor adds it to its
+    :class:`Wind`). The torque is written into ``xfrc_applied[3:]``, which
+    MuJoCo reads in its world frame, as R_mj (P tau), R_mj the body's
+    attitude (body -> MuJoCo world) at the start of an action
+    (:meth:`apply_torque`), and is held over the action's physics steps as
+    the rotor thrusts are. Approximation: while the body turns by Omega
+    action_dt within the action, the held torque stays fixed in the world,
+    so in the body frame it deviates from tau by at most |Omega| action_dt
+    |tau| (|Omega| action_dt = 0.01 at 1 rad/s and 10 ms); it is exact at the
+    start of every action.
+    """
+
+    def __init__(self, force_std: float, torque_std: float, signs):
+        self.force_std, self.torque_std = float(force_std), float(torque_std)
+        #: whether each part acts at all (a zero standard deviation: no force
+        #: or no torque written, so the env is bit-identical to one without)
+        self.has_force = self.force_std > 0.0
+        self.has_torque = self.torque_std > 0.0
+        self._signs = np.asarray(signs, dtype=float)
+        self.wrench = np.zeros(6)  # (F [N], tau [N m]) of the episode
+        self._torque_mj = [0.0, 0.0, 0.0]  # P tau, MuJoCo's body frame
+        self._R = np.zeros(9)
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        """The episode's (F, tau): 6 standard normals of ``rng``, scaled."""
+        z = rng.standard_normal(6)
+        w = np.concatenate([self.force_std * z[:3], self.torque_std * z[3:]]) + 0.0  # no -0.0
+        self.wrench = w
+        self._torque_mj = (w[3:] * self._signs + 0.0).tolist()
+        return w
+
+    def clear(self) -> None:
+        self.wrench = np.zeros(6)
+        self._torque_mj = [0.0, 0.0, 0.0]
+
+    def apply_torque(self, data, body_id: int, quat) -> None:
+        """Write R_mj P tau [N m] (MuJoCo's world frame) into the body's
+        ``xfrc_applied[3:]``, R_mj of the attitude quaternion ``quat`` (the
+        free joint's qpos[3:7]) now. Row by row on Python floats, the
+        products added in order (:func:`ctrlgym.envs.base.dot`; the native
+        batch adds the same products in the same order)."""
+        mujoco.mju_quat2Mat(self._R, quat)
+        r, t = self._R.tolist(), self._torque_mj
+        data.xfrc_applied[body_id, 3:] = (dot(r[0:3], t), dot(r[3:6], t), dot(r[6:9], t))

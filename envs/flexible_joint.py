@@ -254,6 +254,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         Metric("rms_tau_j", "N m", "RMS joint torque K (theta - q)", "tau_j", "rms"),
     )
     ERROR_SERIES = ("tracking_error", "link error |q - q_des| [rad]")
+    ERROR_SLICES = (("q", "q_des"),)  # q - q_des [rad]
     VARIANTS = {
         "default": {},
         "tracking": {"task": "tracking"},

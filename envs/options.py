@@ -261,6 +261,28 @@ def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) ->
     return Check(fn, f"(low, high), low <= high{inside}")
 
 
+def nonneg_tuple(names: tuple[str, ...], unit: str = "") -> Check:
+    """One finite number >= 0 per entry of ``names`` (e.g. ``("force_std",
+    "torque_std")``), Python or numpy scalars, never booleans -> tuple of
+    floats."""
+    n = len(names)
+    shape = "(" + ", ".join(names) + ")"
+    what = f"a {shape} {'pair' if n == 2 else 'tuple'} of finite numbers >= 0" + (
+        f" [{unit}]" if unit else ""
+    )
+
+    def fn(env, name, v, n_=None):
+        if not (
+            (isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1))
+            and len(v) == n
+            and all(is_real(x) and x >= 0 for x in v)
+        ):
+            raise ValueError(f"{env}: {name} must be {what}, got {v!r}")
+        return tuple(float(x) for x in v)
+
+    return Check(fn, f"{shape}, each >= 0")
+
+
 def per_item(item: str, lo=None, hi=None, *, allow_zero: bool = False) -> Check:
     """A scalar or one value per ``item`` (the count comes from the option
     ``n_links`` resolved before it), each > 0 (>= 0 with ``allow_zero``) and

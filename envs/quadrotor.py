@@ -57,6 +57,27 @@ the episode (``crash_cost_to_go``, on by default: a crash costs what staying
 at the crash state to the end would, so an RL agent cannot gain by crashing
 early out of negative per-step rewards) and ``-crash_penalty`` (default 0)
 (``info["reward_crash"]``: both together).
+
+Disturbances (Lee's frames, all off by default): ``wind`` (a constant force
+[N], world frame), ``gust`` (an Ornstein-Uhlenbeck gust on top of it) and
+``disturbance=(force_std, torque_std)``: at every reset a constant force
+F ~ N(0, force_std^2 I_3) [N] (world frame, e3 down; added to the wind) and
+a constant torque tau ~ N(0, torque_std^2 I_3) [N m] about the centre of
+mass (body frame: b1 forward, b2 right, b3 down) are drawn from a child of
+the env's generator, so that the start states and the gusts are those of
+the env without it, and held for the episode (``env.disturbance_wrench``;
+``info["disturbance_force"]``, ``info["disturbance_torque"]`` at reset;
+docs/theory.md (136), (137)). MuJoCo's ``xfrc_applied`` takes the torque in
+its world frame: the env writes R_mj P tau with the attitude at the start
+of each action and holds it over the action's physics steps, as it holds
+the thrusts (an approximation: within an action the held torque drifts in
+the body frame from tau by at most |Omega| action_dt |tau|).
+
+Privileged state (``env.privileged_state()``, ``env.privileged_slices``;
+:meth:`ctrlgym.envs.base.MujocoControlEnv.privileged_state`): the plant's
+parameters, then ``external_force`` (wind + gust + disturbance force [N],
+world frame), ``disturbance_torque`` tau [N m] (body frame) and ``thrust``
+(the rotors' actual thrusts [N], which lag the command under ``motor_tau``).
 """
 
 from __future__ import annotations
@@ -364,6 +385,16 @@ QUAD_OPTIONS = (
     ),
     O.Option("gust", 0.0, "N", O.nonneg(), "standard deviation of an Ornstein-Uhlenbeck gust"),
     O.Option("gust_tau", 1.0, "s", O.positive(), "correlation time of the gust"),
+    O.Option(
+        "disturbance",
+        None,
+        "N, N m",
+        O.optional(O.nonneg_tuple(("force_std", "torque_std"), "N, N m")),
+        "per-episode constant force F ~ N(0, force_std^2 I) (Lee's world frame, e3 down, added "
+        "to the wind) and torque tau ~ N(0, torque_std^2 I) about the centre of mass (Lee's "
+        "body frame), drawn at reset from a child of the env's generator "
+        "(env.disturbance_wrench); None: none",
+    ),
     O.Option("box", 10.0, "m", O.positive(), "|p_i| beyond this ends the episode"),
     O.Option("floor_depth", 2.0, "m", O.positive(), "the floor is this far below the origin"),
     O.Option("hover_radius", 0.5, "m", O.nonneg(), "hover reset range (< box)"),
@@ -434,6 +465,7 @@ class QuadrotorEnv(MujocoControlEnv):
         Metric("out_of_box", "-", "fraction of episodes that left the box", "out_of_box", "max"),
     )
     ERROR_SERIES = ("pos_error", "position error |p - p_des| [m]")
+    ERROR_SLICES = (("pos_error", None),)  # p - p_des [m]
     VARIANTS = {
         "default": {},
         "lee2010-helix": {"vehicle": "lee2010", "task": "helix"},
@@ -457,6 +489,7 @@ class QuadrotorEnv(MujocoControlEnv):
             )
         self.wind = np.zeros(3) if cfg["wind"] is None else cfg["wind"]
         self.gust, self.gust_tau = cfg["gust"], cfg["gust_tau"]
+        self.disturbance = cfg["disturbance"]
         self.box, self.floor_depth = cfg["box"], cfg["floor_depth"]
         self.hover_radius = cfg["hover_radius"]
         if self.hover_radius >= self.box:
@@ -540,6 +573,9 @@ class QuadrotorEnv(MujocoControlEnv):
         self.action_space = gym.spaces.Box(lo, hi, (self.n_rotors,), np.float64)
         self.reference = refs.Setpoint(np.zeros(3))
         self._wind = disturbances.Wind(self.wind, self.gust, self.gust_tau, self.action_dt, P)
+        self._disturbance = (
+            None if self.disturbance is None else disturbances.RandomWrench(*self.disturbance, _S3)
+        )
         self._thrust_cmd = np.zeros(self.n_rotors)
         self._obs_sq = (None, ())  # (obs, ||e_x||^2, ||e_v||^2, ||Omega||^2) of the last _observe
         if self.task == "minsnap":  # refuse a floor/box that no waypoint path fits, at construction
@@ -661,7 +697,44 @@ class QuadrotorEnv(MujocoControlEnv):
         self._R_mj = np.zeros(9)
 
     def _reset_info(self) -> dict:
-        return {"ground_contact": False, "out_of_box": False}
+        info = {"ground_contact": False, "out_of_box": False}
+        if self._disturbance is not None:
+            w = self._disturbance.wrench
+            info.update(disturbance_force=w[:3].copy(), disturbance_torque=w[3:].copy())
+        return info
+
+    @property
+    def disturbance_wrench(self) -> np.ndarray:
+        """The episode's disturbance (``disturbance``), shape (6,): the force
+        F [N] in Lee's world frame (e3 down), then the torque tau [N m] about
+        the centre of mass in Lee's body frame (b1 forward, b2 right, b3
+        down); zeros without ``disturbance`` (a copy)."""
+        dist = self._disturbance
+        return np.zeros(6) if dist is None else dist.wrench.copy()
+
+    def _draw_disturbance(self):
+        """Draw the episode's disturbance wrench from a child of the env's
+        generator (spawning draws nothing from its own stream: the start
+        state and the gusts are those of the env without ``disturbance``);
+        returns the force to add to the wind (None: none)."""
+        dist = self._disturbance
+        if dist is None:
+            return None
+        w = dist.draw(self.np_random.spawn(1)[0])
+        return w[:3] if dist.has_force else None
+
+    def _privileged_extra_layout(self) -> tuple[tuple[str, int], ...]:
+        return (("external_force", 3), ("disturbance_torque", 3), ("thrust", self.n_rotors))
+
+    def _privileged_extra(self) -> np.ndarray:
+        """``external_force``: wind + gust + disturbance force [N] acting over
+        the last action (at a reset: the wind and the disturbance force, the
+        gust being 0), Lee's world frame; ``disturbance_torque`` tau [N m],
+        Lee's body frame; ``thrust``: the rotors' actual thrusts [N]
+        (``data.actuator_force``: behind the command under ``motor_tau``)."""
+        return np.concatenate(
+            [self._wind.total(), self.disturbance_wrench[3:], self._actuator_force]
+        )
 
     def _reset_state(self, options) -> None:
         rng = self.np_random
@@ -702,7 +775,7 @@ class QuadrotorEnv(MujocoControlEnv):
                 )
         set_state_from_lee_frame(self.data, p0, v0, R0, w0)
         mujoco.mj_forward(self.model, self.data)
-        self._wind.reset()
+        self._wind.reset(self._draw_disturbance())
         self._thrust_cmd[:] = 0.0
 
     def _simulate(self, thrust) -> None:
@@ -710,6 +783,9 @@ class QuadrotorEnv(MujocoControlEnv):
         self._thrust_cmd[:] = thrust
         d.ctrl[:] = thrust
         self._wind.apply(d, self.body_id, self.np_random)
+        dist = self._disturbance
+        if dist is not None and dist.has_torque:  # held over the substeps, as the thrusts
+            dist.apply_torque(d, self.body_id, self._quat)
         mujoco.mj_step(self.model, d, self.n_substeps)
 
     def _terminated(self, obs, info) -> bool:

@@ -322,6 +322,9 @@ class RedundantArmEnv(MujocoControlEnv):
         Metric("rms_joint_torque", "N m", "RMS of the total joint torque", "joint_torque", "rms"),
     )
     ERROR_SERIES = ("task_error", "task error |x - x_des| [m]")
+    #: x - x_des [m] and the null-space velocity n_dot, whose integral is the
+    #: null-space displacement that nullspace-pi feeds back (theory (13)-(15))
+    ERROR_SLICES = (("task_error", None), ("null_dot", None))
     VARIANTS = {
         "default": {},
         "xy": {"n_links": 3, "task": "xy", "x_target": 1.0, "y_target": 0.5, "link_lengths": 1.0},

@@ -245,12 +245,14 @@ CHECKER_EXTRA = {
         {"thrust_limits": (2.0, 30.0)},
         {"sim_dt": 0.0005, "action_dt": 0.02, "episode_seconds": 0.2},
         {"task": "recovery", "recovery_angle": math.pi, "motor_tau": 0.02, "gust": 0.5},
+        {"disturbance": (1.0, 0.1), "gust": 0.5},
     ],
     HEXA_ID: [
         *({"task": t} for t in ("setpoint", "helix", "figure8")),
         {"attitude": "tilted", "attitude_roll": -0.5, "attitude_pitch": 0.3, "tilt": 0.3},
         {"attitude": "sway", "task": "setpoint", "motor_tau": 0.03, "gust": 1.0},
         {"thrust_limits": (2.0, 30.0), "sim_dt": 0.0005, "action_dt": 0.02},
+        {"disturbance": (1.0, 0.1), "attitude": "tilted"},
     ],
 }
 CHECKER_CASES = [

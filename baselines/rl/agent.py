@@ -18,6 +18,10 @@ thrust and body rates; :mod:`.interfaces`) that ends in the same thrusts.
 the same map around a trained model at evaluation time, so an agent and an
 analytic controller are evaluated on the very same, unwrapped env;
 ``load_agent(run_dir, env=None)`` builds that policy from a run directory.
+The learner-side observation features of :mod:`.features` (action and
+observation history, error integral, privileged state) are applied the same
+two ways: ``LearnerFeatures`` around ``LearnerAction`` in training, and
+``AgentPolicy`` (whose ``state`` then carries their memories) in evaluation.
 
 ``LearnerAction`` is importable by its entry point with JSON keywords, so a
 run directory records its training env as a Gymnasium ``EnvSpec``
@@ -47,8 +51,12 @@ from gymnasium.envs.registration import EnvSpec
 
 from ... import controllers
 from . import config as C
+from .features import FeatureMap, FeatureSpec, LearnerFeatures
 from .interfaces import MultirotorInterface, check_interface
 from .rundir import ENV_SPEC, model_files, read_record
+
+#: the wrappers of a training env that are part of the agent (applied by AgentPolicy)
+AGENT_WRAPPERS = ("LearnerAction", "LearnerFeatures")
 
 
 class ActionMap:
@@ -161,13 +169,15 @@ class LearnerAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 
 class AgentPolicy:
-    """A trained SB3 model behind ctrlgym's ``predict`` protocol.
+    """A trained SB3 (or SBX) model behind ctrlgym's ``predict`` protocol.
 
-    ``obs`` (env units) -> observation normalisation with the saved
-    ``VecNormalize`` statistics (frozen) -> ``model.predict`` -> the
+    ``obs`` (env units) -> the learner's observation features (``features``,
+    :mod:`.features`; none by default) -> observation normalisation with the
+    saved ``VecNormalize`` statistics (frozen) -> ``model.predict`` -> the
     ``ActionMap`` of training -> env action, clipped to the evaluation env's
-    Box (``env_bounds``). ``state`` is the residual
-    controller's state (None without one).
+    Box (``env_bounds``). ``state`` is the residual controller's state (None
+    without one); with features, the tuple (controller state, feature
+    memories, last learner action), all per row.
     """
 
     def __init__(
@@ -177,6 +187,7 @@ class AgentPolicy:
         obs_normalizer=None,
         name: str = "agent",
         env_bounds=None,
+        features: FeatureMap | None = None,
     ):
         self.model = model
         self.map = action_map
@@ -186,34 +197,75 @@ class AgentPolicy:
         # the saved VecNormalize itself: its normalize_obs is SB3's (frozen on load)
         self.normalizer = obs_normalizer
         self.name = name
+        self.features = features
         self.env = None  # load_agent: the env it was built for
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=float)
-        x = obs if self.normalizer is None else self.normalizer.normalize_obs(obs)
-        a, _ = self.model.predict(x, deterministic=deterministic)
+        n = 1 if obs.ndim == 1 else obs.shape[0]
         if episode_start is None:
-            episode_start = (
-                np.ones(1 if obs.ndim == 1 else obs.shape[0], dtype=bool)
-                if state is None
-                else np.zeros(1 if obs.ndim == 1 else obs.shape[0], dtype=bool)
-            )
-        u, state = self.map(obs, a, state, episode_start)
-        return np.clip(u, self.env_low, self.env_high), state
+            episode_start = np.full(n, state is None, dtype=bool)
+        episode_start = np.asarray(episode_start, dtype=bool).reshape(n)
+        ctrl_state, x = state, obs
+        if self.features is not None:
+            ctrl_state, memory, last = state if state is not None else (None, None, None)
+            if memory is None:
+                memory = self.features.initial_state(n)
+                last = np.zeros((n, self.model.action_space.shape[0]))
+            x = self.features.observe(memory, obs.reshape(n, -1), episode_start, last)
+            x = x.astype(self.model.observation_space.dtype, copy=False)
+            if obs.ndim == 1:
+                x = x[0]
+        if self.normalizer is not None:
+            x = self.normalizer.normalize_obs(x)
+        a, _ = self.model.predict(x, deterministic=deterministic)
+        u, ctrl_state = self.map(obs, a, ctrl_state, episode_start)
+        if self.features is not None:
+            last = np.clip(np.asarray(a, dtype=np.float64).reshape(n, -1), -1.0, 1.0)
+            ctrl_state = (ctrl_state, memory, last)
+        return np.clip(u, self.env_low, self.env_high), ctrl_state
+
+
+def learner_env(
+    env,
+    residual=None,
+    residual_scale=0.2,
+    residual_gains=None,
+    interface="direct",
+    features: dict | None = None,
+):
+    """One env as the learner sees it: ``LearnerAction`` (the action map), then
+    ``LearnerFeatures`` when ``features`` (:class:`~.features.FeatureSpec`
+    keywords) turns any on."""
+    env = LearnerAction(env, residual, residual_scale, residual_gains, interface)
+    spec = FeatureSpec(**(features or {}))
+    return LearnerFeatures(env, **spec.kwargs()) if spec.any else env
 
 
 def train_env_spec(
-    env_id: str, env_kwargs: dict, residual, residual_scale, residual_gains, interface="direct"
+    env_id: str,
+    env_kwargs: dict,
+    residual,
+    residual_scale,
+    residual_gains,
+    interface="direct",
+    features: dict | None = None,
 ):
     """The ``EnvSpec`` of one training env of a run: ``env_id`` with the
-    training ``env_kwargs``, wrapped in ``LearnerAction`` (the action map).
+    training ``env_kwargs``, wrapped in ``LearnerAction`` (the action map) and,
+    with ``features``, ``LearnerFeatures``.
 
     The training envs' ``Monitor`` (logging only; it rounds episode returns
     to 1e-6) and the ``VecNormalize`` around them (``vecnormalize.pkl``) are
     not part of it. Raises ``ValueError`` if a keyword is not JSON-serialisable.
     """
-    env = LearnerAction(
-        gym.make(env_id, **env_kwargs), residual, residual_scale, residual_gains, interface
+    env = learner_env(
+        gym.make(env_id, **env_kwargs),
+        residual,
+        residual_scale,
+        residual_gains,
+        interface,
+        features,
     )
     try:
         spec = env.spec
@@ -244,14 +296,15 @@ def read_env_spec(run_dir: str | Path) -> EnvSpec | None:
 
 
 def _plain_env(run_dir: Path, record: dict):
-    """The env an agent of ``run_dir`` acts on, without the action map: the
+    """The env an agent of ``run_dir`` acts on, without the agent's own
+    wrappers (the action map and the features, which the policy applies): the
     saved spec's env (training keywords), else ``env_id`` with the record's
     ``env_kwargs``."""
     spec = read_env_spec(run_dir)
     if spec is None:
         return gym.make(record["env_id"], **record["hyperparams"].get("env_kwargs", {}))
     spec.additional_wrappers = tuple(
-        w for w in spec.additional_wrappers if w.entry_point.split(":")[-1] != "LearnerAction"
+        w for w in spec.additional_wrappers if w.entry_point.split(":")[-1] not in AGENT_WRAPPERS
     )
     return gym.make(spec)
 
@@ -274,10 +327,16 @@ def load_agent(run_dir: str | Path, env=None, device: str = "cpu") -> AgentPolic
         raise ValueError(f"{run_dir} was trained on {record['env_id']}, not {env_id}")
     model_path, norm_path = model_files(run_dir)
     model = C.algo_class(record["algo"]).load(model_path, device=device)
-    if model.observation_space.shape != env.observation_space.shape:
+    cfg = record["hyperparams"]
+    spec = FeatureSpec.from_config(cfg)
+    features = None
+    if spec.any:
+        features = FeatureMap(env, spec, model.action_space.shape[0])
+    expected = (features.dim,) if features is not None else env.observation_space.shape
+    if model.observation_space.shape != expected:
         raise ValueError(
             f"{run_dir}: the agent observes shape {model.observation_space.shape}, "
-            f"this env gives {env.observation_space.shape} (other env keywords?)"
+            f"this env (with the agent's features) gives {expected} (other env keywords?)"
         )
     normalizer = None
     if norm_path.exists():
@@ -287,7 +346,6 @@ def load_agent(run_dir: str | Path, env=None, device: str = "cpu") -> AgentPolic
             normalizer = pickle.load(fh)
         normalizer.training = False
         normalizer.norm_reward = False
-    cfg = record["hyperparams"]
     amap = ActionMap(
         env,
         record["residual"],
@@ -303,6 +361,7 @@ def load_agent(run_dir: str | Path, env=None, device: str = "cpu") -> AgentPolic
         normalizer,
         name=f"sb3:{run_dir}",
         env_bounds=(space.low.astype(float), space.high.astype(float)),
+        features=features,
     )
     policy.env = env
     return policy

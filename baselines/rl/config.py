@@ -49,8 +49,38 @@ CTRLGYM_TABLE = HYPERPARAMS_DIR / "ctrlgym.yml"
 #: train.py applies itself (with the residual options of ``--residual``)
 ENV_WRAPPER = "ctrlgym.baselines.rl.agent.LearnerAction"
 
-#: algorithm name -> SB3 class name
-ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3"}
+#: algorithm name -> (backend module, class name): stable-baselines3 (torch)
+#: and SBX (JAX; ``sbx-rl``, the optional extra ``sbx``), behind the same
+#: commands and run directories
+ALGOS = {
+    "ppo": ("stable_baselines3", "PPO"),
+    "sac": ("stable_baselines3", "SAC"),
+    "td3": ("stable_baselines3", "TD3"),
+    "sbx-ppo": ("sbx", "PPO"),
+    "sbx-sac": ("sbx", "SAC"),
+    "sbx-td3": ("sbx", "TD3"),
+    "sbx-tqc": ("sbx", "TQC"),
+    "sbx-crossq": ("sbx", "CrossQ"),
+}
+#: the on-policy algorithms (the others keep a replay buffer)
+ON_POLICY = ("ppo", "sbx-ppo")
+
+
+def is_off_policy(algo: str) -> bool:
+    """Whether ``algo`` learns from a replay buffer (saved with each checkpoint)."""
+    return algo not in ON_POLICY
+
+
+def backend(algo: str) -> str:
+    """``"sb3"`` (torch) or ``"sbx"`` (JAX) for a name of :data:`ALGOS`."""
+    return "sbx" if ALGOS[algo][0] == "sbx" else "sb3"
+
+
+def base_algo(algo: str) -> str:
+    """The algorithm without its backend prefix (``sbx-td3`` -> ``td3``): the
+    name rl_zoo3 knows it by."""
+    return algo.removeprefix("sbx-")
+
 
 #: ctrlgym's config keys -> meaning (everything else goes to the algorithm)
 META_KEYS = {
@@ -77,6 +107,17 @@ META_KEYS = {
     "a zero correction)",
     "select_best": "true: the run's model is the best on validation episodes (select.py)",
     "validation_episodes": "episodes of each validation score (select_best)",
+    "action_history": "learner-side feature: the last K learner actions in the observation "
+    "(features.py)",
+    "obs_history": "learner-side feature: the K previous env observations in the observation",
+    "error_integral": "learner-side feature: true adds the bounded integral of the env's "
+    "tracking error (its ERROR_SLICES), reset per episode",
+    "integral_limit": "bound of each entry of that integral [error unit x s] (anti-windup)",
+    "asymmetric_critic": "true: the critic also sees the env's privileged_state() (the actor "
+    "does not; policies.py)",
+    "curriculum": "training-only reward curriculum: [[step, {term: multiplier}], ...] from "
+    "step 0, piecewise constant; off-policy replay rewards are recomputed at each stage "
+    "(curriculum.py)",
 }
 #: the keys of META_KEYS that are ctrlgym's alone: in ctrlgym.yml, never in a zoo table
 CTRLGYM_KEYS = (
@@ -90,6 +131,21 @@ CTRLGYM_KEYS = (
     "initial_action",
     "select_best",
     "validation_episodes",
+    "action_history",
+    "obs_history",
+    "error_integral",
+    "integral_limit",
+    "asymmetric_critic",
+    "curriculum",
+)
+#: the learner-side features and training shaping (features.py, policies.py, curriculum.py)
+LEARNER_KEYS = (
+    "action_history",
+    "obs_history",
+    "error_integral",
+    "integral_limit",
+    "asymmetric_critic",
+    "curriculum",
 )
 #: the keys of META_KEYS that rl_zoo3 reads itself (and does not pass to the algorithm)
 ZOO_KEYS = tuple(k for k in META_KEYS if k not in CTRLGYM_KEYS and k != "policy_kwargs")
@@ -110,6 +166,12 @@ META_DEFAULTS = {
     "initial_action": None,
     "select_best": False,
     "validation_episodes": 10,
+    "action_history": 0,
+    "obs_history": 0,
+    "error_integral": False,
+    "integral_limit": 1.0,
+    "asymmetric_critic": False,
+    "curriculum": None,
 }
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
@@ -149,11 +211,22 @@ def rounded_budget(total: int, chunk: int, start: int = 0) -> int:
 
 
 def algo_class(algo: str):
+    """The learner class of ``algo`` (imports its backend: torch or JAX)."""
     if algo not in ALGOS:
         raise ConfigError(f"unknown algo {algo!r}; known: {sorted(ALGOS)}")
+    module, name = ALGOS[algo]
+    if module == "sbx":
+        try:  # on demand: the JAX backend is an optional extra
+            import sbx
+        except ImportError as exc:
+            raise ConfigError(
+                f"algo {algo!r} needs SBX, the JAX backend (not installed: {exc}); "
+                "install it with: pip install -e '.[sbx]'"
+            ) from None
+        return getattr(sbx, name)
     import stable_baselines3  # on demand: reading and checking a table stays light
 
-    return getattr(stable_baselines3, ALGOS[algo])
+    return getattr(stable_baselines3, name)
 
 
 def algo_keys(algo: str) -> set[str]:
@@ -374,7 +447,7 @@ def validate(algo: str, cfg: dict) -> dict:
     cfg["n_envs"] = positive_int("n_envs", cfg["n_envs"])
     cfg["vec_threads"] = positive_int("vec_threads", cfg["vec_threads"])
     for key in ("n_steps", "batch_size", "n_epochs", "buffer_size"):
-        if key in cfg and not (algo != "ppo" and key == "n_steps"):
+        if key in cfg and not (is_off_policy(algo) and key == "n_steps"):
             cfg[key] = positive_int(key, cfg[key])
     if "learning_starts" in cfg:
         v = cfg["learning_starts"]
@@ -396,7 +469,7 @@ def validate(algo: str, cfg: dict) -> dict:
             isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1
         ):
             raise ConfigError(f"{key} must be a number in (0, 1], got {v!r}")
-    if algo == "ppo" and "batch_size" in cfg and "n_steps" in cfg:
+    if not is_off_policy(algo) and "batch_size" in cfg and "n_steps" in cfg:
         if (cfg["n_steps"] * cfg["n_envs"]) % cfg["batch_size"]:
             raise ConfigError(
                 f"n_steps * n_envs = {cfg['n_steps'] * cfg['n_envs']} must be a "
@@ -416,8 +489,8 @@ def validate(algo: str, cfg: dict) -> dict:
     if act is not None and act not in ACTIVATIONS:
         raise ConfigError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
     if "noise_type" in cfg:
-        if algo == "ppo":
-            raise ConfigError("noise_type is for off-policy algorithms (sac, td3), not ppo")
+        if not is_off_policy(algo):
+            raise ConfigError(f"noise_type is for off-policy algorithms (sac, td3), not {algo}")
         if cfg["noise_type"] not in ("normal", "ornstein-uhlenbeck"):
             raise ConfigError(
                 f"noise_type must be normal or ornstein-uhlenbeck, got {cfg['noise_type']!r}"
@@ -440,12 +513,49 @@ def validate(algo: str, cfg: dict) -> dict:
     if cfg["checkpoint_freq"] is not None:
         cfg["checkpoint_freq"] = positive_int("checkpoint_freq", cfg["checkpoint_freq"])
     cfg["eval_episodes"] = positive_int("eval_episodes", cfg["eval_episodes"])
+    for key in ("action_history", "obs_history"):
+        cfg[key] = nonneg_int(key, cfg[key])
+    for key in ("error_integral", "asymmetric_critic"):
+        if not isinstance(cfg[key], bool):
+            raise ConfigError(f"{key} must be true or false, got {cfg[key]!r}")
+    lim = cfg["integral_limit"]
+    if isinstance(lim, bool) or not isinstance(lim, (int, float)) or not (0 < lim < math.inf):
+        raise ConfigError(f"integral_limit must be a positive finite number, got {lim!r}")
+    cfg["integral_limit"] = float(lim)
+    if cfg["curriculum"] is not None:
+        from .curriculum import parse_schedule  # the one parser of the schedule
+
+        try:
+            parse_schedule(cfg["curriculum"])
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     return cfg
+
+
+def nonneg_int(key, v):
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ConfigError(f"{key} must be an integer >= 0, got {v!r}")
+    return v
+
+
+def activation(algo: str, name: str):
+    """The activation function ``name`` (:data:`ACTIVATIONS`) of ``algo``'s
+    backend: a ``torch.nn`` class for SB3, a ``flax.linen`` function for SBX."""
+    if backend(algo) == "sbx":
+        import flax.linen as fnn
+
+        return {"tanh": fnn.tanh, "relu": fnn.relu, "elu": fnn.elu, "leaky_relu": fnn.leaky_relu}[
+            name
+        ]
+    import torch.nn as nn
+
+    return {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}[name]
 
 
 def algo_kwargs(algo: str, cfg: dict, n_actions: int) -> dict:
     """The constructor arguments of the algorithm, with objects built from names."""
-    import torch.nn as nn
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
     from stable_baselines3.common.utils import LinearSchedule
 
@@ -457,12 +567,7 @@ def algo_kwargs(algo: str, cfg: dict, n_actions: int) -> dict:
         kw["train_freq"] = tuple(kw["train_freq"])
     pk = dict(cfg["policy_kwargs"])
     if "activation_fn" in pk:
-        pk["activation_fn"] = {
-            "tanh": nn.Tanh,
-            "relu": nn.ReLU,
-            "elu": nn.ELU,
-            "leaky_relu": nn.LeakyReLU,
-        }[pk["activation_fn"]]
+        pk["activation_fn"] = activation(algo, pk["activation_fn"])
     kw["policy_kwargs"] = pk
     if "noise_type" in cfg:
         std = float(cfg.get("noise_std", 0.1)) * np.ones(n_actions)

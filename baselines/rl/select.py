@@ -27,7 +27,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from .agent import LearnerAction
+from .agent import learner_env
+from .features import FeatureSpec
 from .rundir import atomic_save, atomic_write_text
 
 #: first seed of the validation episodes (the evaluations use 1000-1019)
@@ -36,14 +37,16 @@ BEST_DIR = "best"
 
 
 def validation_env(env_id: str, cfg: dict, residual: str | None):
-    """The single training env (action map and residual controller), unmonitored."""
+    """The single training env (action map, residual controller and the
+    learner's features), unmonitored."""
     env = gym.make(env_id, **cfg["env_kwargs"])
-    return LearnerAction(
+    return learner_env(
         env,
         residual,
         cfg["residual_scale"],
         cfg["residual_gains"],
         cfg.get("action_interface", "direct"),
+        FeatureSpec.from_config(cfg).kwargs(),
     )
 
 

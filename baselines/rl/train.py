@@ -43,8 +43,16 @@ from stable_baselines3.common.vec_env import VecNormalize
 from ... import controllers
 from ..evaluation.evaluate import evaluate
 from . import config as C
-from .agent import ActionMap, LearnerAction, train_env_spec
+from .agent import ActionMap, learner_env, train_env_spec
 from .callbacks import callbacks, save_checkpoint, save_final, step_budget
+from .curriculum import (
+    CurriculumCallback,
+    RewardCurriculum,
+    TermReplayBuffer,
+    check_terms,
+    parse_schedule,
+)
+from .features import BatchLearnerFeatures, FeatureMap, FeatureSpec
 from .rundir import (
     ENV_SPEC,
     TrainingInterrupted,
@@ -56,8 +64,6 @@ from .rundir import (
 )
 from .select import BestOnValidation, install_best, validation_env
 from .vec import BatchLearnerAction, BatchMonitor, has_native_batch, make_native_vec_env
-
-OFF_POLICY = ("sac", "td3")
 
 
 def set_threads(threads: int) -> None:
@@ -108,13 +114,17 @@ def make_train_env(
     NativeVecEnv))``, the N worlds stepped by one C call (:mod:`.vec`);
     ``native=False`` (and any env without a native batch): the per-env path,
     ``DummyVecEnv`` of ``LearnerAction(Monitor(env))``. Both give the same
-    episodes for the same seed and actions.
+    episodes for the same seed and actions. The learner's observation
+    features (:mod:`.features`) wrap the action map on either path
+    (``LearnerFeatures`` per env, ``BatchLearnerFeatures`` on the batch), and
+    a ``curriculum`` puts :class:`~.curriculum.RewardCurriculum` outermost.
     """
     check_env_id(env_id)
     mon = run_dir / "monitor"
     mon.mkdir(parents=True, exist_ok=True)
     n, rs, rg = cfg["n_envs"], cfg["residual_scale"], cfg["residual_gains"]
     ai = cfg["action_interface"]
+    features = FeatureSpec.from_config(cfg)
     if native is None:  # randomize draws a plant per world: the batch has one model
         native = n > 1 and has_native_batch(env_id) and not cfg["env_kwargs"].get("randomize")
     elif native and not has_native_batch(env_id):
@@ -134,22 +144,51 @@ def make_train_env(
                 f"({exc}); train with --set n_envs=1"
             ) from None
         venv = BatchMonitor(venv, mon, override_existing=not append_monitor)
-        return BatchLearnerAction(venv, residual, rs, rg, ai)
-    return make_vec_env(
-        env_id,
-        n_envs=n,
-        seed=seed,
-        env_kwargs=cfg["env_kwargs"],
-        monitor_dir=str(mon),
-        monitor_kwargs={"override_existing": not append_monitor},
-        wrapper_class=LearnerAction,
-        wrapper_kwargs={
-            "residual": residual,
-            "residual_scale": rs,
-            "residual_gains": rg,
-            "interface": ai,
-        },
-    )
+        venv = BatchLearnerAction(venv, residual, rs, rg, ai)
+        if features.any:
+            venv = BatchLearnerFeatures(venv, features)
+    else:
+        venv = make_vec_env(
+            env_id,
+            n_envs=n,
+            seed=seed,
+            env_kwargs=cfg["env_kwargs"],
+            monitor_dir=str(mon),
+            monitor_kwargs={"override_existing": not append_monitor},
+            wrapper_class=learner_env,
+            wrapper_kwargs={
+                "residual": residual,
+                "residual_scale": rs,
+                "residual_gains": rg,
+                "interface": ai,
+                "features": features.kwargs(),
+            },
+        )
+    if cfg["curriculum"] is not None:
+        terms = reward_terms(env_id, cfg["env_kwargs"])
+        venv = RewardCurriculum(venv, parse_schedule(cfg["curriculum"]), terms)
+    return venv
+
+
+def reward_terms(env_id: str, env_kwargs: dict) -> tuple[str, ...]:
+    """The names of the env's reward terms, in its order (the keys
+    ``info["reward_<term>"]`` of one step at the neutral action)."""
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        env.reset(seed=0)
+        info = env.step(env.unwrapped.neutral_action())[4]
+    finally:
+        env.close()
+    return tuple(k[len("reward_") :] for k in info if k.startswith("reward_"))
+
+
+def find_wrapper(venv, cls):
+    """The first ``cls`` in a VecEnv's wrapper chain (None if there is none)."""
+    while venv is not None:
+        if isinstance(venv, cls):
+            return venv
+        venv = getattr(venv, "venv", None)
+    return None
 
 
 def write_env_spec(run_dir: Path, env_id: str, cfg: dict, residual) -> None:
@@ -162,6 +201,7 @@ def write_env_spec(run_dir: Path, env_id: str, cfg: dict, residual) -> None:
             cfg["residual_scale"],
             cfg["residual_gains"],
             cfg["action_interface"],
+            FeatureSpec.from_config(cfg).kwargs(),
         )
     except ValueError as exc:  # the run still trains; load_agent falls back to config.yaml
         _warn(f"{ENV_SPEC} not written: {exc}")
@@ -174,12 +214,19 @@ def _warn(message: str) -> None:
 
 
 def _check_env_kwargs(env_id, cfg, residual=None):
-    """Build one env with the config's env_kwargs, and its action map, so
-    that a bad keyword or a bad ``action_interface`` fails early and clearly."""
+    """Build one env with the config's env_kwargs, its action map and its
+    features, so that a bad keyword, a bad ``action_interface``, features the
+    env cannot give or a curriculum naming no reward term of it fail early
+    and clearly."""
     env = gym.make(env_id, **cfg["env_kwargs"])
     try:
-        if cfg["action_interface"] != "direct":
-            ActionMap(env, residual, interface=cfg["action_interface"])
+        amap = ActionMap(env, residual, interface=cfg["action_interface"])
+        spec = FeatureSpec.from_config(cfg)
+        if spec.any:
+            n = amap.multirotor.half.shape[0] if amap.multirotor is not None else amap.low.shape[0]
+            FeatureMap(env, spec, n)
+        if cfg["curriculum"] is not None:
+            check_terms(parse_schedule(cfg["curriculum"]), reward_terms(env_id, cfg["env_kwargs"]))
     except ValueError as exc:
         raise C.ConfigError(str(exc)) from None
     finally:
@@ -200,15 +247,19 @@ def build_model(
     nk = C.normalize_kwargs(cfg)
     if nk is not None:
         venv = VecNormalize(venv, **nk)
+    kwargs = C.algo_kwargs(algo, cfg, venv.action_space.shape[0])
+    policy = cfg["policy"]
+    if cfg["asymmetric_critic"]:
+        from .policies import policy_class
+
+        policy = policy_class(algo)
+        kwargs["policy_kwargs"]["actor_dim"] = venv.get_attr("features", [0])[0].actor_dim
+    curriculum = find_wrapper(venv, RewardCurriculum)
+    if curriculum is not None and C.is_off_policy(algo):
+        kwargs["replay_buffer_class"] = TermReplayBuffer
+        kwargs["replay_buffer_kwargs"] = {"n_terms": len(curriculum.terms)}
     try:
-        model = C.algo_class(algo)(
-            cfg["policy"],
-            venv,
-            seed=seed,
-            device=device,
-            verbose=0,
-            **C.algo_kwargs(algo, cfg, venv.action_space.shape[0]),
-        )
+        model = C.algo_class(algo)(policy, venv, seed=seed, device=device, verbose=0, **kwargs)
     except (TypeError, ValueError, AssertionError) as exc:
         venv.close()
         raise C.ConfigError(f"{algo} rejected the hyperparameters: {exc}") from None
@@ -237,6 +288,8 @@ def start_policy_at(model, a0: np.ndarray) -> None:
     The hidden layers keep their initialisation, so the gradients flow."""
     a0 = np.clip(np.asarray(a0, dtype=np.float64), -0.999, 0.999)
     policy = model.policy
+    if C.backend(_algo_name(model)) == "sbx":
+        return _start_sbx_policy_at(model, a0)
     if hasattr(policy, "action_net"):  # PPO (ActorCriticPolicy)
         layers, value = [policy.action_net], a0
     else:  # SAC (actor.mu: Linear) and TD3 (actor.mu, actor_target.mu: Sequential, Tanh last)
@@ -255,6 +308,53 @@ def start_policy_at(model, a0: np.ndarray) -> None:
         for layer in layers:
             layer.weight.mul_(0.0)
             layer.bias.copy_(torch.as_tensor(value, dtype=layer.bias.dtype))
+
+
+def _algo_name(model) -> str:
+    module = type(model).__module__.split(".")[0]
+    name = type(model).__name__
+    return next(k for k, (m, c) in C.ALGOS.items() if m == module and c == name)
+
+
+def _start_sbx_policy_at(model, a0: np.ndarray) -> None:
+    """:func:`start_policy_at` for SBX (flax parameters): the actor's output
+    layer (``Dense_<L>``, L = the number of hidden layers; inside the masking
+    module of an asymmetric policy) gets a zero kernel and the bias a0 (PPO,
+    a Gaussian mean) or atanh(a0) (TD3, SAC, TQC, CrossQ squash with tanh)."""
+    import jax.numpy as jnp
+
+    policy = model.policy
+    hidden = getattr(policy, "net_arch_pi", None)
+    if hidden is None:
+        raise C.ConfigError(f"initial_action: neutral is not supported for {type(model).__name__}")
+    squashed = C.is_off_policy(_algo_name(model))
+    value = np.arctanh(a0) if squashed else a0
+    name = f"Dense_{len(hidden)}"
+
+    def set_output(tree):
+        tree = dict(tree)
+        if name in tree and "kernel" in tree[name]:
+            layer = dict(tree[name])
+            layer["kernel"] = jnp.zeros_like(layer["kernel"])
+            layer["bias"] = jnp.asarray(value, dtype=layer["bias"].dtype)
+            tree[name] = layer
+            return tree, True
+        for key, sub in tree.items():
+            if isinstance(sub, dict) or hasattr(sub, "items"):
+                new, done = set_output(sub)
+                if done:
+                    tree[key] = new
+                    return tree, True
+        return tree, False
+
+    state = policy.actor_state
+    params, done = set_output(state.params)
+    if not done:
+        raise C.ConfigError(f"initial_action: no output layer {name} in the SBX actor")
+    changes = {"params": params}
+    if hasattr(state, "target_params"):
+        changes["target_params"] = set_output(state.target_params)[0]
+    policy.actor_state = state.replace(**changes)
 
 
 # --------------------------------------------------------------------------- train / resume
@@ -313,7 +413,7 @@ def train(
         "status": "running",
         "num_timesteps": 0,
         "train_seconds": 0.0,
-        "versions": versions(),
+        "versions": versions(algo),
     }
     model = build_model(env_id, algo, cfg, seed, run_dir, residual, device)
     amap = model.get_env().get_attr("map", [0])[0]
@@ -349,7 +449,8 @@ def resume(
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     algo, env_id, cfg = record["algo"], record["env_id"], record["hyperparams"]
-    cfg.setdefault("action_interface", "direct")  # a run recorded before the key existed
+    for key in ("action_interface", *C.LEARNER_KEYS):  # a run recorded before the key existed
+        cfg.setdefault(key, C.META_DEFAULTS[key])
     if timesteps is not None:
         cfg["n_timesteps"] = C.positive_int("--timesteps", timesteps)
     device = check_device(record["device"] if device is None else device)
@@ -357,7 +458,7 @@ def resume(
     candidates = checkpoints(
         run_dir,
         vecnormalize=C.normalize_kwargs(cfg) is not None,
-        replay_buffer=algo in OFF_POLICY,
+        replay_buffer=C.is_off_policy(algo),
         warn=warn,
     )
     if not candidates:
@@ -448,6 +549,9 @@ def _learn(
     previous = _install_sigterm()
     interrupted = False
     extra = list(extra_callbacks)
+    curriculum = find_wrapper(model.get_env(), RewardCurriculum)
+    if curriculum is not None:
+        extra.insert(0, CurriculumCallback(curriculum))
     if cfg["select_best"]:
         env = validation_env(record["env_id"], cfg, record["residual"])
         extra.append(BestOnValidation(run_dir, env, every, cfg["validation_episodes"]))
@@ -459,7 +563,7 @@ def _learn(
                 run_dir,
                 rounded,
                 every,
-                algo in OFF_POLICY,
+                C.is_off_policy(algo),
                 progress,
                 record.get("train_seconds", 0.0),
             )
@@ -472,7 +576,10 @@ def _learn(
             signal.signal(signal.SIGTERM, previous)
     seconds = time.perf_counter() - t0
     save_checkpoint(
-        model, run_dir, algo in OFF_POLICY, train_seconds=record.get("train_seconds", 0.0) + seconds
+        model,
+        run_dir,
+        C.is_off_policy(algo),
+        train_seconds=record.get("train_seconds", 0.0) + seconds,
     )
     save_final(model, run_dir)
     if cfg["select_best"] and not interrupted:
@@ -534,9 +641,10 @@ def evaluate_run(
     )
 
 
-def versions() -> dict:
-    """Versions of Python and the libraries a run depends on."""
-    return {
+def versions(algo: str | None = None) -> dict:
+    """Versions of Python and the libraries a run depends on (with SBX and
+    JAX for an SBX ``algo``)."""
+    out = {
         "python": platform.python_version(),
         "numpy": np.__version__,
         "gymnasium": gym.__version__,
@@ -544,6 +652,12 @@ def versions() -> dict:
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
     }
+    if algo is not None and C.backend(algo) == "sbx":
+        import jax
+        import sbx
+
+        out.update(sbx=sbx.__version__, jax=jax.__version__)
+    return out
 
 
 def _install_sigterm():

@@ -205,7 +205,9 @@ class NativeVecEnv(VecEnv):
     def step_wait(self):
         obs, reward, terminated, truncated, info = self.vec.step(self._actions)
         self.env_rewards = np.asarray(reward, dtype=np.float64)
+        self._last_info = info
         dones = np.logical_or(terminated, truncated)
+        self._last_dones = dones
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for k in self.info_keys:
             if k in info:
@@ -227,6 +229,25 @@ class NativeVecEnv(VecEnv):
             dones,
             infos,
         )
+
+    def reward_terms(self) -> dict[str, np.ndarray]:
+        """The last step's reward terms of every world, {term: (N,) float64}
+        (``info["reward_<term>"]`` of the batch; a world whose episode ended
+        in that step gives its final step's, from ``final_info``), without
+        a per-world dict on the steps where no episode ends."""
+        info = getattr(self, "_last_info", None)
+        if info is None:
+            raise RuntimeError("NativeVecEnv.reward_terms: no step yet")
+        out = {}
+        for k, v in info.items():
+            if k.startswith("reward_"):
+                out[k[len("reward_") :]] = np.array(v, dtype=np.float64)
+        if self._last_dones.any():
+            final = info["final_info"]
+            for i in np.flatnonzero(self._last_dones):
+                for t in out:
+                    out[t][i] = final[i]["reward_" + t]
+        return out
 
     def close(self) -> None:
         self.vec.close()

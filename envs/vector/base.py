@@ -42,6 +42,14 @@ Autoreset (Gymnasium 1.x, ``metadata["autoreset_mode"]``; keyword
 ``info`` is Gymnasium's vector layout: ``info[key]`` an array over the
 worlds, ``info["_" + key]`` the mask of worlds that have it.
 
+``privileged_state()`` is the single env's (:meth:`ctrlgym.envs.base.
+MujocoControlEnv.privileged_state`) over the batch, shape (N, dim), row i
+bit for bit world i's, with the single env's ``privileged_slices``. Its
+plant part is the same in every row: a batch steps one compiled model (it
+refuses ``randomize``); the rest is the env's batch hook
+(``_privileged_extra_batch``; none for the arm and the flexible-joint arm,
+whose privileged state is their plant).
+
 ``num_threads`` (default 1) splits the worlds' physics over that many
 OpenMP threads. GNU OpenMP's thread pool does not survive ``fork``: in a
 child forked after its parent stepped a threaded batch, the first parallel
@@ -145,7 +153,9 @@ class BatchedEnv(gym.vector.VectorEnv):
     - ``_observe_batch()``: (obs (N, d), info dict of arrays) from the
       gathered rows (``self._rows(name)``) and the per-world arrays;
     - ``_terminated_batch(obs, info)``, ``_reward_terms_batch(obs, info,
-      actions)``, ``_is_success_batch(info)``: as the single env's hooks.
+      actions)``, ``_is_success_batch(info)``: as the single env's hooks;
+    - ``_privileged_extra_batch()``: (N, k), the single env's
+      ``_privileged_extra`` per world (needed only if it has one).
     """
 
     SINGLE: type = gym.Env
@@ -205,6 +215,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(env.action_space, N)
         self.metadata = dict(env.metadata, autoreset_mode=self.autoreset_mode)
         self.obs_slices = getattr(env, "obs_slices", None)
+        self.privileged_slices = env.privileged_slices
         self.action_dt, self.sim_dt, self.n_substeps = env.action_dt, env.sim_dt, env.n_substeps
 
         step, gather, save_size, out_size = compiled.load_batch()
@@ -296,6 +307,24 @@ class BatchedEnv(gym.vector.VectorEnv):
 
     def _is_success_batch(self, info) -> np.ndarray:
         return np.zeros(self.num_envs, bool)
+
+    def _privileged_extra_batch(self) -> np.ndarray:
+        """(N, k): world i's row is the single env's ``_privileged_extra()``."""
+        if self._env._privileged_extra_layout():
+            raise NotImplementedError(
+                f"{self.env_id}: the single env has a privileged part beyond its plant; its "
+                "vector env must give it (_privileged_extra_batch)"
+            )
+        return np.zeros((self.num_envs, 0))
+
+    def privileged_state(self) -> np.ndarray:
+        """(N, dim) float64: row i is world i's single-env
+        ``privileged_state()`` (bit for bit), parts named by
+        ``privileged_slices``. The plant part is the batch's one plant in
+        every row (one compiled model for all worlds)."""
+        plant = self._env._privileged_plant()
+        rows = np.broadcast_to(plant, (self.num_envs, plant.size))
+        return np.concatenate([rows, self._privileged_extra_batch()], axis=1)
 
     def _rows(self, name: str) -> np.ndarray:
         """The gathered column block ``name`` of every world (a view)."""

@@ -8,6 +8,8 @@ in Python). The observation, ``info`` and reward are the single env's
 batch with the same elementwise expressions; the squared norms are summed per
 row (the single env uses dot products of 1-2 entries, which round the same).
 Every entry is bit-identical to the single env's (tests/test_vector_envs.py).
+``privileged_state()`` is the plant part only (the FJR has no other), the
+same row for every world: the batch steps one compiled model.
 """
 
 from __future__ import annotations

@@ -5,7 +5,9 @@ attitude reference: R_des, Omega_des, Omega_des_dot are evaluated per world
 by the single env's own function on that world's time and yaw, and the
 attitude term of the reward and ``info["att_error"]`` use the single env's
 expressions, so every entry is bit-identical to the single env's
-(tests/test_vector_envs.py).
+(tests/test_vector_envs.py). The ``disturbance`` wrench (six rotors, the
+same force and torque) and ``privileged_state()`` are the quadrotor batch's
+(tests/test_disturbance.py).
 """
 
 from __future__ import annotations

@@ -12,6 +12,16 @@ time-varying references (helix, circle, figure 8) are evaluated on the
 array of the worlds' times with the single env's expressions; every entry is
 bit-identical to the single env's (tests/test_vector_envs.py).
 
+The ``disturbance`` wrench of each world is drawn by the single env's
+reset (imported per world, :meth:`QuadrotorVectorEnv._import_world`): its
+force is added to the wind, (wind + gust) + F, in the single env's order;
+its torque R_mj (P tau) [N m] (MuJoCo's world frame, R_mj of the world's
+attitude at the start of the action) is written into the torque half of
+the ``xfrc_applied`` row, the products added in the single env's order
+(:meth:`ctrlgym.envs.disturbances.RandomWrench.apply_torque`), so that it is
+bit-identical. ``privileged_state()`` is the single env's over the batch
+(the plant, ``external_force``, ``disturbance_torque``, ``thrust``).
+
 Not vectorised over worlds: the gust (``gust`` > 0) draws 3 normals per
 world and action from that world's generator (so that world i's draws are
 the single env's), and the minimum-snap reference is evaluated per world.
@@ -19,6 +29,7 @@ the single env's), and the minimum-snap reference is evaluated per world.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from .. import quad_reference as refs
@@ -49,6 +60,16 @@ class QuadrotorVectorEnv(BatchedEnv):
         self._psi = np.zeros(N)
         self._a = float(env._wind._a)
         self._gust_scale = env.gust * np.sqrt(1 - self._a * self._a)
+        # the disturbance wrench (F, tau) of each world's episode, tau in
+        # MuJoCo's body frame (P tau) and the attitude R_mj (row by row) at
+        # the start of the coming action; the rotors' actual thrusts
+        dist = env._disturbance
+        self._force_on = dist is not None and dist.has_force
+        self._torque_on = dist is not None and dist.has_torque
+        self._wrench = np.zeros((N, 6))
+        self._tau_mj = np.zeros((N, 3))
+        self._R_mj = np.zeros((N, 9))
+        self._thrust = np.zeros((N, env.n_rotors))
 
     def _import_world(self, i: int) -> None:
         env = self._env
@@ -57,6 +78,24 @@ class QuadrotorVectorEnv(BatchedEnv):
             self._setpoint[i], self._psi[i] = ref.p, ref.psi
         self._gust[i] = env._wind.value
         self._thrust_cmd[i] = env._thrust_cmd
+        d = self._datas[i]
+        self._wrench[i] = env.disturbance_wrench
+        if self._torque_on:
+            self._tau_mj[i] = self._wrench[i, 3:] * _S + 0.0  # as RandomWrench.draw
+            mujoco.mju_quat2Mat(self._R_mj[i], d.qpos[3:7])
+        self._thrust[i] = d.actuator_force
+
+    @property
+    def disturbance_wrench(self) -> np.ndarray:
+        """(N, 6): each world's ``disturbance_wrench`` (F [N] in Lee's world
+        frame, tau [N m] in Lee's body frame; zeros without ``disturbance``)."""
+        return self._wrench.copy()
+
+    def _force_lee(self) -> np.ndarray:
+        """(N, 3) wind + gust + disturbance force [N] in Lee's world frame,
+        added in the single env's order (``Wind.total``)."""
+        force = self._env.wind + self._gust
+        return force + self._wrench[:, :3] if self._force_on else force
 
     def _controls(self, thrust):
         env = self._env
@@ -66,8 +105,16 @@ class QuadrotorVectorEnv(BatchedEnv):
             for i in np.flatnonzero(self._active):
                 # exactly Wind.apply's update, from world i's own generator
                 g[i] = a * g[i] + env.gust * np.sqrt(1 - a * a) * self._rngs[i].normal(size=3)
-        self._xfrc[:, :3] = (env.wind + self._gust) * _S
+        self._xfrc[:, :3] = self._force_lee() * _S
+        if self._torque_on:  # R_mj (P tau): RandomWrench.apply_torque's sums, per row
+            R, t = self._R_mj.reshape(-1, 3, 3), self._tau_mj
+            self._xfrc[:, 3:] = (
+                0.0 + R[:, :, 0] * t[:, :1] + R[:, :, 1] * t[:, 1:2] + R[:, :, 2] * t[:, 2:]
+            )
         return thrust, self._xfrc
+
+    def _privileged_extra_batch(self) -> np.ndarray:
+        return np.concatenate([self._force_lee(), self._wrench[:, 3:], self._thrust], axis=1)
 
     def reference(self, t: np.ndarray):
         """(p, v, a, j, s) each (N, 3) and yaw (N, 3) of every world at its time."""
@@ -90,6 +137,11 @@ class QuadrotorVectorEnv(BatchedEnv):
         p, v = qpos[:, :3] * _S, qvel[:, :3] * _S
         R = self._rows("rmat") * _S9
         omega = qvel[:, 3:6] * _S
+        # the worlds' state for the next action and the privileged state (the
+        # worlds reset after this are imported over it, _import_world)
+        self._thrust[:] = self._rows("actuator_force")
+        if self._torque_on:
+            self._R_mj[:] = self._rows("rmat")
         (p_des, v_des, a_des, j_des, s_des), yaw = self.reference(t)
         e_x, e_v = p - p_des, v - v_des
         obs = np.concatenate([e_x, e_v, R, omega, a_des, j_des, s_des, yaw], 1)

@@ -17,6 +17,9 @@ single env's dot products: at most 1e-12 relative).
 loop: with either, the worlds are stepped one after the other through the
 single env's numpy path (on their own ``MjData``), which is correct and as
 slow as N single envs.
+
+``privileged_state()`` is the plant part only (the arm has no other), the
+same row for every world: the batch steps one compiled model.
 """
 
 from __future__ import annotations

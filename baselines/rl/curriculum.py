@@ -1,0 +1,207 @@
+"""A training-only reward curriculum, with the replay rewards recomputed.
+
+Every ctrlgym env sums its reward from named terms and reports each one in
+``info["reward_<term>"]`` (the arm's ``objective`` and ``torque``, the FJR's
+``error`` and ``torque``, the multirotors' ``pos``, ``vel``, ``att``,
+``rate``, ``thrust`` and ``crash``). A curriculum scales those terms during
+training, in stages:
+
+    curriculum: [[0, {thrust: 0.1}], [100000, {thrust: 0.5}], [200000, {}]]
+
+means: from step 0 the ``thrust`` term counts 0.1 times, from step 100 000
+half, from step 200 000 fully (a term not named in a stage counts once).
+The training reward of step t in stage s is r'_t = sum_k c_{s,k} r_{t,k}
+(docs/theory.md §6). This is what Eschmann, Albani & Loianno (2024) do
+when they raise the action and velocity weights every 10^5 steps; as they
+do, an off-policy learner's replay buffer keeps every transition's terms
+(:class:`TermReplayBuffer`) and its rewards are recomputed with the new
+multipliers when a stage begins, so that old and new transitions are
+valued by one reward.
+
+The curriculum is training-only: the env and its reward are unchanged (the
+monitor files and every evaluation see the env's own reward); a run records
+the schedule in ``config.yaml``.
+
+- :func:`parse_schedule`: the one check of a schedule;
+- :class:`RewardCurriculum`: an SB3 ``VecEnvWrapper`` returning r' (and each
+  transition's term vector in ``info["reward_terms"]``);
+- :class:`TermReplayBuffer`: SB3's ``ReplayBuffer`` that stores the term
+  vectors and can ``relabel`` its rewards;
+- :class:`CurriculumCallback`: moves the wrapper (and the buffer) to the
+  stage of the current step.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+PREFIX = "reward_"
+
+
+def parse_schedule(value) -> list[tuple[int, dict[str, float]]]:
+    """``[[step, {term: multiplier}], ...]`` -> sorted (step, {term: float})
+    stages; the first must start at step 0, steps strictly increase,
+    multipliers are finite and >= 0. ``ValueError`` names what is wrong."""
+    what = "curriculum must be a list of [step, {term: multiplier}] stages from step 0"
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ValueError(f"{what}, got {value!r}")
+    stages = []
+    for entry in value:
+        if not isinstance(entry, (list, tuple)) or len(entry) != 2:
+            raise ValueError(f"{what}; bad stage {entry!r}")
+        step, mult = entry
+        if isinstance(step, bool) or not isinstance(step, numbers.Integral) or step < 0:
+            raise ValueError(f"curriculum: a stage's step must be an integer >= 0, got {step!r}")
+        if not isinstance(mult, dict):
+            raise ValueError(
+                f"curriculum: stage {step}: multipliers must be a mapping, got {mult!r}"
+            )
+        out = {}
+        for term, c in mult.items():
+            if (
+                not isinstance(term, str)
+                or isinstance(c, bool)
+                or not isinstance(c, numbers.Real)
+                or not (0 <= float(c) < math.inf)
+            ):
+                raise ValueError(
+                    f"curriculum: stage {step}: {term!r}: a multiplier must be a finite "
+                    f"number >= 0, got {c!r}"
+                )
+            out[term] = float(c)
+        stages.append((int(step), out))
+    steps = [s for s, _ in stages]
+    if steps[0] != 0 or any(b <= a for a, b in zip(steps, steps[1:])):
+        raise ValueError(f"curriculum: stage steps must start at 0 and increase, got {steps}")
+    return stages
+
+
+def stage_index(stages, step: int) -> int:
+    """The stage in force at training step ``step``."""
+    i = 0
+    for j, (start, _) in enumerate(stages):
+        if step >= start:
+            i = j
+    return i
+
+
+def check_terms(stages, terms) -> None:
+    """Every term a schedule names must be one of the env's ``terms``."""
+    named = sorted({t for _, m in stages for t in m})
+    bad = [t for t in named if t not in terms]
+    if bad:
+        raise ValueError(f"curriculum: unknown reward term(s) {bad}; the env's: {list(terms)}")
+
+
+def multipliers(stages, index: int, terms) -> np.ndarray:
+    m = stages[index][1]
+    return np.array([m.get(t, 1.0) for t in terms])
+
+
+class RewardCurriculum(VecEnvWrapper):
+    """The curriculum's reward r' = T c on a vectorised env (module docstring).
+
+    ``terms``: the env's reward terms in its order; the term vectors come
+    from each world's ``info`` (``reward_<term>``; the native batch's
+    :meth:`~.vec.NativeVecEnv.reward_terms` when it is the wrapped env).
+    ``info["reward_terms"]`` carries each world's vector (float64) to the
+    replay buffer. ``stage`` is moved by :class:`CurriculumCallback`.
+    """
+
+    def __init__(self, venv, stages, terms):
+        super().__init__(venv)
+        self.stages = stages
+        self.terms = tuple(terms)
+        check_terms(stages, self.terms)
+        self.stage = -1
+        self.c = np.ones(len(self.terms))
+        self.set_stage(0)
+
+    def set_stage(self, index: int) -> bool:
+        """Enter stage ``index``; True if the multipliers changed."""
+        if index == self.stage:
+            return False
+        self.stage = index
+        c = multipliers(self.stages, index, self.terms)
+        changed = not np.array_equal(c, self.c)
+        self.c = c
+        return changed
+
+    def _term_matrix(self, infos) -> np.ndarray:
+        native = getattr(self.venv.unwrapped, "reward_terms", None)
+        if native is not None and callable(native):
+            terms = native()
+            return np.stack([terms[t] for t in self.terms], axis=1)
+        return np.array([[info[PREFIX + t] for t in self.terms] for info in infos], dtype=float)
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, _, dones, infos = self.venv.step_wait()
+        T = self._term_matrix(infos)
+        infos = list(infos)
+        for i in range(self.num_envs):
+            infos[i] = dict(infos[i], reward_terms=T[i])
+        return obs, (T @ self.c).astype(np.float32), dones, infos
+
+
+class TermReplayBuffer(ReplayBuffer):
+    """SB3's ``ReplayBuffer`` that also stores each transition's reward terms
+    (``info["reward_terms"]`` of :class:`RewardCurriculum`, float32) and
+    values every transition by its own multipliers ``c``: a stored reward is
+    always float32(terms . c) with the c of the stage in force, whether it
+    was added before or after :meth:`relabel` moved to a new stage (SB3
+    stores the transition of the step that crosses a stage boundary after
+    the callbacks ran)."""
+
+    def __init__(self, *args, n_terms: int, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.n_terms = int(n_terms)
+        self.terms = np.zeros((self.buffer_size, self.n_envs, self.n_terms), dtype=np.float32)
+        self.c = None  # None: the rewards as given (until the first relabel)
+
+    def add(self, obs, next_obs, action, reward, done, infos) -> None:
+        terms = np.array([info["reward_terms"] for info in infos], dtype=np.float32)
+        self.terms[self.pos] = terms
+        if self.c is not None:
+            reward = (terms.astype(np.float64) @ self.c).astype(np.float32)
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def relabel(self, c: np.ndarray) -> None:
+        """From now on value transitions by ``c``: every stored reward
+        becomes terms . c, and so does every one added later."""
+        self.c = np.asarray(c, dtype=np.float64)
+        n = self.buffer_size if self.full else self.pos
+        self.rewards[:n] = (self.terms[:n].astype(np.float64) @ self.c).astype(np.float32)
+
+
+class CurriculumCallback(BaseCallback):
+    """At each step, the stage of ``num_timesteps``; on a change of
+    multipliers the replay buffer (a :class:`TermReplayBuffer`) is relabelled.
+    Logs ``curriculum/stage``."""
+
+    def __init__(self, wrapper: RewardCurriculum):
+        super().__init__()
+        self.wrapper = wrapper
+
+    def _update(self) -> None:
+        i = stage_index(self.wrapper.stages, int(self.model.num_timesteps))
+        changed = self.wrapper.set_stage(i)
+        buf = getattr(self.model, "replay_buffer", None)
+        if isinstance(buf, TermReplayBuffer) and (changed or buf.c is None):
+            buf.relabel(self.wrapper.c)
+        self.logger.record("curriculum/stage", self.wrapper.stage)
+
+    def _on_training_start(self) -> None:
+        self._update()
+
+    def _on_step(self) -> bool:
+        self._update()
+        return True
