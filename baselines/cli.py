@@ -4,7 +4,9 @@
     python train.py [--timesteps N] [--seed S] [--no-progress]
                                          the default job (see DEFAULT_JOB)
     python train.py list                 envs, policies and their gains
-    python train.py train --env ID --algo {ppo,sac,td3} [--timesteps N] [--seed S]
+    python train.py train --env ID --algo ALGO [--timesteps N] [--seed S]
+                          (ALGO: ppo, sac, td3; sbx-ppo, sbx-sac, sbx-td3, sbx-tqc,
+                          sbx-crossq with the sbx extra)
                           [--set key=value ...] [--run-dir DIR] [--residual CONTROLLER]
                           [--device cpu] [--threads 1] [--no-progress]
     python train.py train --resume DIR [--timesteps N]
@@ -27,6 +29,7 @@
                          [--name NAME] [--address ADDRESS] [--resume]
     python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
                            [--jobs N] [--no-reuse]
+    python train.py ship RUN_DIR --name NAME [--results DIR] [--episodes N] [--seed S]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
     python train.py robustness --env ID --policy SPEC [--policy SPEC ...]
                                --vary PARAM=LO:HI:N [--vary ...] [--episodes N] [--seed S]
@@ -270,6 +273,14 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
             parents=[plugins],
             help="evaluate the agents of sweeps against the analytic controllers; "
             "rliable statistics, tables and figures",
+        )
+    )
+    _add_ship(
+        sub.add_parser(
+            "ship",
+            parents=[plugins],
+            help="copy a trained agent into the repository's results/agents (<= 1 MB) "
+            "with its recorded evaluation",
         )
     )
     _add_soak(
@@ -550,6 +561,33 @@ def _add_robustness(r) -> None:
     r.add_argument(
         "--jobs", type=int, default=1, help="evaluations run at once, one process each (default 1)"
     )
+
+
+def _add_ship(s) -> None:
+    s.add_argument("run_dir", help="a finished run directory")
+    s.add_argument("--name", required=True, help="results/agents/NAME (lower case, digits, . _ -)")
+    s.add_argument("--results", default="results", help="the results folder (default results)")
+    s.add_argument(
+        "--episodes", type=int, default=5, help="episodes of the recorded evaluation (default 5)"
+    )
+    s.add_argument("--seed", type=int, default=1000, help="first episode seed (default 1000)")
+
+
+def cmd_ship(args) -> int:
+    from .rl.ship import ship
+
+    if args.episodes < 1:
+        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
+    check_seed(args.seed)
+    dest = ship(args.run_dir, args.name, args.results, args.episodes, args.seed)
+    rec = json.loads((dest / "evaluation.json").read_text())
+    size = sum(f.stat().st_size for f in dest.iterdir())
+    print(
+        f"shipped {args.run_dir} to {dest} ({size:,} bytes): mean return "
+        f"{rec['mean_return']:.6g}, success {100 * rec['success']:.0f} % on "
+        f"{len(rec['episodes'])} episodes from seed {args.seed}"
+    )
+    return 0
 
 
 def _add_starts(s) -> None:
@@ -1108,6 +1146,8 @@ def main(argv=None, prog: str | None = None) -> int:
             return cmd_report(args)
         if args.command == "sweep":
             return cmd_sweep(args)
+        if args.command == "ship":
+            return cmd_ship(args)
         if args.command == "soak":
             return cmd_soak(args.steps, args.env, args.seed, extra, args.render_frames)
         if args.command == "robustness":

@@ -468,3 +468,33 @@ def test_learner_env_wraps_the_action_map_then_the_features():
     assert env.observation_space.shape == (gym.make(QUAD).observation_space.shape[0] + 8,)
     plain = learner_env(gym.make(QUAD))
     assert not isinstance(plain, LearnerFeatures)
+
+
+# --------------------------------------------------------------------------- reports
+
+
+def test_a_report_names_an_agent_by_its_recipe_and_a_zero_correction_as_no_improvement():
+    from ctrlgym.baselines.evaluation.report import agent_name, no_improvement, recipe
+
+    def rec(residual=None, selected=None, **hp):
+        out = {"algo": "sbx-td3", "residual": residual, "hyperparams": dict(hp)}
+        if selected is not None:
+            out["selected"] = {"step": selected}
+        return out
+
+    assert agent_name(rec()) == "sbx-td3"
+    full = rec(
+        action_interface="rates",
+        action_history=8,
+        error_integral=True,
+        asymmetric_critic=True,
+        curriculum=[[0, {"thrust": 0.1}]],
+        env_kwargs={"disturbance": (1.0, 0.01)},
+    )
+    assert agent_name(full) == "sbx-td3-rates [h8 I asym cur dist]"
+    r = recipe(full)
+    assert r["backend"] == "sbx" and r["features"] == {"action_history": 8, "error_integral": True}
+    assert r["train_env_kwargs"] == {"disturbance": (1.0, 0.01)}
+    assert no_improvement(rec("se3", selected=0))
+    assert not no_improvement(rec("se3", selected=20000))
+    assert not no_improvement(rec(None, selected=0))  # a plain agent has no zero correction

@@ -12,8 +12,19 @@ env they are evaluated on: ``eval_env_kwargs``, none by default, i.e. the
 env's defaults, as ``train.py``'s own evaluation; the keywords they trained
 on are recorded per run) and *agents* (algorithm, plus ``-rates``/``-wrench``
 for a multirotor action interface and ``-residual-NAME`` for residual
-agents, plus the budget when one task has runs of the same algorithm with
-different budgets); each training seed is one run of its agent.
+agents, plus the learner's features and shaping in brackets, e.g.
+``sbx-td3-rates [h8 I asym cur]`` (:func:`recipe_tag`), plus the budget
+when one task has runs of the same algorithm with different budgets); each
+training seed is one run of its agent. The report states every agent's
+training recipe (:func:`recipe`: learner, interface, features, curriculum,
+training env keywords, budget) beside its row: evaluation is always on the
+env's defaults, whatever it trained on.
+
+A residual agent trained with ``select_best`` whose selected model is the
+one of step 0 (the zero correction: the analytic controller itself) learned
+nothing that beat its base on the validation episodes; its row says "no
+improvement found" for those seeds, whatever its score (which is then the
+controller's).
 
 Normalised score, per task: ``(R - R_zero) / (R_best - R_zero)`` with R the
 mean return over the evaluation episodes, R_zero that of the ``zero``
@@ -134,6 +145,8 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
                     "train_seconds": float(rec.get("train_seconds", 0.0)),
                     "n_envs": int(cfg.get("n_envs", 1)),
                     "budget": int(cfg.get("n_timesteps", 0)),
+                    "recipe": recipe(rec),
+                    "no_improvement": no_improvement(rec),
                 }
             )
     _label_budgets(runs)
@@ -147,11 +160,88 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
 
 def agent_name(record: dict) -> str:
     """The agent of a run record: the algorithm, ``-rates``/``-wrench`` for a
-    multirotor action interface, ``-residual-NAME`` for a residual agent
-    (``ppo``, ``ppo-rates``, ``ppo-residual-se3``)."""
+    multirotor action interface, ``-residual-NAME`` for a residual agent, and
+    the :func:`recipe_tag` of its features and shaping in brackets (``ppo``,
+    ``ppo-rates``, ``ppo-residual-se3``, ``sbx-td3 [h8 I asym]``)."""
     interface = record["hyperparams"].get("action_interface", "direct")
     name = record["algo"] + ("" if interface == "direct" else f"-{interface}")
-    return name + (f"-residual-{record['residual']}" if record.get("residual") else "")
+    name += f"-residual-{record['residual']}" if record.get("residual") else ""
+    tag = recipe_tag(record)
+    return f"{name} [{tag}]" if tag else name
+
+
+#: the training env keywords that shape training (named in the recipe tag)
+SHAPING_ENV_KEYS = {"disturbance": "dist", "randomize": "rand"}
+
+
+def recipe_tag(record: dict) -> str:
+    """The learner's features and training shaping, short: ``h<K>`` action
+    history, ``o<H>`` observation history, ``I`` error integral, ``asym``
+    asymmetric critic, ``cur`` reward curriculum, ``dist``/``rand`` a
+    per-episode disturbance or randomised plant in training."""
+    cfg = record["hyperparams"]
+    parts = []
+    if cfg.get("action_history"):
+        parts.append(f"h{cfg['action_history']}")
+    if cfg.get("obs_history"):
+        parts.append(f"o{cfg['obs_history']}")
+    if cfg.get("error_integral"):
+        parts.append("I")
+    if cfg.get("asymmetric_critic"):
+        parts.append("asym")
+    if cfg.get("curriculum"):
+        parts.append("cur")
+    env_kwargs = cfg.get("env_kwargs") or {}
+    parts += [tag for key, tag in SHAPING_ENV_KEYS.items() if env_kwargs.get(key)]
+    return " ".join(parts)
+
+
+#: the hyperparameters that size an agent's learning (named in its recipe)
+RECIPE_KEYS = (
+    "n_envs",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "learning_rate",
+    "train_freq",
+    "gradient_steps",
+    "buffer_size",
+    "learning_starts",
+    "noise_std",
+)
+
+
+def recipe(record: dict) -> dict:
+    """How an agent was trained, from its run record: learner and backend,
+    action interface, residual base, features, curriculum, the training env's
+    keywords (evaluation is on the defaults), budget, network and the
+    hyperparameters that size its learning."""
+    cfg = record["hyperparams"]
+    return {
+        "algo": record["algo"],
+        "backend": "sbx" if record["algo"].startswith("sbx-") else "sb3",
+        "action_interface": cfg.get("action_interface", "direct"),
+        "residual": record.get("residual"),
+        "features": {
+            k: cfg.get(k)
+            for k in ("action_history", "obs_history", "error_integral", "integral_limit")
+            if cfg.get(k) and (k != "integral_limit" or cfg.get("error_integral"))
+        },
+        "asymmetric_critic": bool(cfg.get("asymmetric_critic")),
+        "curriculum": cfg.get("curriculum"),
+        "train_env_kwargs": dict(cfg.get("env_kwargs") or {}),
+        "budget": int(cfg.get("n_timesteps", 0)),
+        "net_arch": (cfg.get("policy_kwargs") or {}).get("net_arch"),
+        "hyperparams": {k: cfg[k] for k in RECIPE_KEYS if k in cfg},
+    }
+
+
+def no_improvement(record: dict) -> bool:
+    """A residual run whose model selection kept step 0: the zero correction."""
+    sel = record.get("selected")
+    return bool(record.get("residual")) and isinstance(sel, dict) and sel.get("step") == 0
 
 
 def _label_budgets(runs) -> None:
@@ -534,8 +624,15 @@ def markdown(summary: dict) -> str:
         for a, v in pt["agents"].items():
             succ = pt["agent_success"][a]
             cr = pt.get("cost_ratio", {}).get(a)
+            none = [r["seed"] for r in t["runs"] if r["agent"] == a and r.get("no_improvement")]
+            note = (
+                f" (no improvement found: seeds {', '.join(map(str, none))} kept the zero "
+                "correction)"
+                if none
+                else ""
+            )
             lines.append(
-                f"| {a} | {v['runs']} | {_fmt(v['iqm'])} | {_fmt(v['mean'])} | "
+                f"| {a}{note} | {v['runs']} | {_fmt(v['iqm'])} | {_fmt(v['mean'])} | "
                 f"{_fmt(cr['iqm']) if cr else '–'} | "
                 f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
             )
@@ -547,13 +644,10 @@ def markdown(summary: dict) -> str:
                 f"{'–' if cr is None else f'{cr:.3f}'} | "
                 f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
             )
-        trained_on = {
-            r["agent"]: json.dumps(r["train_env_kwargs"], sort_keys=True)
-            for r in t["runs"]
-            if r.get("train_env_kwargs")
-        }
-        for a, kw in trained_on.items():
-            lines.append(f"\n{a} trained on the env with `{kw}`, evaluated on the row's env.")
+        recipes = {r["agent"]: r["recipe"] for r in t["runs"] if r.get("recipe")}
+        if recipes:
+            lines += ["", "Training recipes (evaluation is on the row's env, its own reward):", ""]
+            lines += [f"- {a}: {recipe_text(rc)}" for a, rc in recipes.items()]
         probs = summary["p_controller_beats_agent"].get(name, {})
         if probs:
             lines += ["", "| P(controller > agent) | value [95 % CI] |", "|---|---|"]
@@ -578,6 +672,27 @@ def markdown(summary: dict) -> str:
         f"{c['train_seconds'] / 3600:.2f} h of training wall time in all (one CPU core each)."
     )
     return "\n".join(lines) + "\n"
+
+
+def recipe_text(rc: dict) -> str:
+    """One line of an agent's :func:`recipe`."""
+    out = [f"{rc['algo']} ({rc['backend']})", f"{rc['budget']:,} steps"]
+    if rc.get("net_arch"):
+        out.append(f"net {rc['net_arch']}")
+    out.append(", ".join(f"{k} {v}" for k, v in rc["hyperparams"].items()))
+    if rc["action_interface"] != "direct":
+        out.append(f"interface {rc['action_interface']}")
+    if rc.get("residual"):
+        out.append(f"residual on {rc['residual']}")
+    if rc["features"]:
+        out.append("features " + ", ".join(f"{k}={v}" for k, v in rc["features"].items()))
+    if rc["asymmetric_critic"]:
+        out.append("asymmetric critic")
+    if rc.get("curriculum"):
+        out.append(f"curriculum {json.dumps(rc['curriculum'])}")
+    if rc["train_env_kwargs"]:
+        out.append(f"trained on `{json.dumps(rc['train_env_kwargs'], sort_keys=True)}`")
+    return "; ".join(out)
 
 
 def write_report(summary: dict, out: Path) -> list[str]:

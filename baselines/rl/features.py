@@ -4,9 +4,10 @@ The env's observation is the state a controller needs. A feed-forward policy
 has no memory, so it cannot integrate an error (the steady offset that a
 constant model error leaves) nor infer a lag or a disturbance from how the
 plant answered its last actions. The learned controllers that work on real
-vehicles add exactly that to the observation (Eschmann, Albani & Loianno,
-"Learning to Fly in Seconds", IEEE RA-L 2024: the last 32 actions; integral
-terms in Hwangbo et al. 2017). These features are part of the agent, like
+vehicles add such memory to the observation (Eschmann, Albani & Loianno,
+"Learning to Fly in Seconds", IEEE RA-L 2024: the last 32 actions), and an
+integral is the theory's own remedy for a steady offset. These features
+are part of the agent, like
 the action map (:mod:`.agent`): the env is unchanged, the analytic
 controllers never see them, and a run directory records them
 (``config.yaml`` and ``env_spec.json``).

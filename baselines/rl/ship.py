@@ -1,0 +1,126 @@
+"""Ship a trained agent into the repository (``train.py ship RUN_DIR --name NAME``).
+
+Run directories live under the ignored ``runs/`` and are lost with the
+machine. The agents that the README quotes are copied into a tracked folder
+(``results/agents/<NAME>/``, as rl-baselines3-zoo ships its trained agents)
+with what it takes to load and evaluate them anywhere ctrlgym is installed:
+
+    config.yaml        the run record (algo, env, seed, hyperparameters, features, ...)
+    env_spec.json      the training env as a Gymnasium EnvSpec (with the agent's wrappers)
+    model.zip          the model (SB3's or SBX's zip)
+    vecnormalize.pkl   observation normalisation statistics (if the run used them)
+    evaluation.json    the recorded evaluation: the agent's return, success and final
+                       error on each of ``episodes`` seeded episodes of the env's default
+                       task (seeds ``seed`` ...), with the versions it was recorded with
+
+Checkpoints, replay buffers, logs and monitor files stay behind. Each
+shipped agent must fit in ``MAX_BYTES`` (1 MB); ``tests/test_shipped_agents.py``
+loads every one and reproduces its recorded evaluation.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError
+from .rundir import ENV_SPEC, read_record
+
+#: the largest shipped agent [bytes]
+MAX_BYTES = 1_000_000
+#: the files of a shipped agent that come from its run directory
+FILES = ("config.yaml", ENV_SPEC, "model.zip", "vecnormalize.pkl")
+RECORD = "evaluation.json"
+NAME_RE = re.compile(r"[a-z0-9][a-z0-9._-]*")
+
+
+def evaluate_shipped(agent_dir: Path, episodes: int, seed: int) -> dict:
+    """The agent of ``agent_dir`` on ``episodes`` seeded episodes of its env's
+    default task (the evaluation env of ``train.py eval``): per-episode
+    return, success and final error (the env's ``ERROR_SERIES`` key)."""
+    import gymnasium as gym
+
+    from .agent import load_agent
+
+    record = read_record(agent_dir)
+    env = gym.make(record["env_id"])
+    agent = load_agent(agent_dir, env=env)
+    key = env.unwrapped.ERROR_SERIES[0]
+    rows = []
+    for s in range(seed, seed + episodes):
+        obs, _ = env.reset(seed=s)
+        total, state, done, info = 0.0, None, False, {}
+        while not done:
+            u, state = agent.predict(obs, state)
+            obs, r, term, trunc, info = env.step(u)
+            total += r
+            done = term or trunc
+        rows.append(
+            {
+                "seed": s,
+                "return": float(total),
+                "success": bool(info.get("is_success", False)),
+                "final_error": float(info[key]) if key in info else None,
+            }
+        )
+    env.close()
+    return {
+        "env_id": record["env_id"],
+        "env_kwargs": {},
+        "error_key": key,
+        "episodes": rows,
+        "mean_return": float(np.mean([r["return"] for r in rows])),
+        "success": float(np.mean([r["success"] for r in rows])),
+    }
+
+
+def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5, seed: int = 1000):
+    """Copy the agent of ``run_dir`` to ``results/agents/<name>/`` and record
+    its evaluation (module docstring); returns the shipped directory. A
+    ``ConfigError`` names what is wrong (no model, too large, bad name)."""
+    from .train import versions
+
+    run_dir = Path(run_dir)
+    record = read_record(run_dir)
+    if not NAME_RE.fullmatch(name):
+        raise ConfigError(f"--name {name!r}: lower-case letters, digits, '.', '_' and '-' only")
+    if not (run_dir / "model.zip").exists():
+        raise ConfigError(
+            f"{run_dir} has no model.zip (a finished run is shipped, not a checkpoint)"
+        )
+    dest = Path(results) / "agents" / name
+    size = sum((run_dir / f).stat().st_size for f in FILES if (run_dir / f).exists())
+    if size > MAX_BYTES:
+        raise ConfigError(
+            f"{run_dir}: the agent's files take {size:,} bytes, more than the {MAX_BYTES:,} "
+            "a shipped agent may (a smaller network?)"
+        )
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for f in FILES:
+        if (run_dir / f).exists():
+            shutil.copyfile(run_dir / f, tmp / f)
+    result = evaluate_shipped(tmp, episodes, seed)
+    result.update(
+        source=str(run_dir),
+        algo=record["algo"],
+        seed=record["seed"],
+        num_timesteps=record.get("num_timesteps"),
+        train_seconds=record.get("train_seconds"),
+        versions=versions(record["algo"]),
+    )
+    (tmp / RECORD).write_text(json.dumps(result, indent=1) + "\n")
+    shutil.rmtree(dest, ignore_errors=True)
+    tmp.rename(dest)
+    return dest
+
+
+def shipped_agents(results: str | Path = "results") -> list[Path]:
+    """The shipped agent directories under ``results/agents``, sorted."""
+    root = Path(results) / "agents"
+    return sorted(p for p in root.iterdir() if (p / RECORD).exists()) if root.is_dir() else []
