@@ -230,10 +230,10 @@ def test_a_curriculum_schedule_is_checked_and_its_stages_found():
 
 
 def test_the_curriculum_reward_is_the_weighted_sum_of_the_envs_terms_on_both_paths(tmp_path):
-    """r' = sum_k c_k r_k with the env's own terms, per world, on the native
-    batch and on DummyVecEnv; with all multipliers 1 it is the env's reward;
-    the monitor keeps the env's own returns."""
-    sched = [[0, {"thrust": 0.0, "pos": 3.0}], [10**9, {}]]
+    """r' = sum_k c_k r_k + b with the env's own terms, per world, on the
+    native batch and on DummyVecEnv; the monitor keeps the env's own
+    returns."""
+    sched = [[0, {"thrust": 0.0, "pos": 3.0, "bonus": 0.5}], [10**9, {}]]
     cfg = C.resolve("td3", QUAD, {"n_envs": 2, "env_kwargs": SHORT, "curriculum": sched})
     for native in (False, True):
         venv = T.make_train_env(QUAD, cfg, 3, tmp_path / str(native), None, native=native)
@@ -246,7 +246,7 @@ def test_the_curriculum_reward_is_the_weighted_sum_of_the_envs_terms_on_both_pat
             _, r, d, infos = venv.step(a)
             for i in range(2):
                 terms = dict(zip(venv.terms, infos[i]["reward_terms"]))
-                want = sum(
+                want = 0.5 + sum(
                     v * (3.0 if k == "pos" else 0.0 if k == "thrust" else 1.0)
                     for k, v in terms.items()
                 )
@@ -319,7 +319,7 @@ def test_a_curriculum_changes_the_training_reward_and_never_the_evaluation_rewar
     assert isinstance(buf, TermReplayBuffer) and buf.pos == 300
     terms = buf.terms[: buf.pos].astype(np.float64)
     names = T.reward_terms(QUAD, SHORT)
-    c = np.array([2.0 if k == "pos" else 1.0 for k in names])
+    c = np.array([2.0 if k == "pos" else 1.0 for k in names] + [0.0])  # no bonus
     np.testing.assert_array_equal(buf.rewards[: buf.pos], (terms @ c).astype(np.float32))
     # the evaluation: the env's own reward
     agent = load_agent(run, env=gym.make(QUAD, **SHORT))
@@ -350,6 +350,7 @@ def _obs_space(n):
         "sbx-td3",
         pytest.param("sbx-sac", marks=pytest.mark.slow),  # JIT compiles: seconds each
         pytest.param("sbx-tqc", marks=pytest.mark.slow),
+        pytest.param("sbx-ppo", marks=pytest.mark.slow),
     ],
 )
 def test_the_asymmetric_critic_sees_what_the_actor_does_not(algo):
@@ -400,6 +401,13 @@ def test_the_asymmetric_critic_sees_what_the_actor_does_not(algo):
             return model.critic(obs_t, torch.as_tensor(a_x))[0].numpy()
 
     assert np.abs(value(y) - value(x)).max() > 1e-4
+
+
+def test_an_asymmetric_critic_the_learner_cannot_have_is_refused():
+    from ctrlgym.baselines.rl.policies import policy_class
+
+    with pytest.raises(C.ConfigError, match="asymmetric_critic is not available for sbx-crossq"):
+        policy_class("sbx-crossq")
 
 
 # --------------------------------------------------------------------------- SBX

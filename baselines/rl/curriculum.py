@@ -10,8 +10,11 @@ training, in stages:
 
 means: from step 0 the ``thrust`` term counts 0.1 times, from step 100 000
 half, from step 200 000 fully (a term not named in a stage counts once).
-The training reward of step t in stage s is r'_t = sum_k c_{s,k} r_{t,k}
-(docs/theory.md §6). This is what Eschmann, Albani & Loianno (2024) do
+A stage may also name ``bonus``: a constant added to every step's training
+reward (an "alive" reward, as Eschmann et al.'s +2 per step, with which an
+early termination costs the bonus of the steps it forgoes). The training
+reward of step t in stage s is r'_t = sum_k c_{s,k} r_{t,k} + b_s
+(docs/theory.md (140)). This is what Eschmann, Albani & Loianno (2024) do
 when they raise the action and velocity weights every 10^5 steps; as they
 do, an off-policy learner's replay buffer keeps every transition's terms
 (:class:`TermReplayBuffer`) and its rewards are recomputed with the new
@@ -42,6 +45,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 PREFIX = "reward_"
+#: the stage key of the constant per-step bonus b_s (not an env term)
+BONUS = "bonus"
 
 
 def parse_schedule(value) -> list[tuple[int, dict[str, float]]]:
@@ -92,16 +97,19 @@ def stage_index(stages, step: int) -> int:
 
 
 def check_terms(stages, terms) -> None:
-    """Every term a schedule names must be one of the env's ``terms``."""
-    named = sorted({t for _, m in stages for t in m})
+    """Every term a schedule names must be one of the env's ``terms`` (or ``bonus``)."""
+    if BONUS in terms:
+        raise ValueError(f"curriculum: the env has a reward term named {BONUS!r}")
+    named = sorted({t for _, m in stages for t in m if t != BONUS})
     bad = [t for t in named if t not in terms]
     if bad:
         raise ValueError(f"curriculum: unknown reward term(s) {bad}; the env's: {list(terms)}")
 
 
 def multipliers(stages, index: int, terms) -> np.ndarray:
+    """(c_1 .. c_K, b) of stage ``index``: the terms' multipliers, then the bonus."""
     m = stages[index][1]
-    return np.array([m.get(t, 1.0) for t in terms])
+    return np.array([m.get(t, 1.0) for t in terms] + [m.get(BONUS, 0.0)])
 
 
 class RewardCurriculum(VecEnvWrapper):
@@ -110,8 +118,9 @@ class RewardCurriculum(VecEnvWrapper):
     ``terms``: the env's reward terms in its order; the term vectors come
     from each world's ``info`` (``reward_<term>``; the native batch's
     :meth:`~.vec.NativeVecEnv.reward_terms` when it is the wrapped env).
-    ``info["reward_terms"]`` carries each world's vector (float64) to the
-    replay buffer. ``stage`` is moved by :class:`CurriculumCallback`.
+    ``info["reward_terms"]`` carries each world's vector (float64, with a
+    last entry 1 for the bonus) to the replay buffer. ``stage`` is moved by
+    :class:`CurriculumCallback`.
     """
 
     def __init__(self, venv, stages, terms):
@@ -120,7 +129,7 @@ class RewardCurriculum(VecEnvWrapper):
         self.terms = tuple(terms)
         check_terms(stages, self.terms)
         self.stage = -1
-        self.c = np.ones(len(self.terms))
+        self.c = np.ones(len(self.terms) + 1)
         self.set_stage(0)
 
     def set_stage(self, index: int) -> bool:
@@ -134,11 +143,14 @@ class RewardCurriculum(VecEnvWrapper):
         return changed
 
     def _term_matrix(self, infos) -> np.ndarray:
+        """(N, K + 1): each world's reward terms, then 1 (the bonus's)."""
         native = getattr(self.venv.unwrapped, "reward_terms", None)
         if native is not None and callable(native):
             terms = native()
-            return np.stack([terms[t] for t in self.terms], axis=1)
-        return np.array([[info[PREFIX + t] for t in self.terms] for info in infos], dtype=float)
+            cols = [terms[t] for t in self.terms]
+        else:
+            cols = [[info[PREFIX + t] for info in infos] for t in self.terms]
+        return np.stack([*map(np.asarray, cols), np.ones(self.num_envs)], axis=1)
 
     def reset(self):
         return self.venv.reset()

@@ -126,9 +126,11 @@ _SBX_NAMES = {
     "AsymmetricSBXTD3Policy": "TD3",
     "AsymmetricSBXSACPolicy": "SAC",
     "AsymmetricSBXTQCPolicy": "TQC",
-    "AsymmetricSBXCrossQPolicy": "CrossQ",
     "AsymmetricSBXPPOPolicy": "PPO",
 }
+#: SBX algorithms without an asymmetric policy here (CrossQ's actor carries
+#: batch-normalisation statistics in its train state)
+SBX_UNSUPPORTED = ("CrossQ",)
 
 
 def _masked_actor_class():
@@ -152,7 +154,7 @@ def _masked_actor_class():
 
 def sbx_policy(algo: str):
     """The asymmetric subclass of SBX's ``MlpPolicy`` of ``algo`` (TD3, SAC,
-    TQC, CrossQ, PPO): after SBX builds its networks, the actor module is
+    TQC, PPO): after SBX builds its networks, the actor module is
     wrapped in a masking module and the actor's train state is built anew
     on it (same initialisation scheme, same optimizer)."""
     import jax
@@ -195,10 +197,12 @@ def sbx_policy(algo: str):
 
 def policy_class(algo: str):
     """The asymmetric policy class of ``algo`` (a name of config.ALGOS)."""
-    from .config import ALGOS, backend
+    from .config import ALGOS, ConfigError, backend
 
     _, cls = ALGOS[algo]
     if backend(algo) == "sbx":
+        if cls in SBX_UNSUPPORTED:
+            raise ConfigError(f"asymmetric_critic is not available for {algo}")
         name = f"AsymmetricSBX{cls}Policy"
     else:
         name = {

@@ -25,6 +25,7 @@ end needs reference policies registered for it (``controllers.register``).
 
 from __future__ import annotations
 
+import os
 import platform
 import signal
 import sys
@@ -67,9 +68,20 @@ from .vec import BatchLearnerAction, BatchMonitor, has_native_batch, make_native
 
 
 def set_threads(threads: int) -> None:
+    """The learner's CPU threads: torch's, and for SBX's JAX (when JAX is not
+    imported yet: XLA reads its flags once) one thread for its CPU backend's
+    operations when ``threads`` is 1 (by default XLA spreads each operation
+    over every core, and two trainings on a 2-core machine then slow each
+    other down); an ``XLA_FLAGS`` set by the user is kept."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise C.ConfigError(f"--threads must be a positive integer, got {threads!r}")
     torch.set_num_threads(threads)
+    if threads == 1 and "jax" not in sys.modules and "XLA_FLAGS" not in os.environ:
+        os.environ["XLA_FLAGS"] = XLA_ONE_THREAD
+
+
+#: XLA's CPU flags of one thread per learner (set_threads)
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
 
 def check_device(device: str) -> str:
@@ -257,7 +269,7 @@ def build_model(
     curriculum = find_wrapper(venv, RewardCurriculum)
     if curriculum is not None and C.is_off_policy(algo):
         kwargs["replay_buffer_class"] = TermReplayBuffer
-        kwargs["replay_buffer_kwargs"] = {"n_terms": len(curriculum.terms)}
+        kwargs["replay_buffer_kwargs"] = {"n_terms": len(curriculum.terms) + 1}
     try:
         model = C.algo_class(algo)(policy, venv, seed=seed, device=device, verbose=0, **kwargs)
     except (TypeError, ValueError, AssertionError) as exc:
