@@ -90,3 +90,29 @@ def test_ci_runs_exactly_the_readmes_test_command():
     ci = (root / ".ci" / "run").read_text().strip().splitlines()
     assert ci[-1] == test
     assert f'{test} -m "not slow"' in README
+
+
+#: a README table quoted from a committed results file: ``<!-- table: PATH -->``
+#: on the line before it (PATH relative to the repository)
+RESULTS_MARK = re.compile(r"<!-- table: (results/\S+) -->")
+
+
+def test_readme_results_tables_are_the_committed_result_files():
+    """Every results table the README quotes is, row for row, in the
+    committed report it names (so a re-run report and the README cannot
+    drift apart, and the README's numbers survive the machine)."""
+    repo = Path(__file__).resolve().parents[1]
+    marks = list(RESULTS_MARK.finditer(README))
+    assert marks, "the README quotes no results table"
+    for m in marks:
+        path = repo / m.group(1)
+        assert path.is_file(), f"{m.group(1)} is not committed"
+        rows = set(path.read_text(encoding="utf-8").splitlines())
+        table = []
+        for line in README[m.end() :].lstrip("\n").splitlines():
+            if not line.startswith("|"):
+                break
+            table.append(line)
+        assert len(table) >= 3, f"no table after the mark of {m.group(1)}"
+        missing = [row for row in table if row not in rows]
+        assert not missing, f"{m.group(1)} has no rows {missing}"

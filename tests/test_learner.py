@@ -506,3 +506,17 @@ def test_a_report_names_an_agent_by_its_recipe_and_a_zero_correction_as_no_impro
     assert no_improvement(rec("se3", selected=0))
     assert not no_improvement(rec("se3", selected=20000))
     assert not no_improvement(rec(None, selected=0))  # a plain agent has no zero correction
+
+
+def test_validation_episodes_are_the_evaluation_envs_not_the_shaped_training_envs():
+    """select_best scores on the env the agent is evaluated on (its
+    eval_env_kwargs, the defaults here), with the agent's map and features;
+    a training keyword that changes the action Box keeps the training env."""
+    from ctrlgym.baselines.rl.select import validation_env
+
+    cfg = C.resolve("td3", QUAD, {"env_kwargs": {"box": 2.0}, "action_history": 2})
+    env = validation_env(QUAD, cfg, None)
+    assert isinstance(env, LearnerFeatures)
+    assert env.unwrapped.box == 10.0  # the default env's, not the training env's 2 m
+    cfg = C.resolve("td3", ARM, {"env_kwargs": {"tau_max": 2.0}})
+    assert validation_env(ARM, cfg, None).unwrapped.action_space.high.tolist() == [2.0, 2.0]

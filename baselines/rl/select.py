@@ -9,7 +9,10 @@ keeps the best in ``best/`` (model, normalisation statistics, ``best.json``
 with every score); the run's ``model.zip`` and ``vecnormalize.pkl`` are then
 the best one's (``config.yaml`` records which step, ``selected``). This is
 rl-baselines3-zoo's ``best_model`` (an ``EvalCallback``) on fixed episodes,
-so that scores of different steps compare the same starts.
+so that scores of different steps compare the same starts. The validation
+episodes are those of the env the agent is evaluated on (``eval_env_kwargs``,
+by default the env's defaults), not of a shaped training env: selection
+measures what the evaluation measures, on other seeds.
 
 For a residual agent whose output layer starts at zero
 (``initial_action: neutral``) the start policy *is* the analytic controller,
@@ -37,9 +40,19 @@ BEST_DIR = "best"
 
 
 def validation_env(env_id: str, cfg: dict, residual: str | None):
-    """The single training env (action map, residual controller and the
-    learner's features), unmonitored."""
-    env = gym.make(env_id, **cfg["env_kwargs"])
+    """The env of the validation episodes: the env the agent is evaluated on
+    (``eval_env_kwargs``, none by default: the env's default task and
+    reward, whatever shaping the training env has) with the agent's action
+    map, residual controller and features. If that env's action Box is not
+    the training env's (a training keyword that changes the action bounds),
+    the training env is used instead, so that the map is the one trained."""
+    train_env = gym.make(env_id, **cfg["env_kwargs"])
+    env = gym.make(env_id, **(cfg.get("eval_env_kwargs") or {}))
+    if env.unwrapped.action_space != train_env.unwrapped.action_space:
+        env.close()
+        env = train_env
+    else:
+        train_env.close()
     return learner_env(
         env,
         residual,
