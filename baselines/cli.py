@@ -313,7 +313,11 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 def _add_train(t) -> None:
     t.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     t.add_argument(
-        "--algo", default="ppo", type=str.lower, help="ppo, sac or td3, any case (default ppo)"
+        "--algo",
+        default="ppo",
+        type=str.lower,
+        help="ppo, sac, td3 (SB3) or sbx-ppo, sbx-sac, sbx-td3, sbx-tqc, sbx-crossq (SBX), "
+        "any case (default ppo)",
     )
     t.add_argument(
         "--timesteps",
@@ -361,7 +365,7 @@ def _add_sweep(w) -> None:
         default=None,
         type=str.lower,
         metavar="ALGO",
-        help="ppo, sac or td3 (repeatable)",
+        help="a learner of train --algo (repeatable)",
     )
     w.add_argument("--seeds", default="0-4", help="training seeds: 0-4, 0,3,7 or 2 (default 0-4)")
     w.add_argument(
@@ -398,7 +402,12 @@ def _add_sweep(w) -> None:
 
 def _add_tune(u) -> None:
     u.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
-    u.add_argument("--algo", default="ppo", type=str.lower, help="ppo, sac or td3 (default ppo)")
+    u.add_argument(
+        "--algo",
+        default="ppo",
+        type=str.lower,
+        help="ppo, sac or td3 (rl_zoo3's search spaces; default ppo)",
+    )
     u.add_argument("--trials", type=int, default=20, help="trials to sample (default 20)")
     u.add_argument(
         "--timesteps",

@@ -16,7 +16,7 @@ from gymnasium.envs.registration import EnvSpec
 from ctrlgym import ENV_IDS
 from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
-from ctrlgym.baselines.rl.agent import ActionMap, load_agent
+from ctrlgym.baselines.rl.agent import ActionMap, LearnerAction, load_agent
 from ctrlgym.baselines.rl.interfaces import RATE_MAX, RATE_TAU
 from ctrlgym.envs.quadrotor import allocation_matrix, wrench_matrix
 
@@ -311,3 +311,36 @@ def test_the_report_names_interface_agents_apart():
     assert agent_name(rec("wrench")) == "ppo-wrench"
     assert agent_name(rec("rates")) == "ppo-rates"
     assert agent_name(rec("direct", "se3")) == "ppo-residual-se3"
+
+
+def test_wrench6_commands_the_hexarotors_whole_body_wrench():
+    """``wrench6`` on the fully actuated hexarotor: where no thrust limit is
+    active, W u = w_h + h a exactly for all six entries (lateral body forces
+    included), a = 0 is the hover thrust, and each +-1 is a margin the rotors
+    can add to hover (the thrusts stay inside the limits)."""
+    env = gym.make(HEXA)
+    amap = ActionMap(env, interface="wrench6")
+    mr = amap.multirotor
+    W = wrench_matrix(_model(env))
+    hover = env.unwrapped.neutral_action()
+    np.testing.assert_allclose(amap(None, np.zeros(6))[0], hover, rtol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = rng.uniform(-0.15, 0.15, 6)  # six axes at once: 0.9 of one margin at most
+        u = amap(None, a)[0]
+        assert np.all(u > amap.low) and np.all(u < amap.high)
+        np.testing.assert_allclose(W @ u, mr.center + mr.half * a, rtol=0, atol=1e-9)
+    for j in range(6):  # the margin of each axis alone is within the limits
+        e = np.zeros(6)
+        e[j] = 1.0
+        for sign in (1, -1):
+            u = mr.B @ (mr.center + sign * mr.half * e)
+            assert np.all(u >= amap.low - 1e-9) and np.all(u <= amap.high + 1e-9)
+    assert mr.half[0] > 1.0 and mr.half[1] > 1.0  # lateral force [N]: tilted rotors
+    assert LearnerAction(env, interface="wrench6").action_space.shape == (6,)
+    assert LearnerAction(env, interface="wrench").action_space.shape == (4,)
+
+
+def test_wrench6_is_refused_on_a_vehicle_that_is_not_fully_actuated():
+    with pytest.raises(ValueError, match="wrench6' needs a fully actuated vehicle.*rank 4"):
+        ActionMap(gym.make(QUAD), interface="wrench6")

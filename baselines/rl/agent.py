@@ -116,6 +116,11 @@ class ActionMap:
         )
         return np.clip(u + self.residual_scale * self.half * a, self.low, self.high), ctrl_state
 
+    @property
+    def n_actions(self) -> int:
+        """The size of the learner's action: the env's, or the interface's."""
+        return self.multirotor.n_actions if self.multirotor is not None else self.low.shape[0]
+
     def learner_action(self, u) -> np.ndarray:
         """The plain learner action (unclipped) whose env action is ``u`` (at
         rest for ``rates``): the inverse of the map, for ``initial_action``."""
@@ -149,8 +154,7 @@ class LearnerAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
         )
         gym.Wrapper.__init__(self, env)
         self.map = ActionMap(env, residual, residual_scale, residual_gains, interface=interface)
-        k = self.map.low.shape
-        self.action_space = gym.spaces.Box(-1.0, 1.0, k, dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.map.n_actions,), dtype=np.float32)
         self._obs = None
         self._ctrl_state = None
         self._start = True

@@ -59,9 +59,11 @@ def require_optuna():
 
 
 def sampler(algo: str):
-    """rl_zoo3's sampler of ``algo``: (optuna trial, n_actions, n_envs, args) -> kwargs."""
+    """rl_zoo3's sampler of ``algo``: (optuna trial, n_actions, n_envs, args) -> kwargs
+    (an SBX learner takes its algorithm's space: ``sbx-tqc`` rl_zoo3's ``tqc``)."""
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
+    algo = C.base_algo(algo)
     if algo not in HYPERPARAMS_SAMPLER:
         raise SweepError(f"rl_zoo3 has no search space for {algo!r}")
     return HYPERPARAMS_SAMPLER[algo]
@@ -89,7 +91,7 @@ def sample_overrides(algo: str, params: dict, n_actions: int, n_envs: int, n_ste
             out["noise_std"] = float(params.get("noise_std", value._sigma.flat[0]))
         else:
             out[key] = value
-    if algo == "ppo":
+    if not C.is_off_policy(algo):
         rollout = out.get("n_steps", n_steps) * n_envs
         out["batch_size"] = min(out.get("batch_size", rollout), rollout)
     return out

@@ -20,6 +20,15 @@ run directory records the interface), not of the env:
     B = :func:`~ctrlgym.envs.quadrotor.allocation_inverse_matrix` (the
     inverse (95) for four rotors).
 
+``wrench6`` (a fully actuated multirotor's whole body wrench)
+    [F; M] = w_h + h ⊙ a, a ∈ [-1, 1]^6, about the hover wrench w_h = W u_h
+    (W the 6 x n wrench matrix (128), u_h the hover thrusts): the body force
+    in all three directions and the three moments, each ±1 the largest the
+    rotors can add to hover within their limits; u = clip(W⁺ [F; M], low,
+    high). Only for a vehicle whose W has rank 6 (the hexarotor's tilted
+    rotors); a tilted attitude held in hover needs the lateral body force,
+    which ``wrench`` and ``rates`` (no lateral force) cannot command.
+
 ``rates`` (collective thrust and body rates; the flight stacks' "acro" mode)
     f as in ``wrench``; Ω_cmd = RATE_MAX a_{1:3} [rad/s], and a proportional
     rate loop on the observed body rate Ω (Lee's body frame)
@@ -27,8 +36,8 @@ run directory records the interface), not of the env:
     the thrusts as in ``wrench``. J is the nominal model's inertia. The rate
     loop is a fixed part of the agent, as a flight controller's is.
 
-All three are pure numpy on one observation or a batch (rows). The
-equations are docs/theory.md (133)-(135).
+All are pure numpy on one observation or a batch (rows). The equations
+are docs/theory.md (133)-(135) and (135a).
 """
 
 from __future__ import annotations
@@ -36,9 +45,15 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ...envs.quadrotor import allocation_inverse_matrix, allocation_matrix, vehicle_parameters
+from ...envs.quadrotor import (
+    allocation_inverse_matrix,
+    allocation_matrix,
+    vehicle_parameters,
+    wrench_matrix,
+    wrench_rank,
+)
 
-INTERFACES = ("direct", "wrench", "rates")
+INTERFACES = ("direct", "wrench", "rates", "wrench6")
 #: ``rates``: the commanded body rate at a learner action of ±1 [rad/s]
 RATE_MAX = 3.0
 #: ``rates``: time constant of the rate loop [s] (5 control steps at 100 Hz)
@@ -65,9 +80,15 @@ def hover_moment_margin(B, hover, low, high) -> np.ndarray:
     """h_M [N m], (3,): per body axis j, the largest |M_j| with which the
     thrusts ``hover`` + M_j B[:, 1 + j] stay inside [low, high] (the other
     moments zero, the collective unchanged)."""
-    margin = np.empty(3)
-    for j in range(3):
-        col = B[:, 1 + j]
+    return column_margins(B[:, 1:], hover, low, high)
+
+
+def column_margins(B, hover, low, high) -> np.ndarray:
+    """Per column j of B (n x k), the largest |x| with which the thrusts
+    ``hover`` + x B[:, j] stay inside [low, high] (the other entries zero)."""
+    margin = np.empty(B.shape[1])
+    for j in range(B.shape[1]):
+        col = B[:, j]
         room = np.where(col > 0, high - hover, hover - low)
         with np.errstate(divide="ignore"):
             margin[j] = np.min(np.where(np.abs(col) > 1e-12, room / np.abs(col), np.inf))
@@ -92,9 +113,30 @@ class MultirotorInterface:
                 f"thrusts); {getattr(base, 'env_id', type(base).__name__)} has none"
             )
         model = mujoco.MjModel.from_xml_string(base.mjcf)
+        self.low, self.high = np.asarray(low, float), np.asarray(high, float)
+        self.omega = base.obs_slices["omega"]
+        self.J = vehicle_parameters(model)["J"]
+        if name == "wrench6":
+            W = wrench_matrix(model)
+            if wrench_rank(W) < 6:
+                raise ValueError(
+                    f"action_interface='wrench6' needs a fully actuated vehicle (a wrench matrix "
+                    f"of rank 6); {getattr(base, 'env_id', '')} has rank {wrench_rank(W)}"
+                )
+            self.A, self.B = W, np.linalg.pinv(W)  # (6, n), (n, 6)
+            hover = np.asarray(base.neutral_action(), float)
+            self.center = _apply(W, hover)
+            self.half = column_margins(self.B, hover, self.low, self.high)
+            if not np.all(self.half > 0):
+                raise ValueError(
+                    f"action_interface='wrench6': hover thrust {hover.tolist()} N leaves no room "
+                    f"for a wrench within the limits ({self.low.tolist()}, "
+                    f"{self.high.tolist()}) N"
+                )
+            self.h_M = self.half[3:]
+            return
         self.A = A = allocation_matrix(model)  # (4, n)
         self.B = allocation_inverse_matrix(model)  # (n, 4)
-        self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         a0 = A[0]
         f_lo = float(np.sum(np.where(a0 > 0, a0 * self.low, a0 * self.high)))
         f_hi = float(np.sum(np.where(a0 > 0, a0 * self.high, a0 * self.low)))
@@ -108,11 +150,15 @@ class MultirotorInterface:
         self.h_M = h_M
         self.center = np.array([0.5 * (f_lo + f_hi), 0.0, 0.0, 0.0])
         self.half = np.array([0.5 * (f_hi - f_lo), *h_M])
-        self.J = vehicle_parameters(model)["J"]
-        self.omega = base.obs_slices["omega"]
+
+    @property
+    def n_actions(self) -> int:
+        """The learner's action size: 4 (``wrench``, ``rates``) or 6 (``wrench6``)."""
+        return self.half.shape[0]
 
     def wrench(self, obs, a) -> np.ndarray:
-        """[f, M1, M2, M3] (rows) of learner action(s) ``a`` in [-1, 1]."""
+        """[f, M1, M2, M3] (``wrench6``: [F1, F2, F3, M1, M2, M3]) (rows) of
+        learner action(s) ``a`` in [-1, 1]."""
         w = self.center + self.half * a
         if self.name == "rates":
             omega = np.asarray(obs, float)[..., self.omega]
@@ -137,7 +183,7 @@ class MultirotorInterface:
         """The learner action of thrusts ``u`` at rest (Ω = 0): the inverse
         of :meth:`thrusts` where no limit is active (``rates``: the moment's
         part maps to Ω_cmd = 0 when M = 0, the hover)."""
-        w = np.asarray(u, float) @ self.A.T
+        w = _apply(self.A, np.asarray(u, float))
         a = (w - self.center) / self.half
         if self.name == "rates":
             a[..., 1:] = w[..., 1:] @ np.linalg.inv(self.J).T * RATE_TAU / RATE_MAX

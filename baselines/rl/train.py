@@ -235,8 +235,7 @@ def _check_env_kwargs(env_id, cfg, residual=None):
         amap = ActionMap(env, residual, interface=cfg["action_interface"])
         spec = FeatureSpec.from_config(cfg)
         if spec.any:
-            n = amap.multirotor.half.shape[0] if amap.multirotor is not None else amap.low.shape[0]
-            FeatureMap(env, spec, n)
+            FeatureMap(env, spec, amap.n_actions)
         if cfg["curriculum"] is not None:
             check_terms(parse_schedule(cfg["curriculum"]), reward_terms(env_id, cfg["env_kwargs"]))
     except ValueError as exc:

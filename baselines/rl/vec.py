@@ -416,7 +416,7 @@ class BatchLearnerAction(VecEnvWrapper):
             env = venv.get_attr("unwrapped", [0])[0]
         self.map = ActionMap(env, residual, residual_scale, residual_gains, interface=interface)
         self.residual = residual
-        space = gym.spaces.Box(-1.0, 1.0, self.map.low.shape, dtype=np.float32)
+        space = gym.spaces.Box(-1.0, 1.0, (self.map.n_actions,), dtype=np.float32)
         self.action_space = space
         super().__init__(venv, action_space=space)
         self._obs = None
