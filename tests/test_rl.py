@@ -52,6 +52,10 @@ TINY = {
         "policy_kwargs.net_arch": [32, 32],
     },
 }
+# the SBX learners take their SB3 algorithm's tiny settings (CrossQ's: SAC's)
+TINY.update(
+    {a: TINY[C.base_algo(a) if C.base_algo(a) in TINY else "sac"] for a in C.ALGOS if a not in TINY}
+)
 SHORT_EPISODES = {"env_kwargs.episode_seconds": 1.0}
 QUICK_EVAL = {"eval_episodes": 1, "eval_env_kwargs": {"episode_seconds": 1.0}}
 
@@ -264,9 +268,14 @@ def test_each_algo_trains_into_a_complete_run_directory(trained_run, algo):
     assert result["episodes"] == 1 and result["seed"] == 1000
 
 
+#: the SB3 learners, and one SBX learner of each kind (the others share their
+#: code path: sbx_policy(), the same run directory; each is trained on the arm above)
+OTHER_ENV_ALGOS = ["ppo", "sac", "td3", "sbx-ppo", "sbx-tqc"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", [FJR, QUAD])
-@pytest.mark.parametrize("algo", sorted(C.ALGOS))
+@pytest.mark.parametrize("algo", OTHER_ENV_ALGOS)
 def test_each_algo_trains_on_the_other_envs(trained_run, env_id, algo):
     run, record, steps = _other_env_run(trained_run, env_id, algo)
     assert record["num_timesteps"] == steps and record["status"] == "trained"

@@ -94,3 +94,19 @@ def test_a_shipped_agent_acts_the_same_through_its_learners_own_loader():
         obs, _, term, trunc, _ = agent.env.step(u)
         if done[0] or term or trunc:
             break
+
+
+def test_ship_refuses_a_bad_name_a_run_without_a_model_and_an_oversized_agent(tmp_path):
+    from ctrlgym.baselines.rl.ship import ship
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("env_id: ctrlgym/Quadrotor-v0\nalgo: sbx-tqc\nseed: 0\n")
+    with pytest.raises(C.ConfigError, match="'Best Agent'"):
+        ship(run, "Best Agent", results=tmp_path)
+    with pytest.raises(C.ConfigError, match="no model.zip"):
+        ship(run, "quad", results=tmp_path)
+    (run / "model.zip").write_bytes(b"\0" * (MAX_BYTES + 1))
+    with pytest.raises(C.ConfigError, match=f"more than the {MAX_BYTES:,}"):
+        ship(run, "quad", results=tmp_path)
+    assert not (tmp_path / "agents").exists()  # nothing half-shipped

@@ -297,6 +297,30 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 10_000
 
 
+def test_success_per_seed_and_the_median_final_error_are_reported(tmp_path):
+    """Success is a per-seed fraction aggregated like the scores (IQM with
+    its bootstrap interval; with 4 seeds the IQM is the mean of the middle
+    two), and the final error is the median over every episode of every seed."""
+    runs = [_fake_run(tmp_path, "Q", "tqc", s, 0.5) for s in range(4)]
+    for r, succ in zip(runs, [0.0, 0.5, 1.0, 0.75]):
+        r["success"] = succ
+    task = _fake_task(runs)
+    task["final_error_metric"] = "final_pos_error"
+    task["final_errors"] = {f"sb3:{r['dir']}": [0.01 * (s + 1), 0.5] for s, r in enumerate(runs)}
+    task["final_errors"] |= {"ctrl:best": [0.001, 0.002, 0.003, 0.004], "ctrl:other": [1.0] * 4}
+    pt = R.summarise({"Q": task}, reps=500)["per_task"]["Q"]
+    assert pt["success_per_seed"]["tqc"] == [0.0, 0.5, 1.0, 0.75]
+    lo, iqm, hi = pt["success"]["tqc"]["iqm"]
+    assert iqm == pytest.approx((0.5 + 0.75) / 2) and lo <= iqm <= hi
+    # 8 values 0.01, 0.02, 0.03, 0.04, 0.5 x 4: the median is (0.04 + 0.5) / 2
+    assert pt["final_error"]["agents"]["tqc"] == pytest.approx(0.27)
+    assert pt["final_error"]["controllers"]["best"] == pytest.approx(0.0025)
+    R.write_report(R.summarise({"Q": task}, reps=500), tmp_path / "out")
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| median final_pos_error |" in md
+    assert "| 0 / 50 / 100 / 75 % | 27.0 cm |" in md
+
+
 # --------------------------------------------------------------------------- tune's tables
 
 

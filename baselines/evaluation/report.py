@@ -426,6 +426,10 @@ def report(
         if len(starts) != 1:  # as evaluate() checks within one call
             raise RuntimeError(f"{name}: the policies did not start from the same initial states")
         ret = {s: [e["return"] for e in p["episodes"]] for s, p in policies.items()}
+        metric = final_error_metric(next(iter(policies.values()))["episodes"][0])
+        final = (
+            {s: [e[metric] for e in p["episodes"]] for s, p in policies.items()} if metric else {}
+        )
         r_zero = float(np.mean(ret["zero"]))
         means = {c: float(np.mean(ret[f"ctrl:{c}"])) for c in ctrl}
         best = max(means, key=means.get)
@@ -435,6 +439,8 @@ def report(
             best_controller=best,
             returns=ret,
             success={s: p["mean"].get("success") for s, p in policies.items()},
+            final_error_metric=metric,
+            final_errors=final,
         )
         t["controllers"] = {
             c: {
@@ -448,10 +454,21 @@ def report(
             r["score"] = float(normalise([r["mean_return"]], r_zero, means[best])[0])
             r["cost_ratio"] = cost_ratio(r["mean_return"], means[best])
             r["success"] = t["success"][f"sb3:{r['dir']}"]
+            if metric:
+                r["final_error_median"] = float(np.median(final[f"sb3:{r['dir']}"]))
     summary = summarise(tasks, reps)
     summary["notes"] = notes
     summary["files"] = write_report(summary, out)
     return summary
+
+
+def final_error_metric(row: dict) -> str | None:
+    """The env's tracking error at the end of an episode: the first
+    ``final_*`` metric of an evaluation row (the env's METRICS order: the
+    quadrotor's and hexarotor's ``final_pos_error`` [m], the FJR's
+    ``final_tracking_error`` [rad], the arm's ``final_task_error`` [m]), or
+    None."""
+    return next((k for k in row if k.startswith("final_")), None)
 
 
 def recorded_evaluation(run: dict, episodes: int, seed: int) -> dict | None:
@@ -515,6 +532,15 @@ def summarise(tasks: dict, reps: int) -> dict:
             rs = [r.get("cost_ratio") for r in t["runs"] if r["agent"] == a]
             if rs and all(x is not None for x in rs):
                 ratios[a] = np.array(rs, dtype=float)[:, None]
+        success = {}
+        for a in agents:
+            ss = [
+                r.get("success")
+                for r in sorted(t["runs"], key=lambda r: r["seed"])
+                if r["agent"] == a
+            ]
+            if ss and all(x is not None for x in ss):
+                success[a] = np.array(ss, dtype=float)[:, None]
         ctrl_scores = {
             c: np.array([[float(np.mean(v["score_episodes"]))]])
             for c, v in t["controllers"].items()
@@ -534,7 +560,31 @@ def summarise(tasks: dict, reps: int) -> dict:
                 a: float(np.mean([r["success"] for r in t["runs"] if r["agent"] == a]))
                 for a in agents
             },
+            # each seed's success fraction as an IQM with its interval, like the scores
+            "success": interval_estimates(success, reps) if success else {},
+            "success_per_seed": {a: v[:, 0].tolist() for a, v in success.items()},
         }
+        metric = t.get("final_error_metric")
+        if metric:
+            # the median over every evaluation episode of every seed (controllers: episodes)
+            finals = t["final_errors"]
+            per_task[name]["final_error"] = {
+                "metric": metric,
+                "agents": {
+                    a: float(
+                        np.median(
+                            [
+                                x
+                                for r in t["runs"]
+                                if r["agent"] == a
+                                for x in finals[f"sb3:{r['dir']}"]
+                            ]
+                        )
+                    )
+                    for a in agents
+                },
+                "controllers": {c: float(np.median(finals[f"ctrl:{c}"])) for c in t["controllers"]},
+            }
         # rliable's probability of improvement runs a Mann-Whitney test per
         # resample (~4 ms): at most PI_REPS resamples
         pi = improvement_probabilities(ctrl_scores, scores, min(reps, PI_REPS))
@@ -598,6 +648,21 @@ def _fmt(ci) -> str:
     return f"{x:.3f} [{lo:.3f}, {hi:.3f}]"
 
 
+def _pct_ci(ci) -> str:
+    lo, x, hi = ci
+    return f"{100 * x:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _final(fe: dict | None, kind: str, name: str) -> str:
+    """A median final error, in the env's unit: m as cm, rad as mrad."""
+    if not fe or name not in fe[kind]:
+        return "–"
+    x = fe[kind][name]
+    if fe["metric"] == "final_tracking_error":  # rad
+        return f"{1000 * x:.1f} mrad"
+    return f"{100 * x:.1f} cm"
+
+
 def markdown(summary: dict) -> str:
     lines = [
         "Normalised score: " + summary["normalisation"] + ". Cost ratio: R_best / R "
@@ -610,6 +675,8 @@ def markdown(summary: dict) -> str:
     ]
     for name, pt in summary["per_task"].items():
         t = summary["tasks"][name]
+        fe = pt.get("final_error")
+        fe_head = f"median {fe['metric']}" if fe else "median final error"
         lines += [
             f"### {name}",
             "",
@@ -617,12 +684,14 @@ def markdown(summary: dict) -> str:
             f"zero's mean return {t['zero_return']:.4g}; best controller "
             f"`{t['best_controller']}` ({t['controllers'][t['best_controller']]['mean_return']:.4g}).",
             "",
-            "| policy | seeds | score IQM | score mean | cost ratio IQM | success |",
-            "|---|---|---|---|---|---|",
+            f"| policy | seeds | score IQM | score mean | cost ratio IQM | success IQM "
+            f"| success per seed | {fe_head} |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         best_r = t["controllers"][t["best_controller"]]["mean_return"]
         for a, v in pt["agents"].items():
-            succ = pt["agent_success"][a]
+            succ = pt.get("success", {}).get(a)
+            per_seed = pt.get("success_per_seed", {}).get(a)
             cr = pt.get("cost_ratio", {}).get(a)
             none = [r["seed"] for r in t["runs"] if r["agent"] == a and r.get("no_improvement")]
             note = (
@@ -634,7 +703,9 @@ def markdown(summary: dict) -> str:
             lines.append(
                 f"| {a}{note} | {v['runs']} | {_fmt(v['iqm'])} | {_fmt(v['mean'])} | "
                 f"{_fmt(cr['iqm']) if cr else '–'} | "
-                f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
+                f"{_pct_ci(succ['iqm']) if succ else '–'} | "
+                f"{' / '.join(f'{100 * x:.0f}' for x in per_seed) + ' %' if per_seed else '–'} | "
+                f"{_final(fe, 'agents', a)} |"
             )
         for c, v in pt["controllers"].items():
             succ = v["success"]
@@ -642,7 +713,8 @@ def markdown(summary: dict) -> str:
             lines.append(
                 f"| `{c}` (analytic) | – | – | {_fmt(v['score'])} | "
                 f"{'–' if cr is None else f'{cr:.3f}'} | "
-                f"{'' if succ is None else f'{100 * succ:.0f} %'} |"
+                f"{'–' if succ is None else f'{100 * succ:.0f} %'} | – | "
+                f"{_final(fe, 'controllers', c)} |"
             )
         recipes = {r["agent"]: r["recipe"] for r in t["runs"] if r.get("recipe")}
         if recipes:

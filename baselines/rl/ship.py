@@ -39,15 +39,18 @@ NAME_RE = re.compile(r"[a-z0-9][a-z0-9._-]*")
 
 
 def evaluate_shipped(agent_dir: Path, episodes: int, seed: int) -> dict:
-    """The agent of ``agent_dir`` on ``episodes`` seeded episodes of its env's
-    default task (the evaluation env of ``train.py eval``): per-episode
-    return, success and final error (the env's ``ERROR_SERIES`` key)."""
+    """The agent of ``agent_dir`` on ``episodes`` seeded episodes of its
+    evaluation task (the env's defaults, or the run's ``eval_env_kwargs``
+    where it names a task, e.g. the hexarotor's tilted attitude reference; as
+    train.py's own evaluation): per-episode return, success and final error
+    (the env's ``ERROR_SERIES`` key)."""
     import gymnasium as gym
 
     from .agent import load_agent
 
     record = read_record(agent_dir)
-    env = gym.make(record["env_id"])
+    env_kwargs = dict(record["hyperparams"].get("eval_env_kwargs") or {})
+    env = gym.make(record["env_id"], **env_kwargs)
     agent = load_agent(agent_dir, env=env)
     key = env.unwrapped.ERROR_SERIES[0]
     rows = []
@@ -70,7 +73,7 @@ def evaluate_shipped(agent_dir: Path, episodes: int, seed: int) -> dict:
     env.close()
     return {
         "env_id": record["env_id"],
-        "env_kwargs": {},
+        "env_kwargs": env_kwargs,
         "error_key": key,
         "episodes": rows,
         "mean_return": float(np.mean([r["return"] for r in rows])),

@@ -47,6 +47,9 @@ LEARNERS = (
     ("SB3 TD3 64x64, 0.5 updates/step", "td3", {"_offpolicy": True}),
     ("SBX TD3, sbx-td3.yml", "sbx-td3", {}),
     ("SBX SAC, sbx-sac.yml", "sbx-sac", {}),
+    # the settings of the README's off-policy results: 2 updates per 16 env steps
+    ("SBX TD3, 2 updates per 16 steps", "sbx-td3", {"gradient_steps": 2}),
+    ("SBX TQC, 2 updates per 16 steps", "sbx-tqc", {"gradient_steps": 2}),
 )
 #: the off-policy settings shared by the SB3 rows and the SBX tables (sbx-td3.yml)
 OFF_POLICY_BENCH = {

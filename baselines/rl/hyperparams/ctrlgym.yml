@@ -15,3 +15,10 @@ default:
   initial_action: null   # null: the untrained policy's mean is the Box centre; neutral: env.neutral_action()
   select_best: false     # true: the run's model is the best on validation episodes (seeds 5000...)
   validation_episodes: 10  # episodes of each validation score (select_best)
+  # learner-side features and training shaping (features.py, policies.py, curriculum.py)
+  action_history: 0      # the last K learner actions in the observation (0: none)
+  obs_history: 0         # the K previous env observations in the observation (0: none)
+  error_integral: false  # true: the bounded integral of the env's tracking error (ERROR_SLICES)
+  integral_limit: 1.0    # bound of each entry of that integral [error unit x s] (anti-windup)
+  asymmetric_critic: false  # true: the critic also sees the env's privileged_state()
+  curriculum: null       # training-only reward curriculum [[step, {term: multiplier}], ...]
