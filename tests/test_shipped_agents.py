@@ -96,17 +96,22 @@ def test_a_shipped_agent_acts_the_same_through_its_learners_own_loader():
             break
 
 
-def test_ship_refuses_a_bad_name_a_run_without_a_model_and_an_oversized_agent(tmp_path):
-    from ctrlgym.baselines.rl.ship import ship
+def test_ship_refuses_a_bad_name_a_run_without_a_model_and_an_oversized_agent(
+    tmp_path, monkeypatch
+):
+    from stable_baselines3 import PPO
+
+    from ctrlgym.baselines.rl import ship as S
 
     run = tmp_path / "run"
     run.mkdir()
-    (run / "config.yaml").write_text("env_id: ctrlgym/Quadrotor-v0\nalgo: sbx-tqc\nseed: 0\n")
+    (run / "config.yaml").write_text("env_id: Pendulum-v1\nalgo: ppo\nseed: 0\n")
     with pytest.raises(C.ConfigError, match="'Best Agent'"):
-        ship(run, "Best Agent", results=tmp_path)
+        S.ship(run, "Best Agent", results=tmp_path)
     with pytest.raises(C.ConfigError, match="no model.zip"):
-        ship(run, "quad", results=tmp_path)
-    (run / "model.zip").write_bytes(b"\0" * (MAX_BYTES + 1))
-    with pytest.raises(C.ConfigError, match=f"more than the {MAX_BYTES:,}"):
-        ship(run, "quad", results=tmp_path)
-    assert not (tmp_path / "agents").exists()  # nothing half-shipped
+        S.ship(run, "quad", results=tmp_path)
+    PPO("MlpPolicy", "Pendulum-v1", n_steps=64, device="cpu").save(run / "model.zip")
+    monkeypatch.setattr(S, "MAX_BYTES", 10_000)
+    with pytest.raises(C.ConfigError, match="more than the 10,000"):
+        S.ship(run, "quad", results=tmp_path)
+    assert list((tmp_path / "agents").iterdir()) == []  # nothing half-shipped

@@ -290,6 +290,8 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
         and "### Across tasks" in md
         and "best > ppo" in md
     )
+    # the overview: per task the agent of the highest score IQM (A: sac, B: ppo)
+    assert "| A | sac | 2 |" in md and "| B | ppo | 2 |" in md
     back = json.loads((tmp_path / "out" / "report.json").read_text())
     assert back["per_task"]["A"]["agents"]["sac"]["mean"][1] == pytest.approx(1.0)
     for name in ("intervals.png", "profiles.png", "learning_curves.png"):
@@ -319,6 +321,7 @@ def test_success_per_seed_and_the_median_final_error_are_reported(tmp_path):
     md = (tmp_path / "out" / "report.md").read_text()
     assert "| median final_pos_error |" in md
     assert "| 0 / 50 / 100 / 75 % | 27.0 cm |" in md
+    assert "### All tasks" not in md  # one task: its table is the overview
 
 
 # --------------------------------------------------------------------------- tune's tables

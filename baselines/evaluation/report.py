@@ -725,6 +725,8 @@ def markdown(summary: dict) -> str:
             lines += ["", "| P(controller > agent) | value [95 % CI] |", "|---|---|"]
             lines += [f"| {k} | {_fmt(v)} |" for k, v in probs.items()]
         lines.append("")
+    if len(summary["per_task"]) > 1:
+        lines += overview(summary)
     agg = summary["across_tasks"]["agents"]
     if agg:
         lines += [
@@ -744,6 +746,38 @@ def markdown(summary: dict) -> str:
         f"{c['train_seconds'] / 3600:.2f} h of training wall time in all (one CPU core each)."
     )
     return "\n".join(lines) + "\n"
+
+
+def overview(summary: dict) -> list[str]:
+    """The "All tasks" table: per task, the agent with the highest score IQM
+    beside the task's best analytic controller."""
+    lines = [
+        "### All tasks",
+        "",
+        "Per task the agent with the highest score IQM, and the best analytic controller.",
+        "",
+        "| task | agent | seeds | score IQM | cost ratio IQM | success IQM | median final error "
+        "| best controller | its success | its median final error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, pt in summary["per_task"].items():
+        if not pt["agents"]:
+            continue
+        t = summary["tasks"][name]
+        a = max(pt["agents"], key=lambda k: pt["agents"][k]["iqm"][1])
+        c = t["best_controller"]
+        fe = pt.get("final_error")
+        cr = pt.get("cost_ratio", {}).get(a)
+        succ = pt.get("success", {}).get(a)
+        c_succ = pt["controllers"][c]["success"]
+        lines.append(
+            f"| {name} | {a} | {pt['agents'][a]['runs']} | {_fmt(pt['agents'][a]['iqm'])} | "
+            f"{_fmt(cr['iqm']) if cr else '–'} | {_pct_ci(succ['iqm']) if succ else '–'} | "
+            f"{_final(fe, 'agents', a)} | `{c}` | "
+            f"{'–' if c_succ is None else f'{100 * c_succ:.0f} %'} | "
+            f"{_final(fe, 'controllers', c)} |"
+        )
+    return lines + [""]
 
 
 def recipe_text(rc: dict) -> str:

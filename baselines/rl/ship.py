@@ -35,6 +35,20 @@ MAX_BYTES = 1_000_000
 #: the files of a shipped agent that come from its run directory
 FILES = ("config.yaml", ENV_SPEC, "model.zip", "vecnormalize.pkl")
 RECORD = "evaluation.json"
+#: attributes of a model that only training uses, left out of a shipped
+#: model.zip: SBX keeps its actor and critics both as the policy's states and
+#: as aliases on the algorithm (SB3 leaves its aliases out itself), and the
+#: last rollout's observations and episode buffers
+TRAINING_ONLY = (
+    "actor",
+    "qf",
+    "vf",
+    "_last_obs",
+    "_last_original_obs",
+    "_last_episode_starts",
+    "ep_info_buffer",
+    "ep_success_buffer",
+)
 NAME_RE = re.compile(r"[a-z0-9][a-z0-9._-]*")
 
 
@@ -96,18 +110,25 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
             f"{run_dir} has no model.zip (a finished run is shipped, not a checkpoint)"
         )
     dest = Path(results) / "agents" / name
-    size = sum((run_dir / f).stat().st_size for f in FILES if (run_dir / f).exists())
-    if size > MAX_BYTES:
-        raise ConfigError(
-            f"{run_dir}: the agent's files take {size:,} bytes, more than the {MAX_BYTES:,} "
-            "a shipped agent may (a smaller network?)"
-        )
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for f in FILES:
-        if (run_dir / f).exists():
-            shutil.copyfile(run_dir / f, tmp / f)
+    try:
+        for f in FILES:
+            if f == "model.zip":
+                _save_for_inference(record["algo"], run_dir / f, tmp / f)
+            elif (run_dir / f).exists():
+                shutil.copyfile(run_dir / f, tmp / f)
+        size = sum(f.stat().st_size for f in tmp.iterdir())
+        limit = MAX_BYTES
+        if size > limit:
+            raise ConfigError(
+                f"{run_dir}: the agent's files take {size:,} bytes, more than the "
+                f"{limit:,} a shipped agent may (a smaller network?)"
+            )
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     result = evaluate_shipped(tmp, episodes, seed)
     result.update(
         source=str(run_dir),
@@ -121,6 +142,16 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     return dest
+
+
+def _save_for_inference(algo: str, src: Path, dst: Path) -> None:
+    """``src``'s model saved to ``dst`` without its training-only attributes
+    (:data:`TRAINING_ONLY`); the learner's own ``load`` reads it and predicts
+    the same actions."""
+    from .config import algo_class
+
+    model = algo_class(algo).load(src, device="cpu")
+    model.save(dst, exclude=[k for k in TRAINING_ONLY if k in model.__dict__])
 
 
 def shipped_agents(results: str | Path = "results") -> list[Path]:
