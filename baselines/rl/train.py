@@ -53,7 +53,7 @@ from .curriculum import (
     check_terms,
     parse_schedule,
 )
-from .features import BatchLearnerFeatures, FeatureMap, FeatureSpec
+from .features import FeatureMap, FeatureSpec
 from .rundir import (
     ENV_SPEC,
     TrainingInterrupted,
@@ -64,7 +64,13 @@ from .rundir import (
     write_record,
 )
 from .select import BestOnValidation, install_best, validation_env
-from .vec import BatchLearnerAction, BatchMonitor, has_native_batch, make_native_vec_env
+from .vec import (
+    BatchLearnerAction,
+    BatchLearnerFeatures,
+    BatchMonitor,
+    has_native_batch,
+    make_native_vec_env,
+)
 
 
 def set_threads(threads: int) -> None:

@@ -61,6 +61,7 @@ Importing this module imports SB3 (not torch).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 import warnings
@@ -76,6 +77,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
 from ...envs.vector.base import BatchedEnv
 from .agent import ActionMap, LearnerAction
+from .features import FeatureMap, FeatureSpec, FeatureState, LearnerFeatures
 
 #: ``env_method`` names refused: they would change a world behind the batch's back
 REFUSED_METHODS = ("reset", "step")
@@ -449,5 +451,80 @@ class BatchLearnerAction(VecEnvWrapper):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         if issubclass(LearnerAction, wrapper_class):
+            return [True for _ in self._get_indices(indices)]
+        return self.venv.env_is_wrapped(wrapper_class, indices)
+
+
+class BatchLearnerFeatures(VecEnvWrapper):
+    """The features on a vectorised env (world i as :class:`LearnerFeatures`
+    on env i): episode starts come from the dones, the terminal observation
+    of an ended episode is augmented with that episode's memories (what
+    ``LearnerFeatures`` returned from its last step), and the new episode
+    starts afresh. ``privileged``: taken from the batch's
+    ``privileged_state()`` (N, n_p)."""
+
+    def __init__(self, venv, spec: FeatureSpec, env=None):
+        env = env if env is not None else venv.unwrapped.single_env
+        self.features = FeatureMap(env, spec, venv.action_space.shape[0])
+        space = self.features.observation_space(venv.observation_space)
+        super().__init__(venv, observation_space=space)
+        self._state = self.features.initial_state(self.num_envs)
+        self._actions = np.zeros((self.num_envs, venv.action_space.shape[0]))
+        self._dtype = venv.observation_space.dtype
+
+    def _privileged(self):
+        if not self.features.n_privileged:
+            return None
+        return self.venv.unwrapped.batch.privileged_state()
+
+    def reset(self):
+        obs = self.venv.reset()
+        self._state = self.features.initial_state(self.num_envs)
+        x = self.features.observe(
+            self._state, obs, np.ones(self.num_envs, bool), None, self._privileged()
+        )
+        return x.astype(self._dtype, copy=False)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.array(actions, dtype=np.float64).reshape(self.num_envs, -1)
+        self.venv.step_async(actions)
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        priv = self._privileged()
+        dones = np.asarray(dones, dtype=bool)
+        if dones.any():
+            # the ended episodes' last observations, with their own memories
+            idx = np.flatnonzero(dones)
+            last = np.array([infos[i]["terminal_observation"] for i in idx], dtype=np.float64)
+            sub = FeatureState(
+                *(
+                    getattr(self._state, f.name)[idx].copy()
+                    for f in dataclasses.fields(FeatureState)
+                )
+            )
+            # (the privileged part of a terminal observation: the new episode's
+            # state is all the batch has left; a critic bootstraps from it only
+            # on truncation, and the actor never reads it)
+            xs = self.features.observe(
+                sub,
+                last,
+                np.zeros(len(idx), bool),
+                self._actions[idx],
+                None if priv is None else priv[idx],
+            )
+            for j, i in enumerate(idx):
+                infos[i] = dict(infos[i])
+                infos[i]["terminal_observation"] = xs[j].astype(self._dtype, copy=False)
+        x = self.features.observe(self._state, obs, dones, self._actions, priv)
+        return x.astype(self._dtype, copy=False), rewards, dones, infos
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        if attr_name == "features":
+            return [self.features for _ in self._get_indices(indices)]
+        return self.venv.get_attr(attr_name, indices)
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        if issubclass(LearnerFeatures, wrapper_class):
             return [True for _ in self._get_indices(indices)]
         return self.venv.env_is_wrapped(wrapper_class, indices)
