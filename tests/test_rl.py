@@ -52,9 +52,18 @@ TINY = {
         "policy_kwargs.net_arch": [32, 32],
     },
 }
-# the SBX learners take their SB3 algorithm's tiny settings (CrossQ's: SAC's)
+# the SBX learners take their SB3 algorithm's tiny settings (CrossQ's: SAC's),
+# with the SB3 tables' number of envs (theirs run 16, which a budget of 600
+# steps would leave without one finished episode to log)
 TINY.update(
-    {a: TINY[C.base_algo(a) if C.base_algo(a) in TINY else "sac"] for a in C.ALGOS if a not in TINY}
+    {
+        a: {
+            **TINY[C.base_algo(a) if C.base_algo(a) in TINY else "sac"],
+            "n_envs": 4 if C.base_algo(a) == "ppo" else 2,
+        }
+        for a in C.ALGOS
+        if a not in TINY
+    }
 )
 SHORT_EPISODES = {"env_kwargs.episode_seconds": 1.0}
 QUICK_EVAL = {"eval_episodes": 1, "eval_env_kwargs": {"episode_seconds": 1.0}}
@@ -228,7 +237,7 @@ def _complete_run(trained_run, algo):
     """(run, record, steps): the arm run evaluated at its end; trained once a
     session (``trained_run``, conftest.py), the PPO one shared by the tests
     that need any trained arm agent."""
-    steps = 1024 if algo == "ppo" else 600
+    steps = 1024 if C.base_algo(algo) == "ppo" else 600
     run, record = trained_run(
         T.train, ARM, algo, timesteps=steps, seed=3, overrides=tiny(algo, **QUICK_EVAL)
     )
@@ -237,7 +246,7 @@ def _complete_run(trained_run, algo):
 
 def _other_env_run(trained_run, env_id, algo):
     """(run, record, steps) on FJR or QUAD, not evaluated; trained once a session."""
-    steps = 1024 if algo == "ppo" else 500
+    steps = 1024 if C.base_algo(algo) == "ppo" else 500
     run, record = trained_run(
         T.train, env_id, algo, timesteps=steps, evaluate_at_end=False, overrides=tiny(algo)
     )
@@ -254,7 +263,7 @@ def test_each_algo_trains_into_a_complete_run_directory(trained_run, algo):
     latest = json.loads((run / "checkpoints/latest.json").read_text())
     assert latest["step"] == record["num_timesteps"] == steps
     assert (run / "checkpoints" / latest["model"]).is_file()
-    if algo != "ppo":
+    if C.is_off_policy(algo):
         assert (run / "checkpoints" / latest["replay_buffer"]).is_file()
     saved = yaml.safe_load((run / "config.yaml").read_text())
     assert saved["status"] == "done" and saved["num_timesteps"] == steps
