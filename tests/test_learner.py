@@ -506,6 +506,16 @@ def test_a_report_names_an_agent_by_its_recipe_and_a_zero_correction_as_no_impro
     assert no_improvement(rec("se3", selected=0))
     assert not no_improvement(rec("se3", selected=20000))
     assert not no_improvement(rec(None, selected=0))  # a plain agent has no zero correction
+    # model selection is part of the recipe, with the validation episodes it used
+    from ctrlgym.baselines.evaluation.report import recipe_text
+
+    picked = rec(None, selected=50000, select_best=True, checkpoint_freq=25000)
+    picked["selected"]["validation_seed"] = 5000
+    picked["hyperparams"]["validation_episodes"] = 10
+    assert recipe_text(dict(recipe(picked), budget=10**5)).endswith(
+        "model selection: the best on 10 validation episodes (seeds 5000...) of every 25,000 steps"
+    )
+    assert recipe(rec())["select_best"] is None
 
 
 def test_validation_episodes_are_the_evaluation_envs_not_the_shaped_training_envs():

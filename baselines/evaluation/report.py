@@ -147,6 +147,8 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
                     "budget": int(cfg.get("n_timesteps", 0)),
                     "recipe": recipe(rec),
                     "no_improvement": no_improvement(rec),
+                    # select_best: the step of the model kept (None: the last)
+                    "selected_step": (rec.get("selected") or {}).get("step"),
                 }
             )
     _label_budgets(runs)
@@ -235,6 +237,15 @@ def recipe(record: dict) -> dict:
         "budget": int(cfg.get("n_timesteps", 0)),
         "net_arch": (cfg.get("policy_kwargs") or {}).get("net_arch"),
         "hyperparams": {k: cfg[k] for k in RECIPE_KEYS if k in cfg},
+        "select_best": (
+            {
+                "every": cfg.get("checkpoint_freq"),
+                "episodes": cfg.get("validation_episodes"),
+                "seed": (record.get("selected") or {}).get("validation_seed"),
+            }
+            if cfg.get("select_best")
+            else None
+        ),
     }
 
 
@@ -719,7 +730,16 @@ def markdown(summary: dict) -> str:
         recipes = {r["agent"]: r["recipe"] for r in t["runs"] if r.get("recipe")}
         if recipes:
             lines += ["", "Training recipes (evaluation is on the row's env, its own reward):", ""]
-            lines += [f"- {a}: {recipe_text(rc)}" for a, rc in recipes.items()]
+            for a, rc in recipes.items():
+                line = f"- {a}: {recipe_text(rc)}"
+                steps = [
+                    r["selected_step"]
+                    for r in sorted(t["runs"], key=lambda r: r["seed"])
+                    if r["agent"] == a and r.get("selected_step") is not None
+                ]
+                if rc.get("select_best") and steps:
+                    line += "; selected steps by seed " + " / ".join(f"{x:,}" for x in steps)
+                lines.append(line)
         probs = summary["p_controller_beats_agent"].get(name, {})
         if probs:
             lines += ["", "| P(controller > agent) | value [95 % CI] |", "|---|---|"]
@@ -798,6 +818,14 @@ def recipe_text(rc: dict) -> str:
         out.append(f"curriculum {json.dumps(rc['curriculum'])}")
     if rc["train_env_kwargs"]:
         out.append(f"trained on `{json.dumps(rc['train_env_kwargs'], sort_keys=True)}`")
+    sel = rc.get("select_best")
+    if sel:
+        every = f"{sel['every']:,} steps" if sel.get("every") else "checkpoint"
+        out.append(
+            f"model selection: the best on {sel['episodes']} validation episodes "
+            + (f"(seeds {sel['seed']}...) " if sel.get("seed") is not None else "")
+            + f"of every {every}"
+        )
     return "; ".join(out)
 
 

@@ -285,4 +285,3 @@ class LearnerFeatures(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self._augment(obs, False, action), reward, terminated, truncated, info
-
