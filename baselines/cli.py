@@ -517,6 +517,14 @@ def _add_bench(b) -> None:
         default=None,
         help="physics steps per measurement (default 20000; rl: env steps, 20480)",
     )
+    b.add_argument(
+        "--env",
+        action="append",
+        default=None,
+        metavar="ID",
+        help=f"rl: measure only this env (repeatable; an id or a unique part of one; "
+        f"{bench_rl.YARDSTICK} is always measured first); default: every env",
+    )
 
 
 def _add_soak(s) -> None:
@@ -926,7 +934,9 @@ def bench_targets(target: str, extra_ids=()) -> list[str]:
     return hits
 
 
-def cmd_bench(target: str, steps, extra_ids=()) -> int:
+def cmd_bench(target: str, steps, extra_ids=(), envs=None) -> int:
+    if envs and target != "rl":
+        raise UsageError(f"--env is an option of bench rl, not of bench {target}")
     if steps is None:
         steps = 20480 if target == "rl" else 20000
     if steps < 100:
@@ -939,6 +949,8 @@ def cmd_bench(target: str, steps, extra_ids=()) -> int:
         return 0
     if target == "rl":
         env_ids = list(dict.fromkeys([*ENV_IDS, *extra_ids]))
+        if envs:
+            env_ids = list(dict.fromkeys(i for e in envs for i in bench_targets(e, extra_ids)))
         print(bench_rl.format_bench_rl(bench_rl.bench_rl(steps=steps, env_ids=env_ids)))
         return 0
     print(
@@ -1148,7 +1160,7 @@ def main(argv=None, prog: str | None = None) -> int:
         if args.command == "reproduce":
             return cmd_reproduce(args.experiment, args.out, args.seconds)
         if args.command == "bench":
-            return cmd_bench(args.target, args.steps, extra)
+            return cmd_bench(args.target, args.steps, extra, args.env)
         if args.command == "tune":
             return cmd_tune(args)
         if args.command == "report":
