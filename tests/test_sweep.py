@@ -320,7 +320,7 @@ def test_success_per_seed_and_the_median_final_error_are_reported(tmp_path):
     R.write_report(R.summarise({"Q": task}, reps=500), tmp_path / "out")
     md = (tmp_path / "out" / "report.md").read_text()
     assert "| median final_pos_error |" in md
-    assert "| 0 / 50 / 100 / 75 % | 27.0 cm |" in md
+    assert "| 0 / 50 / 100 / 75 % | 27 cm |" in md
     assert "### All tasks" not in md  # one task: its table is the overview
 
 

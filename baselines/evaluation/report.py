@@ -665,13 +665,13 @@ def _pct_ci(ci) -> str:
 
 
 def _final(fe: dict | None, kind: str, name: str) -> str:
-    """A median final error, in the env's unit: m as cm, rad as mrad."""
+    """A median final error in the env's unit, m as cm and rad as mrad: two
+    significant digits, whole units from 10 on."""
     if not fe or name not in fe[kind]:
         return "–"
     x = fe[kind][name]
-    if fe["metric"] == "final_tracking_error":  # rad
-        return f"{1000 * x:.1f} mrad"
-    return f"{100 * x:.1f} cm"
+    v, unit = (1000 * x, "mrad") if fe["metric"] == "final_tracking_error" else (100 * x, "cm")
+    return f"{v:.0f} {unit}" if abs(v) >= 10 else f"{v:.2g} {unit}"
 
 
 def markdown(summary: dict) -> str:
