@@ -353,7 +353,7 @@ def _obs_space(n):
         pytest.param("sbx-ppo", marks=pytest.mark.slow),
     ],
 )
-def test_the_asymmetric_critic_sees_what_the_actor_does_not(algo):
+def test_the_asymmetric_critic_sees_what_the_actor_does_not(algo, tmp_path):
     """With actor_dim = 5 of 8 entries: perturbing entries 5-7 leaves the
     actor's action bit-identical and changes the critic's value; perturbing
     entry 0 changes the action."""
@@ -401,6 +401,12 @@ def test_the_asymmetric_critic_sees_what_the_actor_does_not(algo):
             return model.critic(obs_t, torch.as_tensor(a_x))[0].numpy()
 
     assert np.abs(value(y) - value(x)).max() > 1e-4
+    # saved and loaded by the learner's own load, it acts the same (SBX pickles
+    # the whole policy: its masked actor must come back as the same module)
+    model.save(tmp_path / "model.zip")
+    again = C.algo_class(algo).load(tmp_path / "model.zip", device="cpu")
+    np.testing.assert_array_equal(again.predict(x, deterministic=True)[0], a_x)
+    np.testing.assert_array_equal(again.predict(y, deterministic=True)[0], a_x)
 
 
 def test_an_asymmetric_critic_the_learner_cannot_have_is_refused():

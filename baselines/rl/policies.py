@@ -112,6 +112,8 @@ def __getattr__(name):
         classes = dict(zip(torch_names, _torch_classes()))
         globals().update(classes)
         return classes[name]
+    if name == "MaskedActor":
+        return _masked_actor_class()
     if name in _SBX_NAMES:
         cls = sbx_policy(_SBX_NAMES[name])
         globals()[name] = cls
@@ -134,6 +136,14 @@ SBX_UNSUPPORTED = ("CrossQ",)
 
 
 def _masked_actor_class():
+    """The flax module ``MaskedActor``, built on first use (flax is imported
+    only with SBX) and registered in this module under its name, so that
+    pickling a policy (SBX saves the whole policy object) refers to it by
+    name: a class pickled by value comes back as a different class, and the
+    jitted ``apply`` bound to it then constructs the module instead of
+    applying it."""
+    if "MaskedActor" in globals():
+        return globals()["MaskedActor"]
     import flax.linen as nn
     import jax.numpy as jnp
 
@@ -149,6 +159,8 @@ def _masked_actor_class():
             mask = (jnp.arange(x.shape[-1]) < self.actor_dim).astype(x.dtype)
             return self.inner(x * mask, *args, **kwargs)
 
+    MaskedActor.__module__, MaskedActor.__qualname__ = __name__, "MaskedActor"
+    globals()["MaskedActor"] = MaskedActor
     return MaskedActor
 
 
