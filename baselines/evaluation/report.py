@@ -666,11 +666,13 @@ def _pct_ci(ci) -> str:
 
 def _final(fe: dict | None, kind: str, name: str) -> str:
     """A median final error in the env's unit, m as cm and rad as mrad: two
-    significant digits, whole units from 10 on."""
+    significant digits, whole units from 10 on, "< 0.01" below that."""
     if not fe or name not in fe[kind]:
         return "–"
     x = fe[kind][name]
     v, unit = (1000 * x, "mrad") if fe["metric"] == "final_tracking_error" else (100 * x, "cm")
+    if abs(v) < 0.01:
+        return f"< 0.01 {unit}"
     return f"{v:.0f} {unit}" if abs(v) >= 10 else f"{v:.2g} {unit}"
 
 
