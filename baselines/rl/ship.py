@@ -10,8 +10,9 @@ with what it takes to load and evaluate them anywhere ctrlgym is installed:
     model.zip          the model (SB3's or SBX's zip)
     vecnormalize.pkl   observation normalisation statistics (if the run used them)
     evaluation.json    the recorded evaluation: the agent's return, success and final
-                       error on each of ``episodes`` seeded episodes of the env's default
-                       task (seeds ``seed`` ...), with the versions it was recorded with
+                       error on each of ``episodes`` seeded episodes of its evaluation
+                       task (the env's defaults, or the run's ``eval_env_kwargs``; seeds
+                       ``seed`` ...), with the versions it was recorded with
 
 Checkpoints, replay buffers, logs and monitor files stay behind. Each
 shipped agent must fit in ``MAX_BYTES`` (1 MB); ``tests/test_shipped_agents.py``
@@ -120,16 +121,15 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
             elif (run_dir / f).exists():
                 shutil.copyfile(run_dir / f, tmp / f)
         size = sum(f.stat().st_size for f in tmp.iterdir())
-        limit = MAX_BYTES
-        if size > limit:
+        if size > MAX_BYTES:
             raise ConfigError(
                 f"{run_dir}: the agent's files take {size:,} bytes, more than the "
-                f"{limit:,} a shipped agent may (a smaller network?)"
+                f"{MAX_BYTES:,} a shipped agent may (a smaller network?)"
             )
+        result = evaluate_shipped(tmp, episodes, seed)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    result = evaluate_shipped(tmp, episodes, seed)
     result.update(
         source=str(run_dir),
         algo=record["algo"],
