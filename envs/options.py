@@ -261,13 +261,14 @@ def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) ->
     return Check(fn, f"(low, high), low <= high{inside}")
 
 
-def nonneg_tuple(names: tuple[str, ...], unit: str = "") -> Check:
-    """One finite number >= 0 per entry of ``names`` (e.g. ``("force_std",
-    "torque_std")``), Python or numpy scalars, never booleans -> tuple of
-    floats."""
+def nonneg_tuple(names: tuple[str, ...], unit: str = "", hi: float = math.inf) -> Check:
+    """One finite number in [0, ``hi``] per entry of ``names`` (e.g.
+    ``("force_std", "torque_std")``), Python or numpy scalars, never
+    booleans -> tuple of floats."""
     n = len(names)
     shape = "(" + ", ".join(names) + ")"
-    what = f"a {shape} {'pair' if n == 2 else 'tuple'} of finite numbers >= 0" + (
+    bound = ">= 0" if hi == math.inf else f">= 0 and <= {hi:g}"
+    what = f"a {shape} {'pair' if n == 2 else 'tuple'} of finite numbers {bound}" + (
         f" [{unit}]" if unit else ""
     )
 
@@ -275,12 +276,12 @@ def nonneg_tuple(names: tuple[str, ...], unit: str = "") -> Check:
         if not (
             (isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1))
             and len(v) == n
-            and all(is_real(x) and x >= 0 for x in v)
+            and all(is_real(x) and 0 <= x <= hi for x in v)
         ):
             raise ValueError(f"{env}: {name} must be {what}, got {v!r}")
         return tuple(float(x) for x in v)
 
-    return Check(fn, f"{shape}, each >= 0")
+    return Check(fn, f"{shape}, each {bound}")
 
 
 def per_item(item: str, lo=None, hi=None, *, allow_zero: bool = False) -> Check:

@@ -389,7 +389,8 @@ QUAD_OPTIONS = (
         "disturbance",
         None,
         "N, N m",
-        O.optional(O.nonneg_tuple(("force_std", "torque_std"), "N, N m")),
+        # at most 1000 N and 1000 N m: far past any vehicle here (the quadrotor weighs 43 N)
+        O.optional(O.nonneg_tuple(("force_std", "torque_std"), "N, N m", hi=1e3)),
         "per-episode constant force F ~ N(0, force_std^2 I) (Lee's world frame, e3 down, added "
         "to the wind) and torque tau ~ N(0, torque_std^2 I) about the centre of mass (Lee's "
         "body frame), drawn at reset from a child of the env's generator "

@@ -169,6 +169,8 @@ def test_the_draw_is_gaussian_with_the_given_standard_deviations():
         (1.0, -0.1),
         (float("nan"), 0.0),
         (1.0, float("inf")),
+        (1e300, 0.0),  # finite, but past the documented 1000 N
+        (0.0, 1001.0),
         (1.0,),
         (1.0, 2.0, 3.0),
         True,

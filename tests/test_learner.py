@@ -110,6 +110,18 @@ def test_features_the_env_cannot_give_are_refused_naming_the_env():
         C.resolve("ppo", QUAD, {"action_history": -1})
     with pytest.raises(C.ConfigError, match="integral_limit must be a positive finite"):
         C.resolve("ppo", QUAD, {"integral_limit": float("inf")})
+    # extreme values are refused by name; numpy scalars are numbers
+    with pytest.raises(C.ConfigError, match=r"action_history must be an integer >= 0 and <= 1000"):
+        C.resolve("ppo", QUAD, {"action_history": 10**9})
+    assert C.resolve("ppo", QUAD, {"action_history": np.int64(4)})["action_history"] == 4
+    for bad in (1e-300, 1e300, float("nan")):
+        with pytest.raises(C.ConfigError, match="integral_limit must be a positive finite"):
+            C.resolve("ppo", QUAD, {"integral_limit": bad})
+    assert C.resolve("ppo", QUAD, {"integral_limit": np.float64(0.5)})["integral_limit"] == 0.5
+    with pytest.raises(
+        C.ConfigError, match=r"a multiplier must be a finite number >= 0 and <= 1e\+06"
+    ):
+        C.resolve("ppo", QUAD, {"curriculum": [[0, {"pos": 1e300}]]})
     with pytest.raises(C.ConfigError, match="error_integral must be true or false"):
         C.resolve("ppo", QUAD, {"error_integral": 1})
 

@@ -35,6 +35,7 @@ import ast
 import copy
 import inspect
 import math
+import numbers
 from pathlib import Path
 
 import numpy as np
@@ -514,13 +515,16 @@ def validate(algo: str, cfg: dict) -> dict:
         cfg["checkpoint_freq"] = positive_int("checkpoint_freq", cfg["checkpoint_freq"])
     cfg["eval_episodes"] = positive_int("eval_episodes", cfg["eval_episodes"])
     for key in ("action_history", "obs_history"):
-        cfg[key] = nonneg_int(key, cfg[key])
+        cfg[key] = nonneg_int(key, cfg[key], MAX_HISTORY)
     for key in ("error_integral", "asymmetric_critic"):
         if not isinstance(cfg[key], bool):
             raise ConfigError(f"{key} must be true or false, got {cfg[key]!r}")
     lim = cfg["integral_limit"]
-    if isinstance(lim, bool) or not isinstance(lim, (int, float)) or not (0 < lim < math.inf):
-        raise ConfigError(f"integral_limit must be a positive finite number, got {lim!r}")
+    lo, hi = INTEGRAL_LIMIT_RANGE
+    if isinstance(lim, bool) or not isinstance(lim, numbers.Real) or not (lo <= lim <= hi):
+        raise ConfigError(
+            f"integral_limit must be a positive finite number in [{lo:g}, {hi:g}], got {lim!r}"
+        )
     cfg["integral_limit"] = float(lim)
     if cfg["curriculum"] is not None:
         from .curriculum import parse_schedule  # the one parser of the schedule
@@ -532,12 +536,25 @@ def validate(algo: str, cfg: dict) -> dict:
     return cfg
 
 
-def nonneg_int(key, v):
+#: the longest action or observation history of the learner's features
+MAX_HISTORY = 1000
+#: the bounds of ``integral_limit`` [error unit x s]
+INTEGRAL_LIMIT_RANGE = (1e-6, 1e6)
+
+
+def nonneg_int(key, v, hi=None):
+    """An integer >= 0 (and <= ``hi``): Python or numpy, or a whole float."""
     if isinstance(v, float) and v.is_integer():
         v = int(v)
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ConfigError(f"{key} must be an integer >= 0, got {v!r}")
-    return v
+    bound = ">= 0" if hi is None else f">= 0 and <= {hi}"
+    if (
+        isinstance(v, (bool, np.bool_))
+        or not isinstance(v, numbers.Integral)
+        or v < 0
+        or (hi is not None and v > hi)
+    ):
+        raise ConfigError(f"{key} must be an integer {bound}, got {v!r}")
+    return int(v)
 
 
 def activation(algo: str, name: str):

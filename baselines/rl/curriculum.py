@@ -36,7 +36,6 @@ the schedule in ``config.yaml``.
 
 from __future__ import annotations
 
-import math
 import numbers
 
 import numpy as np
@@ -47,6 +46,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 PREFIX = "reward_"
 #: the stage key of the constant per-step bonus b_s (not an env term)
 BONUS = "bonus"
+#: the largest reward multiplier of a curriculum stage
+MAX_MULTIPLIER = 1e6
 
 
 def parse_schedule(value) -> list[tuple[int, dict[str, float]]]:
@@ -73,11 +74,11 @@ def parse_schedule(value) -> list[tuple[int, dict[str, float]]]:
                 not isinstance(term, str)
                 or isinstance(c, bool)
                 or not isinstance(c, numbers.Real)
-                or not (0 <= float(c) < math.inf)
+                or not (0 <= float(c) <= MAX_MULTIPLIER)
             ):
                 raise ValueError(
                     f"curriculum: stage {step}: {term!r}: a multiplier must be a finite "
-                    f"number >= 0, got {c!r}"
+                    f"number >= 0 and <= {MAX_MULTIPLIER:g}, got {c!r}"
                 )
             out[term] = float(c)
         stages.append((int(step), out))
