@@ -259,7 +259,7 @@ COMMON_OPTIONS = (
         "obs_noise",
         None,
         "slice units",
-        options.optional(options.slice_table("standard deviation")),
+        options.optional(options.slice_table("standard deviation", options.MAX_NOISE_STD)),
         "Gaussian noise added to the returned observation, {slice: std} in each slice's "
         "units (e.g. {'q': 0.001}); seeded per episode, clipped to the observation space; "
         "rewards, termination and info use the true state. None: none",
@@ -404,8 +404,8 @@ class MujocoControlEnv(gym.Env):
             self.env_id, "randomize", cfg["randomize"], self.plant_nominal
         )
         self.plant = plant.scaled(self.plant_nominal, self._plant_scale)
-        for extra in plant.corners(self._randomize, self.plant_nominal) if self._randomize else ():
-            self._compile_plant(plant.scaled(self.plant_nominal, self._plant_scale, extra))
+        self._check_plant_ranges(self.plant, "plant", cfg["plant"])
+        self._check_randomize_box(cfg["randomize"])
         self.model = (
             self._compile_plant(self.plant)
             if self._plant_scale
@@ -501,8 +501,9 @@ class MujocoControlEnv(gym.Env):
         return False
 
     #: the plant parameters that ``plant`` and ``randomize`` scale: name ->
-    #: (unit, what it is); their nominal values are ``_plant_nominal()``
-    PLANT: dict[str, tuple[str, str]] = {}
+    #: :class:`ctrlgym.envs.plant.Parameter` (unit, what it is, the range of
+    #: the simulated value); their nominal values are ``_plant_nominal()``
+    PLANT: dict[str, plant.Parameter] = {}
     #: parameters of ``PLANT`` that ``randomize`` scales by one factor for all
     #: their entries
     PLANT_SHARED: frozenset[str] = frozenset()
@@ -520,7 +521,43 @@ class MujocoControlEnv(gym.Env):
     def _check_plant(self, values: dict, model: mujoco.MjModel) -> None:
         """Raise ``ValueError`` naming the values if the simulation cannot
         resolve this plant (``model``: it compiled; e.g. a stiffness too high
-        for ``sim_dt``)."""
+        for ``sim_dt``). Each check that couples parameters is declared in
+        ``_plant_constraints`` with its direction in every factor."""
+
+    def _plant_constraints(self) -> tuple[plant.Constraint, ...]:
+        """The checks of ``_check_plant``, each with the direction in which
+        it gets worse in every factor it depends on (what lets the
+        construction prove a ``randomize`` box valid at its worst corners)."""
+        return ()
+
+    def _check_plant_ranges(self, values: dict, keyword: str, table: dict | None) -> None:
+        """The values that ``keyword``'s ``table`` scales, each inside its
+        :class:`~ctrlgym.envs.plant.Parameter` range (a ``ValueError`` names
+        the keyword's entry and the value)."""
+        source = {n: f"{keyword}[{n!r}]={v!r}" for n, v in (table or {}).items()}
+        plant.check_ranges(self.env_id, self.PLANT, values, source)
+
+    def _check_randomize_box(self, table: dict | None) -> None:
+        """Prove every draw of the ``randomize`` box valid before the first
+        reset: each parameter inside its range at both ends of its factor,
+        and every check of ``_check_plant`` at its worst corner
+        (:func:`ctrlgym.envs.plant.worst_corners`)."""
+        if not self._randomize:
+            return
+        corners = plant.worst_corners(
+            self.env_id, self._randomize, self.plant_nominal, self._plant_constraints()
+        )
+        for extra in corners:
+            values = plant.scaled(self.plant_nominal, self._plant_scale, extra)
+            self._check_plant_ranges(values, "randomize", table)
+            try:
+                self._compile_plant(values)
+            except ValueError as e:
+                corner = {n: float(v[0]) for n, v in extra.items()}
+                raise ValueError(
+                    f"{self.env_id}: randomize={table!r} can draw a plant that cannot be "
+                    f"simulated (the factors {corner}): {str(e).removeprefix(self.env_id + ': ')}"
+                ) from None
 
     def _compile_plant(self, values: dict) -> mujoco.MjModel:
         """The checked, compiled model of the plant ``values``."""

@@ -67,7 +67,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import options, registration
+from . import options, plant, registration
 from .base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
 from .fjr_model import build_fjr_xml, link_gravity, theta_phi_dofs
 
@@ -91,6 +91,8 @@ OBS_KEYS = (
 #: conditioning leave float64; the step count caps a stiff K by itself)
 B_RANGE = (1e-6, 1e3)
 K_RANGE = (1e-3, 1e12)
+#: the largest viscous [N m s/rad] and Coulomb [N m] friction of a motor
+FRICTION_MAX = 1e4
 #: Largest tracking frequency [Hz] (its snap A (2 pi f)^4 is observed)
 MAX_TRACKING_FREQUENCY = 100.0
 
@@ -103,6 +105,19 @@ def _suggest(action_dt: float, rate: float) -> int:
 
 def obs_layout(n_links: int) -> dict[str, slice]:
     return {k: slice(i * n_links, (i + 1) * n_links) for i, k in enumerate(OBS_KEYS)}
+
+
+def friction_rate(B, viscous, coulomb, smoothing: float) -> float:
+    """The fastest rate [1/s] of the motors' friction that the explicit step
+    must resolve, sim_dt * rate < 2 (docs/theory.md (60)): the viscous b / B
+    (RK4 integrates MuJoCo's joint damping explicitly) and the slope of the
+    smoothed Coulomb term, c / (B v_s) (applied as a torque held over a step).
+    B [kg m^2], b [N m s/rad], c [N m], v_s [rad/s], one per joint."""
+    B = np.asarray(B, dtype=float)
+    rates = np.concatenate(
+        [np.asarray(viscous, dtype=float) / B, np.asarray(coulomb, dtype=float) / (B * smoothing)]
+    )
+    return float(np.max(rates))
 
 
 def stiffness_frequency(model: mujoco.MjModel, K) -> float:
@@ -152,7 +167,7 @@ FJR_OPTIONS = (
         "viscous_friction",
         0.0,
         "N m s/rad",
-        O.per_item("joint", allow_zero=True),
+        O.per_item("joint", 0.0, FRICTION_MAX, allow_zero=True),
         "motor viscous friction b",
         count="n_links",
     ),
@@ -160,7 +175,7 @@ FJR_OPTIONS = (
         "coulomb_friction",
         0.0,
         "N m",
-        O.per_item("joint", allow_zero=True),
+        O.per_item("joint", 0.0, FRICTION_MAX, allow_zero=True),
         "motor Coulomb friction c (smoothed: c tanh(theta_dot / coulomb_smoothing))",
         count="n_links",
     ),
@@ -291,11 +306,8 @@ class FlexibleJointArmEnv(MujocoControlEnv):
                 f"{self.link_masses} kg, {self.link_lengths} m is numerically "
                 "singular"
             ) from None
-        # the smoothed Coulomb friction is applied explicitly, held over a
-        # step: its slope c / v_s acts as a damping that the step must resolve
-        # too (sim_dt * c / (B v_s) < 2, as for explicit viscous damping)
-        self.friction_rate = float(
-            np.max(self.coulomb_friction / (self.B * self.coulomb_smoothing))
+        self.friction_rate = friction_rate(
+            self.B, self.viscous_friction, self.coulomb_friction, self.coulomb_smoothing
         )
         if sim_dt is None:
             sim_dt = action_dt / self._auto_substeps(action_dt)
@@ -303,11 +315,12 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             if sim_dt * self.friction_rate >= 2.0:
                 k = _suggest(action_dt, self.friction_rate)
                 raise ValueError(
-                    f"{env}: sim_dt={sim_dt} s does not resolve the smoothed Coulomb friction: "
-                    f"c / (B v_s) = {self.friction_rate:.1f} 1/s (coulomb_friction="
+                    f"{env}: sim_dt={sim_dt} s does not resolve the motor friction: "
+                    f"max(b / B, c / (B v_s)) = {self.friction_rate:.1f} 1/s (viscous_friction="
+                    f"{self.viscous_friction.tolist()} N m s/rad, coulomb_friction="
                     f"{self.coulomb_friction.tolist()} N m, B={self.B.tolist()} kg m^2, "
                     f"coulomb_smoothing={self.coulomb_smoothing} rad/s) gives "
-                    f"sim_dt * c / (B v_s) = {sim_dt * self.friction_rate:.2f} >= 2; "
+                    f"sim_dt * rate = {sim_dt * self.friction_rate:.2f} >= 2; "
                     f"sim_dt={action_dt / k!r} (or a larger coulomb_smoothing) would work"
                 )
             if sim_dt * self.omega >= 2.0:
@@ -345,13 +358,36 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self._err_sq = (None, 0.0)
 
     PLANT = {
-        "link_masses": ("kg", "m_i, the link masses"),
-        "link_lengths": ("m", "l_i, the link lengths"),
-        "B": ("kg m^2", "the motor inertias"),
-        "K": ("N m/rad", "the joint stiffnesses"),
-        "viscous_friction": ("N m s/rad", "the motors' viscous friction b"),
-        "coulomb_friction": ("N m", "the motors' Coulomb friction c"),
+        "link_masses": plant.Parameter("kg", "m_i, the link masses", *options.LINK_MASS_RANGE),
+        "link_lengths": plant.Parameter("m", "l_i, the link lengths", *options.LINK_LENGTH_RANGE),
+        "B": plant.Parameter("kg m^2", "the motor inertias", *B_RANGE),
+        "K": plant.Parameter("N m/rad", "the joint stiffnesses", *K_RANGE),
+        "viscous_friction": plant.Parameter(
+            "N m s/rad", "the motors' viscous friction b", 0.0, FRICTION_MAX
+        ),
+        "coulomb_friction": plant.Parameter(
+            "N m", "the motors' Coulomb friction c", 0.0, FRICTION_MAX
+        ),
     }
+
+    def _plant_constraints(self):
+        """sim_dt * omega < 2: omega^2 is the largest eigenvalue of M^-1 K_x,
+        which grows with K and shrinks as M grows in the Loewner order; M
+        is linear in the link masses and in B with positive semidefinite
+        terms, and for one link grows with l_1 (omega^2 = K (1/(B + t) +
+        1/I_link)); for two links a longer link can raise a coupled mode, so
+        omega is not monotone in the lengths. sim_dt * max(b / B, c / (B v_s))
+        < 2: the motor friction (:func:`friction_rate`)."""
+        return (
+            plant.Constraint(
+                "sim_dt * omega < 2 (the fastest elastic mode)",
+                {"K": 1, "B": -1, "link_masses": -1, "link_lengths": -1 if self.n == 1 else 0},
+            ),
+            plant.Constraint(
+                "sim_dt * max(b / B, c / (B v_s)) < 2 (the motor friction)",
+                {"viscous_friction": 1, "coulomb_friction": 1, "B": -1},
+            ),
+        )
 
     def _plant_nominal(self) -> dict:
         return {
@@ -380,15 +416,18 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         by the env's sim_dt (the checks of the nominal plant, docs/theory.md)."""
         v, h = values, self.sim_dt
         omega = stiffness_frequency(model, v["K"])
-        rate = float(np.max(v["coulomb_friction"] / (v["B"] * self.coulomb_smoothing)))
+        rate = friction_rate(
+            v["B"], v["viscous_friction"], v["coulomb_friction"], self.coulomb_smoothing
+        )
         if h * omega >= 2.0 or h * rate >= 2.0:
             raise ValueError(
                 f"{self.env_id}: sim_dt={h!r} s does not resolve the plant K={v['K'].tolist()} "
                 f"N m/rad, B={v['B'].tolist()} kg m^2, link_masses={v['link_masses'].tolist()} kg, "
+                f"viscous_friction={v['viscous_friction'].tolist()} N m s/rad, "
                 f"coulomb_friction={v['coulomb_friction'].tolist()} N m: sim_dt * omega = "
                 f"{h * omega:.2f} (omega = {omega:.1f} rad/s, the fastest elastic mode) and "
-                f"sim_dt * c / (B v_s) = {h * rate:.2f} must both be < 2; narrow the plant's "
-                "scales or set a smaller sim_dt"
+                f"sim_dt * max(b / B, c / (B v_s)) = {h * rate:.2f} must both be < 2; narrow the "
+                "plant's scales or set a smaller sim_dt"
             )
 
     def _use_plant(self, values) -> None:
@@ -400,7 +439,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
 
     def _auto_substeps(self, action_dt) -> int:
         """The smallest k (physics steps per action) with action_dt / k <= 1 ms
-        resolving the stiffness and the Coulomb slope (sim_dt * rate < 2);
+        resolving the stiffness and the motor friction (sim_dt * rate < 2);
         refused beyond MAX_SUBSTEPS."""
         rates = (self.omega, self.friction_rate)
         env = self.env_id
@@ -413,8 +452,9 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         if not est <= MAX_SUBSTEPS:
             raise ValueError(
                 f"{env}: resolving the stiffness (omega = {self.omega:.3g} rad/s, K={self.K.tolist()} "
-                f"N m/rad, B={self.B.tolist()} kg m^2) and the Coulomb slope ({self.friction_rate:.3g} "
-                f"1/s, coulomb_friction={self.coulomb_friction.tolist()}, coulomb_smoothing="
+                f"N m/rad, B={self.B.tolist()} kg m^2) and the motor friction ({self.friction_rate:.3g} "
+                f"1/s, viscous_friction={self.viscous_friction.tolist()}, coulomb_friction="
+                f"{self.coulomb_friction.tolist()}, coulomb_smoothing="
                 f"{self.coulomb_smoothing!r}) with action_dt={action_dt!r} s needs more than "
                 f"{MAX_SUBSTEPS} physics steps per action"
             )

@@ -42,6 +42,9 @@ MAX_WEIGHT = 1e6
 #: precision the reset's 1e-8 m tolerance needs (too large).
 LINK_LENGTH_RANGE = (0.01, 100.0)
 LINK_MASS_RANGE = (0.001, 1000.0)
+#: Largest observation noise standard deviation (in each slice's units):
+#: a draw of it stays far inside float64 (1e308 overflowed to inf).
+MAX_NOISE_STD = 1e6
 
 
 def is_real(v) -> bool:
@@ -151,9 +154,9 @@ def optional(check: Check) -> Check:
     return Check(fn, f"None | {check.text}")
 
 
-def slice_table(what: str) -> Check:
+def slice_table(what: str, hi: float = math.inf) -> Check:
     """A mapping ``{observation slice name: value}``, each value a number
-    >= 0 or a sequence of them (one per entry of the slice) -> dict of
+    in [0, hi] or a sequence of them (one per entry of the slice) -> dict of
     floats or tuples. The slice names and lengths are checked against the
     env's ``obs_slices`` once the env is built
     (:meth:`ctrlgym.envs.base.MujocoControlEnv._noise_vector`)."""
@@ -166,15 +169,15 @@ def slice_table(what: str) -> Check:
         out = {}
         for key, x in v.items():
             vals = x if isinstance(x, (list, tuple, np.ndarray)) else (x,)
-            if not isinstance(key, str) or not all(is_real(y) and y >= 0 for y in vals):
+            if not isinstance(key, str) or not all(is_real(y) and 0 <= y <= hi for y in vals):
                 raise ValueError(
-                    f"{env}: {name}[{key!r}] must be a {what} (a number >= 0 or one per "
-                    f"entry of the slice), got {x!r}"
+                    f"{env}: {name}[{key!r}] must be a {what} (a number in [0, {hi:g}] or one "
+                    f"per entry of the slice), got {x!r}"
                 )
             out[key] = float(x) if vals is not x else tuple(float(y) for y in vals)
         return out
 
-    return Check(fn, f"{{slice: {what}}}")
+    return Check(fn, f"{{slice: {what} in [0, {hi:g}]}}")
 
 
 def _scale_entries(v) -> tuple | None:

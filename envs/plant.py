@@ -25,13 +25,22 @@ so ``env.model`` and every ``MjData`` of it stay valid.
 The draws come from a child of the env's generator (``np_random.spawn``):
 the same seed gives the same plants, and the start states of a randomised
 env are those of the nominal env with the same seed. A plant that the
-simulation cannot resolve (the FJR's stiffness against ``sim_dt``) is
-refused with a ``ValueError`` that names the values, never redrawn: the
-construction checks the two corners of the ranges (every factor at its low,
-every factor at its high end), and every reset checks its own draw.
+simulation cannot resolve is refused with a ``ValueError`` that names the
+keyword and the values, never redrawn, before MuJoCo's compiler sees it:
+
+- every parameter has a physical range (:class:`Parameter`), and each
+  value a scale factor produces is checked against it (the ``randomize``
+  box at both ends of each factor: a value is linear in its factor);
+- the checks that couple parameters (the FJR's stiffness against
+  ``sim_dt``, the arm's reach) are each monotone in every factor they
+  depend on (:class:`Constraint`), so the construction checks each one at
+  its worst corner of the box, which proves every draw valid; a factor in
+  which a check is not monotone cannot be randomised (the range is refused).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -40,6 +49,77 @@ import numpy as np
 #: compiled model (the plant's topology is the nominal one; only values
 #: differ). Filled on first use (:func:`copy_parameters`).
 _FLOAT_FIELDS: list[str] = []
+
+
+class Parameter(NamedTuple):
+    """A physical parameter that ``plant``/``randomize`` scale: its unit,
+    what it is, and the range [low, high] (in ``unit``) that every simulated
+    value must lie in (the range of the keyword that sets it, where there is
+    one)."""
+
+    unit: str
+    what: str
+    low: float
+    high: float
+
+
+class Constraint(NamedTuple):
+    """A check of :meth:`MujocoControlEnv._check_plant` that couples
+    parameters, with the direction in which it gets worse in each factor it
+    depends on: +1 as the factor grows, -1 as it shrinks, 0 not monotone (the
+    factor cannot be randomised). The worst corner of a ``randomize`` box
+    is then the one that takes every factor to its worse end."""
+
+    what: str
+    worse: dict
+
+
+def _fmt(v) -> str:
+    v = np.asarray(v, dtype=float)
+    return repr(float(v)) if v.ndim == 0 else repr(v.tolist())
+
+
+def check_ranges(env_id: str, params: dict, values: dict, source: dict) -> None:
+    """Every entry of ``values`` inside its :class:`Parameter`'s range; the
+    ``ValueError`` names the keyword text ``source[name]`` (e.g.
+    ``"plant['mass']=1e+300"``), the value it gives and the range."""
+    for name, v in values.items():
+        if name not in source:
+            continue
+        p = params[name]
+        arr = np.asarray(v, dtype=float)
+        if not (np.all(np.isfinite(arr)) and np.all(arr >= p.low) and np.all(arr <= p.high)):
+            raise ValueError(
+                f"{env_id}: {source[name]} gives {name}={_fmt(v)} {p.unit}, outside its range "
+                f"[{p.low!r}, {p.high!r}] {p.unit} ({p.what})"
+            )
+
+
+def worst_corners(env_id: str, ranges: dict, nominal: dict, constraints) -> list[dict]:
+    """The corners of the ``randomize`` box to check: every factor at its
+    low end, every factor at its high end (the compiler's and the ranges'
+    extremes), and each :class:`Constraint`'s worst corner. A factor in
+    which a constraint is not monotone (direction 0) is refused."""
+
+    def corner(pick) -> dict:
+        return {n: np.full(np.size(nominal[n]), r[pick(n)]) for n, r in ranges.items()}
+
+    out = [corner(lambda n: 0), corner(lambda n: 1)]
+    for c in constraints:
+        for name in ranges:
+            if c.worse.get(name) == 0 and ranges[name][0] != ranges[name][1]:
+                raise ValueError(
+                    f"{env_id}: randomize[{name!r}]={ranges[name]!r} cannot be proven "
+                    f"valid for every draw: the check '{c.what}' is not monotone in {name}, so "
+                    "no corner of the range bounds it; fix the value with plant= (checked "
+                    "exactly) or narrow the range to one value"
+                )
+        if any(c.worse.get(n, 0) for n in ranges):
+            out.append(corner(lambda n, c=c: 1 if c.worse.get(n, -1) > 0 else 0))
+    unique = {}
+    for k in out:
+        unique.setdefault(tuple((n, float(v[0])) for n, v in k.items()), k)
+    return list(unique.values())
 
 
 def resolve(env_id: str, what: str, table: dict | None, nominal: dict) -> dict:
@@ -77,7 +157,8 @@ def scaled(nominal: dict, *scale_sets: dict) -> dict:
         v = np.array(value, dtype=float).reshape(-1)
         for scales in scale_sets:
             if name in scales:
-                v = v * scales[name]
+                with np.errstate(over="ignore"):  # inf: refused by check_ranges
+                    v = v * scales[name]
         out[name] = float(v[0]) if np.ndim(value) == 0 else v
     return out
 
@@ -94,14 +175,6 @@ def draw(rng: np.random.Generator, ranges: dict, nominal: dict, shared=()) -> di
             np.full(size, rng.uniform(lo, hi)) if name in shared else rng.uniform(lo, hi, size)
         )
     return out
-
-
-def corners(ranges: dict, nominal: dict) -> list[dict]:
-    """The two corners of the ranges: every factor at its low end, every
-    factor at its high end."""
-    return [
-        {name: np.full(np.size(nominal[name]), r[k]) for name, r in ranges.items()} for k in (0, 1)
-    ]
 
 
 def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
@@ -132,3 +205,12 @@ def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
 def info_items(values: dict) -> dict:
     """The plant's values as ``info`` entries ``plant_<name>`` (copies)."""
     return {f"plant_{k}": (np.array(v) if np.ndim(v) else float(v)) for k, v in values.items()}
+
+
+def markdown_table(params: dict) -> str:
+    """The README's table of an env's plant parameters: name, unit, the
+    range of the simulated value, what it is."""
+    rows = ["| parameter | unit | range | what |", "|---|---|---|---|"]
+    for name, p in params.items():
+        rows.append(f"| `{name}` | {p.unit} | [{p.low:g}, {p.high:g}] | {p.what} |")
+    return "\n".join(rows)

@@ -90,7 +90,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import disturbances, options, registration
+from . import disturbances, options, plant, registration
 from . import quad_reference as refs
 from .base import Metric, MujocoControlEnv, dot
 from .mjcf import load_asset
@@ -100,6 +100,14 @@ P = np.diag([1.0, -1.0, -1.0])  # MuJoCo (z up) <-> Lee's frame (e3 down), both 
 _S3 = (1.0, -1.0, -1.0)
 _SIGNS = _S3 * 2 + tuple(a * b for a in _S3 for b in _S3) + _S3
 G = 9.81
+#: ranges of the simulated vehicle's parameters (the ``plant``/``randomize``
+#: keywords): mass [kg], principal moments of inertia [kg m^2], arm length
+#: d [m], reaction torque per thrust c_tf [m], rotor time constant [s]
+MASS_RANGE = (1e-3, 1e3)
+INERTIA_RANGE = (1e-8, 1e3)
+ARM_LENGTH_RANGE = (1e-3, 10.0)
+C_TF_RANGE = (1e-5, 1.0)
+MOTOR_TAU_MAX = 10.0
 #: default per-rotor thrust limit as a multiple of the hover thrust m g / 4
 THRUST_MAX_HOVER_MULTIPLE = 2.5
 #: thrust limits [N] of the "lee2010" preset. The paper's simulations have no
@@ -372,7 +380,7 @@ QUAD_OPTIONS = (
         "motor_tau",
         None,
         "s",
-        O.optional(O.positive()),
+        O.optional(O.positive(MOTOR_TAU_MAX)),
         "first-order rotor lag (None: thrust = command)",
     ),
     O.Option(
@@ -512,13 +520,30 @@ class QuadrotorEnv(MujocoControlEnv):
                 )
         return self._xml(sim_dt)
 
+    # the ranges span the Crazyflie (0.03 kg, J ~ 1.4e-5 kg m^2, d = 0.046 m)
+    # to vehicles far heavier than Lee 2010's 4.34 kg, by decades each way
     PLANT = {
-        "mass": ("kg", "m, the vehicle's mass"),
-        "J": ("kg m^2", "the principal moments of inertia J_11, J_22, J_33 (Lee's b1, b2, b3)"),
-        "arm_length": ("m", "d, the distance of each rotor from the centre"),
-        "c_tf": ("m", "c_tf, the rotor's reaction torque per newton of thrust"),
-        "motor_tau": ("s", "the rotor time constant (only with motor_tau set)"),
+        "mass": plant.Parameter("kg", "m, the vehicle's mass", *MASS_RANGE),
+        "J": plant.Parameter(
+            "kg m^2",
+            "the principal moments of inertia J_11, J_22, J_33 (Lee's b1, b2, b3)",
+            *INERTIA_RANGE,
+        ),
+        "arm_length": plant.Parameter(
+            "m", "d, the distance of each rotor from the centre", *ARM_LENGTH_RANGE
+        ),
+        "c_tf": plant.Parameter(
+            "m", "c_tf, the rotor's reaction torque per newton of thrust", *C_TF_RANGE
+        ),
+        "motor_tau": plant.Parameter(
+            "s", "the rotor time constant (only with motor_tau set)", 0.0, MOTOR_TAU_MAX
+        ),
     }
+
+    def _plant_constraints(self):
+        return (
+            plant.Constraint("sim_dt / motor_tau < 2.5 (RK4 on the rotor lag)", {"motor_tau": -1}),
+        )
 
     PLANT_SHARED = frozenset({"J"})
 

@@ -412,9 +412,12 @@ class RedundantArmEnv(MujocoControlEnv):
         )
 
     PLANT = {
-        "link_masses": ("kg", "m_i, the link masses"),
-        "link_lengths": ("m", "l_i, the link lengths"),
+        "link_masses": plant.Parameter("kg", "m_i, the link masses", *options.LINK_MASS_RANGE),
+        "link_lengths": plant.Parameter("m", "l_i, the link lengths", *options.LINK_LENGTH_RANGE),
     }
+
+    def _plant_constraints(self):
+        return (plant.Constraint("the target inside the reach sum(l_i)", {"link_lengths": -1}),)
 
     def _plant_nominal(self) -> dict:
         return {
@@ -463,6 +466,10 @@ class RedundantArmEnv(MujocoControlEnv):
                     self.env_id, "controller_model", self.controller_model, nominal
                 )
             self.controller_values = plant.scaled(nominal, scales)
+            if scales:
+                self._check_plant_ranges(
+                    self.controller_values, "controller_model", self.controller_model
+                )
             ctrl_model = mujoco.MjModel.from_xml_string(self._plant_xml(self.controller_values))
         self._ctrl = TaskSpaceController(
             self.model,

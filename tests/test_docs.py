@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from ctrlgym import controllers
-from ctrlgym.envs import options
+from ctrlgym.envs import options, plant
 from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
 from ctrlgym.envs.hexarotor import HexarotorEnv
 from ctrlgym.envs.quadrotor import QuadrotorEnv
@@ -37,6 +37,13 @@ def _table(header: str, occurrence: int = 0):
 def test_readme_keyword_table_is_the_option_declaration(cls):
     """The README shows exactly the table generated from ``OPTIONS``."""
     assert options.markdown_table(cls.options()) in README
+
+
+@pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)
+def test_readme_plant_table_is_the_plant_declaration(cls):
+    """The README's plant parameters and their ranges are ``cls.PLANT``'s."""
+    table = "\n".join("  " + r for r in plant.markdown_table(cls.PLANT).splitlines())
+    assert table in README
 
 
 @pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)

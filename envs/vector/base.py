@@ -237,6 +237,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         self._steps = np.zeros(N, np.int64)
         self._max_steps = env._max_steps
         self._needs_reset = np.zeros(N, bool)
+        self._never_reset = np.ones(N, bool)  # worlds step() refuses: no reset() yet
         self._all = np.ones(N, bool)
         self._all.flags.writeable = False  # shared by the masks of a step
         self._world_setup()
@@ -403,13 +404,25 @@ class BatchedEnv(gym.vector.VectorEnv):
             idx = np.flatnonzero(mask)
         pairs = self._reset_worlds(idx, seeds, options)
         self._needs_reset[list(idx)] = False
+        self._never_reset[list(idx)] = False
         info, masks = {}, {}
         for i, inf in pairs:
             _put_info(info, masks, inf, i, N)
         return self._obs.copy(), _with_masks(info, masks)
 
+    def _require_reset(self) -> None:
+        """Refuse a step of a world that has had no ``reset()`` (as the single
+        env's ``ResetNeeded``, Gymnasium's order check)."""
+        if self._never_reset.any():
+            raise gym.error.ResetNeeded(
+                f"{self.env_id}: step() before reset(): worlds "
+                f"{np.flatnonzero(self._never_reset).tolist()} have no episode yet; call "
+                "reset(seed=...) first"
+            )
+
     def step(self, actions):
         N = self.num_envs
+        self._require_reset()
         a, frac = self._check_actions(actions)
         mode = self.autoreset_mode
         resetting = (

@@ -63,6 +63,7 @@ class RedundantArmVectorEnv(BatchedEnv):
     def step(self, actions):
         if self.native:
             return super().step(actions)
+        self._require_reset()
         return self._step_worlds(actions)
 
     def _observe_batch(self):
