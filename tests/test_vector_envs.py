@@ -227,6 +227,24 @@ def test_divergence_of_one_world_undoes_and_resets_only_that_world(mode):
         assert not info["_final_obs"][0] and not info["_final_obs"][2]
 
 
+@pytest.mark.parametrize("env_id", list(registration.ENV_IDS))
+def test_step_before_reset_is_refused_as_the_single_env_refuses_it(env_id):
+    single = gym.make(env_id)
+    with pytest.raises(gym.error.ResetNeeded):
+        single.step(single.action_space.sample())
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    a = np.stack([single.unwrapped.neutral_action()] * 2)
+    with pytest.raises(gym.error.ResetNeeded, match=r"worlds \[0, 1\] have no episode yet"):
+        venv.step(a)
+    # a masked reset of world 0 alone leaves world 1 unseeded
+    venv.reset(seed=3, options={"reset_mask": np.array([True, False])})
+    with pytest.raises(gym.error.ResetNeeded, match=r"worlds \[1\]"):
+        venv.step(a)
+    venv.reset(seed=3)
+    obs, reward, *_ = venv.step(a)
+    assert np.isfinite(reward).all()
+
+
 def test_disabled_autoreset_needs_a_masked_reset():
     kw = {"episode_seconds": 0.02}  # two steps
     vec = gym.make_vec(
