@@ -27,7 +27,11 @@ two ways: ``LearnerFeatures`` around ``LearnerAction`` in training, and
 run directory records its training env as a Gymnasium ``EnvSpec``
 (``env_spec.json``, :func:`train_env_spec`): ``gym.make(EnvSpec.from_json(text))``
 rebuilds the env the model acts on, for SB3's own ``PPO.load`` +
-``VecNormalize.load`` + ``evaluate_policy``.
+``VecNormalize.load`` + ``evaluate_policy``. ``gym.make`` imports and calls
+the entry points such a file names, so :func:`read_env_spec` and
+:func:`load_agent` accept by default only the entry points a registered env
+id is registered with and ctrlgym's own wrappers (:func:`check_env_spec`);
+``trust=True`` lifts that for a run directory one trusts.
 
 Why not ``gymnasium.wrappers.RescaleAction`` for the plain map: it computes
 u = (a - b) / g with g = 2 / (high - low), which rounds differently from
@@ -57,6 +61,33 @@ from .rundir import ENV_SPEC, model_files, read_record
 
 #: the wrappers of a training env that are part of the agent (applied by AgentPolicy)
 AGENT_WRAPPERS = ("LearnerAction", "LearnerFeatures")
+
+#: the only wrapper entry points a run's ``env_spec.json`` may name without
+#: ``trust=True``: ctrlgym's own agent wrappers, the only ones a run records
+TRUSTED_WRAPPERS = (
+    "ctrlgym.baselines.rl.agent:LearnerAction",
+    "ctrlgym.baselines.rl.features:LearnerFeatures",
+)
+
+
+class UntrustedEnvSpec(ValueError):
+    """A run's env description names code that ctrlgym does not vouch for.
+
+    ``refused``: ``[(field, value, reason), ...]``, e.g. ``("entry_point",
+    "os:system", "...")``; ``path``: the file it was read from.
+    """
+
+    def __init__(self, path, refused: list[tuple[str, object, str]]):
+        self.path = str(path)
+        self.refused = list(refused)
+        items = "; ".join(f"{field} {value!r} ({why})" for field, value, why in self.refused)
+        super().__init__(
+            f"{self.path}: refused {items}. Nothing was imported from it; building the env "
+            "would import and call what it names. If you trust this run directory, pass "
+            "trust=True (load_agent(run_dir, trust=True), read_env_spec(run_dir, trust=True)); "
+            "or give load_agent the env (env=gym.make(ENV_ID, ...)), then it builds none "
+            "from the run"
+        )
 
 
 class ActionMap:
@@ -277,7 +308,7 @@ def train_env_spec(
         env.close()
     entry = spec.entry_point
     if callable(entry):  # an env registered with its class: name it by its import path
-        path = f"{entry.__module__}:{entry.__qualname__}"
+        path = _entry_name(entry)
         if "<" in path:  # a lambda or a local class: no importable name
             raise ValueError(
                 f"{env_id} is registered with the callable {entry!r}, which an EnvSpec "
@@ -288,32 +319,116 @@ def train_env_spec(
     return spec
 
 
-def read_env_spec(run_dir: str | Path) -> EnvSpec | None:
-    """The training env's ``EnvSpec`` of a run (None for runs made before it was saved)."""
+def _entry_name(entry):
+    """An entry point as ``env_spec.json`` records it: a string as it is, a
+    callable by its import path ``module:qualname``."""
+    if callable(entry):
+        return f"{entry.__module__}:{entry.__qualname__}"
+    return entry
+
+
+def _untrusted_env_id(env_id) -> str | None:
+    """Why ``env_id`` is not one whose registered entry points are trusted
+    (None if it is): it must be registered with Gymnasium in this process
+    (ctrlgym's envs, Gymnasium's, a plugin's that is imported)."""
+    if not isinstance(env_id, str) or env_id not in gym.registry:
+        return f"the env id {env_id!r} is not registered with Gymnasium in this process"
+    return None
+
+
+def check_env_spec(spec: EnvSpec, path: str | Path = ENV_SPEC) -> None:
+    """Raise ``UntrustedEnvSpec`` (a ``ValueError``) naming ``path``, the
+    fields and their entry points, unless every entry point of ``spec`` is
+    one ctrlgym vouches for; imports nothing. Accepted:
+
+    - ``entry_point``: exactly the entry point that ``spec.id``, an env id
+      registered with Gymnasium in this process, is registered with (a
+      callable one by its
+      ``module:qualname``);
+    - ``vector_entry_point``: None, or exactly that id's registered one;
+    - ``additional_wrappers[i].entry_point``: one of ``TRUSTED_WRAPPERS``
+      (``LearnerAction``, ``LearnerFeatures``: the wrappers a run records).
+
+    Keywords are not checked here: they go to these constructors, which
+    validate their own; ``max_episode_steps``, ``order_enforce`` and
+    ``disable_env_checker`` name no code.
+    """
+    refused = []
+    why = _untrusted_env_id(spec.id)
+    for field in ("entry_point", "vector_entry_point"):
+        value = getattr(spec, field)
+        if field == "vector_entry_point" and value is None:
+            continue  # imports nothing
+        if why is not None:
+            refused.append((field, value, why))
+            continue
+        own = _entry_name(getattr(gym.registry[spec.id], field))
+        if value != own:
+            refused.append((field, value, f"{spec.id} is registered with {own!r}"))
+    for i, w in enumerate(spec.additional_wrappers):
+        if w.entry_point not in TRUSTED_WRAPPERS:
+            refused.append(
+                (
+                    f"additional_wrappers[{i}].entry_point",
+                    w.entry_point,
+                    f"not one of ctrlgym's wrappers {list(TRUSTED_WRAPPERS)}",
+                )
+            )
+    if refused:
+        raise UntrustedEnvSpec(path, refused)
+
+
+def read_env_spec(run_dir: str | Path, trust: bool = False) -> EnvSpec | None:
+    """The training env's ``EnvSpec`` of a run (None for runs made before it was saved).
+
+    The file is JSON: parsing it imports nothing, but ``gym.make`` of the
+    spec imports and calls its entry points. Unless ``trust=True``, they are
+    checked first (:func:`check_env_spec`: a registered env's
+    own entry points and ctrlgym's agent wrappers only), and anything else
+    raises ``UntrustedEnvSpec`` naming the file, the field and the entry
+    point. Raises ``ConfigError`` if the file is not an ``EnvSpec``.
+    """
     path = Path(run_dir) / ENV_SPEC
     if not path.exists():
         return None
     try:
-        return EnvSpec.from_json(path.read_text())
+        spec = EnvSpec.from_json(path.read_text())
     except (json.JSONDecodeError, TypeError, KeyError, gym.error.Error) as exc:
         raise C.ConfigError(f"{path} is not a Gymnasium EnvSpec ({exc})") from None
+    if not trust:
+        check_env_spec(spec, path)
+    return spec
 
 
-def _plain_env(run_dir: Path, record: dict):
+def _plain_env(run_dir: Path, record: dict, trust: bool = False):
     """The env an agent of ``run_dir`` acts on, without the agent's own
     wrappers (the action map and the features, which the policy applies): the
     saved spec's env (training keywords), else ``env_id`` with the record's
-    ``env_kwargs``."""
-    spec = read_env_spec(run_dir)
+    ``env_kwargs``. Unless ``trust``, the spec's entry points are checked
+    (:func:`read_env_spec`), and without a spec the record's ``env_id`` must
+    be a registered env (``gym.make`` would import the module of
+    a ``module:ID`` id)."""
+    spec = read_env_spec(run_dir, trust=trust)
     if spec is None:
-        return gym.make(record["env_id"], **record["hyperparams"].get("env_kwargs", {}))
+        env_id = record["env_id"]
+        why = None if trust else _untrusted_env_id(env_id)
+        if why is not None:
+            raise UntrustedEnvSpec(run_dir / "config.yaml", [("env_id", env_id, why)])
+        return gym.make(env_id, **record["hyperparams"].get("env_kwargs", {}))
+    if spec.id != record["env_id"]:
+        raise ValueError(
+            f"{run_dir / ENV_SPEC} describes {spec.id!r}, but the run was trained on "
+            f"{record['env_id']!r} (config.yaml)"
+        )
     spec.additional_wrappers = tuple(
         w for w in spec.additional_wrappers if w.entry_point.split(":")[-1] not in AGENT_WRAPPERS
     )
     return gym.make(spec)
 
 
-def load_agent(run_dir: str | Path, env=None, device: str = "cpu") -> AgentPolicy:
+def load_agent(
+    run_dir: str | Path, env=None, device: str = "cpu", trust: bool = False
+) -> AgentPolicy:
     """The agent of ``run_dir`` as a ``predict`` policy acting on the plain ``env``.
 
     Uses ``model.zip`` (or the newest checkpoint if the run never finished)
@@ -321,11 +436,21 @@ def load_agent(run_dir: str | Path, env=None, device: str = "cpu") -> AgentPolic
     ``env``, the env of training is built from the run's ``env_spec.json``
     (without the action map, which the policy applies); it is the policy's
     ``env`` attribute.
+
+    Building that env imports and calls the entry points ``env_spec.json``
+    names. Unless ``trust=True``, they are checked before anything is
+    imported from them: the env's must be those a registered env id is
+    registered with, the wrappers' ctrlgym's own (``LearnerAction``,
+    ``LearnerFeatures``); anything else (e.g. ``"os:system"``) raises
+    ``UntrustedEnvSpec``, a ``ValueError`` naming the file, the field and the
+    entry point. With ``env`` given the file is not read. ``trust`` concerns
+    ``env_spec.json`` only: ``model.zip`` and ``vecnormalize.pkl`` are pickles,
+    which can run code when loaded, so load only run directories you trust.
     """
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     if env is None:
-        env = _plain_env(run_dir, record)
+        env = _plain_env(run_dir, record, trust=trust)
     env_id = getattr(env.unwrapped, "env_id", None) or (env.spec.id if env.spec else None)
     if env_id != record["env_id"]:
         raise ValueError(f"{run_dir} was trained on {record['env_id']}, not {env_id}")
