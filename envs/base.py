@@ -102,6 +102,11 @@ from . import options, plant
 #: sim_dt far below what any model here needs, and one ``step`` would run for
 #: minutes inside a single MuJoCo call; refused instead of hanging.
 MAX_SUBSTEPS = 100_000
+#: the longest episode [agent steps] (1e7: 28 h at 100 Hz; a longer run is
+#: several episodes), and the most numbers the per-episode observation
+#: noise draws at reset (2e7 float64: 160 MB)
+MAX_EPISODE_STEPS = 10_000_000
+MAX_NOISE_TABLE = 20_000_000
 
 
 def substeps(sim_dt: float, action_dt: float, env_name: str) -> int:
@@ -243,7 +248,9 @@ COMMON_OPTIONS = (
         "max_qvel",
         1e3,
         "rad/s or m/s",
-        options.positive(),
+        # below 1 rad/s or m/s a plant at rest but for its first step under
+        # gravity counts as diverged (1e300: no speed limit)
+        options.real(1.0),
         "a generalised velocity beyond this counts as divergence",
     ),
     options.Option(
@@ -291,6 +298,17 @@ COMMON_OPTIONS = (
         "action until then); 0: none",
     ),
 )
+
+
+def check_seed(env_id: str, seed):
+    """``seed`` as ``reset`` takes it: None, or an integer in [0, 2**64) as a
+    Python int (numpy integers too); anything else is a ``ValueError``
+    naming it (Gymnasium's seeding refuses numpy integers and names no env)."""
+    if seed is None:
+        return None
+    if not options.is_int(seed) or not 0 <= int(seed) < 2**64:
+        raise ValueError(f"{env_id}: seed must be None or an integer in [0, 2**64), got {seed!r}")
+    return int(seed)
 
 
 def dot(x, y) -> float:
@@ -425,15 +443,30 @@ class MujocoControlEnv(gym.Env):
             self.metadata, render_modes=modes, render_fps=int(round(1.0 / self.action_dt))
         )
         self._max_steps = max(1, int(round(self.episode_seconds / self.action_dt)))
+        if self._max_steps > MAX_EPISODE_STEPS:
+            raise ValueError(
+                f"{self.env_id}: episode_seconds={self.episode_seconds!r} s at action_dt="
+                f"{self.action_dt!r} s is {self._max_steps:.3g} steps; at most "
+                f"{MAX_EPISODE_STEPS:.0e} (a longer run is several episodes)"
+            )
         self._steps = 0
         self._setup()
         self._use_plant(self.plant)
         self._bind()
         self.privileged_slices = self._privileged_layout()
         self._noise_sigma = self._noise_vector(cfg["obs_noise"])
+        entries = (self._max_steps + 1) * self.observation_space.shape[0]
+        if self._noise_sigma is not None and entries > MAX_NOISE_TABLE:
+            raise ValueError(
+                f"{self.env_id}: obs_noise draws the episode's noise at reset, {entries:.3g} "
+                f"numbers for episode_seconds={self.episode_seconds!r} s at action_dt="
+                f"{self.action_dt!r} s; at most {MAX_NOISE_TABLE:.0e} (160 MB): shorten the "
+                "episode"
+            )
         self._noise_table = None
         self.action_delay = cfg["action_delay"]
         self._delay_buf = self._fresh_delay_buffer()
+        self._has_episode = False  # step() needs a reset() first
 
     def _noise_vector(self, table) -> np.ndarray | None:
         """The ``obs_noise`` table as one standard deviation per observation
@@ -650,7 +683,11 @@ class MujocoControlEnv(gym.Env):
     # --- the Gymnasium API ----------------------------------------------------
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(self.env_id, seed))
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(
+                f"{self.env_id}: reset options must be a dict (or None), got {options!r}"
+            )
         options = dict(options or {})
         unknown = set(options) - set(self.RESET_OPTIONS)
         if unknown:
@@ -676,6 +713,7 @@ class MujocoControlEnv(gym.Env):
         if self._plant_scale or self._randomize:
             info.update(plant.info_items(self.plant))
         self._delay_buf = self._fresh_delay_buffer()
+        self._has_episode = True
         if noise_rng is not None:
             self._noise_table = noise_rng.standard_normal((self._max_steps + 1, obs.shape[0]))
             self._noise_table *= self._noise_sigma
@@ -702,6 +740,8 @@ class MujocoControlEnv(gym.Env):
         return applied
 
     def step(self, action):
+        if not self._has_episode:  # as Gymnasium's order check, for the unwrapped env too
+            raise gym.error.ResetNeeded(f"{self.env_id}: step() before reset(); call reset() first")
         action, clipped = self._check_action(action)
         if self.action_delay:
             action = self._delayed(action)
@@ -727,10 +767,13 @@ class MujocoControlEnv(gym.Env):
             obs = self._noisy(obs)
         return obs, float(reward), terminated, truncated, info
 
-    def vector_option(self, key, value, n: int, what: str = "numbers") -> np.ndarray:
-        """A reset option of ``n`` finite numbers, or a ``ValueError`` naming it
-        (the check of vector keywords, :func:`ctrlgym.envs.options.vector`)."""
-        return options.vector(n, what)(self.env_id, f"reset option {key}", value, n)
+    def vector_option(
+        self, key, value, n: int, what: str = "numbers", limit: float = math.inf
+    ) -> np.ndarray:
+        """A reset option of ``n`` finite numbers with ``|x| <= limit``, or a
+        ``ValueError`` naming it (the check of vector keywords,
+        :func:`ctrlgym.envs.options.vector`)."""
+        return options.vector(n, what, limit)(self.env_id, f"reset option {key}", value, n)
 
     # --- actions --------------------------------------------------------
 

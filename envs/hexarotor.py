@@ -193,7 +193,9 @@ HEXA_OPTIONS = O.merge(
             O.real(0.0, math.pi / 4),
             "amplitude of the 'sway' roll and yaw offset",
         ),
-        O.Option("sway_period", 4.0, "s", O.positive(), "period of the 'sway' roll"),
+        O.Option(
+            "sway_period", 4.0, "s", O.real(1e-3), "period of the 'sway' roll (at least 1 ms)"
+        ),
         O.Option(
             "w_att",
             1.0,

@@ -242,13 +242,13 @@ def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) ->
     (and low >= ``min_low``) -> tuple of two floats."""
 
     def fn(env, name, v, n=None):
-        try:
-            lo, hi = (float(x) for x in v)
-            if any(isinstance(x, (bool, np.bool_)) for x in v):
-                raise TypeError
-        except (TypeError, ValueError, OverflowError):
-            raise ValueError(f"{env}: {name} must be a (low, high) pair, got {v!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        vals = list(v) if isinstance(v, (list, tuple, np.ndarray)) else None
+        if vals is None or len(vals) != 2 or not all(is_real(x) for x in vals):
+            raise ValueError(
+                f"{env}: {name} must be a (low, high) pair of finite numbers, got {v!r}"
+            )
+        lo, hi = (float(x) for x in vals)
+        if not lo <= hi:
             raise ValueError(f"{env}: {name} must satisfy low <= high, got {v!r}")
         if not (lo_limit <= lo and hi <= hi_limit):
             raise ValueError(
@@ -264,13 +264,19 @@ def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) ->
     return Check(fn, f"(low, high), low <= high{inside}")
 
 
-def nonneg_tuple(names: tuple[str, ...], unit: str = "", hi: float = math.inf) -> Check:
+def nonneg_tuple(names: tuple[str, ...], unit: str = "", hi=math.inf) -> Check:
     """One finite number in [0, ``hi``] per entry of ``names`` (e.g.
-    ``("force_std", "torque_std")``), Python or numpy scalars, never
-    booleans -> tuple of floats."""
+    ``("force_std", "torque_std")``; ``hi`` one bound or one per entry),
+    Python or numpy scalars, never booleans -> tuple of floats."""
     n = len(names)
+    his = tuple(hi) if isinstance(hi, tuple) else (hi,) * n
     shape = "(" + ", ".join(names) + ")"
-    bound = ">= 0" if hi == math.inf else f">= 0 and <= {hi:g}"
+    if all(h == math.inf for h in his):
+        bound = ">= 0"
+    elif len(set(his)) == 1:
+        bound = f">= 0 and <= {his[0]:g}"
+    else:
+        bound = ">= 0 and <= (" + ", ".join(f"{h:g}" for h in his) + ")"
     what = f"a {shape} {'pair' if n == 2 else 'tuple'} of finite numbers {bound}" + (
         f" [{unit}]" if unit else ""
     )
@@ -279,7 +285,7 @@ def nonneg_tuple(names: tuple[str, ...], unit: str = "", hi: float = math.inf) -
         if not (
             (isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1))
             and len(v) == n
-            and all(is_real(x) and 0 <= x <= hi for x in v)
+            and all(is_real(x) and 0 <= x <= h for x, h in zip(v, his))
         ):
             raise ValueError(f"{env}: {name} must be {what}, got {v!r}")
         return tuple(float(x) for x in v)
@@ -319,22 +325,25 @@ def per_item(item: str, lo=None, hi=None, *, allow_zero: bool = False) -> Check:
     return Check(fn, f"scalar or one per {item}, each {rng}")
 
 
-def vector(n_from: str | int, what: str) -> Check:
+def vector(n_from: str | int, what: str, limit: float = math.inf) -> Check:
     """``n`` finite numbers (``n`` an int, or the name of an int option
-    resolved before) -> float array."""
+    resolved before), each a real number (no bools, no strings) with
+    ``|x| <= limit`` -> float array."""
 
     def fn(env, name, v, n=None):
-        try:
-            a = np.asarray(v, dtype=float)
-            if np.asarray(v).dtype.kind == "b":
-                raise TypeError
-        except (TypeError, ValueError, OverflowError):
-            raise ValueError(f"{env}: {name} must be {n} finite {what}, got {v!r}") from None
-        if a.shape != (n,) or not np.all(np.isfinite(a)):
+        vals = list(v) if isinstance(v, (list, tuple, np.ndarray)) else None
+        bad = vals is None or len(vals) != n or not all(is_real(x) for x in vals)
+        if bad:
             raise ValueError(f"{env}: {name} must be {n} finite {what}, got {v!r}")
+        a = np.asarray(vals, dtype=float)
+        if not np.all(np.abs(a) <= limit):
+            raise ValueError(
+                f"{env}: {name} must be {n} finite {what} with |x| <= {limit:g}, got {v!r}"
+            )
         return a
 
-    return Check(fn, f"{n_from if isinstance(n_from, int) else n_from} finite {what}")
+    bound = "" if limit == math.inf else f", each |x| <= {limit:g}"
+    return Check(fn, f"{n_from if isinstance(n_from, int) else n_from} finite {what}{bound}")
 
 
 # --- the declaration ------------------------------------------------------------

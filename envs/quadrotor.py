@@ -108,6 +108,11 @@ INERTIA_RANGE = (1e-8, 1e3)
 ARM_LENGTH_RANGE = (1e-3, 10.0)
 C_TF_RANGE = (1e-5, 1.0)
 MOTOR_TAU_MAX = 10.0
+#: bounds of the external force [N] (wind, gust, disturbance) and torque
+#: [N m] keywords: 1000 N accelerates the 4.34 kg vehicle at 230 m/s^2, out
+#: of the default 10 m box in 0.3 s at 70 m/s, well below max_qvel
+MAX_FORCE = 1e3
+MAX_TORQUE = 100.0
 #: default per-rotor thrust limit as a multiple of the hover thrust m g / 4
 THRUST_MAX_HOVER_MULTIPLE = 2.5
 #: thrust limits [N] of the "lee2010" preset. The paper's simulations have no
@@ -387,18 +392,24 @@ QUAD_OPTIONS = (
         "wind",
         None,
         "N",
-        O.optional(O.vector(3, "forces [N]")),
+        O.optional(O.vector(3, "forces [N]", MAX_FORCE)),
         "constant force on the vehicle (Lee's frame, e3 down); None: none",
         count=3,
     ),
-    O.Option("gust", 0.0, "N", O.nonneg(), "standard deviation of an Ornstein-Uhlenbeck gust"),
+    O.Option(
+        "gust", 0.0, "N", O.nonneg(MAX_FORCE), "standard deviation of an Ornstein-Uhlenbeck gust"
+    ),
     O.Option("gust_tau", 1.0, "s", O.positive(), "correlation time of the gust"),
     O.Option(
         "disturbance",
         None,
         "N, N m",
-        # at most 1000 N and 1000 N m: far past any vehicle here (the quadrotor weighs 43 N)
-        O.optional(O.nonneg_tuple(("force_std", "torque_std"), "N, N m", hi=1e3)),
+        # at most 1000 N and 100 N m: far past any vehicle here (the quadrotor
+        # weighs 43 N; its rotors give about 8.5 N m), yet simulable: 100 N m
+        # on J ~ 0.08 kg m^2 takes 0.8 s to pass max_qvel's default 1e3 rad/s
+        O.optional(
+            O.nonneg_tuple(("force_std", "torque_std"), "N, N m", hi=(MAX_FORCE, MAX_TORQUE))
+        ),
         "per-episode constant force F ~ N(0, force_std^2 I) (Lee's world frame, e3 down, added "
         "to the wind) and torque tau ~ N(0, torque_std^2 I) about the centre of mass (Lee's "
         "body frame), drawn at reset from a child of the env's generator "
@@ -783,12 +794,13 @@ class QuadrotorEnv(MujocoControlEnv):
             )
         elif self.task == "helix":
             p0, v0 = np.zeros(3), np.zeros(3)  # Lee's case I starts at rest at the origin
+        # a start beyond the box or faster than max_qvel would end at once
         if "p" in options:
-            p0 = self.vector_option("p", options["p"], 3)
+            p0 = self.vector_option("p", options["p"], 3, limit=self.box)
         if "v" in options:
-            v0 = self.vector_option("v", options["v"], 3)
+            v0 = self.vector_option("v", options["v"], 3, limit=self.max_qvel)
         if "omega" in options:
-            w0 = self.vector_option("omega", options["omega"], 3)
+            w0 = self.vector_option("omega", options["omega"], 3, limit=self.max_qvel)
         if "R" in options:
             R0 = np.asarray(options["R"], dtype=float)
             if (

@@ -90,6 +90,22 @@ def _consecutive(sizes) -> dict[str, slice]:
     return out
 
 
+def check_sampled_pd(env: str, kp: float, kd: float, h: float) -> None:
+    """The task loop is stable at the physics step: the built-in controller
+    makes the task error a double integrator, e_ddot = -K_P e - K_D e_dot,
+    with the torque held over each step h = sim_dt. Its sampled
+    characteristic polynomial z^2 + (K_D h + K_P h^2/2 - 2) z + (1 - K_D h +
+    K_P h^2/2) has both roots inside the unit circle (Jury's test) if and
+    only if K_D h < 2 and K_P h < 2 K_D (docs/theory.md (14a)). A ``ValueError``
+    names the gains otherwise."""
+    if not (kd * h < 2.0 and kp * h < 2.0 * kd):
+        raise ValueError(
+            f"{env}: the gains kp={kp!r} 1/s^2 and kd={kd!r} 1/s are unstable at sim_dt={h!r} s: "
+            f"the sampled task loop needs kd * sim_dt < 2 (it is {kd * h:.3g}) and "
+            f"kp * sim_dt < 2 kd (it is {kp * h:.3g} against {2 * kd:.3g})"
+        )
+
+
 def _controller_model(env, name, value, n=None):
     """'exact', 'nominal' or a scale table (:func:`options.scale_table`)."""
     if isinstance(value, str):
@@ -362,6 +378,7 @@ class RedundantArmEnv(MujocoControlEnv):
         self.link_lengths, self.link_masses = lengths, masses
         self.target = target
         self.gains = TaskGains(kp=cfg["task_kp"], kd=cfg["task_kd"])
+        check_sampled_pd(f"{env}: task_kp, task_kd", cfg["task_kp"], cfg["task_kd"], cfg["sim_dt"])
         self.singularity_threshold = cfg["singularity_threshold"]
         self.singularity_damping = cfg["singularity_damping"]
         self.tau_max = cfg["tau_max"]
@@ -389,6 +406,8 @@ class RedundantArmEnv(MujocoControlEnv):
             self.task_stack = hierarchy.parse_stack(
                 cfg["task_stack"], lengths, self.posture, f"{env}: task_stack"
             )
+            for i, t in enumerate(self.task_stack):  # each level's loop, as (14a)
+                check_sampled_pd(f"{env}: task_stack[{i}]", t.kp, t.kd, cfg["sim_dt"])
         self.push = None
         if cfg["push"] is not None:
             self.push = disturbances.Push(cfg["push"], lengths, f"{env}: push")
@@ -699,7 +718,7 @@ class RedundantArmEnv(MujocoControlEnv):
         else:
             q = self._random_configuration()
         if "q_dot" in options:
-            q_dot = self.vector_option("q_dot", options["q_dot"], self.n)
+            q_dot = self.vector_option("q_dot", options["q_dot"], self.n, limit=self.max_qvel)
         else:
             q_dot = self._random_null_velocity(q)
         dynamics.set_state(self.model, self.data, q, q_dot)

@@ -33,6 +33,7 @@ import subprocess
 import sys
 import warnings
 from collections.abc import Callable
+from unittest import mock
 
 import gymnasium as gym
 import numpy as np
@@ -42,7 +43,7 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ctrlgym
-from ctrlgym.envs import options, registration
+from ctrlgym.envs import options, redundant_arm, registration
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID, env_class
 
 ENV_IDS = list(ctrlgym.ENV_IDS)
@@ -139,6 +140,16 @@ class Provocation:
     sabotage: Callable | None = None
     #: whether the provoking keywords alone keep a step healthy
     benign_kwargs: bool = True
+    #: (module, name) of a keyword check that refuses the provoking keywords,
+    #: replaced by a no-op while the env is built (the provocation is exactly
+    #: what the check exists to refuse)
+    bypass: tuple | None = None
+
+    def make(self, env_id, **kw):
+        if self.bypass is None:
+            return gym.make(env_id, **kw)
+        with mock.patch.object(*self.bypass, lambda *a, **k: None):
+            return gym.make(env_id, **kw)
 
 
 def _alternating(value):
@@ -147,7 +158,8 @@ def _alternating(value):
 
 def _unstable_gains(kw):
     # gains far beyond what a 1 ms step can integrate: the discrete loop is
-    # unstable (|1 - kp dt^2| growth); a task stack has its gains per task
+    # unstable (outside docs/theory.md (14a), which the env refuses: the
+    # provocation bypasses that check); a task stack has its gains per task
     if kw.get("task_stack"):
         return {"task_stack": [dict(t, kp=1e9, kd=1e5) for t in kw["task_stack"]]}
     return {"task_kp": 1e9, "task_kd": 1e5, "init_task_error": 0.05}
@@ -169,7 +181,14 @@ DIVERGE: dict[str, list[Provocation]] = {
     ARM_ID: [
         # as good as no torque limit
         Provocation("huge-torque", lambda kw: {"tau_max": 1e12}, _alternating(1e12), (0, 0)),
-        Provocation("unstable-gains", _unstable_gains, _zeros, (0, 199), benign_kwargs=False),
+        Provocation(
+            "unstable-gains",
+            _unstable_gains,
+            _zeros,
+            (0, 199),
+            benign_kwargs=False,
+            bypass=(redundant_arm, "check_sampled_pd"),
+        ),
     ],
     FJR_ID: [
         Provocation("unresolved-stiffness", lambda kw: {}, _alternating(1.0), (0, 0), _stiffen),
@@ -499,7 +518,7 @@ def test_divergence_ends_the_episode_with_a_finite_obs_and_a_healthy_reset(
         pytest.fail(f"{env_id} has no entry in DIVERGE of tests/test_env_contract.py")
     variant_kw = _variants(env_id)[variant]
     kw = _kwargs(env_id, variant, **provocation.kwargs(variant_kw))
-    env = gym.make(env_id, **kw).unwrapped
+    env = provocation.make(env_id, **kw).unwrapped
     obs, _ = env.reset(seed=0)
     undo = provocation.sabotage(env) if provocation.sabotage else None
     action = provocation.action(env)
@@ -519,7 +538,7 @@ def test_divergence_ends_the_episode_with_a_finite_obs_and_a_healthy_reset(
     if undo:
         undo()
     obs, info = env.reset(seed=1)
-    fresh, _ = gym.make(env_id, **kw).reset(seed=1)
+    fresh, _ = provocation.make(env_id, **kw).reset(seed=1)
     np.testing.assert_array_equal(obs, fresh)
     assert not info["diverged"]
     if provocation.benign_kwargs:

@@ -134,9 +134,18 @@ class OutLayout:
         self.size = i
 
 
-def _count(name: str, value, low: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+#: the most worlds (and threads) of one batch: far beyond what a machine
+#: steps at once, yet small enough that the batch's arrays fit in memory
+MAX_WORLDS = 1 << 16
+
+
+def _count(name: str, value, low: int = 1, high: int = MAX_WORLDS) -> int:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Integral)
+        or not low <= value <= high
+    ):
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
     return int(value)
 
 
@@ -381,7 +390,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         elif isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(N)]
         else:
-            seeds = list(seed)
+            seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else []
             if len(seeds) != N or not all(
                 s is None or (isinstance(s, numbers.Integral) and not isinstance(s, bool))
                 for s in seeds
