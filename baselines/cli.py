@@ -21,7 +21,7 @@
     python train.py reproduce crazyflie [--out DIR]   (needs rotorpy)
     python train.py reproduce hexarotor [--out DIR]
     python train.py bench [all|step|rl|vec|ENV] [--steps N]
-    python train.py sweep --env ID [--env ID ...] --algo ALGO [--algo ALGO ...]
+    python train.py sweep --env ID [--env ID ...] [--algo ALGO ...] (default ppo)
                           [--seeds 0-4] [--timesteps N] [--set key=value ...]
                           [--residual CONTROLLER] [--name NAME] [--address ADDRESS]
     python train.py sweep --resume --name NAME
@@ -36,7 +36,7 @@
                                [--env-kw k=v ...] [--set POLICY.k=v ...] [--out DIR] [--jobs N]
     python train.py starts --env ID [--policy NAME ...] [--episodes 1000] [--seed 0]
                            [--variant NAME ...] [--env-kw k=v ...] [--set POLICY.k=v ...]
-                           [--out DIR]
+                           [--vectorization native|sync] [--out DIR]
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
 (as rl-baselines3-zoo's flag): the modules are imported before the env id is
@@ -49,11 +49,16 @@ Values of ``eval``'s ``--env-kw``/``--set`` are parsed as Python literals
 ``--set`` hyperparameters with ``yaml.safe_load`` (as in the YAML tables).
 Nothing is ever passed to ``eval``. Bad input ends with one ``error: ...``
 line and exit code 2, before any work starts: env ids, algorithms (any case),
-seeds (integers >= 0), hyperparameters and the output or run directory
-(created and written to as a probe) are checked first. Should writing an
-evaluation's results still fail at the end, its table is printed first, then
-one ``error:`` line, exit code 1. An interrupted training run saves itself
-and exits 130.
+seeds (integers in [0, 2**32), the last episode's too), hyperparameters
+(``train``: the env keywords on a built env, the ``policy_kwargs`` keys
+against the policy class) and the output or run directory (created and
+written to as a probe) are checked first, and nothing is left behind.
+Should writing an evaluation's results still fail at the end, its table is
+printed first, then one ``error:`` line, exit code 1. An interrupted training run saves itself
+and exits 130; one that fails once started (an env raising at a reset, a
+full disk) records the failure in its ``config.yaml`` (status failed, the
+exception's type and message) and exits 1 with the traceback and the
+``train --resume`` that continues it.
 
 Only ``train``, the default job, ``sweep``, ``tune``, ``report`` and ``bench rl``
 load torch and SB3; ``sweep``, ``tune`` and ``report`` need the ``sweep``
@@ -69,6 +74,7 @@ import json
 import os
 import sys
 import time
+import traceback
 from pathlib import Path
 
 import gymnasium as gym
@@ -88,6 +94,8 @@ from .tools import bench, bench_rl, bench_vec, soak, starts
 #: compare it with the env's default analytic policy and ``zero`` on the
 #: same ``eval_episodes`` seeded episodes.
 DEFAULT_JOB = {"env": ARM_ID, "algo": "ppo", "seed": 0, "overrides": {}}
+#: the learner of ``train`` and ``sweep`` without ``--algo``
+DEFAULT_ALGO = "ppo"
 #: the largest seed: SB3 seeds numpy's legacy generator, which takes [0, 2**32 - 1]
 MAX_SEED = 2**32 - 1
 #: the experiments of ``reproduce``: name -> module (``reproduce``, ``format_summary``)
@@ -155,12 +163,19 @@ def check_env(env_id: str) -> str:
     return env_id
 
 
-def check_seed(seed, flag: str = "--seed", upper: int | None = None) -> int:
-    """A seed: an integer >= 0 (numpy refuses negative ones), at most ``upper``."""
-    ok = not isinstance(seed, bool) and isinstance(seed, int) and seed >= 0
-    if not ok or (upper is not None and seed > upper):
-        span = ">= 0" if upper is None else f"in [0, {upper}]"
-        raise UsageError(f"{flag} must be an integer {span}, got {seed!r}")
+def check_seed(seed, flag: str = "--seed", episodes: int | None = None) -> int:
+    """A seed: an integer in [0, MAX_SEED], the same range for every command
+    (SB3 seeds numpy's legacy generator, which takes no other). With
+    ``episodes`` (episode i reset with seed ``seed + i``), the last episode's
+    seed must be in that range too."""
+    ok = not isinstance(seed, bool) and isinstance(seed, int) and 0 <= seed <= MAX_SEED
+    if not ok:
+        raise UsageError(f"{flag} must be an integer in [0, {MAX_SEED}], got {seed!r}")
+    if episodes is not None and seed + episodes - 1 > MAX_SEED:
+        raise UsageError(
+            f"{flag} {seed} with {episodes} episodes reaches seed {seed + episodes - 1}, "
+            f"past {MAX_SEED} (episode i is reset with seed S+i)"
+        )
     return seed
 
 
@@ -215,7 +230,12 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
         "PPO rounds it up to whole rollouts)",
     )
     job.add_argument(
-        "--seed", type=int, default=None, dest="job_seed", metavar="S", help="default 0"
+        "--seed",
+        type=int,
+        default=None,
+        dest="job_seed",
+        metavar="S",
+        help=f"default 0; in [0, {MAX_SEED}]",
     )
     job.add_argument(
         "--no-progress",
@@ -314,10 +334,10 @@ def _add_train(t) -> None:
     t.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     t.add_argument(
         "--algo",
-        default="ppo",
+        default=DEFAULT_ALGO,
         type=str.lower,
         help="ppo, sac, td3 (SB3) or sbx-ppo, sbx-sac, sbx-td3, sbx-tqc, sbx-crossq (SBX), "
-        "any case (default ppo)",
+        f"any case (default {DEFAULT_ALGO})",
     )
     t.add_argument(
         "--timesteps",
@@ -365,9 +385,14 @@ def _add_sweep(w) -> None:
         default=None,
         type=str.lower,
         metavar="ALGO",
-        help="a learner of train --algo (repeatable)",
+        help=f"a learner of train --algo (repeatable; default {DEFAULT_ALGO}, as train's)",
     )
-    w.add_argument("--seeds", default="0-4", help="training seeds: 0-4, 0,3,7 or 2 (default 0-4)")
+    w.add_argument(
+        "--seeds",
+        default="0-4",
+        help="training seeds: 0-4, 0,3,7 or 2 (default 0-4), each in [0, 2**32), "
+        "at most 100000 of them",
+    )
     w.add_argument(
         "--timesteps",
         type=int,
@@ -415,7 +440,12 @@ def _add_tune(u) -> None:
         default=None,
         help="budget per trial [env steps] (default: the table entry's n_timesteps)",
     )
-    u.add_argument("--seed", type=int, default=0, help="training seed and TPE seed (default 0)")
+    u.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help=f"training seed and TPE seed, in [0, {MAX_SEED}] (default 0)",
+    )
     u.add_argument("--name", default=None, help="runs/tune/NAME (default: algo-env-timestamp)")
     u.add_argument("--address", default=None, help="join this Ray cluster (default: local)")
     u.add_argument("--resume", action="store_true", help="continue the search --name")
@@ -429,7 +459,12 @@ def _add_report(r) -> None:
         default=None,
         help="evaluation episodes per policy (default: the runs' eval_episodes)",
     )
-    r.add_argument("--seed", type=int, default=1000, help="first episode seed (default 1000)")
+    r.add_argument(
+        "--seed",
+        type=int,
+        default=1000,
+        help=f"first episode seed (default 1000; seeds in [0, {MAX_SEED}])",
+    )
     r.add_argument("--out", default=None, help="output directory (default SWEEP_DIR/report)")
     r.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples (default 10000)")
     r.add_argument(
@@ -457,7 +492,12 @@ def _add_eval(e) -> None:
         help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
     )
     e.add_argument("--episodes", type=int, default=10)
-    e.add_argument("--seed", type=int, default=0, help="episode i is reset with seed S+i (S >= 0)")
+    e.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help=f"episode i is reset with seed S+i (default 0; seeds in [0, {MAX_SEED}])",
+    )
     _add_env_kw_and_gains(e, "joint-damping.D=2.0")
     e.add_argument("--out", default=None, help="output directory (default runs/eval-<time>)")
     e.add_argument(
@@ -541,7 +581,7 @@ def _add_soak(s) -> None:
         metavar="ID",
         help="env id (repeat; default: ctrlgym's envs and those that --gym-packages registers)",
     )
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=int, default=0, help=f"in [0, {MAX_SEED}] (default 0)")
     s.add_argument(
         "--render-frames",
         type=int,
@@ -571,7 +611,10 @@ def _add_robustness(r) -> None:
     )
     r.add_argument("--episodes", type=int, default=20, help="episodes per point (default 20)")
     r.add_argument(
-        "--seed", type=int, default=1000, help="episode i is reset with seed S+i (default 1000)"
+        "--seed",
+        type=int,
+        default=1000,
+        help=f"episode i is reset with seed S+i (default 1000; seeds in [0, {MAX_SEED}])",
     )
     _add_env_kw_and_gains(r, "se3.k_x=50")
     r.add_argument("--out", default=None, help="output directory (default runs/robustness-<time>)")
@@ -587,7 +630,12 @@ def _add_ship(s) -> None:
     s.add_argument(
         "--episodes", type=int, default=5, help="episodes of the recorded evaluation (default 5)"
     )
-    s.add_argument("--seed", type=int, default=1000, help="first episode seed (default 1000)")
+    s.add_argument(
+        "--seed",
+        type=int,
+        default=1000,
+        help=f"first episode seed (default 1000; seeds in [0, {MAX_SEED}])",
+    )
 
 
 def cmd_ship(args) -> int:
@@ -595,7 +643,7 @@ def cmd_ship(args) -> int:
 
     if args.episodes < 1:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
-    check_seed(args.seed)
+    check_seed(args.seed, episodes=args.episodes)
     dest = ship(args.run_dir, args.name, args.results, args.episodes, args.seed)
     rec = json.loads((dest / "evaluation.json").read_text())
     size = sum(f.stat().st_size for f in dest.iterdir())
@@ -617,7 +665,12 @@ def _add_starts(s) -> None:
         help="an analytic policy of the env, or zero (repeat; default the env's default policy)",
     )
     s.add_argument("--episodes", type=int, default=1000, help="seeded starts (default 1000)")
-    s.add_argument("--seed", type=int, default=0, help="episode i is reset with seed S+i (S >= 0)")
+    s.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help=f"episode i is reset with seed S+i (default 0; seeds in [0, {MAX_SEED}])",
+    )
     s.add_argument(
         "--variant",
         action="append",
@@ -627,6 +680,13 @@ def _add_starts(s) -> None:
         "(repeat; default: the env keywords alone)",
     )
     _add_env_kw_and_gains(s, "se3.tilt_max=0.5")
+    s.add_argument(
+        "--vectorization",
+        choices=starts.VECTORIZATIONS,
+        default=None,
+        help="native: the env's batched vector env (the default where it has one); sync: one "
+        "env per start, stepped in turn (what --env-kw randomize=... needs; the same episodes)",
+    )
     s.add_argument("--out", default=None, help="also write starts.json into this directory")
 
 
@@ -657,7 +717,7 @@ def cmd_train(args) -> int:
 
         for flag, value in (
             ("--env", args.env != ARM_ID),
-            ("--algo", args.algo != "ppo"),
+            ("--algo", args.algo != DEFAULT_ALGO),
             ("--set", args.sets),
             ("--run-dir", args.run_dir),
             ("--residual", args.residual),
@@ -680,9 +740,9 @@ def cmd_train(args) -> int:
         # everything that can be refused is refused before the header and any work
         check_env(args.env)
         check_algo(args.algo)
-        check_seed(args.seed, upper=MAX_SEED)
+        check_seed(args.seed)
         overrides = parse_overrides(args.sets)
-        resolve(args.algo, args.env, _with_timesteps(overrides, args.timesteps))
+        cfg = resolve(args.algo, args.env, _with_timesteps(overrides, args.timesteps))
         if args.residual is not None and args.residual not in controllers.POLICIES.get(
             args.env, {}
         ):
@@ -699,6 +759,7 @@ def cmd_train(args) -> int:
 
             T.set_threads(threads)
             T.check_device(device)
+            T.check_run(args.env, args.algo, cfg, args.residual)  # env and policy keywords
             log(
                 f"training {args.algo} on {args.env} (seed {args.seed}, torch threads "
                 f"{threads}, device {device})"
@@ -743,7 +804,7 @@ def cmd_sweep(args) -> int:
     else:
         plan = S.plan(
             args.env,
-            args.algo,
+            args.algo or [DEFAULT_ALGO],
             S.parse_seeds(args.seeds),
             timesteps=args.timesteps,
             residual=args.residual,
@@ -767,7 +828,7 @@ def cmd_tune(args) -> int:
         raise UsageError("--resume needs the --name of the search to continue")
     check_env(args.env)
     check_algo(args.algo)
-    check_seed(args.seed, upper=MAX_SEED)
+    check_seed(args.seed)
     if args.name is not None:
         S.sweep_dir_for(args.name)  # a plain directory name
     hpo.tune_hyperparams(
@@ -795,20 +856,23 @@ def cmd_report(args) -> int:
         raise UsageError(f"--reps must be at least 100, got {args.reps!r}")
     if args.jobs < 1:
         raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
-    check_seed(args.seed)
-    if args.out is not None:
-        prepare_dir(Path(args.out), "--out")
-    summary = R.report(
-        args.sweep_dirs,
-        episodes=args.episodes,
-        seed=args.seed,
-        out=args.out,
-        reps=args.reps,
-        progress=_progress,
-        jobs=args.jobs,
-        gym_packages=args.gym_packages,
-        reuse=not args.no_reuse,
-    )
+    check_seed(args.seed, episodes=args.episodes)
+    created = prepare_dir(Path(args.out), "--out") if args.out is not None else []
+    try:
+        summary = R.report(
+            args.sweep_dirs,
+            episodes=args.episodes,
+            seed=args.seed,
+            out=args.out,
+            reps=args.reps,
+            progress=_progress,
+            jobs=args.jobs,
+            gym_packages=args.gym_packages,
+            reuse=not args.no_reuse,
+        )
+    except BaseException:
+        remove_empty(created)  # a failed report leaves no empty folder
+        raise
     print(R.format_summary(summary), end="")
     return 0
 
@@ -841,9 +905,9 @@ def _print_run_eval(record) -> None:
 
 def cmd_eval(env_id, policies, episodes, seed, env_kwargs, gains, out, video=False) -> int:
     check_env(env_id)
-    check_seed(seed)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise UsageError(f"episodes must be a positive integer, got {episodes!r}")
+    check_seed(seed, episodes=episodes)
     out = Path(out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     created = prepare_dir(out, "--out")  # before any episode runs
     t0 = time.perf_counter()
@@ -986,9 +1050,9 @@ def cmd_robustness(args, extra_modules=()) -> int:
     from .evaluation import robustness as RB
 
     env_id = check_env(args.env)
-    check_seed(args.seed)
     if isinstance(args.episodes, bool) or args.episodes < 1:
         raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    check_seed(args.seed, episodes=args.episodes)
     if isinstance(args.jobs, bool) or args.jobs < 1:
         raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
     dupes = sorted({p for p in args.policy if args.policy.count(p) > 1})
@@ -1023,9 +1087,9 @@ def cmd_robustness(args, extra_modules=()) -> int:
 
 def cmd_starts(args) -> int:
     env_id = check_env(args.env)
-    check_seed(args.seed)
     if isinstance(args.episodes, bool) or args.episodes < 1:
         raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    check_seed(args.seed, episodes=args.episodes)
     policies = args.policy or [controllers.default_name(env_id)]
     known = list(dict.fromkeys(["zero", *controllers.names(env_id)]))
     for name in policies:
@@ -1044,12 +1108,28 @@ def cmd_starts(args) -> int:
         if name not in variants:
             raise UsageError(f"--variant {name!r} of {env_id} is unknown; known: {list(variants)}")
     configs = [(n, {**variants[n], **env_kw}) for n in names] or [(None, env_kw)]
+    for variant, kw in configs:
+        try:
+            starts.vector_mode(env_id, kw, args.vectorization)
+        except starts.NativeBatchRefused as exc:
+            where = f" (variant {variant})" if variant else ""
+            raise UsageError(
+                f"{exc.reason}{where}; fly these starts one env each with --vectorization sync"
+            ) from None
     created = prepare_dir(Path(args.out), "--out") if args.out else []
     results = []
     try:
         for variant, kw in configs:
             for name in policies:
-                r = starts.starts(env_id, name, args.episodes, args.seed, kw, gains.get(name))
+                r = starts.starts(
+                    env_id,
+                    name,
+                    args.episodes,
+                    args.seed,
+                    kw,
+                    gains.get(name),
+                    vectorization=args.vectorization,
+                )
                 r["variant"] = variant
                 print(starts.format_starts(r), flush=True)
                 results.append(r)
@@ -1071,7 +1151,7 @@ def cmd_default(timesteps=None, seed=None, progress: bool = True) -> int:
     job = DEFAULT_JOB
     seed = job["seed"] if seed is None else seed
     check_env(job["env"])
-    check_seed(seed, upper=MAX_SEED)
+    check_seed(seed)
     overrides = _with_timesteps(dict(job["overrides"]), timesteps)
     cfg = resolve(job["algo"], job["env"], overrides)
     run_dir = default_run_dir(job["env"], job["algo"], seed)
@@ -1092,6 +1172,7 @@ def cmd_default(timesteps=None, seed=None, progress: bool = True) -> int:
             overrides=overrides,
             run_dir=run_dir,
             progress=progress,
+            say_budget=False,  # the header above states it
         )
     except BaseException:
         remove_empty(created)
@@ -1175,9 +1256,6 @@ def main(argv=None, prog: str | None = None) -> int:
             return cmd_robustness(args)
         if args.command == "starts":
             return cmd_starts(args)
-    except (UsageError, ValueError, TypeError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
@@ -1189,6 +1267,25 @@ def main(argv=None, prog: str | None = None) -> int:
         # none either when Python flushes stdout at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141  # 128 + SIGPIPE, as a shell reports it
+    except Exception as exc:
+        run_dir = getattr(exc, "failed_run", None)
+        if run_dir is not None:
+            # a training run that started and failed (not bad input): where it
+            # failed, then one line on what its record says and how to go on
+            traceback.print_exception(exc, file=sys.stderr)
+            where = getattr(exc, "failure", {})
+            print(
+                f"error: training failed during {where.get('during')} at step "
+                f"{where.get('step')} ({type(exc).__name__}: {exc}); {run_dir}/config.yaml "
+                f"records it (status failed); continue with: python train.py train --resume "
+                f"{run_dir}",
+                file=sys.stderr,
+            )
+            return 1
+        if isinstance(exc, (UsageError, ValueError, TypeError)):
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        raise
     raise AssertionError(args.command)
 
 

@@ -37,6 +37,7 @@ def fake_train(monkeypatch):
     fake.train = train
     fake.set_threads = lambda threads: None
     fake.check_device = lambda device: device
+    fake.check_run = lambda env_id, algo, cfg, residual=None: None
     monkeypatch.setitem(sys.modules, "ctrlgym.baselines.rl.train", fake)
     monkeypatch.setattr(ctrlgym.baselines.rl, "train", fake, raising=False)
     return calls
@@ -107,11 +108,17 @@ def test_reproduce_out_that_cannot_be_written_is_refused_before_the_experiment(
 @pytest.mark.parametrize(
     "argv, match",
     [
-        (["eval", "--policy", "zero", "--seed", "-1"], "--seed must be an integer >= 0, got -1"),
+        (
+            ["eval", "--policy", "zero", "--seed", "-1"],
+            "--seed must be an integer in [0, 4294967295], got -1",
+        ),
         (["train", "--seed", "-1"], "--seed must be an integer in [0, 4294967295], got -1"),
         (["train", "--seed", str(2**32)], "--seed must be an integer in [0, 4294967295]"),
         (["--seed", "-1"], "--seed must be an integer in [0, 4294967295], got -1"),
-        (["soak", "--seed", "-1", "--steps", "100"], "--seed must be an integer >= 0"),
+        (
+            ["soak", "--seed", "-1", "--steps", "100"],
+            "--seed must be an integer in [0, 4294967295]",
+        ),
         (["eval", "--policy", "zero", "--episodes", "0"], "episodes must be a positive integer"),
     ],
 )
@@ -123,6 +130,53 @@ def test_bad_seeds_are_refused_before_any_work(
     assert cli.main(argv) == 2
     assert one_error_line(capsys, match) == ""
     assert fake_train == [] and not (tmp_path / "runs").exists()
+
+
+BIG = str(2**32)
+LAST = 2**32 - 1
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (
+            ["eval", "--policy", "zero", "--seed", BIG],
+            f"--seed must be an integer in [0, {LAST}], got {BIG}",
+        ),
+        (["starts", "--seed", BIG], f"--seed must be an integer in [0, {LAST}], got {BIG}"),
+        (
+            ["soak", "--seed", BIG, "--steps", "100"],
+            f"--seed must be an integer in [0, {LAST}], got {BIG}",
+        ),
+        (
+            ["ship", "nowhere", "--name", "x", "--seed", BIG],
+            f"--seed must be an integer in [0, {LAST}], got {BIG}",
+        ),
+        (
+            ["robustness", "--policy", "zero", "--vary", "episode_seconds=0.1:0.2:2"]
+            + ["--seed", BIG],
+            f"--seed must be an integer in [0, {LAST}], got {BIG}",
+        ),
+        # the episodes' seeds S..S+N-1 are in range too
+        (
+            ["eval", "--policy", "zero", "--seed", str(LAST), "--episodes", "2"],
+            f"--seed {LAST} with 2 episodes reaches seed {BIG}, past {LAST}",
+        ),
+        (
+            ["starts", "--seed", str(LAST - 3), "--episodes", "10"],
+            f"--seed {LAST - 3} with 10 episodes reaches seed {LAST + 6}",
+        ),
+    ],
+)
+def test_every_command_refuses_seeds_outside_numpys_range_at_once(
+    argv, match, tmp_path, monkeypatch, capsys, fake_train, no_evaluate
+):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cli.soak, "soak", lambda **kw: pytest.fail("soak ran"))
+    monkeypatch.setattr(cli.starts, "starts", lambda *a, **kw: pytest.fail("starts ran"))
+    assert cli.main(argv) == 2
+    assert one_error_line(capsys, match) == ""
+    assert not any(tmp_path.iterdir())
 
 
 def test_eval_results_are_printed_when_writing_them_fails_at_the_end(tmp_path, capsys, monkeypatch):
@@ -192,6 +246,35 @@ def test_an_os_error_without_results_is_one_line_not_a_traceback(tmp_path, capsy
     assert not (tmp_path / "ev").exists()
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["eval", "--policy", "zero", "--policy", "sb3:"],
+        ["robustness", "--policy", "sb3:", "--vary", "episode_seconds=0.1:0.2:2", "--jobs", "1"],
+    ],
+)
+def test_an_empty_sb3_spec_is_named_not_taken_for_the_working_directory(argv, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main([*argv, "--out", str(out)]) == 2
+    one_error_line(capsys, "policy 'sb3:' names no run directory after sb3: (sb3:RUN_DIR)")
+    assert not out.exists()
+
+
+def test_starts_with_a_randomized_plant_advises_the_commands_own_option(tmp_path, capsys):
+    """The native batch cannot draw a plant per world: the command says which
+    of its options can (not gym.make_vec's keyword), before any env is built."""
+    argv = ["starts", "--env", "ctrlgym/Quadrotor-v0", "--out", str(tmp_path / "out")]
+    argv += ["--env-kw", "randomize={'mass': (0.8, 1.2)}"]
+    assert cli.main(argv) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and captured.out == "", err
+    assert "randomize={'mass': (0.8, 1.2)} draws a plant per world" in err[0]
+    assert err[0].endswith("; fly these starts one env each with --vectorization sync")
+    assert "make_vec" not in err[0]
+    assert not (tmp_path / "out").exists()
+
+
 # --------------------------------------------------------------------------- item 2
 
 
@@ -212,6 +295,60 @@ def test_train_refuses_before_printing_the_header(
     assert cli.main(argv) == 2
     assert one_error_line(capsys, match) == ""  # no "training ppo on ..."
     assert fake_train == [] and not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "sets, match",
+    [
+        (["policy_kwargs.nope=1"], "policy_kwargs: unknown key(s) ['nope'] for ppo's"),
+        (["policy_kwargs.net_arc=[8]"], "['net_arc']"),
+        (["env_kwargs.nope=1"], "unknown keyword(s) ['nope']"),
+        (["env_kwargs.episode_seconds=-1"], "episode_seconds"),
+    ],
+)
+def test_train_refuses_bad_policy_and_env_keywords_before_the_header_leaving_nothing(
+    sets, match, tmp_path, capsys
+):
+    """The real training module: the env is built (and reset) and the policy
+    kwargs checked against the policy class before the header, so the run
+    directory (made for its probe) is gone again and nothing else was written."""
+    run_dir = tmp_path / "runs" / "r"
+    argv = ["train", "--run-dir", str(run_dir), "--no-progress"]
+    for item in sets:
+        argv += ["--set", item]
+    assert cli.main(argv) == 2
+    assert one_error_line(capsys, match) == ""  # no "training ppo on ..."
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_run_that_fails_while_its_model_is_built_leaves_nothing_behind(tmp_path, monkeypatch):
+    """Past the checks (here: the policy keywords' check switched off), SB3
+    refuses the model after the training env wrote its monitor files: train()
+    removes what it made."""
+    from ctrlgym.baselines.rl import config as C
+    from ctrlgym.baselines.rl import train as T
+
+    monkeypatch.setattr(T, "check_policy_kwargs", lambda algo, cfg: None)
+    run_dir = tmp_path / "run"
+    with pytest.raises(C.ConfigError, match="ppo rejected the hyperparameters.*nope"):
+        T.train(
+            cli.DEFAULT_JOB["env"],
+            "ppo",
+            run_dir=run_dir,
+            overrides={"policy_kwargs.nope": 1},
+            log=lambda m: None,
+        )
+    assert not run_dir.exists()
+    run_dir.mkdir()  # a directory given (the command's probe made it): it stays, empty
+    with pytest.raises(C.ConfigError):
+        T.train(
+            cli.DEFAULT_JOB["env"],
+            "ppo",
+            run_dir=run_dir,
+            overrides={"policy_kwargs.nope": 1},
+            log=lambda m: None,
+        )
+    assert list(run_dir.iterdir()) == []
 
 
 @pytest.mark.parametrize("given", ["PPO", "Sac", "td3"])
@@ -240,6 +377,7 @@ def test_the_default_job_takes_timesteps_seed_and_no_progress(
     # the header states the budget PPO will run: whole rollouts, not 100 steps
     assert "100 requested, rounded up to whole rollouts of" in out
     assert "for 100 steps" not in out
+    assert kwargs["say_budget"] is False  # once: train() does not say it again
 
 
 def test_the_default_job_header_matches_an_exact_budget(tmp_path, monkeypatch, capsys, fake_train):

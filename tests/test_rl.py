@@ -577,6 +577,50 @@ def test_eval_video_writes_one_mp4_per_policy(tmp_path):
         assert data[4:8] == b"ftyp" and len(data) > 1000  # an MP4 container with frames
 
 
+def test_evaluation_progress_comes_every_few_episodes_and_while_a_video_records(tmp_path):
+    """evaluate(progress_every=k): a line after every k-th episode of each
+    policy and its last; a video says how far its frames are, then that it
+    encodes them (an MP4 of 5 agent steps: quick)."""
+    from ctrlgym.baselines.evaluation.evaluate import evaluate
+
+    said = []
+    kw = {"episode_seconds": 0.05}
+    evaluate(ARM, ["zero"], 7, 0, env_kwargs=kw, progress=said.append, progress_every=5)
+    assert [m.split(" return ")[0] for m in said] == ["zero: episode 5/7", "zero: episode 7/7"]
+    said.clear()
+    evaluate(ARM, ["zero"], 1, 0, env_kwargs=kw, out_dir=tmp_path, progress=said.append, video=True)
+    frames = [m for m in said if "video frame" in m]
+    assert frames == [f"zero: video frame {k}/5" for k in range(1, 6)], said
+    assert said[-1] == "zero: encoding 6 frames"
+    assert (tmp_path / "videos" / "zero-episode-0.mp4").stat().st_size > 1000
+
+
+def test_the_end_of_training_evaluation_reports_progress_and_the_budget_is_said_once(
+    tmp_path, capsys
+):
+    """With progress on, the evaluation after training prints a line every
+    EVAL_PROGRESS_EVERY episodes of each policy (stderr, as the training's
+    lines); ``say_budget=False`` (the default job, whose header states the
+    rounded budget) leaves out train's own budget line."""
+    logs = []
+    T.train(
+        ARM,
+        "ppo",
+        timesteps=500,  # 4 x 128 per rollout: rounded up to 512
+        run_dir=tmp_path / "run",
+        overrides=tiny("ppo", eval_episodes=6, eval_env_kwargs={"episode_seconds": 0.05}),
+        progress=True,
+        log=logs.append,
+        say_budget=False,
+    )
+    assert not any("requested" in m for m in logs), logs
+    err = [l.strip() for l in capsys.readouterr().err.splitlines()]
+    evals = [l for l in err if l.startswith("evaluating ")]
+    counts = [re.search(r"episode (\d+)/6", l).group(1) for l in evals]
+    assert counts == ["5", "6"] * 3, evals  # the agent, joint-damping, zero
+    assert evals[0].startswith(f"evaluating sb3:{tmp_path / 'run'}: episode 5/6")
+
+
 @pytest.mark.slow
 def test_default_job_trains_evaluates_and_names_its_run_dir(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

@@ -345,3 +345,157 @@ def test_the_terminal_bar_is_sb3s_and_ends_at_the_rounded_total(tmp_path, monkey
     model.learn(700, callback=cb)
     assert cb.pbar is not None and type(cb.pbar).__module__ == "tqdm.rich"
     assert cb.pbar.n == cb.pbar.total == 1024 == model.num_timesteps
+
+
+# --------------------------------------------------------------------------- failed runs
+
+FLAKY = "ctrlgym-test/FlakyReset-v0"
+# a tiny PPO on the test pendulum: 10-step episodes, a checkpoint every 64 steps
+FLAKY_PPO = {
+    "n_timesteps": 256,
+    "n_envs": 1,
+    "n_steps": 32,
+    "batch_size": 32,
+    "n_epochs": 1,
+    "policy_kwargs.net_arch": [8],
+    "env_kwargs.episode_seconds": 0.1,
+    "checkpoint_freq": 64,
+    "eval_episodes": 1,
+    "eval_env_kwargs": {"episode_seconds": 0.1},
+}
+
+
+def _flaky_env():
+    """The test pendulum (tests/pendulum_plugin.py) whose reset raises once
+    ``FlakyReset.resets_left`` resets (of all its instances) are used up
+    (None: never), registered as FLAKY with the pendulum's policies."""
+    import pendulum_plugin as P
+
+    from ctrlgym import controllers
+    from ctrlgym.controllers.base import ZeroPolicy
+
+    class FlakyReset(P.PendulumEnv):
+        env_id = FLAKY
+        resets_left = None
+
+        def reset(self, *, seed=None, options=None):
+            cls = type(self)
+            if cls.resets_left is not None:
+                if cls.resets_left <= 0:
+                    raise RuntimeError("reset broken on purpose")
+                cls.resets_left -= 1
+            return super().reset(seed=seed, options=options)
+
+    if FLAKY not in gym.registry:
+        gym.register(id=FLAKY, entry_point=FlakyReset)
+        controllers.register(FLAKY, ZeroPolicy, P.PendulumPD, default="pd")
+    return gym.registry[FLAKY].entry_point
+
+
+def _flaky_train(run, **kwargs):
+    return T.train(FLAKY, "ppo", run_dir=run, overrides=dict(FLAKY_PPO), progress=False, **kwargs)
+
+
+def test_a_run_failing_at_a_reset_records_why_and_resumes_from_its_checkpoint(
+    tmp_path, monkeypatch
+):
+    """The env raises at its 13th training reset (~step 120; checkpoints at
+    64 and 128 steps): the record says failed, with the exception's type and
+    message, where and at which step; the sweep's view is resumable; and
+    ``resume`` continues from the newest checkpoint to a finished run."""
+    from ctrlgym.baselines.rl import sweep as S
+
+    cls = _flaky_env()
+    monkeypatch.setattr(cls, "resets_left", 1 + 1 + 12)  # check_run, the first, 12 episodes
+    run, logs = tmp_path / "run", []
+    with pytest.raises(RuntimeError, match="reset broken on purpose") as exc:
+        _flaky_train(run, log=logs.append)
+    assert exc.value.failed_run == run
+    record = rundir.read_record(run)
+    assert record["status"] == "failed"
+    error = record["error"]
+    assert error["type"] == "RuntimeError" and error["message"] == "reset broken on purpose"
+    assert error["during"] == "training" and 64 <= error["step"] < 256
+    latest = rundir.latest_checkpoint(run)["step"]
+    assert 64 <= latest <= error["step"]
+    assert S.trial_state(run) == "checkpointed"
+
+    monkeypatch.setattr(cls, "resets_left", None)
+    logs.clear()
+    record = T.resume(run, progress=False, log=logs.append)
+    assert record["status"] == "done" and record["num_timesteps"] == 256
+    assert "error" not in rundir.read_record(run)
+    assert (
+        f"resuming ppo on {FLAKY} from step {latest} of 256 (it failed during training at "
+        f"step {error['step']}: RuntimeError: reset broken on purpose)" in logs
+    ), logs
+
+
+def test_a_run_that_failed_before_its_first_checkpoint_is_trained_again_on_resume(
+    tmp_path, monkeypatch, capsys
+):
+    """From the command line: the failure is exit 1 with the traceback and
+    how to continue; ``--resume`` of a run without any checkpoint (which
+    ``train`` would refuse: the directory holds a run) starts it again from
+    step 0 with its recorded configuration, saying so."""
+    cls = _flaky_env()
+    # two check_run resets (the command's and train()'s), the first, one episode
+    monkeypatch.setattr(cls, "resets_left", 2 + 1 + 1)
+    run = tmp_path / "run"
+    argv = ["train", "--env", FLAKY, "--run-dir", str(run), "--no-progress"]
+    for key, value in FLAKY_PPO.items():
+        argv += ["--set", f"{key}={json.dumps(value)}"]
+    assert cli.main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "Traceback (most recent call last):" in err  # where it failed
+    record = rundir.read_record(run)
+    assert record["status"] == "failed" and record["error"]["step"] < 64
+    assert err[-1] == (
+        f"error: training failed during training at step {record['error']['step']} "
+        f"(RuntimeError: reset broken on purpose); {run}/config.yaml records it (status "
+        f"failed); continue with: python train.py train --resume {run}"
+    )
+    assert rundir.latest_checkpoint(run) is None
+
+    monkeypatch.setattr(cls, "resets_left", None)
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert f"{run} has no checkpoint (it failed during training at step " in out
+    assert f"training ppo on {FLAKY} again from step 0 with its recorded configuration" in out
+    record = rundir.read_record(run)
+    assert record["status"] == "done" and record["num_timesteps"] == 256
+
+
+def test_a_run_whose_evaluation_failed_is_finished_by_resume(tmp_path, monkeypatch):
+    """Trained to its budget, then the evaluation fails (a full disk): the
+    record says failed during the evaluation; ``resume`` trains nothing more
+    and only saves and evaluates it. A finished run without checkpoints is
+    refused, not trained again."""
+    _flaky_env()
+    evaluate_run = T.evaluate_run
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(T, "evaluate_run", full_disk)
+    run = tmp_path / "run"
+    with pytest.raises(OSError, match="No space left"):
+        _flaky_train(run, log=lambda m: None)
+    error = rundir.read_record(run)["error"]
+    assert error == {
+        "type": "OSError",
+        "message": "[Errno 28] No space left on device",
+        "during": "evaluation",
+        "step": 256,
+    }
+    monkeypatch.setattr(T, "evaluate_run", evaluate_run)
+    logs = []
+    record = T.resume(run, progress=False, log=logs.append)
+    assert record["status"] == "done" and record["num_timesteps"] == 256
+    assert (run / "eval" / "eval.json").exists()
+    shutil.rmtree(run / "checkpoints")  # a finished run is never trained over from step 0
+    with pytest.raises(C.ConfigError, match="is done but has no checkpoint"):
+        T.resume(run, timesteps=512, log=lambda m: None)
+    assert any(
+        m.startswith(f"finishing ppo on {FLAKY}: its training reached step 256") for m in logs
+    )

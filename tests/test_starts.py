@@ -43,6 +43,26 @@ def test_batched_starts_are_evals_episodes(env_id, policy, kw):
     assert batched["vectorization"] == "vector_entry_point"
 
 
+def test_sync_vectorization_flies_the_same_episodes_and_a_randomized_batch_is_refused():
+    """``vectorization="sync"`` (``--vectorization sync``: one env per start)
+    gives the native batch's episodes; a ``randomize`` on the native batch is
+    refused by name before any env is built, pointing at it."""
+    from ctrlgym.baselines.tools import starts as S
+
+    kw = {"episode_seconds": 0.2}
+    native = starts(ARM, "joint-damping", episodes=3, seed=16, env_kwargs=kw)
+    sync = starts(ARM, "joint-damping", episodes=3, seed=16, env_kwargs=kw, vectorization="sync")
+    assert sync["vectorization"] == "sync" and native["vectorization"] == "vector_entry_point"
+    np.testing.assert_allclose(sync["returns"], native["returns"], rtol=1e-9)
+    box = {"mass": (0.8, 1.2)}
+    with pytest.raises(S.NativeBatchRefused, match=r"randomize=.*vectorization='sync'") as exc:
+        S.vector_mode(QUAD, {"randomize": box})
+    assert "make_vec" not in str(exc.value) and exc.value.reason.startswith(QUAD)
+    assert S.vector_mode(QUAD, {"randomize": box}, "sync") == "sync"
+    with pytest.raises(ValueError, match="vectorization must be one of"):
+        S.vector_mode(QUAD, {}, "async")
+
+
 def test_a_crash_is_reported_with_the_envs_own_cause():
     """The zero thrust drops the vehicle: every start ends on the floor, and
     the record says so with the step it happened. The hover start is within

@@ -16,6 +16,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -67,6 +69,78 @@ def test_seed_ranges_parse_and_bad_ones_are_named():
     for bad in ("4-0", "-1", "a-b", "", "1,,2"):
         with pytest.raises(S.SweepError, match="seeds"):
             S.parse_seeds(bad)
+
+
+def test_seeds_past_numpys_range_or_too_many_are_refused_at_once_and_ranges_cost_linear_time():
+    """A seed past 2**32 - 1 is named before any list is built (the
+    de-duplication was quadratic: 0-99999999999 never ended, 0-20000 took
+    8 s); more than MAX_SEEDS seeds are refused by their count."""
+    t0 = time.perf_counter()
+    for bad, match in (
+        ("0-99999999999", "seed 99999999999 is outside [0, 4294967295]"),
+        ("4294967296", "seed 4294967296 is outside"),
+        ("3,0-4294967296", "seed 4294967296 is outside"),
+        ("0-4294967295", "gives 4294967296 seeds; a sweep takes at most 100000"),
+        ("0-60000,30000-100000", "gives 100001 seeds"),
+    ):
+        with pytest.raises(S.SweepError, match=re.escape(match)):
+            S.parse_seeds(bad)
+    assert len(S.parse_seeds("0-60000,30000-99999")) == S.MAX_SEEDS  # overlaps count once
+    seeds = S.parse_seeds("5-20004,0-9,20004")
+    assert seeds[:3] == [5, 6, 7] and seeds[-5:] == [0, 1, 2, 3, 4] and len(seeds) == 20005
+    assert S.parse_seeds("4294967295") == [4294967295]
+    plan = S.plan([ARM], ["ppo"], S.parse_seeds("0-20000"), timesteps=1000)
+    assert len(plan["trials"]) == 20001
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_sweep_refuses_bad_seeds_before_any_work_and_defaults_to_ppo(tmp_path, monkeypatch, capsys):
+    from ctrlgym.baselines import cli
+
+    monkeypatch.chdir(tmp_path)
+    plans = []
+
+    def run_sweep(plan, sweep_dir, **kwargs):
+        plans.append(plan)
+        return {"done": len(plan["trials"]), "trials": plan["trials"]}
+
+    monkeypatch.setattr(S, "run_sweep", run_sweep)
+    assert cli.main(["sweep", "--env", ARM, "--seeds", "0-99999999999"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "error: --seeds '0-99999999999': seed 99999999999 is outside [0, 4294967295] "
+        "(a seed of numpy's generator, which SB3 seeds)"
+    ]
+    assert plans == [] and not any(tmp_path.iterdir())
+    # no --algo: train's default learner
+    assert cli.main(["sweep", "--env", ARM, "--seeds", "0-2"]) == 0
+    assert plans[0]["algos"] == [cli.DEFAULT_ALGO] == ["ppo"] and len(plans[0]["trials"]) == 3
+    with pytest.raises(SystemExit):
+        cli.main(["sweep", "--help"])
+    assert "default ppo, as train's" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["tune", "--seed", "4294967296"], "must be an integer in [0, 4294967295], got 4294967296"),
+        (["report", ".", "--seed", "4294967296"], "must be an integer in [0, 4294967295]"),
+        (
+            ["report", ".", "--seed", "4294967295", "--episodes", "2"],
+            "4294967295 with 2 episodes reaches seed 4294967296, past 4294967295",
+        ),
+    ],
+)
+def test_tune_and_report_refuse_seeds_past_numpys_range(
+    argv, message, tmp_path, monkeypatch, capsys
+):
+    from ctrlgym.baselines import cli
+
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --seed ") and message in err[0], err
+    assert not any(tmp_path.iterdir())
 
 
 def test_trial_names_are_plain_directory_names():
@@ -322,6 +396,90 @@ def test_success_per_seed_and_the_median_final_error_are_reported(tmp_path):
     assert "| median final_pos_error |" in md
     assert "| 0 / 50 / 100 / 75 % | 27 cm |" in md
     assert "### All tasks" not in md  # one task: its table is the overview
+
+
+def test_a_report_skips_runs_with_a_damaged_model_and_a_failed_one_leaves_no_folder(
+    tmp_path, recwarn, capsys
+):
+    """Three finished runs of one task: one intact (its monitors emptied: no
+    finished training episode), one with a truncated model.zip (refused
+    before any evaluation), one whose model.zip holds garbage for the model
+    (fails when its agent is evaluated). The report is made of the intact
+    one, each other skipped with a note saying why; the learning-curve
+    figure, which would be empty, is left out with a note (no matplotlib
+    warning). With nothing left to report: one error, no empty folder."""
+    import zipfile
+
+    import pendulum_plugin  # noqa: F401  (registers PEND and its policies)
+
+    from ctrlgym.baselines import cli
+    from ctrlgym.baselines.rl import train as T
+
+    sweep = tmp_path / "sweep"
+    good = sweep / "good"
+    overrides = {
+        "n_timesteps": 128,
+        "n_envs": 1,
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 1,
+        "policy_kwargs.net_arch": [8],
+        "env_kwargs.episode_seconds": 0.1,
+        "eval_episodes": 1,
+        "eval_env_kwargs": {"episode_seconds": 0.1},
+    }
+    T.train(  # trained, not evaluated: the report takes it
+        PEND,
+        "ppo",
+        run_dir=good,
+        overrides=overrides,
+        progress=False,
+        evaluate_at_end=False,
+        log=lambda m: None,
+    )
+    truncated, hollow = sweep / "truncated", sweep / "hollow"
+    shutil.copytree(good, truncated)
+    data = (truncated / "model.zip").read_bytes()
+    (truncated / "model.zip").write_bytes(data[: len(data) // 2])
+    shutil.copytree(good, hollow)
+    with zipfile.ZipFile(hollow / "model.zip", "w") as z:
+        z.writestr("data", "not the model's JSON")
+    for f in (good / "monitor").glob("*.monitor.csv"):
+        f.write_text("".join(f.read_text().splitlines(keepends=True)[:2]))  # the headers
+
+    summary = R.report([sweep], episodes=1, reps=100)
+    notes = summary["notes"]
+    assert (
+        f"{truncated}: unreadable model.zip (no 'data' member: not a saved model, or "
+        in "".join(notes)
+    )
+    assert any(n.startswith(f"{hollow}: its agent could not be evaluated (") for n in notes)
+    assert any(
+        n.startswith("learning_curves.png not written: no run has a finished") for n in notes
+    )
+    (task,) = summary["tasks"].values()
+    assert [r["dir"] for r in task["runs"]] == [str(good)]
+    assert sorted(p.name for p in (sweep / "report").iterdir()) == [
+        "intervals.png",
+        "profiles.png",
+        "report.json",
+        "report.md",
+    ]
+    assert not [w for w in recwarn if "No artists" in str(w.message)]
+
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for d in (truncated, hollow):
+        shutil.move(d, bad / d.name)
+    with pytest.raises(R.ReportError, match="no agent could be evaluated: .*hollow"):
+        R.report([bad], episodes=1, reps=100)
+    assert not (bad / "report").exists()
+    out = tmp_path / "made" / "for" / "it"
+    argv = ["report", str(bad), "--episodes", "1", "--reps", "100", "--out", str(out)]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: no agent could be evaluated: ") and "hollow" in err[-1]
+    assert not (tmp_path / "made").exists()
 
 
 # --------------------------------------------------------------------------- tune's tables

@@ -158,6 +158,13 @@ def run_episode(env, policy, seed: int):
     return metrics, trace, tr.obs[0]
 
 
+def check_specs(policies) -> None:
+    """Refuse a spec that names nothing: ``sb3:`` without a run directory."""
+    for spec in policies:
+        if isinstance(spec, str) and spec.startswith("sb3:") and not spec[4:].strip():
+            raise ValueError(f"policy {spec!r} names no run directory after sb3: (sb3:RUN_DIR)")
+
+
 def _check_args(policies, episodes, gains, video_without_dir: bool) -> None:
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
@@ -166,6 +173,7 @@ def _check_args(policies, episodes, gains, video_without_dir: bool) -> None:
     dupes = sorted({p for p in policies if policies.count(p) > 1})
     if dupes:
         raise ValueError(f"policies given more than once: {dupes}")
+    check_specs(policies)
     if video_without_dir:
         raise ValueError("video=True needs an output directory")
     for key in gains or {}:
@@ -173,9 +181,10 @@ def _check_args(policies, episodes, gains, video_without_dir: bool) -> None:
             raise ValueError(f"gains given for {key!r}, which is not among the policies {policies}")
 
 
-def _run_policy(spec, env, policy, episodes, seed, progress):
+def _run_policy(spec, env, policy, episodes, seed, progress, every: int = 1):
     """(metrics per episode, sha256 of each initial observation, the first
-    episode's trace) of one policy."""
+    episode's trace) of one policy; ``progress`` is told every ``every``
+    episodes and at the last."""
     rows, hashes, first_trace = [], [], None
     for i in range(episodes):
         metrics, trace, first = run_episode(env, policy, seed + i)
@@ -183,7 +192,7 @@ def _run_policy(spec, env, policy, episodes, seed, progress):
         hashes.append(hashlib.sha256(first.tobytes()).hexdigest())
         if i == 0:
             first_trace = trace
-        if progress:
+        if progress and ((i + 1) % every == 0 or i + 1 == episodes):
             progress(f"{spec}: episode {i + 1}/{episodes} return {metrics['return']:.3f}")
     return rows, hashes, first_trace
 
@@ -198,8 +207,12 @@ def evaluate(
     out_dir: str | Path | None = None,
     progress=None,
     video: bool = False,
+    progress_every: int = 1,
 ) -> dict:
     """Evaluate each policy spec on ``episodes`` seeded episodes.
+
+    ``progress(message)``: told after every ``progress_every`` episodes of
+    each policy (and its last), and while a video is recorded.
 
     ``video=True`` (needs ``out_dir``) also records the first episode of each
     policy as ``videos/<policy>-episode-0.mp4`` through Gymnasium's
@@ -234,7 +247,7 @@ def evaluate(
     for spec, (env, policy) in built.items():
         try:
             rows, first_obs[spec], traces[spec] = _run_policy(
-                spec, env, policy, episodes, seed, progress
+                spec, env, policy, episodes, seed, progress, progress_every
             )
         finally:
             env.close()
@@ -264,7 +277,9 @@ def evaluate(
                     if progress:
                         progress(f"{spec}: recording a video of episode seed {seed}")
                     result["files"].append(
-                        record_video(env_id, env_kwargs, spec, policy, seed, out / "videos")
+                        record_video(
+                            env_id, env_kwargs, spec, policy, seed, out / "videos", progress
+                        )
                     )
         except OSError as exc:  # the episodes are done: the caller can still show them
             result.setdefault("files", [])

@@ -48,25 +48,34 @@ def _worker_init(gym_packages) -> None:
     import_gym_packages(gym_packages)
 
 
-def evaluate_all(work, jobs: int, gym_packages=(), progress=None) -> list[dict]:
+def evaluate_all(work, jobs: int, gym_packages=(), progress=None, errors: bool = False) -> list:
     """:func:`evaluate_one` for each argument tuple ``(env_id, spec,
     episodes, seed, env_kwargs[, gains])`` of ``work``, results in order;
     ``jobs`` processes at a time (``--gym-packages`` modules imported in
-    each)."""
+    each). ``errors=True``: an evaluation that raises gives its exception
+    as its result (the others still run); else the first one raises."""
     if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     done = []
 
-    def note(i):
+    def note(i, failed=None):
         done.append(i)
         if progress:
             env_id, spec = work[i][:2]
-            progress(f"  evaluated {spec} on {env_id} ({len(done)}/{len(work)})")
+            how = f"FAILED ({type(failed).__name__})" if failed is not None else "evaluated"
+            progress(f"  {how} {spec} on {env_id} ({len(done)}/{len(work)})")
 
     if jobs == 1 or len(work) <= 1:
         results = []
         for i, w in enumerate(work):
-            results.append(evaluate_one(*w))
+            try:
+                results.append(evaluate_one(*w))
+            except Exception as exc:
+                if not errors:
+                    raise
+                results.append(exc)
+                note(i, exc)
+                continue
             note(i)
         return results
     import multiprocessing as mp
@@ -81,8 +90,14 @@ def evaluate_all(work, jobs: int, gym_packages=(), progress=None) -> list[dict]:
         futures = {pool.submit(evaluate_one, *w): i for i, w in enumerate(work)}
         results = [None] * len(work)
         for f in as_completed(futures):
-            results[futures[f]] = f.result()
-            note(futures[f])
+            i = futures[f]
+            exc = f.exception()
+            if exc is not None and not errors:
+                for other in futures:
+                    other.cancel()
+                raise exc
+            results[i] = exc if exc is not None else f.result()
+            note(i, exc)
     return results
 
 

@@ -4,7 +4,9 @@
                            [--jobs N] [--no-reuse]
 
 Every finished run directory found in the sweep directories (a directory
-holding a run directory counts too) is evaluated with every analytic
+holding a run directory counts too; one whose ``config.yaml`` or
+``model.zip`` is unreadable, or whose agent fails to evaluate, is skipped
+with a note) is evaluated with every analytic
 controller of its env and ``zero`` on the same seeded episodes, as
 ``train.py eval`` does (:func:`.evaluate.evaluate`: identical initial states,
 checked). Runs are grouped into *tasks* (env id and the keywords of the
@@ -60,7 +62,9 @@ runs' steps and wall time), ``intervals.png``, ``profiles.png`` and
 ``learning_curves.png`` (normalised training-episode returns from the runs'
 monitor files against env steps, mean over seeds with a 95 % bootstrap
 band, on a log step axis when one task's budgets differ tenfold; training
-episodes use the stochastic policy, so they sit below the evaluation).
+episodes use the stochastic policy, so they sit below the evaluation;
+left out, with a note, when no run has a finished training episode). A
+report that fails leaves no empty output folder behind.
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ from __future__ import annotations
 import csv
 import json
 import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +80,9 @@ import numpy as np
 from ... import controllers
 from ..rl.rundir import read_record
 from .parallel import CONFIDENCE, episode_interval, evaluate_all
+
+#: the largest seed (as ``train.py``'s: numpy's legacy generator takes [0, 2**32 - 1])
+MAX_SEED = 2**32 - 1
 
 INSTALL_HINT = 'rliable is not installed; install it with: pip install -e ".[sweep]"'
 #: bootstrap resamples of the probabilities of improvement (each one a Mann-Whitney test)
@@ -126,6 +134,10 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
             if rec.get("status") not in ("done", "trained") or not (d / "model.zip").exists():
                 notes.append(f"{d}: not finished (status {rec.get('status')!r}); skipped")
                 continue
+            damage = zip_damage(d / "model.zip")
+            if damage:
+                notes.append(f"{d}: unreadable model.zip ({damage}); skipped")
+                continue
             cfg = rec["hyperparams"]
             # evaluated as train.py's own evaluation is: on eval_env_kwargs
             # (none: the env's defaults, whatever the agent trained on)
@@ -158,6 +170,21 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
             f"{', '.join(map(str, sweep_dirs))}"
         )
     return runs, notes
+
+
+def zip_damage(path: Path) -> str | None:
+    """Why ``path``, a model saved by SB3 (or SBX: the same format), is
+    damaged: not a zip, no ``data`` member (a truncated one can still open
+    as the zip of a torch file inside it), a member failing its CRC; None if
+    it reads back whole. Whether the model loads is only known on loading."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "data" not in z.namelist():
+                return "no 'data' member: not a saved model, or truncated"
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    return None if bad is None else f"member {bad!r} fails its CRC check"
 
 
 def agent_name(record: dict) -> str:
@@ -381,7 +408,21 @@ def report(
     require_rliable()
     runs, notes = find_runs(sweep_dirs)
     out = Path(out) if out else Path(sweep_dirs[0]) / "report"
+    made = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _report(runs, notes, episodes, seed, out, reps, progress, jobs, gym_packages, reuse)
+    except BaseException:
+        if made:  # a report that failed leaves no empty folder behind
+            try:
+                out.rmdir()
+            except OSError:  # something was written into it: kept
+                pass
+        raise
+
+
+def _report(runs, notes, episodes, seed, out, reps, progress, jobs, gym_packages, reuse) -> dict:
+    """The body of :func:`report` (``out`` exists)."""
     tasks: dict[str, dict] = {}
     for run in runs:
         t = tasks.setdefault(
@@ -396,6 +437,11 @@ def report(
         if not ctrl:
             raise ReportError(f"{env_id} has no analytic controller registered to normalise by")
         n_ep = episodes or read_record(Path(t["runs"][0]["dir"]))["hyperparams"]["eval_episodes"]
+        if seed + n_ep - 1 > MAX_SEED:
+            raise ReportError(
+                f"--seed {seed} with {n_ep} episodes reaches seed {seed + n_ep - 1}, past "
+                f"{MAX_SEED} (episode i is reset with seed S+i)"
+            )
         specs = [f"sb3:{r['dir']}" for r in t["runs"]] + [f"ctrl:{c}" for c in ctrl] + ["zero"]
         t.update(controller_names=ctrl, episodes=n_ep)
         work += [(name, spec, n_ep) for spec in specs]
@@ -409,12 +455,29 @@ def report(
                 recorded[i] = rec
 
     def evaluate_indices(indices):
+        """index -> evaluation; an agent that cannot be evaluated (its files)
+        is dropped from its task with a note, any other failure raised."""
         args = []
         for i in indices:
             name, spec, n_ep = work[i]
             args.append((tasks[name]["env_id"], spec, n_ep, seed, tasks[name]["env_kwargs"]))
-        return dict(zip(indices, evaluate_all(args, jobs, gym_packages, progress)))
+        results = evaluate_all(args, jobs, gym_packages, progress, errors=True)
+        done = {}
+        for i, r in zip(indices, results):
+            if not isinstance(r, BaseException):
+                done[i] = r
+                continue
+            name, spec, _ = work[i]
+            if spec not in run_of:  # an analytic controller or zero: not a run's problem
+                raise r
+            run = run_of[spec]
+            why = f"{type(r).__name__}: {r}" if str(r) else type(r).__name__
+            notes.append(f"{run['dir']}: its agent could not be evaluated ({why}); skipped")
+            tasks[name]["runs"].remove(run)
+            dropped.add(i)
+        return done
 
+    dropped: set[int] = set()
     evaluated = evaluate_indices([i for i in range(len(work)) if i not in recorded])
     stale = []
     for i, rec in recorded.items():
@@ -424,6 +487,14 @@ def report(
         else:
             stale.append(i)
     evaluated.update(evaluate_indices(stale))
+    for name in [n for n, t in tasks.items() if not t["runs"]]:
+        notes.append(f"{name}: no agent left to report after the runs skipped")
+        del tasks[name]
+    if not tasks:
+        raise ReportError(
+            "no agent could be evaluated: " + "; ".join(n for n in notes if "skipped" in n)
+        )
+    work = [(n, spec, k) if i not in dropped else None for i, (n, spec, k) in enumerate(work)]
     if recorded:
         notes.append(
             f"{len(recorded) - len(stale)} agents' evaluations were taken from their runs' "
@@ -432,7 +503,7 @@ def report(
         )
     for name, t in tasks.items():
         ctrl = t.pop("controller_names")
-        policies = {spec: evaluated[i] for i, (n, spec, _) in enumerate(work) if n == name}
+        policies = {w[1]: evaluated[i] for i, w in enumerate(work) if w and w[0] == name}
         starts = {json.dumps(p["initial_obs_sha256"]) for p in policies.values()}
         if len(starts) != 1:  # as evaluate() checks within one call
             raise RuntimeError(f"{name}: the policies did not start from the same initial states")
@@ -832,16 +903,21 @@ def recipe_text(rc: dict) -> str:
 
 
 def write_report(summary: dict, out: Path) -> list[str]:
+    """report.md, report.json and the figures; the figures first, as a
+    figure skipped adds its note to ``summary["notes"]``."""
     out.mkdir(parents=True, exist_ok=True)
+    figures = plot_report(summary, out)
     files = [out / "report.md", out / "report.json"]
     files[0].write_text(markdown(summary), encoding="utf-8")
     files[1].write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
-    files += plot_report(summary, out)
-    return [str(f) for f in files]
+    return [str(f) for f in files + figures]
 
 
 def plot_report(summary: dict, out: Path) -> list[Path]:
-    """intervals.png, profiles.png, learning_curves.png."""
+    """intervals.png, profiles.png, learning_curves.png. A task none of
+    whose runs has a finished training episode gets a panel saying so; with
+    none anywhere, learning_curves.png is not written and
+    ``summary["notes"]`` says why."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -894,21 +970,40 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
         ax.legend(fontsize=8)
     files.append(_save(fig, out / "profiles.png"))
     # learning curves from the monitors
-    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.2), squeeze=False)
-    for ax, name in zip(axes[0], names):
+    curves_of = {}
+    for name in names:
         t = summary["tasks"][name]
         r_zero = t["zero_return"]
         r_best = t["controllers"][t["best_controller"]]["mean_return"]
         by_agent: dict[str, list] = {}
         for r in t["runs"]:
             by_agent.setdefault(r["agent"], []).append(r)
-        ends = []
+        curves_of[name] = {}
         for a, rs in by_agent.items():
             grid, curves = learning_curves(rs, r_zero, r_best)
-            if curves is None:
-                continue
+            if curves is not None:
+                curves_of[name][a] = (grid, curves, len(rs))
+    if not any(curves_of.values()):
+        summary.setdefault("notes", []).append(
+            "learning_curves.png not written: no run has a finished training episode in its "
+            "monitor files (monitor/*.monitor.csv)"
+        )
+        return files
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.2), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        ends = []
+        if not curves_of[name]:
+            ax.text(
+                0.5,
+                0.5,
+                "no finished training episode",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+            )
+        for a, (grid, curves, n_runs) in curves_of[name].items():
             lo, mid, hi = curve_band(curves)
-            ax.plot(grid, mid, label=f"{a} ({len(rs)} seeds)")
+            ax.plot(grid, mid, label=f"{a} ({n_runs} seeds)")
             ax.fill_between(grid, lo, hi, alpha=0.25)
             ends.append(float(np.max(grid)))
         ax.axhline(1.0, color="0.5", ls="--", lw=0.8)
@@ -921,7 +1016,8 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
             ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
             ax.set_xlabel("env steps")
         ax.set_ylabel("normalised training return")
-        ax.legend(fontsize=8)
+        if curves_of[name]:
+            ax.legend(fontsize=8)
     files.append(_save(fig, out / "learning_curves.png"))
     return files
 

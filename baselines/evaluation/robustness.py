@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ...envs.registration import env_class
-from .evaluate import metrics_for
+from .evaluate import check_specs, metrics_for
 from .parallel import CONFIDENCE, episode_interval, evaluate_all
 
 #: bootstrap resamples per interval
@@ -172,6 +172,7 @@ def robustness(
     "episodes": {spec: [metrics per episode]}}]}]}``."""
     if not policies:
         raise RobustnessError("give at least one --policy")
+    check_specs(policies)
     if not varies:
         raise RobustnessError("give at least one --vary PARAM=LO:HI:N")
     env_kwargs = dict(env_kwargs or {})

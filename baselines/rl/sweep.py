@@ -110,13 +110,22 @@ def start_ray(address: str | None, modules=()) -> str:
 # --------------------------------------------------------------------------- the trials
 
 
+#: seeds are integers in [0, SEED_BOUND) (SB3 seeds numpy's legacy generator)
+SEED_BOUND = 2**32
+#: the most seeds one sweep takes (each is a trial per env and algo)
+MAX_SEEDS = 100_000
+
+
 def parse_seeds(text) -> list[int]:
-    """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,3,7"``; ``"2"``; mixtures ``"0-2,9"``."""
+    """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,3,7"``; ``"2"``; mixtures ``"0-2,9"``
+    (each seed once, in order). Seeds outside [0, 2**32) and more than
+    :data:`MAX_SEEDS` seeds are refused before any list is built; the rest
+    costs time linear in the number of seeds."""
     if isinstance(text, int) and not isinstance(text, bool):
         text = str(text)
     if not isinstance(text, str) or not text.strip():
         raise SweepError(f"--seeds must look like 0-4, 0,3,7 or 2, got {text!r}")
-    seeds: list[int] = []
+    spans = []
     for part in text.split(","):
         lo, dash, hi = part.strip().partition("-")
         try:
@@ -126,8 +135,31 @@ def parse_seeds(text) -> list[int]:
             raise SweepError(f"--seeds must look like 0-4, 0,3,7 or 2, got {text!r}") from None
         if a < 0 or b < a:
             raise SweepError(f"--seeds {text!r}: {part.strip()!r} is not a range of seeds >= 0")
-        seeds.extend(s for s in range(a, b + 1) if s not in seeds)
-    return seeds
+        if b >= SEED_BOUND:
+            raise SweepError(
+                f"--seeds {text!r}: seed {b} is outside [0, {SEED_BOUND - 1}] (a seed of "
+                "numpy's generator, which SB3 seeds)"
+            )
+        spans.append((a, b))
+    distinct = _distinct_count(spans)
+    if distinct > MAX_SEEDS:
+        raise SweepError(
+            f"--seeds {text!r} gives {distinct} seeds; a sweep takes at most {MAX_SEEDS}"
+        )
+    seeds: dict[int, None] = {}
+    for a, b in spans:
+        seeds.update(dict.fromkeys(range(a, b + 1)))
+    return list(seeds)
+
+
+def _distinct_count(spans) -> int:
+    """How many integers the ranges [a, b] cover together (overlaps once)."""
+    total, end = 0, -1
+    for a, b in sorted(spans):
+        if b > end:
+            total += b - max(a, end + 1) + 1
+            end = b
+    return total
 
 
 def trial_name(env_id: str, algo: str, seed: int, residual: str | None) -> str:

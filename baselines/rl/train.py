@@ -25,8 +25,10 @@ end needs reference policies registered for it (``controllers.register``).
 
 from __future__ import annotations
 
+import inspect
 import os
 import platform
+import shutil
 import signal
 import sys
 import time
@@ -63,7 +65,7 @@ from .rundir import (
     read_record,
     write_record,
 )
-from .select import BestOnValidation, install_best, validation_env
+from .select import BEST_DIR, BestOnValidation, install_best, validation_env
 from .vec import (
     BatchLearnerAction,
     BatchLearnerFeatures,
@@ -231,13 +233,63 @@ def _warn(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr, flush=True)
 
 
+def check_run(env_id: str, algo: str, cfg: dict, residual: str | None = None) -> None:
+    """Everything of a resolved config that only the env or the learner can
+    refuse, checked before a run directory is touched: the env keywords (one
+    env built and reset), the action map, features and curriculum
+    (:func:`_check_env_kwargs`) and the ``policy_kwargs`` keys
+    (:func:`check_policy_kwargs`). A refusal is a ``ConfigError`` naming the
+    value."""
+    check_policy_kwargs(algo, cfg)
+    _check_env_kwargs(env_id, cfg, residual)
+
+
+def check_policy_kwargs(algo: str, cfg: dict) -> None:
+    """Refuse ``policy_kwargs`` keys that the policy class of ``algo`` does not
+    take (SB3 and SBX would refuse them only on building the model, after the
+    training env is made), naming them and the keys it takes."""
+    if cfg["asymmetric_critic"]:
+        from .policies import policy_class
+
+        cls = policy_class(algo)
+    else:
+        cls = C.algo_class(algo).policy_aliases[cfg["policy"]]
+    known = _init_keywords(cls)
+    if known is None:  # the class takes any keyword: nothing to check here
+        return
+    bad = sorted(k for k in cfg["policy_kwargs"] if k not in known)
+    if bad:
+        raise C.ConfigError(
+            f"policy_kwargs: unknown key(s) {bad} for {algo}'s {cls.__name__}; "
+            f"known: {sorted(known)}"
+        )
+
+
+def _init_keywords(cls) -> set[str] | None:
+    """The keyword arguments ``cls(observation_space, action_space,
+    lr_schedule, **kw)`` accepts: the named parameters of its ``__init__``
+    and, while an ``__init__`` passes ``**kwargs`` on, those of the next
+    class's in the MRO; None if the last one takes any keyword."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters.values()
+        names |= {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        if not any(p.kind == p.VAR_KEYWORD for p in params):
+            return names - {"self", "observation_space", "action_space", "lr_schedule"}
+    return None
+
+
 def _check_env_kwargs(env_id, cfg, residual=None):
-    """Build one env with the config's env_kwargs, its action map and its
-    features, so that a bad keyword, a bad ``action_interface``, features the
-    env cannot give or a curriculum naming no reward term of it fail early
-    and clearly."""
+    """Build and reset one env with the config's env_kwargs, its action map
+    and its features, so that a bad keyword (also one refused only at a
+    reset), a bad ``action_interface``, features the env cannot give or a
+    curriculum naming no reward term of it fail early and clearly."""
     env = gym.make(env_id, **cfg["env_kwargs"])
     try:
+        env.reset(seed=0)
         amap = ActionMap(env, residual, interface=cfg["action_interface"])
         spec = FeatureSpec.from_config(cfg)
         if spec.any:
@@ -248,6 +300,22 @@ def _check_env_kwargs(env_id, cfg, residual=None):
         raise C.ConfigError(str(exc)) from None
     finally:
         env.close()
+
+
+def _remove_created(paths) -> None:
+    """Remove ``paths`` (files and directories a failed start created),
+    innermost first; a directory only once it is empty of anything else."""
+    for p in reversed(paths):
+        if p.is_dir() and not p.is_symlink():
+            if p.name == "monitor":
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                try:
+                    p.rmdir()
+                except OSError:
+                    pass
+        else:
+            p.unlink(missing_ok=True)
 
 
 def build_model(
@@ -392,11 +460,15 @@ def train(
     evaluate_at_end: bool = True,
     log=print,
     extra_callbacks=(),
+    say_budget: bool = True,
 ) -> dict:
     """Train an agent from scratch into ``run_dir``; returns the run summary.
 
     ``extra_callbacks``: SB3 callbacks run after the checkpointer and the
-    progress display (the sweeps report to Ray Tune through one)."""
+    progress display (the sweeps report to Ray Tune through one).
+    ``say_budget=False``: no ``log`` line on the rounded step budget (the
+    caller has stated it). A failure after the run's record is written is
+    recorded in it (:func:`_learn`)."""
     check_env_id(env_id)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise C.ConfigError(f"--seed must be a non-negative integer, got {seed!r}")
@@ -417,8 +489,7 @@ def train(
             f"{run_dir} already holds a run; continue it with --resume {run_dir} "
             "or choose another --run-dir"
         )
-    _check_env_kwargs(env_id, cfg, residual)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    check_run(env_id, algo, cfg, residual)
     record = {
         "env_id": env_id,
         "algo": algo,
@@ -432,11 +503,19 @@ def train(
         "train_seconds": 0.0,
         "versions": versions(algo),
     }
-    model = build_model(env_id, algo, cfg, seed, run_dir, residual, device)
-    amap = model.get_env().get_attr("map", [0])[0]
-    record["action_bounds"] = [amap.low.tolist(), amap.high.tolist()]  # of the training env
-    write_env_spec(run_dir, env_id, cfg, residual)
-    write_record(run_dir, record)
+    # until the record is written a failure leaves nothing behind: what this
+    # call created (the directory, monitor/, env_spec.json) is removed again
+    created = [p for p in (run_dir, run_dir / "monitor", run_dir / ENV_SPEC) if not p.exists()]
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        model = build_model(env_id, algo, cfg, seed, run_dir, residual, device)
+        amap = model.get_env().get_attr("map", [0])[0]
+        record["action_bounds"] = [amap.low.tolist(), amap.high.tolist()]  # of the training env
+        write_env_spec(run_dir, env_id, cfg, residual)
+        write_record(run_dir, record)
+    except BaseException:
+        _remove_created(created)
+        raise
     return _learn(
         model,
         run_dir,
@@ -445,6 +524,7 @@ def train(
         evaluate_at_end=evaluate_at_end,
         log=log,
         extra_callbacks=extra_callbacks,
+        say_budget=say_budget,
     )
 
 
@@ -462,7 +542,15 @@ def resume(
 ) -> dict:
     """Continue a run from its newest intact checkpoint (see the module docstring);
     ``warn(message)`` is told of each damaged one skipped (default: stderr);
-    ``extra_callbacks`` as in :func:`train`."""
+    ``extra_callbacks`` as in :func:`train`.
+
+    A run that failed or was stopped (``status`` failed, interrupted or
+    still running after a hard kill) always continues: from its newest
+    checkpoint; at its budget already (it stopped while saving, selecting
+    or evaluating) only those steps are done again; without any checkpoint
+    it starts again from step 0 with its recorded configuration, saying so.
+    A finished run (done, trained) continues only from a checkpoint below a
+    larger ``timesteps``."""
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     algo, env_id, cfg = record["algo"], record["env_id"], record["hyperparams"]
@@ -478,11 +566,23 @@ def resume(
         replay_buffer=C.is_off_policy(algo),
         warn=warn,
     )
-    if not candidates:
+    before = _failure_text(record)
+    learn = dict(
+        progress=progress, evaluate_at_end=evaluate_at_end, log=log, extra_callbacks=extra_callbacks
+    )
+    finished = record.get("status") in ("done", "trained")
+    if not candidates and finished:  # a finished run is never trained over
         raise C.ConfigError(
-            f"{run_dir} has no checkpoint yet (checkpoints/latest.json); start it again with train"
+            f"{run_dir} is {record['status']} but has no checkpoint (checkpoints/latest.json) "
+            "to continue from; train a new run to extend it"
         )
-    if candidates[0]["step"] >= cfg["n_timesteps"]:
+    if not candidates:
+        log(
+            f"{run_dir} has no checkpoint ({before or 'status ' + repr(record.get('status'))}): "
+            f"training {algo} on {env_id} again from step 0 with its recorded configuration"
+        )
+        return _restart(run_dir, record, cfg, device, learn)
+    if candidates[0]["step"] >= cfg["n_timesteps"] and finished:
         raise C.ConfigError(
             f"{run_dir} is already at step {candidates[0]['step']} of "
             f"{cfg['n_timesteps']}; pass a larger --timesteps to extend it"
@@ -495,18 +595,58 @@ def resume(
         record["train_seconds"] = at["train_seconds"]
     if not (run_dir / ENV_SPEC).exists():  # a run made before env_spec.json
         write_env_spec(run_dir, env_id, cfg, record["residual"])
+    record.pop("error", None)
     record.update(status="running", device=device, hyperparams=cfg)
     write_record(run_dir, record)
-    log(f"resuming {algo} on {env_id} from step {model.num_timesteps} of {cfg['n_timesteps']}")
-    return _learn(
-        model,
-        run_dir,
-        record,
-        progress=progress,
-        evaluate_at_end=evaluate_at_end,
-        log=log,
-        extra_callbacks=extra_callbacks,
+    why = f" ({before})" if before else ""
+    if model.num_timesteps >= cfg["n_timesteps"]:
+        log(
+            f"finishing {algo} on {env_id}: its training reached step {model.num_timesteps} of "
+            f"{cfg['n_timesteps']}{why}; only what follows the training is done again"
+        )
+    else:
+        log(
+            f"resuming {algo} on {env_id} from step {model.num_timesteps} of "
+            f"{cfg['n_timesteps']}{why}"
+        )
+    return _learn(model, run_dir, record, **learn)
+
+
+def _failure_text(record: dict) -> str:
+    """What the record says about how its last session ended, '' if nothing."""
+    err = record.get("error")
+    if record.get("status") == "failed" and isinstance(err, dict):
+        return (
+            f"it failed during {err.get('during')} at step {err.get('step')}: "
+            f"{err.get('type')}: {err.get('message')}"
+        )
+    if record.get("status") == "interrupted":
+        return "it was interrupted"
+    return ""
+
+
+def _restart(run_dir: Path, record: dict, cfg: dict, device: str, learn: dict) -> dict:
+    """Train a run without any checkpoint again from step 0 (its monitor
+    files are rewritten, its validation record, if any, dropped)."""
+    env_id, algo, residual = record["env_id"], record["algo"], record["residual"]
+    check_run(env_id, algo, cfg, residual)
+    shutil.rmtree(run_dir / BEST_DIR, ignore_errors=True)
+    for key in ("error", "selected", "eval_file", "train_mean_return", "action_bounds"):
+        record.pop(key, None)
+    record.update(
+        status="running",
+        device=device,
+        hyperparams=cfg,
+        num_timesteps=0,
+        train_seconds=0.0,
+        versions=versions(algo),
     )
+    model = build_model(env_id, algo, cfg, record["seed"], run_dir, residual, device)
+    amap = model.get_env().get_attr("map", [0])[0]
+    record["action_bounds"] = [amap.low.tolist(), amap.high.tolist()]
+    write_env_spec(run_dir, env_id, cfg, residual)
+    write_record(run_dir, record)
+    return _learn(model, run_dir, record, **learn)
 
 
 def _load_checkpoint(run_dir: Path, record: dict, cfg: dict, candidates, device, warn):
@@ -551,97 +691,180 @@ def _load_checkpoint(run_dir: Path, record: dict, cfg: dict, candidates, device,
 
 
 def _learn(
-    model, run_dir: Path, record: dict, *, progress, evaluate_at_end, log, extra_callbacks=()
+    model,
+    run_dir: Path,
+    record: dict,
+    *,
+    progress,
+    evaluate_at_end,
+    log,
+    extra_callbacks=(),
+    say_budget: bool = True,
 ) -> dict:
-    cfg, algo = record["hyperparams"], record["algo"]
-    total = cfg["n_timesteps"]
-    every = cfg["checkpoint_freq"] or max(total // 10, 1)
-    rounded, how = step_budget(model, total)
-    if rounded != total:
-        log(f"{total} steps requested -> {rounded} ({how})")
-    part = len(list((run_dir / "logs").glob("part*"))) if (run_dir / "logs").exists() else 0
-    model.set_logger(configure(str(run_dir / "logs" / f"part{part}"), ["csv", "tensorboard"]))
-    start = int(model.num_timesteps)
-    t0 = time.perf_counter()
-    previous = _install_sigterm()
-    interrupted = False
-    extra = list(extra_callbacks)
-    curriculum = find_wrapper(model.get_env(), RewardCurriculum)
-    if curriculum is not None:
-        extra.insert(0, CurriculumCallback(curriculum))
-    if cfg["select_best"]:
-        env = validation_env(record["env_id"], cfg, record["residual"])
-        extra.append(BestOnValidation(run_dir, env, every, cfg["validation_episodes"]))
+    """Learn to the budget, save, select (``select_best``) and evaluate.
+
+    A failure at any of these steps (an env that raises at a reset, a full
+    disk, the evaluation) leaves the record saying so before the exception
+    propagates: ``status: failed`` and ``error: {type, message, during,
+    step}`` (``interrupted`` for a Ctrl-C after the learning itself); the
+    exception gets the run directory as ``failed_run`` and ``failure:
+    {during, step}`` (:func:`resume` continues such a run)."""
+    during, env_open = "setup", True
     try:
-        model.learn(
-            total_timesteps=total - start,
-            reset_num_timesteps=False,
-            callback=callbacks(
-                run_dir,
-                rounded,
-                every,
-                C.is_off_policy(algo),
-                progress,
-                record.get("train_seconds", 0.0),
+        cfg, algo = record["hyperparams"], record["algo"]
+        total = cfg["n_timesteps"]
+        every = cfg["checkpoint_freq"] or max(total // 10, 1)
+        rounded, how = step_budget(model, total)
+        if rounded != total and say_budget:
+            log(f"{total} steps requested -> {rounded} ({how})")
+        part = len(list((run_dir / "logs").glob("part*"))) if (run_dir / "logs").exists() else 0
+        model.set_logger(configure(str(run_dir / "logs" / f"part{part}"), ["csv", "tensorboard"]))
+        start = int(model.num_timesteps)
+        t0 = time.perf_counter()
+        interrupted = False
+        extra = list(extra_callbacks)
+        curriculum = find_wrapper(model.get_env(), RewardCurriculum)
+        if curriculum is not None:
+            extra.insert(0, CurriculumCallback(curriculum))
+        if cfg["select_best"]:
+            env = validation_env(record["env_id"], cfg, record["residual"])
+            extra.append(BestOnValidation(run_dir, env, every, cfg["validation_episodes"]))
+        during = "training"
+        previous = _install_sigterm()
+        try:
+            model.learn(
+                total_timesteps=max(total - start, 0),
+                reset_num_timesteps=False,
+                callback=callbacks(
+                    run_dir,
+                    rounded,
+                    every,
+                    C.is_off_policy(algo),
+                    progress,
+                    record.get("train_seconds", 0.0),
+                )
+                + extra,
             )
-            + extra,
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+        seconds = time.perf_counter() - t0
+        during = "saving"
+        save_checkpoint(
+            model,
+            run_dir,
+            C.is_off_policy(algo),
+            train_seconds=record.get("train_seconds", 0.0) + seconds,
         )
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-    seconds = time.perf_counter() - t0
-    save_checkpoint(
-        model,
-        run_dir,
-        C.is_off_policy(algo),
-        train_seconds=record.get("train_seconds", 0.0) + seconds,
-    )
-    save_final(model, run_dir)
-    if cfg["select_best"] and not interrupted:
-        record["selected"] = install_best(run_dir)
-        sel = record["selected"]
-        log(
-            f"selected the policy of step {sel['step']} (validation return "
-            f"{sel['validation_return']:.4g} on {sel['validation_episodes']} episodes; "
-            f"the final one, step {sel['final_step']}: {sel['final_validation_return']:.4g})"
+        save_final(model, run_dir)
+        if cfg["select_best"] and not interrupted:
+            during = "model selection"
+            record["selected"] = install_best(run_dir)
+            sel = record["selected"]
+            log(
+                f"selected the policy of step {sel['step']} (validation return "
+                f"{sel['validation_return']:.4g} on {sel['validation_episodes']} episodes; "
+                f"the final one, step {sel['final_step']}: {sel['final_validation_return']:.4g})"
+            )
+        returns = [e["r"] for e in model.ep_info_buffer]
+        record.update(
+            num_timesteps=int(model.num_timesteps),
+            train_seconds=record.get("train_seconds", 0.0) + seconds,
+            status="interrupted" if interrupted else "trained",
+            train_mean_return=float(np.mean(returns)) if returns else None,
         )
-    returns = [e["r"] for e in model.ep_info_buffer]
-    record.update(
-        num_timesteps=int(model.num_timesteps),
-        train_seconds=record.get("train_seconds", 0.0) + seconds,
-        status="interrupted" if interrupted else "trained",
-        train_mean_return=float(np.mean(returns)) if returns else None,
-    )
-    write_record(run_dir, record)
-    model.get_env().close()
-    if interrupted:
-        raise TrainingInterrupted(run_dir, int(model.num_timesteps))
-    steps = model.num_timesteps - start
-    mr = record["train_mean_return"]
-    ret = (
-        f"mean training return {mr:.4g} over the last {len(returns)} episodes"
-        if returns
-        else "no training episode finished"
-    )
-    log(
-        f"trained {algo} on {record['env_id']}: {model.num_timesteps} steps "
-        f"({steps / max(seconds, 1e-9):.0f} steps/s, {_hms(seconds)} this session, "
-        f"{_hms(record['train_seconds'])} in total), {ret}; run dir {run_dir}"
-    )
-    if evaluate_at_end and record["env_id"] in controllers.DEFAULT_POLICY:
-        result = evaluate_run(run_dir, cfg["eval_episodes"], env_kwargs=cfg["eval_env_kwargs"])
-        record.update(status="done", eval_file="eval/eval.json")
         write_record(run_dir, record)
-        return {**record, "eval": result}
-    return record
+        env_open = False
+        model.get_env().close()
+        if interrupted:
+            raise TrainingInterrupted(run_dir, int(model.num_timesteps))
+        steps = model.num_timesteps - start
+        mr = record["train_mean_return"]
+        ret = (
+            f"mean training return {mr:.4g} over the last {len(returns)} episodes"
+            if returns
+            else "no training episode finished"
+        )
+        log(
+            f"trained {algo} on {record['env_id']}: {model.num_timesteps} steps "
+            f"({steps / max(seconds, 1e-9):.0f} steps/s, {_hms(seconds)} this session, "
+            f"{_hms(record['train_seconds'])} in total), {ret}; run dir {run_dir}"
+        )
+        if evaluate_at_end and record["env_id"] in controllers.DEFAULT_POLICY:
+            during = "evaluation"
+            result = evaluate_run(
+                run_dir,
+                cfg["eval_episodes"],
+                env_kwargs=cfg["eval_env_kwargs"],
+                progress=_eval_progress if progress else None,
+                progress_every=EVAL_PROGRESS_EVERY,
+            )
+            record.update(status="done", eval_file="eval/eval.json")
+            write_record(run_dir, record)
+            return {**record, "eval": result}
+        return record
+    except TrainingInterrupted:
+        raise
+    except BaseException as exc:
+        _record_failure(model, run_dir, record, exc, during, close_env=env_open)
+        raise
+
+
+#: the end-of-training evaluation's progress: a line every this many episodes
+EVAL_PROGRESS_EVERY = 5
+
+
+def _eval_progress(message: str) -> None:
+    """A progress line of the end-of-training evaluation (stderr, as the
+    training's progress lines)."""
+    print(f"  evaluating {message}", file=sys.stderr, flush=True)
+
+
+def _record_failure(
+    model, run_dir: Path, record: dict, exc: BaseException, during: str, close_env: bool
+) -> None:
+    """Record in ``config.yaml`` that the session ended with ``exc`` (see
+    :func:`_learn`) and close the training env (``close_env``); a record
+    that cannot be written is warned about, and the original exception
+    still propagates."""
+    step = int(model.num_timesteps)
+    if isinstance(exc, KeyboardInterrupt):  # a Ctrl-C while saving or evaluating
+        record["status"] = "interrupted"
+    else:
+        record["status"] = "failed"
+        record["error"] = {
+            "type": type(exc).__name__,
+            "message": str(exc),
+            "during": during,
+            "step": step,
+        }
+    try:
+        write_record(run_dir, record)
+    except Exception as write_exc:
+        _warn(f"could not record the failure in {run_dir / 'config.yaml'}: {write_exc}")
+    if close_env:  # the env may be what failed: closing it is best effort
+        try:
+            model.get_env().close()
+        except Exception as close_exc:
+            _warn(f"closing the training env after the failure failed too: {close_exc}")
+    if isinstance(exc, Exception):  # for the command line's message (cli.main)
+        exc.failed_run = run_dir
+        exc.failure = {"during": during, "step": step}
 
 
 def evaluate_run(
-    run_dir: Path, episodes: int, seed: int = 1000, env_kwargs=None, progress=None
+    run_dir: Path,
+    episodes: int,
+    seed: int = 1000,
+    env_kwargs=None,
+    progress=None,
+    progress_every: int = 1,
 ) -> dict:
-    """Evaluate the agent, the env's default analytic policy and zero on the same seeds."""
+    """Evaluate the agent, the env's default analytic policy and zero on the
+    same seeds (``progress(message)`` every ``progress_every`` episodes of
+    each policy and at its last)."""
     record = read_record(run_dir)
     env_id = record["env_id"]
     specs = [f"sb3:{run_dir}", f"ctrl:{controllers.default_name(env_id)}", "zero"]
@@ -655,6 +878,7 @@ def evaluate_run(
         env_kwargs=env_kwargs,
         out_dir=run_dir / "eval",
         progress=progress,
+        progress_every=progress_every,
     )
 
 

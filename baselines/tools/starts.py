@@ -5,7 +5,8 @@
 ``seed .. seed + episodes - 1`` (world i reset with seed ``seed + i``: the
 episodes of ``train.py eval --seed S --episodes N``) all at once, in the
 env's batched vector env (``gym.make_vec``: the native batched env where the
-env registers one, else Gymnasium's ``SyncVectorEnv``), with the policy
+env registers one, else Gymnasium's ``SyncVectorEnv``; ``vectorization=
+"sync"`` always the latter, as a ``randomize`` needs), with the policy
 predicting for the whole batch. An episode counts from its reset to its first
 ``terminated`` or ``truncated``; a world that ended is auto-reset by the
 vector env and its later steps are ignored.
@@ -39,10 +40,48 @@ from ..evaluation.evaluate import make_policy
 _NOT_CAUSES = frozenset({"is_success", "diverged", "TimeLimit.truncated"})
 
 
-def _vector_env(env_id: str, n: int, env_kwargs: dict):
-    spec = gym.spec(env_id)
-    mode = "vector_entry_point" if spec.vector_entry_point is not None else "sync"
-    return gym.make_vec(env_id, n, vectorization_mode=mode, **env_kwargs), mode
+#: ``vectorization`` of :func:`starts`: None (the env's native batch where it
+#: registers one, else Gymnasium's loop over single envs) or one of these
+VECTORIZATIONS = ("native", "sync")
+
+
+class NativeBatchRefused(ValueError):
+    """The env's native batch cannot fly these env keywords (``reason``);
+    ``vectorization="sync"`` (one env per start) can."""
+
+    def __init__(self, reason: str):
+        super().__init__(f"{reason}; pass vectorization='sync' (one env per start)")
+        self.reason = reason
+
+
+def vector_mode(env_id: str, env_kwargs: dict, vectorization: str | None = None) -> str:
+    """The ``vectorization_mode`` of ``gym.make_vec`` for these starts
+    (``vector_entry_point`` or ``sync``), checked before any env is built: a
+    native batch asked for (or chosen by default) with a ``randomize``, which
+    draws a plant per world while the batch steps one model, is a
+    :class:`NativeBatchRefused`."""
+    if vectorization is not None and vectorization not in VECTORIZATIONS:
+        raise ValueError(f"vectorization must be one of {VECTORIZATIONS}, got {vectorization!r}")
+    native = gym.spec(env_id).vector_entry_point is not None
+    if vectorization == "sync" or (vectorization is None and not native):
+        return "sync"
+    if not native:
+        raise ValueError(f"{env_id} registers no native vector env; use vectorization='sync'")
+    if env_kwargs.get("randomize"):
+        raise NativeBatchRefused(
+            f"{env_id}: randomize={env_kwargs['randomize']!r} draws a plant per world and "
+            "episode, and the native batch steps one model for all its worlds"
+        )
+    return "vector_entry_point"
+
+
+def _vector_env(env_id: str, n: int, env_kwargs: dict, mode: str):
+    try:
+        return gym.make_vec(env_id, n, vectorization_mode=mode, **env_kwargs)
+    except ValueError as exc:
+        if mode != "vector_entry_point":
+            raise
+        raise NativeBatchRefused(f"{env_id}: the native batch refused the env keywords: {exc}")
 
 
 def _flags(info: dict, i: int) -> list[str]:
@@ -66,13 +105,15 @@ def starts(
     env_kwargs: dict | None = None,
     gains: dict | None = None,
     progress=None,
+    vectorization: str | None = None,
 ) -> dict:
     """Fly ``policy`` (an analytic policy's name or ``zero``) from the
     ``episodes`` seeded starts ``seed, seed + 1, ...`` of ``env_id`` (see the
     module docstring). Returns ``{"env_id", "env_kwargs", "policy", "seed",
     "episodes", "vectorization", "success" (count), "seconds", "steps"
     (env steps in all), "returns", "failures": [{"seed", "cause", "steps",
-    "return", ERROR_SERIES key: final value}, ...]}``."""
+    "return", ERROR_SERIES key: final value}, ...]}``. ``vectorization``:
+    see :func:`vector_mode` (the same episodes either way)."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -83,13 +124,14 @@ def starts(
             "evaluate agents with train.py eval"
         )
     env_kwargs = dict(env_kwargs or {})
+    mode = vector_mode(env_id, env_kwargs, vectorization)
     single = gym.make(env_id, **env_kwargs)
     try:
         pi = make_policy(policy, single, gains)
         err_key = getattr(single.unwrapped, "ERROR_SERIES", ("", ""))[0]
     finally:
         single.close()
-    envs, mode = _vector_env(env_id, episodes, env_kwargs)
+    envs = _vector_env(env_id, episodes, env_kwargs, mode)
     t0 = time.perf_counter()
     try:
         obs, info = envs.reset(seed=seed)
