@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import numbers
 import pickle
 from pathlib import Path
 
@@ -56,8 +57,8 @@ from gymnasium.envs.registration import EnvSpec
 from ... import controllers
 from . import config as C
 from .features import FeatureMap, FeatureSpec, LearnerFeatures
-from .interfaces import MultirotorInterface, check_interface
-from .rundir import ENV_SPEC, model_files, read_record
+from .interfaces import INTERFACES, MultirotorInterface, check_interface
+from .rundir import ENV_SPEC, model_files, read_record, read_text, run_path
 
 #: the wrappers of a training env that are part of the agent (applied by AgentPolicy)
 AGENT_WRAPPERS = ("LearnerAction", "LearnerFeatures")
@@ -116,7 +117,8 @@ class ActionMap:
             raise ValueError(f"the learner needs a bounded Box action space, got {space}")
         if bounds is None:
             bounds = (space.low, space.high)
-        self.low, self.high = (np.asarray(b, dtype=float).reshape(space.shape) for b in bounds)
+        low, high = _bounds_pair(bounds, space.shape)
+        self.low, self.high = low.reshape(space.shape), high.reshape(space.shape)
         self.center = 0.5 * (self.high + self.low)
         self.half = 0.5 * (self.high - self.low)
         self.residual = residual
@@ -158,6 +160,24 @@ class ActionMap:
         if self.multirotor is not None:
             return self.multirotor.learner_action(u)
         return (np.asarray(u, dtype=float) - self.center) / self.half
+
+
+def _bounds_pair(bounds, shape) -> tuple[np.ndarray, np.ndarray]:
+    """``bounds`` as two float arrays (low, high) of ``shape``'s size, or a
+    ``ValueError`` naming the shapes."""
+    try:
+        low, high = (np.asarray(b, dtype=float) for b in bounds)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"bounds must be a pair (low, high) of arrays, got {bounds!r} ({exc})"
+        ) from None
+    size = int(np.prod(shape))
+    if low.size != size or high.size != size:
+        raise ValueError(
+            f"bounds (low, high) must each have the action shape {tuple(shape)}, got shapes "
+            f"{low.shape} and {high.shape}"
+        )
+    return low, high
 
 
 class LearnerAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -386,14 +406,23 @@ def read_env_spec(run_dir: str | Path, trust: bool = False) -> EnvSpec | None:
     checked first (:func:`check_env_spec`: a registered env's
     own entry points and ctrlgym's agent wrappers only), and anything else
     raises ``UntrustedEnvSpec`` naming the file, the field and the entry
-    point. Raises ``ConfigError`` if the file is not an ``EnvSpec``.
+    point. Raises ``ConfigError`` naming the file if it is not an ``EnvSpec``
+    (also: not UTF-8, a directory).
     """
-    path = Path(run_dir) / ENV_SPEC
+    path = run_path(run_dir) / ENV_SPEC
     if not path.exists():
         return None
+    text = read_text(path)
     try:
-        spec = EnvSpec.from_json(path.read_text())
-    except (json.JSONDecodeError, TypeError, KeyError, gym.error.Error) as exc:
+        spec = EnvSpec.from_json(text)
+    except (
+        json.JSONDecodeError,
+        TypeError,
+        KeyError,
+        ValueError,
+        AttributeError,
+        gym.error.Error,
+    ) as exc:
         raise C.ConfigError(f"{path} is not a Gymnasium EnvSpec ({exc})") from None
     if not trust:
         check_env_spec(spec, path)
@@ -414,7 +443,8 @@ def _plain_env(run_dir: Path, record: dict, trust: bool = False):
         why = None if trust else _untrusted_env_id(env_id)
         if why is not None:
             raise UntrustedEnvSpec(run_dir / "config.yaml", [("env_id", env_id, why)])
-        return gym.make(env_id, **record["hyperparams"].get("env_kwargs", {}))
+        kwargs = record["hyperparams"].get("env_kwargs", {})
+        return _make(run_dir / "config.yaml", "env_id and hyperparams.env_kwargs", env_id, kwargs)
     if spec.id != record["env_id"]:
         raise ValueError(
             f"{run_dir / ENV_SPEC} describes {spec.id!r}, but the run was trained on "
@@ -423,7 +453,97 @@ def _plain_env(run_dir: Path, record: dict, trust: bool = False):
     spec.additional_wrappers = tuple(
         w for w in spec.additional_wrappers if w.entry_point.split(":")[-1] not in AGENT_WRAPPERS
     )
-    return gym.make(spec)
+    return _make(run_dir / ENV_SPEC, "id and kwargs", spec, {})
+
+
+def _make(path: Path, fields: str, env_id, kwargs: dict):
+    """``gym.make(env_id, **kwargs)``; an env that refuses what ``path``
+    records (``fields``) is a ``ConfigError`` naming the file."""
+    try:
+        return gym.make(env_id, **kwargs)
+    except (ValueError, TypeError, gym.error.Error) as exc:
+        if isinstance(exc, UntrustedEnvSpec):
+            raise
+        raise C.ConfigError(
+            f"{path}: the env its {fields} describe cannot be built ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _field(path: Path, name: str, must: str, value) -> C.ConfigError:
+    return C.ConfigError(f"{path}: field {name} must be {must}, got {value!r}")
+
+
+def check_agent_record(path: Path, record: dict) -> None:
+    """Raise ``ConfigError`` naming ``path`` and the field unless ``record``
+    (a :func:`~.rundir.read_record` result) holds what :func:`load_agent`
+    needs, each of the type and range training writes: ``algo`` one of
+    :data:`~.config.ALGOS`; ``residual`` null or a controller's name;
+    ``hyperparams`` a mapping with ``residual_scale`` in (0, 1] and the
+    mapping ``residual_gains``, and optionally ``action_interface``,
+    ``env_kwargs`` and the features' keys (:class:`~.features.FeatureSpec`);
+    ``action_bounds``, if present, two equally long lists of finite numbers
+    [low, high] with low <= high (their length is checked against the env's
+    action shape by :func:`load_agent`)."""
+    if record["algo"] not in C.ALGOS:
+        raise _field(path, "algo", f"one of {sorted(C.ALGOS)}", record["algo"])
+    if "hyperparams" not in record:
+        raise C.ConfigError(f"{path}: no field hyperparams (the run's resolved hyperparameters)")
+    if "residual" not in record:
+        raise C.ConfigError(f"{path}: no field residual (null, or the residual controller)")
+    residual = record["residual"]
+    if residual is not None and (not isinstance(residual, str) or not residual):
+        raise _field(path, "residual", "null or a controller's name", residual)
+    cfg = record["hyperparams"]
+    for key in ("residual_scale", "residual_gains"):
+        if key not in cfg:
+            raise C.ConfigError(f"{path}: no field hyperparams.{key}")
+    rs = cfg["residual_scale"]
+    if isinstance(rs, bool) or not isinstance(rs, numbers.Real) or not 0 < rs <= 1:
+        raise _field(path, "hyperparams.residual_scale", "a number in (0, 1]", rs)
+    for key in ("residual_gains", "env_kwargs"):
+        v = cfg.get(key, {})
+        if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
+            raise _field(path, f"hyperparams.{key}", "a mapping of names", v)
+    interface = cfg.get("action_interface", "direct")
+    if interface not in INTERFACES:
+        raise _field(path, "hyperparams.action_interface", f"one of {INTERFACES}", interface)
+    for key in ("action_history", "obs_history"):
+        if key in cfg:
+            C.nonneg_int(f"{path}: field hyperparams.{key}", cfg[key], C.MAX_HISTORY)
+    for key in ("error_integral", "asymmetric_critic"):
+        if key in cfg and not isinstance(cfg[key], bool):
+            raise _field(path, f"hyperparams.{key}", "true or false", cfg[key])
+    if "integral_limit" in cfg:
+        lim, (lo, hi) = cfg["integral_limit"], C.INTEGRAL_LIMIT_RANGE
+        if isinstance(lim, bool) or not isinstance(lim, numbers.Real) or not lo <= lim <= hi:
+            raise _field(path, "hyperparams.integral_limit", f"a number in [{lo:g}, {hi:g}]", lim)
+    bounds = record.get("action_bounds")
+    if bounds is not None:
+        must = "[low, high]: two equally long lists of finite numbers, low <= high"
+        try:
+            arr = np.asarray(bounds, dtype=float)
+        except (TypeError, ValueError):
+            raise _field(path, "action_bounds", must, bounds) from None
+        if (
+            arr.ndim != 2
+            or arr.shape[0] != 2
+            or not np.all(np.isfinite(arr))
+            or not np.all(arr[0] <= arr[1])
+        ):
+            raise _field(path, "action_bounds", must, bounds)
+
+
+def _check_bounds(path: Path, record: dict, space) -> None:
+    """``action_bounds`` (if recorded) must fit ``space``, the env's action Box."""
+    bounds = record.get("action_bounds")
+    if bounds is None or not isinstance(space, gym.spaces.Box):
+        return  # ActionMap refuses a space that is no Box
+    shape, expected = np.shape(bounds), (2, int(np.prod(space.shape)))
+    if shape != expected:
+        raise C.ConfigError(
+            f"{path}: field action_bounds has shape {shape}, but the env's actions "
+            f"{space.shape} need {expected} ([low, high])"
+        )
 
 
 def load_agent(
@@ -446,21 +566,67 @@ def load_agent(
     entry point. With ``env`` given the file is not read. ``trust`` concerns
     ``env_spec.json`` only: ``model.zip`` and ``vecnormalize.pkl`` are pickles,
     which can run code when loaded, so load only run directories you trust.
+
+    A damaged run directory is one ``ConfigError`` (a ``ValueError``) naming
+    the file and the field or the failure, before anything is built from the
+    bad part: ``config.yaml`` not UTF-8, not YAML, with a Python tag (read
+    with ``yaml.safe_load``: refused, never constructed), or missing or
+    mistyping a field the agent needs (:func:`check_agent_record`;
+    ``action_bounds`` not of the env's action shape); ``env_spec.json`` not
+    UTF-8 or no ``EnvSpec``; a directory in the place of a file; a model or
+    statistics file that does not load. ``run_dir`` that is no path is a
+    ``TypeError`` naming it.
     """
-    run_dir = Path(run_dir)
+    run_dir = run_path(run_dir)
     record = read_record(run_dir)
+    record_path = run_dir / "config.yaml"
+    check_agent_record(record_path, record)
     if env is None:
         env = _plain_env(run_dir, record, trust=trust)
     env_id = getattr(env.unwrapped, "env_id", None) or (env.spec.id if env.spec else None)
     if env_id != record["env_id"]:
         raise ValueError(f"{run_dir} was trained on {record['env_id']}, not {env_id}")
-    model_path, norm_path = model_files(run_dir)
-    model = C.algo_class(record["algo"]).load(model_path, device=device)
+    space = env.unwrapped.action_space
+    _check_bounds(record_path, record, space)
     cfg = record["hyperparams"]
+    try:
+        amap = ActionMap(
+            env,
+            record["residual"],
+            cfg["residual_scale"],
+            cfg["residual_gains"],
+            bounds=record.get("action_bounds"),
+            interface=cfg.get("action_interface", "direct"),  # runs before it: direct
+        )
+    except (ValueError, TypeError) as exc:
+        raise C.ConfigError(
+            f"{record_path}: the agent's action map (residual, hyperparams.residual_scale, "
+            f"residual_gains, action_interface, action_bounds) does not fit this env: {exc}"
+        ) from None
+    model_path, norm_path = model_files(run_dir)
+    algo_cls = C.algo_class(record["algo"])
+    try:
+        model = algo_cls.load(model_path, device=device)
+    except Exception as exc:  # any failure to read the file: it is no model of this algo
+        raise C.ConfigError(
+            f"{model_path}: cannot load it as a {record['algo']} model ({_why(exc)})"
+        ) from None
+    if model.action_space.shape != (amap.n_actions,):
+        raise ValueError(
+            f"{model_path}: the agent acts with shape {model.action_space.shape}, but its "
+            f"action map ({record_path}) takes ({amap.n_actions},)"
+        )
     spec = FeatureSpec.from_config(cfg)
     features = None
     if spec.any:
-        features = FeatureMap(env, spec, model.action_space.shape[0])
+        try:
+            features = FeatureMap(env, spec, model.action_space.shape[0])
+        except (ValueError, TypeError) as exc:
+            raise C.ConfigError(
+                f"{record_path}: the agent's features (hyperparams.action_history, "
+                f"obs_history, error_integral, integral_limit, asymmetric_critic) do not fit "
+                f"this env: {exc}"
+            ) from None
     expected = (features.dim,) if features is not None else env.observation_space.shape
     if model.observation_space.shape != expected:
         raise ValueError(
@@ -469,21 +635,7 @@ def load_agent(
         )
     normalizer = None
     if norm_path.exists():
-        with open(norm_path, "rb") as fh:
-            # VecNormalize.load is this pickle.load plus set_venv(venv); a policy
-            # has no venv, and normalize_obs (SB3's, in AgentPolicy) needs none
-            normalizer = pickle.load(fh)
-        normalizer.training = False
-        normalizer.norm_reward = False
-    amap = ActionMap(
-        env,
-        record["residual"],
-        cfg["residual_scale"],
-        cfg["residual_gains"],
-        bounds=record.get("action_bounds"),
-        interface=cfg.get("action_interface", "direct"),  # runs before it: direct
-    )
-    space = env.unwrapped.action_space
+        normalizer = _load_normalizer(norm_path, model.observation_space.shape)
     policy = AgentPolicy(
         model,
         amap,
@@ -494,3 +646,40 @@ def load_agent(
     )
     policy.env = env
     return policy
+
+
+def _why(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
+def _load_normalizer(path: Path, obs_shape):
+    """The frozen ``VecNormalize`` statistics saved at ``path`` for an agent
+    observing ``obs_shape``; a file that is none is a ``ConfigError`` naming it.
+
+    Like ``model.zip`` it is a pickle, trusted input: loading one can run
+    code, so load only run directories you trust (see :func:`load_agent`)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        with open(path, "rb") as fh:
+            # VecNormalize.load is this pickle.load plus set_venv(venv); a policy
+            # has no venv, and normalize_obs (SB3's, in AgentPolicy) needs none
+            normalizer = pickle.load(fh)
+    except Exception as exc:  # a pickle can fail in any way: it is not the statistics
+        raise C.ConfigError(
+            f"{path}: not a saved VecNormalize (the observation normalisation statistics): "
+            f"{_why(exc)}"
+        ) from None
+    if not isinstance(normalizer, VecNormalize):
+        raise C.ConfigError(
+            f"{path}: not a saved VecNormalize (the observation normalisation statistics), "
+            f"but a {type(normalizer).__module__}.{type(normalizer).__qualname__}"
+        )
+    shape = getattr(getattr(normalizer, "observation_space", None), "shape", None)
+    if shape != obs_shape:
+        raise C.ConfigError(
+            f"{path}: normalises observations of shape {shape}, the agent observes {obs_shape}"
+        )
+    normalizer.training = False
+    normalizer.norm_reward = False
+    return normalizer

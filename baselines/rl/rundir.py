@@ -3,7 +3,9 @@
 A run directory holds everything of one run::
 
     config.yaml            the run record: algo, env, seed, resolved hyperparameters,
-                           status, steps, training time, versions
+                           status (running, trained, done, interrupted or failed, then
+                           with error: type, message, during, step), steps, training
+                           time, versions
     env_spec.json          the training env as a Gymnasium EnvSpec (EnvSpec.to_json):
                            env id and keywords, and the action map (LearnerAction)
                            in additional_wrappers; gym.make(EnvSpec.from_json(text))
@@ -90,26 +92,85 @@ def _plain(x):
     return x
 
 
+def run_path(run_dir) -> Path:
+    """``run_dir`` as a ``Path``; anything but a ``str`` or ``os.PathLike`` is a
+    ``TypeError`` naming the argument and the value."""
+    try:
+        return Path(run_dir)
+    except TypeError:
+        raise TypeError(
+            f"run_dir must be a path (str or os.PathLike), got {run_dir!r} "
+            f"({type(run_dir).__name__})"
+        ) from None
+
+
+def read_text(path: Path) -> str:
+    """The text of a run directory's file ``path``; a directory in its place,
+    an unreadable file or one that is not UTF-8 is a ``ConfigError`` naming it."""
+    if path.is_dir():
+        raise ConfigError(f"{path} is a directory, not a file")
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path} is not UTF-8 text ({exc})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path} cannot be read ({exc.strerror or exc})") from None
+
+
+def _yaml_error(path: Path, exc: yaml.YAMLError) -> str:
+    """One line on why ``path`` did not load with ``yaml.safe_load``."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or " ".join(str(exc).split())
+    if isinstance(exc, yaml.constructor.ConstructorError):
+        return (
+            f"{path}: refused{where}: {problem} (a run record is plain YAML, read with "
+            "yaml.safe_load, which constructs no Python objects; nothing was run)"
+        )
+    return f"{path} is not valid YAML{where}: {problem}"
+
+
 def read_record(run_dir: str | Path) -> dict:
-    """The run record of ``run_dir`` (``config.yaml``)."""
-    path = Path(run_dir) / "config.yaml"
+    """The run record of ``run_dir`` (``config.yaml``): a mapping with the
+    string fields ``algo`` and ``env_id`` (and, if present, the mapping
+    ``hyperparams``). A file that is not such a record is a ``ConfigError``
+    naming it and the field; ``yaml.safe_load`` reads it, so a Python tag
+    (``!!python/object``) is refused, never constructed."""
+    run_dir = run_path(run_dir)
+    path = run_dir / "config.yaml"
     if not path.exists():
         raise ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
-    record = yaml.safe_load(path.read_text())
-    if not isinstance(record, dict) or "algo" not in record or "env_id" not in record:
-        raise ConfigError(f"{path} is not a ctrlgym run config")
+    text = read_text(path)
+    try:
+        record = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(_yaml_error(path, exc)) from None
+    if not isinstance(record, dict):
+        raise ConfigError(
+            f"{path} is not a ctrlgym run config (a mapping with algo and env_id), "
+            f"got {type(record).__name__}"
+        )
+    for field in ("algo", "env_id"):
+        if field not in record:
+            raise ConfigError(f"{path} is not a ctrlgym run config (no field {field})")
+        if not isinstance(record[field], str):
+            raise ConfigError(f"{path}: field {field} must be a string, got {record[field]!r}")
+    if "hyperparams" in record and not isinstance(record["hyperparams"], dict):
+        raise ConfigError(
+            f"{path}: field hyperparams must be a mapping, got {record['hyperparams']!r}"
+        )
     return record
 
 
 def latest_checkpoint(run_dir: str | Path) -> dict | None:
     """The entry of ``checkpoints/latest.json`` (None if there is no checkpoint);
     a damaged file is a ``ConfigError`` naming it."""
-    latest = Path(run_dir) / "checkpoints" / "latest.json"
+    latest = run_path(run_dir) / "checkpoints" / "latest.json"
     if not latest.exists():
         return None
     try:
-        entry = json.loads(latest.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        entry = json.loads(read_text(latest))
+    except json.JSONDecodeError as exc:
         raise ConfigError(f"{latest} is damaged (not JSON: {exc})") from None
     if (
         not isinstance(entry, dict)
@@ -117,7 +178,19 @@ def latest_checkpoint(run_dir: str | Path) -> dict | None:
         or not isinstance(entry.get("model"), str)
     ):
         raise ConfigError(f"{latest} is damaged (no step and model entry)")
+    for key in ("model", "vecnormalize", "replay_buffer"):
+        name = entry.get(key)
+        if key in entry and not _is_file_name(name):
+            raise ConfigError(
+                f"{latest} is damaged (entry {key!r} must be a file name in "
+                f"{latest.parent}, got {name!r})"
+            )
     return entry
+
+
+def _is_file_name(name) -> bool:
+    """A bare file name (no directory part), as a checkpoint entry names its files."""
+    return isinstance(name, str) and name not in ("", ".", "..") and Path(name).name == name
 
 
 def checkpoints(
@@ -162,13 +235,23 @@ def checkpoints(
 def model_files(run_dir: str | Path) -> tuple[Path, Path]:
     """(model, normalisation statistics) of a run: ``model.zip`` and
     ``vecnormalize.pkl``, or the newest checkpoint's if the run never
-    finished (the statistics path may not exist: no normalisation)."""
-    run_dir = Path(run_dir)
+    finished (the statistics path may not exist: no normalisation). A
+    directory in the place of either, or a file that ``latest.json`` names
+    but that is missing, is a ``ConfigError`` naming it; the contents are
+    checked by loading them."""
+    run_dir = run_path(run_dir)
     model_path, norm_path = run_dir / "model.zip", run_dir / "vecnormalize.pkl"
     if not model_path.exists():
         entry = latest_checkpoint(run_dir)
         if entry is None:
             raise ValueError(f"{run_dir} has neither model.zip nor a checkpoint")
+        latest = run_dir / "checkpoints" / "latest.json"
         model_path = run_dir / "checkpoints" / entry["model"]
         norm_path = run_dir / "checkpoints" / entry.get("vecnormalize", "none")
+        for key, path in (("model", model_path), ("vecnormalize", norm_path)):
+            if key in entry and not path.exists():
+                raise ConfigError(f"{latest} names {key} {entry[key]!r}, but {path} is missing")
+    for path in (model_path, norm_path):
+        if path.is_dir():
+            raise ConfigError(f"{path} is a directory, not a file")
     return model_path, norm_path
