@@ -82,7 +82,7 @@ import numpy as np
 
 from .. import controllers
 from ..envs.registration import ARM_ID, ENV_IDS, env_class
-from .evaluation.evaluate import evaluate
+from .evaluation.evaluate import MAX_EPISODES, check_duplicates, evaluate
 from .evaluation.tables import format_table
 from .experiments import arm, crazyflie, fjr, hexarotor, hierarchy, quad
 from .rl.config import ALGOS, HYPERPARAMS_DIR, parse_overrides, resolve, rounded_budget
@@ -149,9 +149,19 @@ def import_gym_packages(modules) -> list[str]:
     for name in modules or []:
         try:
             importlib.import_module(name)
-        except ImportError as exc:
+        except (ImportError, ValueError, TypeError) as exc:
+            # ValueError: '' (empty module name) or a relative name ('.x')
             raise UsageError(f"--gym-packages: cannot import {name!r}: {exc}") from None
     return [k for k in gym.registry if k not in before]
+
+
+def check_episodes(episodes, flag: str = "--episodes") -> int:
+    """A number of episodes: an integer in [1, MAX_EPISODES] (refused before any work)."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise UsageError(f"{flag} must be a positive integer, got {episodes!r}")
+    if episodes > MAX_EPISODES:
+        raise UsageError(f"{flag} must be at most {MAX_EPISODES:,}, got {episodes!r}")
+    return episodes
 
 
 def check_env(env_id: str) -> str:
@@ -641,10 +651,14 @@ def _add_ship(s) -> None:
 def cmd_ship(args) -> int:
     from .rl.ship import ship
 
-    if args.episodes < 1:
-        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
+    check_episodes(args.episodes)
     check_seed(args.seed, episodes=args.episodes)
-    dest = ship(args.run_dir, args.name, args.results, args.episodes, args.seed)
+    created = prepare_dir(Path(args.results) / "agents", "--results")
+    try:
+        dest = ship(args.run_dir, args.name, args.results, args.episodes, args.seed)
+    except BaseException:
+        remove_empty(created)
+        raise
     rec = json.loads((dest / "evaluation.json").read_text())
     size = sum(f.stat().st_size for f in dest.iterdir())
     print(
@@ -800,6 +814,9 @@ def cmd_sweep(args) -> int:
         ):
             if value:
                 raise UsageError(f"{flag} cannot be changed on --resume (sweep.json holds it)")
+    if args.name is not None:
+        S.sweep_dir_for(args.name)  # a plain directory name ('' is none)
+    if args.resume:
         plan = None
     else:
         plan = S.plan(
@@ -811,7 +828,7 @@ def cmd_sweep(args) -> int:
             overrides=parse_overrides(args.sets),
             gym_packages=args.gym_packages,
         )
-    name = args.name or time.strftime("sweep-%Y%m%d-%H%M%S")
+    name = time.strftime("sweep-%Y%m%d-%H%M%S") if args.name is None else args.name
     status = S.run_sweep(
         plan, S.sweep_dir_for(name), resume=args.resume, address=args.address, out=_say
     )
@@ -850,8 +867,8 @@ def cmd_report(args) -> int:
     from .evaluation import report as R
 
     R.require_rliable()
-    if args.episodes is not None and (isinstance(args.episodes, bool) or args.episodes < 1):
-        raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    if args.episodes is not None:
+        check_episodes(args.episodes)
     if args.reps < 100:
         raise UsageError(f"--reps must be at least 100, got {args.reps!r}")
     if args.jobs < 1:
@@ -905,8 +922,7 @@ def _print_run_eval(record) -> None:
 
 def cmd_eval(env_id, policies, episodes, seed, env_kwargs, gains, out, video=False) -> int:
     check_env(env_id)
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise UsageError(f"episodes must be a positive integer, got {episodes!r}")
+    check_episodes(episodes)
     check_seed(seed, episodes=episodes)
     out = Path(out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     created = prepare_dir(out, "--out")  # before any episode runs
@@ -1050,16 +1066,17 @@ def cmd_robustness(args, extra_modules=()) -> int:
     from .evaluation import robustness as RB
 
     env_id = check_env(args.env)
-    if isinstance(args.episodes, bool) or args.episodes < 1:
-        raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    check_episodes(args.episodes)
     check_seed(args.seed, episodes=args.episodes)
     if isinstance(args.jobs, bool) or args.jobs < 1:
         raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
-    dupes = sorted({p for p in args.policy if args.policy.count(p) > 1})
-    if dupes:
-        raise UsageError(f"policies given more than once: {dupes}")
+    check_duplicates(args.policy)
     varies = [RB.parse_vary(v) for v in args.vary]
     gains = parse_gains(args.gain)
+    names = [p[5:] if p.startswith("ctrl:") else p for p in args.policy]
+    for name in gains:
+        if name not in names and name not in args.policy:
+            raise UsageError(f"--set {name}.*: {name!r} is not among the policies {args.policy}")
     out = Path(args.out or f"runs/robustness-{time.strftime('%Y%m%d-%H%M%S')}")
     created = prepare_dir(out, "--out")
     t0 = time.perf_counter()
@@ -1087,8 +1104,7 @@ def cmd_robustness(args, extra_modules=()) -> int:
 
 def cmd_starts(args) -> int:
     env_id = check_env(args.env)
-    if isinstance(args.episodes, bool) or args.episodes < 1:
-        raise UsageError(f"--episodes must be a positive integer, got {args.episodes!r}")
+    check_episodes(args.episodes)
     check_seed(args.seed, episodes=args.episodes)
     policies = args.policy or [controllers.default_name(env_id)]
     known = list(dict.fromkeys(["zero", *controllers.names(env_id)]))

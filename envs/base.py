@@ -132,9 +132,15 @@ def substeps(sim_dt: float, action_dt: float, env_name: str) -> int:
     return int(k)
 
 
+class NoDisplayError(ValueError, RuntimeError):
+    """``render_mode='human'`` without a display: a bad value of ``render_mode``
+    (a ``ValueError``; also a ``RuntimeError``, which it was before)."""
+
+
 def _require_display(env_name: str) -> None:
     """Raise a clear error if no window can be opened (MuJoCo's viewer would
-    otherwise abort the whole process from C when GLFW fails)."""
+    otherwise abort the whole process from C when GLFW fails):
+    :class:`NoDisplayError` naming ``render_mode``."""
     import warnings
 
     import glfw
@@ -143,7 +149,7 @@ def _require_display(env_name: str) -> None:
         warnings.simplefilter("ignore")
         ok = glfw.init()
     if not ok:
-        raise RuntimeError(
+        raise NoDisplayError(
             f"{env_name}: render_mode='human' needs a display (none found: "
             f"DISPLAY={os.environ.get('DISPLAY')!r}); use render_mode='rgb_array' "
             "for headless rendering, or run under a virtual display (xvfb-run)"

@@ -781,7 +781,7 @@ def test_human_mode_without_a_display_fails_clearly(env_id, variant, monkeypatch
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     env = _make(env_id, variant, render_mode="human")
-    with pytest.raises(RuntimeError, match="needs a display") as err:
+    with pytest.raises(ValueError, match="render_mode='human' needs a display") as err:
         env.reset(seed=0)
     assert env_id in str(err.value) and "rgb_array" in str(err.value)
     env.close()

@@ -100,9 +100,15 @@ class RandomPolicy:
         return self.rng.uniform(self.space.low, self.space.high, shape), None
 
 
+#: the most episodes an evaluation runs (per policy and point)
+MAX_EPISODES = 1_000_000
+
+
 def make_policy(spec: str, env, gains: dict | None = None, seed: int = 0):
     """Build a policy from its spec (see the module docstring)."""
     if spec == "random":
+        if gains:
+            raise ValueError(f"policy 'random' takes no gains, got {gains!r}")
         return RandomPolicy(env, seed)
     if spec.startswith("sb3:"):
         if gains:
@@ -112,7 +118,7 @@ def make_policy(spec: str, env, gains: dict | None = None, seed: int = 0):
     env_id = getattr(env.unwrapped, "env_id", None)
     if name == "zero" and "zero" not in controllers.POLICIES.get(env_id, {}):
         if gains:
-            raise ValueError("policy 'zero' takes no gains")
+            raise ValueError(f"policy 'zero' takes no gains, got {gains!r}")
         return ZeroPolicy(env)
     return controllers.make(name, env, **dict(gains or {}))
 
@@ -165,14 +171,43 @@ def check_specs(policies) -> None:
             raise ValueError(f"policy {spec!r} names no run directory after sb3: (sb3:RUN_DIR)")
 
 
+def canonical_spec(spec):
+    """The policy a spec names, in one spelling: ``ctrl:NAME`` is ``NAME``,
+    ``sb3:PATH`` with the path normalised (``sb3:runs/x/`` is ``sb3:runs/x``)."""
+    if not isinstance(spec, str):
+        return spec
+    if spec.startswith("ctrl:"):
+        return spec[5:]
+    if spec.startswith("sb3:") and spec[4:].strip():
+        return f"sb3:{Path(spec[4:])}"
+    return spec
+
+
+def check_episodes(episodes, flag: str = "episodes") -> int:
+    """A number of episodes: an integer in [1, :data:`MAX_EPISODES`]."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"{flag} must be a positive integer, got {episodes!r}")
+    if episodes > MAX_EPISODES:
+        raise ValueError(f"{flag} must be at most {MAX_EPISODES:,}, got {episodes!r}")
+    return episodes
+
+
+def check_duplicates(policies) -> None:
+    """Refuse a policy given twice, in any spelling (``NAME`` and ``ctrl:NAME``)."""
+    seen: dict = {}
+    for p in policies:
+        seen.setdefault(canonical_spec(p), []).append(p)
+    dupes = [v for v in seen.values() if len(v) > 1]
+    if dupes:
+        shown = "; ".join(" and ".join(repr(p) for p in v) for v in dupes)
+        raise ValueError(f"policies given more than once: {shown}")
+
+
 def _check_args(policies, episodes, gains, video_without_dir: bool) -> None:
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    check_episodes(episodes)
     if not policies:
         raise ValueError("give at least one policy")
-    dupes = sorted({p for p in policies if policies.count(p) > 1})
-    if dupes:
-        raise ValueError(f"policies given more than once: {dupes}")
+    check_duplicates(policies)
     check_specs(policies)
     if video_without_dir:
         raise ValueError("video=True needs an output directory")

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ...envs.registration import env_class
-from .evaluate import check_specs, metrics_for
+from .evaluate import check_duplicates, check_episodes, check_specs, make_policy, metrics_for
 from .parallel import CONFIDENCE, episode_interval, evaluate_all
 
 #: bootstrap resamples per interval
@@ -48,6 +48,10 @@ REPS = 2000
 _PARAM = re.compile(r"^([A-Za-z_]\w*)(?:\.(\w+))?(?:\[(\d+)\])?$")
 #: dict keywords whose values are scale factors (1: unchanged)
 _SCALE_TABLES = ("plant", "controller_model")
+
+
+#: the most grid points of one ``--vary``
+MAX_POINTS = 1000
 
 
 class RobustnessError(ValueError):
@@ -69,6 +73,8 @@ def parse_vary(text: str) -> tuple[str, list[float]]:
         raise RobustnessError(f"--vary {text!r}: LO and HI must be numbers, N an integer") from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or n < 2 or hi <= lo:
         raise RobustnessError(f"--vary {text!r}: needs finite LO < HI and N >= 2")
+    if n > MAX_POINTS:
+        raise RobustnessError(f"--vary {text!r}: N must be at most {MAX_POINTS}, got {n}")
     return param, np.linspace(lo, hi, n).tolist()
 
 
@@ -173,11 +179,28 @@ def robustness(
     if not policies:
         raise RobustnessError("give at least one --policy")
     check_specs(policies)
+    check_duplicates(policies)
+    check_episodes(episodes)
     if not varies:
         raise RobustnessError("give at least one --vary PARAM=LO:HI:N")
     env_kwargs = dict(env_kwargs or {})
     gains = dict(gains or {})
+    names = [spec[5:] if spec.startswith("ctrl:") else spec for spec in policies]
+    for key in gains:
+        if key not in names and key not in policies:
+            raise RobustnessError(
+                f"--set {key}.*: {key!r} is not among the policies {list(policies)}"
+            )
     import gymnasium as gym
+
+    # every policy built once (with its gains) before any episode runs: a bad
+    # spec or gain fails here, not after the policies before it were evaluated
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        for spec, name in zip(policies, names):
+            make_policy(spec, env, gains.get(name, gains.get(spec)), seed)
+    finally:
+        env.close()
 
     work, where = [], []
     for s, (param, values) in enumerate(varies):

@@ -370,11 +370,65 @@ def resolve(
     return cfg
 
 
-def positive_int(key, v):
+def positive_int(key, v, hi=None):
+    """A positive integer (at most ``hi``): Python or numpy, or a whole float
+    (the zoo's ``!!float 1e6``); bools, strings and fractions are refused."""
     if isinstance(v, float) and v.is_integer():
         v = int(v)
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise ConfigError(f"{key} must be a positive integer, got {v!r}")
+    bound = "" if hi is None else f" <= {_n(hi)}"
+    if (
+        isinstance(v, (bool, np.bool_))
+        or not isinstance(v, numbers.Integral)
+        or v < 1
+        or (hi is not None and v > hi)
+    ):
+        raise ConfigError(f"{key} must be a positive integer{bound}, got {v!r}")
+    return int(v)
+
+
+def _int_in(key, v, lo, hi, extra=()):
+    """An integer in [lo, hi] (or one of ``extra``, e.g. -1 for SB3's "as many")."""
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    if (
+        isinstance(v, (bool, np.bool_))
+        or not isinstance(v, numbers.Integral)
+        or not (lo <= v <= hi or v in extra)
+    ):
+        more = "".join(f" or {e}" for e in extra)
+        raise ConfigError(f"{key} must be an integer in [{_n(lo)}, {_n(hi)}]{more}, got {v!r}")
+    return int(v)
+
+
+def _n(x) -> str:
+    """A bound as the error states it: 1e10 rather than 10000000000."""
+    if x >= 10**6 and 10 ** round(math.log10(x)) == x:
+        return f"1e{round(math.log10(x))}"
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _real(key, v, lo=None, hi=None, lo_open=False, hi_open=False, what=None):
+    """A finite real number in the given range (bools and strings refused)."""
+    ok = not isinstance(v, (bool, np.bool_)) and isinstance(v, numbers.Real) and math.isfinite(v)
+    if ok and lo is not None:
+        ok = v > lo if lo_open else v >= lo
+    if ok and hi is not None:
+        ok = v < hi if hi_open else v <= hi
+    if not ok:
+        if what is None:
+            rng = []
+            if lo is not None:
+                rng.append(f"{'>' if lo_open else '>='} {_n(lo)}")
+            if hi is not None:
+                rng.append(f"{'<' if hi_open else '<='} {_n(hi)}")
+            what = "a finite number" + (" " + " and ".join(rng) if rng else "")
+        raise ConfigError(f"{key} must be {what}, got {v!r}")
+    return float(v)
+
+
+def _bool(key, v):
+    if not isinstance(v, bool):
+        raise ConfigError(f"{key} must be true or false, got {v!r}")
     return v
 
 
@@ -444,32 +498,26 @@ def validate(algo: str, cfg: dict) -> dict:
         raise ConfigError(f"unknown {algo} hyperparameter(s) {unknown}; allowed: {sorted(allowed)}")
     if cfg["policy"] != "MlpPolicy":
         raise ConfigError(f"policy must be MlpPolicy (vector observations), got {cfg['policy']!r}")
-    cfg["n_timesteps"] = positive_int("n_timesteps", cfg.get("n_timesteps", 0))
-    cfg["n_envs"] = positive_int("n_envs", cfg["n_envs"])
-    cfg["vec_threads"] = positive_int("vec_threads", cfg["vec_threads"])
-    for key in ("n_steps", "batch_size", "n_epochs", "buffer_size"):
-        if key in cfg and not (is_off_policy(algo) and key == "n_steps"):
-            cfg[key] = positive_int(key, cfg[key])
-    if "learning_starts" in cfg:
-        v = cfg["learning_starts"]
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ConfigError(f"learning_starts must be an integer >= 0, got {v!r}")
+    for key in ("normalize", "policy_kwargs"):
+        if isinstance(cfg[key], str):  # the zoo's Python-expression form
+            cfg[key] = _parse_python_mapping(key, cfg[key])
+    for key, (lo, hi) in INT_BOUNDS.items():
+        if key in cfg and not (key == "checkpoint_freq" and cfg[key] is None):
+            if key == "n_steps" and is_off_policy(algo):
+                lo, hi = 1, MAX_N_STEP_RETURN  # off-policy: the n of n-step returns
+            cfg[key] = (
+                positive_int(key, cfg[key], hi) if lo == 1 else _int_in(key, cfg[key], lo, hi)
+            )
+    if "n_timesteps" not in cfg:
+        raise ConfigError("n_timesteps must be a positive integer (the training budget), got none")
     for key in SCHEDULE_KEYS:
-        if key in cfg and (key == "learning_rate" or isinstance(cfg[key], str)):
+        if key in cfg and not (key == "clip_range_vf" and cfg[key] is None):
             cfg[key] = _schedule(cfg[key], key)
+    _check_algo_values(algo, cfg)
     if cfg["env_wrapper"] != ENV_WRAPPER:
         raise ConfigError(
             f"env_wrapper must be {ENV_WRAPPER} (train.py applies it), got {cfg['env_wrapper']!r}"
         )
-    for key in ("normalize", "policy_kwargs"):
-        if isinstance(cfg[key], str):  # the zoo's Python-expression form
-            cfg[key] = _parse_python_mapping(key, cfg[key])
-    for key in ("gamma", "gae_lambda", "tau"):
-        v = cfg.get(key)
-        if v is not None and (
-            isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1
-        ):
-            raise ConfigError(f"{key} must be a number in (0, 1], got {v!r}")
     if not is_off_policy(algo) and "batch_size" in cfg and "n_steps" in cfg:
         if (cfg["n_steps"] * cfg["n_envs"]) % cfg["batch_size"]:
             raise ConfigError(
@@ -481,14 +529,21 @@ def validate(algo: str, cfg: dict) -> dict:
         bad = sorted(set(norm) - {"norm_obs", "norm_reward", "clip_obs", "clip_reward"})
         if bad:
             raise ConfigError(f"normalize: unknown key(s) {bad}")
+        for key in ("norm_obs", "norm_reward"):
+            if key in norm:
+                _bool(f"normalize.{key}", norm[key])
+        for key in ("clip_obs", "clip_reward"):
+            if key in norm:
+                norm[key] = _real(f"normalize.{key}", norm[key], 0.0, MAX_CLIP, lo_open=True)
     elif not isinstance(norm, bool):
         raise ConfigError(f"normalize must be true, false or a mapping, got {norm!r}")
     for key in ("env_kwargs", "policy_kwargs", "residual_gains", "eval_env_kwargs"):
         if not isinstance(cfg[key], dict):
             raise ConfigError(f"{key} must be a mapping, got {cfg[key]!r}")
-    act = cfg["policy_kwargs"].get("activation_fn")
-    if act is not None and act not in ACTIVATIONS:
-        raise ConfigError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
+        bad = [k for k in cfg[key] if not isinstance(k, str)]
+        if bad:
+            raise ConfigError(f"{key}: keys must be names (strings), got {bad!r}")
+    _check_policy_values(algo, cfg["policy_kwargs"])
     if "noise_type" in cfg:
         if not is_off_policy(algo):
             raise ConfigError(f"noise_type is for off-policy algorithms (sac, td3), not {algo}")
@@ -496,9 +551,20 @@ def validate(algo: str, cfg: dict) -> dict:
             raise ConfigError(
                 f"noise_type must be normal or ornstein-uhlenbeck, got {cfg['noise_type']!r}"
             )
-        std = cfg.get("noise_std", 0.1)
-        if isinstance(std, bool) or not isinstance(std, (int, float)) or not std > 0:
-            raise ConfigError(f"noise_std must be a positive number, got {std!r}")
+        if "noise_std" in cfg:
+            cfg["noise_std"] = _real(
+                "noise_std",
+                cfg["noise_std"],
+                0.0,
+                MAX_NOISE_STD,
+                lo_open=True,
+                what=f"a positive number <= {MAX_NOISE_STD:g} (in [-1, 1] action units)",
+            )
+    elif "noise_std" in cfg:
+        raise ConfigError(
+            f"noise_std={cfg['noise_std']!r} needs noise_type (normal or ornstein-uhlenbeck): "
+            "without it no exploration noise is added and noise_std would be ignored"
+        )
     rs = cfg["residual_scale"]
     if isinstance(rs, bool) or not isinstance(rs, (int, float)) or not 0 < rs <= 1:
         raise ConfigError(f"residual_scale must be in (0, 1], got {rs!r}")
@@ -510,10 +576,6 @@ def validate(algo: str, cfg: dict) -> dict:
         raise ConfigError(f"initial_action must be null or neutral, got {cfg['initial_action']!r}")
     if not isinstance(cfg["select_best"], bool):
         raise ConfigError(f"select_best must be true or false, got {cfg['select_best']!r}")
-    cfg["validation_episodes"] = positive_int("validation_episodes", cfg["validation_episodes"])
-    if cfg["checkpoint_freq"] is not None:
-        cfg["checkpoint_freq"] = positive_int("checkpoint_freq", cfg["checkpoint_freq"])
-    cfg["eval_episodes"] = positive_int("eval_episodes", cfg["eval_episodes"])
     for key in ("action_history", "obs_history"):
         cfg[key] = nonneg_int(key, cfg[key], MAX_HISTORY)
     for key in ("error_integral", "asymmetric_critic"):
@@ -534,6 +596,258 @@ def validate(algo: str, cfg: dict) -> dict:
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
     return cfg
+
+
+#: integer keys -> their (lowest, highest) value; the bounds are sanity
+#: limits (a typo such as 1e99 steps is refused, any real run fits them)
+INT_BOUNDS = {
+    "n_timesteps": (1, 10**10),
+    "n_envs": (1, 65536),  # the native batch's limit too
+    "vec_threads": (1, 1024),
+    "n_steps": (1, 10**6),  # on-policy: the rollout length per env
+    "batch_size": (1, 10**7),
+    "n_epochs": (1, 10**4),
+    "buffer_size": (1, 10**8),
+    "learning_starts": (0, 10**10),
+    "target_update_interval": (1, 10**6),
+    "policy_delay": (1, 10**4),
+    "stats_window_size": (1, 10**6),
+    "top_quantiles_to_drop_per_net": (0, 1000),
+    "checkpoint_freq": (1, 10**10),
+    "eval_episodes": (1, 10**6),
+    "validation_episodes": (1, 10**6),
+}
+#: off-policy ``n_steps``: the n of n-step returns
+MAX_N_STEP_RETURN = 1000
+#: the most gradient steps per collection round (or -1: as many as env steps)
+MAX_GRADIENT_STEPS = 10**4
+#: the longest ``train_freq`` (in steps or episodes)
+MAX_TRAIN_FREQ = 10**6
+#: the bound of VecNormalize's ``clip_obs`` / ``clip_reward``
+MAX_CLIP = 1e6
+#: the largest exploration ``noise_std`` (in [-1, 1] action units)
+MAX_NOISE_STD = 10.0
+#: policy_kwargs.net_arch: at most this many hidden layers of at most this many units
+MAX_LAYERS, MAX_UNITS = 32, 4096
+#: policy_kwargs.log_std_init: the log standard deviation's range
+LOG_STD_RANGE = (-20.0, 20.0)
+#: algorithm keys taking true or false
+BOOL_KEYS = ("normalize_advantage", "use_sde", "use_sde_at_warmup", "optimize_memory_usage")
+#: algorithm keys taking null or a mapping of keyword arguments
+KWARGS_KEYS = ("rollout_buffer_kwargs", "replay_buffer_kwargs")
+#: the algorithm keys :func:`validate` checks (a test holds every constructor
+#: argument of every algorithm to this set)
+CHECKED_KEYS = (
+    set(INT_BOUNDS)
+    | set(SCHEDULE_KEYS)
+    | set(BOOL_KEYS)
+    | set(KWARGS_KEYS)
+    | {
+        "gamma",
+        "gae_lambda",
+        "tau",
+        "gradient_steps",
+        "train_freq",
+        "sde_sample_freq",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+        "target_kl",
+        "target_entropy",
+        "target_policy_noise",
+        "target_noise_clip",
+        "qf_learning_rate",
+        "param_resets",
+        "policy_kwargs",
+    }
+)
+#: policy_kwargs keys taking true or false
+POLICY_BOOL_KEYS = (
+    "ortho_init",
+    "use_sde",
+    "full_std",
+    "use_expln",
+    "squash_output",
+    "share_features_extractor",
+    "normalize_images",
+    "layer_norm",
+    "batch_norm",
+    "batch_norm_actor",
+)
+#: policy_kwargs keys that take a Python class or function: not from a config
+POLICY_CLASS_KEYS = (
+    "features_extractor_class",
+    "optimizer_class",
+    "actor_class",
+    "critic_class",
+    "vector_critic_class",
+)
+
+
+def _check_algo_values(algo: str, cfg: dict) -> None:
+    """The algorithm's constructor arguments other than the integers of
+    :data:`INT_BOUNDS` and the schedules (in place): the types and ranges
+    SB3 and SBX take."""
+    for key in ("gamma", "gae_lambda", "tau"):
+        if key in cfg:
+            cfg[key] = _real(key, cfg[key], 0.0, 1.0, lo_open=True, what="a number in (0, 1]")
+    for key in BOOL_KEYS:
+        if key in cfg:
+            _bool(key, cfg[key])
+    for key in KWARGS_KEYS:
+        if key in cfg and cfg[key] is not None and not isinstance(cfg[key], dict):
+            raise ConfigError(f"{key} must be null or a mapping, got {cfg[key]!r}")
+    if "gradient_steps" in cfg:
+        cfg["gradient_steps"] = _int_in(
+            "gradient_steps", cfg["gradient_steps"], 1, MAX_GRADIENT_STEPS, extra=(-1,)
+        )
+    if "train_freq" in cfg:
+        tf = cfg["train_freq"]
+        if isinstance(tf, (list, tuple)):
+            if len(tf) != 2 or tf[1] not in ("step", "episode"):
+                raise ConfigError(f"train_freq must be an integer or [n, step|episode], got {tf!r}")
+            cfg["train_freq"] = [_int_in("train_freq", tf[0], 1, MAX_TRAIN_FREQ), tf[1]]
+        else:
+            cfg["train_freq"] = _int_in("train_freq", tf, 1, MAX_TRAIN_FREQ)
+    if "sde_sample_freq" in cfg:
+        cfg["sde_sample_freq"] = _int_in("sde_sample_freq", cfg["sde_sample_freq"], -1, 10**6)
+    for key in ("vf_coef", "target_policy_noise", "target_noise_clip"):
+        if key in cfg:
+            cfg[key] = _real(key, cfg[key], 0.0)
+    if "max_grad_norm" in cfg:
+        cfg["max_grad_norm"] = _real("max_grad_norm", cfg["max_grad_norm"], 0.0, lo_open=True)
+    for key in ("target_kl", "qf_learning_rate"):
+        if cfg.get(key) is not None:
+            cfg[key] = _real(
+                key, cfg[key], 0.0, lo_open=True, what="null or a positive finite number"
+            )
+    if "ent_coef" in cfg:
+        cfg["ent_coef"] = _ent_coef(algo, cfg["ent_coef"])
+    if "target_entropy" in cfg and cfg["target_entropy"] != "auto":
+        cfg["target_entropy"] = _real(
+            "target_entropy", cfg["target_entropy"], what="'auto' or a finite number"
+        )
+    if cfg.get("param_resets") is not None:
+        pr = cfg["param_resets"]
+        if not isinstance(pr, list):
+            raise ConfigError(f"param_resets must be null or a list of steps, got {pr!r}")
+        cfg["param_resets"] = [_int_in("param_resets", v, 0, 10**10) for v in pr]
+    if "top_quantiles_to_drop_per_net" in cfg:
+        nq = (
+            cfg["policy_kwargs"].get("n_quantiles", 25)
+            if isinstance(cfg["policy_kwargs"], dict)
+            else 25
+        )
+        top = cfg["top_quantiles_to_drop_per_net"]
+        if isinstance(nq, int) and not isinstance(nq, bool) and top >= nq:
+            raise ConfigError(
+                f"top_quantiles_to_drop_per_net must be below policy_kwargs.n_quantiles "
+                f"= {nq}, got {top!r}"
+            )
+
+
+def _ent_coef(algo: str, v):
+    """PPO: a number >= 0; SAC, TQC, CrossQ: also 'auto' or 'auto_<initial value>'."""
+    if is_off_policy(algo) and isinstance(v, str) and v.startswith("auto"):
+        if v == "auto":
+            return v
+        head, _, init = v.partition("_")
+        try:
+            ok = head == "auto" and float(init) > 0 and math.isfinite(float(init))
+        except ValueError:
+            ok = False
+        if ok:
+            return v
+    what = (
+        "a number >= 0, 'auto' or 'auto_<initial value > 0>' (e.g. auto_0.1)"
+        if is_off_policy(algo)
+        else "a number >= 0"
+    )
+    return _real("ent_coef", v, 0.0, what=what)
+
+
+def _check_policy_values(algo: str, pk: dict) -> None:
+    """The values of ``policy_kwargs`` (in place; its keys are checked
+    against the policy class by ``train.check_policy_kwargs``)."""
+    act = pk.get("activation_fn")
+    if act is not None and act not in ACTIVATIONS:
+        raise ConfigError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
+    if "net_arch" in pk and pk["net_arch"] is not None:
+        pk["net_arch"] = _net_arch(algo, pk["net_arch"])
+    if "log_std_init" in pk:
+        lo, hi = LOG_STD_RANGE
+        pk["log_std_init"] = _real("policy_kwargs.log_std_init", pk["log_std_init"], lo, hi)
+    if "clip_mean" in pk:
+        pk["clip_mean"] = _real("policy_kwargs.clip_mean", pk["clip_mean"], 0.0, lo_open=True)
+    for key in POLICY_BOOL_KEYS:
+        if key in pk:
+            _bool(f"policy_kwargs.{key}", pk[key])
+    for key in POLICY_CLASS_KEYS:
+        if key in pk:
+            raise ConfigError(
+                f"policy_kwargs.{key} takes a Python class, which a config cannot name; "
+                f"got {pk[key]!r}"
+            )
+    for key in ("optimizer_kwargs", "features_extractor_kwargs"):
+        if pk.get(key) is not None and not isinstance(pk[key], dict):
+            raise ConfigError(f"policy_kwargs.{key} must be null or a mapping, got {pk[key]!r}")
+    if "n_critics" in pk:
+        pk["n_critics"] = _int_in("policy_kwargs.n_critics", pk["n_critics"], 1, 100)
+    if "n_quantiles" in pk:
+        pk["n_quantiles"] = _int_in("policy_kwargs.n_quantiles", pk["n_quantiles"], 1, 1000)
+    if "dropout_rate" in pk:
+        pk["dropout_rate"] = _real(
+            "policy_kwargs.dropout_rate", pk["dropout_rate"], 0.0, 1.0, hi_open=True
+        )
+    if "batch_norm_momentum" in pk:
+        pk["batch_norm_momentum"] = _real(
+            "policy_kwargs.batch_norm_momentum", pk["batch_norm_momentum"], 0.0, 1.0
+        )
+    if "renorm_warmup_steps" in pk:
+        pk["renorm_warmup_steps"] = _int_in(
+            "policy_kwargs.renorm_warmup_steps", pk["renorm_warmup_steps"], 0, 10**10
+        )
+
+
+def _net_arch(algo: str, arch):
+    """``net_arch``: a list of layer sizes (hidden layers of both networks)
+    or the mapping SB3 and SBX take: ``{pi: [...], vf: [...]}`` on-policy,
+    ``{pi: [...], qf: [...]}`` off-policy (SBX needs both keys, as does SB3
+    off-policy; SB3's PPO takes either alone). SBX needs at least one layer."""
+    sbx = backend(algo) == "sbx"
+    other = "qf" if is_off_policy(algo) else "vf"
+    form = f"a list of layer sizes, e.g. [64, 64], or {{pi: [...], {other}: [...]}}"
+
+    def layers(key, sizes):
+        if isinstance(sizes, tuple):
+            sizes = list(sizes)
+        if not isinstance(sizes, list) or len(sizes) > MAX_LAYERS or (sbx and not sizes):
+            n = "1" if sbx else "0"
+            raise ConfigError(
+                f"{key} must be {form} ({n} to {MAX_LAYERS} layers of 1 to {MAX_UNITS} "
+                f"units), got {sizes!r}"
+            )
+        for u in sizes:
+            if (
+                isinstance(u, (bool, np.bool_))
+                or not isinstance(u, numbers.Integral)
+                or not 1 <= u <= MAX_UNITS
+            ):
+                raise ConfigError(
+                    f"{key}: each layer size must be an integer in [1, {MAX_UNITS}], "
+                    f"got {u!r} in {sizes!r}"
+                )
+        return [int(u) for u in sizes]
+
+    if isinstance(arch, dict):
+        keys = set(arch)
+        need = {"pi", other} if (sbx or is_off_policy(algo)) else set()
+        if not keys <= {"pi", other} or not need <= keys or not keys:
+            raise ConfigError(
+                f"policy_kwargs.net_arch must be {form} for {algo}, got keys {sorted(keys)}"
+            )
+        return {k: layers(f"policy_kwargs.net_arch.{k}", v) for k, v in arch.items()}
+    return layers("policy_kwargs.net_arch", arch)
 
 
 #: the longest action or observation history of the learner's features

@@ -300,6 +300,13 @@ def tune_hyperparams(
         raise SweepError(f"{tdir} holds no search to resume")
     if not resume and exp.exists():
         raise SweepError(f"{tdir} already holds a search; continue it with --resume")
+    if not resume:
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        space = ZooSpace(algo, n_actions, n_envs)
+        # rl_zoo3 has a sampler for the algorithm: checked before Ray starts
+        space(optuna.trial.FixedTrial({}), check=True)
     out(start_ray(address, gym_packages))
     trainable = tune.with_resources(tune.with_parameters(_tune_trial, spec=spec), {"cpu": 1})
     if resume:
@@ -308,11 +315,6 @@ def tune_hyperparams(
         )
         out(f"tune {name}: resuming in {tdir}")
     else:
-        import optuna
-
-        optuna.logging.set_verbosity(optuna.logging.WARNING)
-        space = ZooSpace(algo, n_actions, n_envs)
-        space(optuna.trial.FixedTrial({}), check=True)  # rl_zoo3 knows the algorithm
         tuner = tune.Tuner(
             trainable,
             tune_config=tune.TuneConfig(

@@ -50,6 +50,8 @@ TRAINING_ONLY = (
     "ep_info_buffer",
     "ep_success_buffer",
 )
+#: the longest ``--name`` (a directory name: file systems take 255 bytes)
+MAX_NAME = 100
 NAME_RE = re.compile(r"[a-z0-9][a-z0-9._-]*")
 
 
@@ -99,25 +101,45 @@ def evaluate_shipped(agent_dir: Path, episodes: int, seed: int) -> dict:
 def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5, seed: int = 1000):
     """Copy the agent of ``run_dir`` to ``results/agents/<name>/`` and record
     its evaluation (module docstring); returns the shipped directory. A
-    ``ConfigError`` names what is wrong (no model, too large, bad name)."""
+    ``ConfigError`` names what is wrong (bad name, a run that is not done, no
+    or a damaged model, an untrusted ``env_spec.json``, too large), raised
+    before anything is written; on any failure nothing is left behind (not
+    even an empty ``results/agents``)."""
+    from .agent import read_env_spec
     from .train import versions
 
     run_dir = Path(run_dir)
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name) or len(name) > MAX_NAME:
+        raise ConfigError(
+            f"--name {name!r}: lower-case letters, digits, '.', '_' and '-' only "
+            f"(starting with a letter or digit, at most {MAX_NAME} characters)"
+        )
     record = read_record(run_dir)
-    if not NAME_RE.fullmatch(name):
-        raise ConfigError(f"--name {name!r}: lower-case letters, digits, '.', '_' and '-' only")
-    if not (run_dir / "model.zip").exists():
+    status = record.get("status", "done")  # runs recorded before status: finished
+    if status != "done":
+        raise ConfigError(
+            f"{run_dir} is {status!r} (status in config.yaml), not 'done': only a finished, "
+            f"evaluated run is shipped"
+        )
+    model_path = run_dir / "model.zip"
+    if not model_path.exists():
         raise ConfigError(
             f"{run_dir} has no model.zip (a finished run is shipped, not a checkpoint)"
         )
+    for f in FILES:
+        if (run_dir / f).exists() and not (run_dir / f).is_file():
+            raise ConfigError(f"{run_dir / f} is not a file")
+    read_env_spec(run_dir)  # an untrusted entry point (e.g. os:system) is refused
+    model = _load_model(record["algo"], model_path)
     dest = Path(results) / "agents" / name
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
+    created = _missing_dirs(tmp)
     try:
+        tmp.mkdir(parents=True)
         for f in FILES:
             if f == "model.zip":
-                _save_for_inference(record["algo"], run_dir / f, tmp / f)
+                _save_for_inference(model, tmp / f)
             elif (run_dir / f).exists():
                 shutil.copyfile(run_dir / f, tmp / f)
         size = sum(f.stat().st_size for f in tmp.iterdir())
@@ -129,6 +151,7 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
         result = evaluate_shipped(tmp, episodes, seed)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        _remove_empty(created)
         raise
     result.update(
         source=str(run_dir),
@@ -144,13 +167,40 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
     return dest
 
 
-def _save_for_inference(algo: str, src: Path, dst: Path) -> None:
-    """``src``'s model saved to ``dst`` without its training-only attributes
-    (:data:`TRAINING_ONLY`); the learner's own ``load`` reads it and predicts
-    the same actions."""
+def _missing_dirs(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist (outermost first)."""
+    missing, p = [], Path(path)
+    while not p.exists() and not p.is_symlink() and p != p.parent:
+        missing.insert(0, p)
+        p = p.parent
+    return missing
+
+
+def _remove_empty(dirs) -> None:
+    """Remove those of ``dirs`` (from :func:`_missing_dirs`) that are still empty."""
+    for d in reversed(list(dirs)):
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
+def _load_model(algo: str, src: Path):
+    """The model of ``src`` (a ``ConfigError`` naming the file if it is none of ``algo``)."""
     from .config import algo_class
 
-    model = algo_class(algo).load(src, device="cpu")
+    cls = algo_class(algo)
+    try:
+        return cls.load(src, device="cpu")
+    except Exception as exc:  # any failure to read the file: it is no model of this algo
+        why = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise ConfigError(f"{src}: cannot load it as a {algo} model ({why})") from None
+
+
+def _save_for_inference(model, dst: Path) -> None:
+    """``model`` saved to ``dst`` without its training-only attributes
+    (:data:`TRAINING_ONLY`); the learner's own ``load`` reads it and predicts
+    the same actions."""
     model.save(dst, exclude=[k for k in TRAINING_ONLY if k in model.__dict__])
 
 

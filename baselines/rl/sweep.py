@@ -212,11 +212,16 @@ def plan(
     if timesteps is not None:
         timesteps = C.positive_int("--timesteps", timesteps)
     overrides = dict(overrides or {})
+    from .train import check_run
+
     for env_id in envs:
         for algo in algos:
-            C.resolve(
+            cfg = C.resolve(
                 algo, env_id, {**overrides, **({"n_timesteps": timesteps} if timesteps else {})}
             )
+            # what only the env or the learner refuses (env_kwargs, policy_kwargs, ...):
+            # refused here, not by every trial after Ray has started
+            check_run(env_id, algo, cfg, residual)
     trials = [
         {
             "name": trial_name(env_id, algo, seed, residual),
@@ -454,6 +459,67 @@ def sweep_dir_for(name: str, root: Path | None = None) -> Path:
     return Path(root or SWEEPS_DIR) / name
 
 
+def _missing_dirs(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist (outermost first)."""
+    missing, p = [], Path(path)
+    while not p.exists() and not p.is_symlink() and p != p.parent:
+        missing.insert(0, p)
+        p = p.parent
+    return missing
+
+
+#: the fields of sweep.json that a resumed sweep reads, and the types they take
+SWEEP_FIELDS = {
+    "trials": (list,),
+    "gym_packages": (list,),
+    "overrides": (dict,),
+    "timesteps": (int, type(None)),
+    "residual": (str, type(None)),
+}
+
+
+def read_sweep(spec_file: Path) -> dict:
+    """The sweep description of ``spec_file`` (``sweep.json``); a file that is
+    none (not UTF-8 JSON, not a mapping, trials that are no list of
+    mappings with name, env, algo and seed) is a ``SweepError`` naming it."""
+    try:
+        sweep = json.loads(Path(spec_file).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise SweepError(f"{spec_file} is not a sweep description (JSON): {why}") from None
+    if not isinstance(sweep, dict):
+        raise SweepError(
+            f"{spec_file} is not a sweep description (a JSON object with trials), "
+            f"got {type(sweep).__name__}"
+        )
+    for field, kinds in SWEEP_FIELDS.items():
+        if field not in sweep or not isinstance(sweep[field], kinds):
+            names = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
+            raise SweepError(
+                f"{spec_file}: field {field} must be {names}, got {sweep.get(field, 'nothing')!r}"
+            )
+    for i, t in enumerate(sweep["trials"]):
+        if not isinstance(t, dict) or not {"name", "env", "algo", "seed"} <= set(t):
+            raise SweepError(
+                f"{spec_file}: trials[{i}] must be a mapping with name, env, algo and seed, "
+                f"got {t!r}"
+            )
+        if (
+            not isinstance(t["name"], str)
+            or not t["name"]
+            or "/" in t["name"]
+            or t["name"]
+            in (
+                ".",
+                "..",
+            )
+        ):
+            raise SweepError(
+                f"{spec_file}: trials[{i}].name must be a plain name, got {t['name']!r}"
+            )
+    return sweep
+
+
 def run_sweep(
     sweep: dict | None,
     sweep_dir: Path,
@@ -473,16 +539,28 @@ def run_sweep(
     if resume:
         if not spec_file.exists():
             raise SweepError(f"{sweep_dir} holds no sweep to resume (no sweep.json)")
-        sweep = json.loads(spec_file.read_text())
-    else:
-        if spec_file.exists():
-            raise SweepError(
-                f"{sweep_dir} already holds a sweep; continue it with --resume "
-                "or choose another --name"
-            )
-        sweep_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(spec_file, json.dumps(sweep, indent=1))
+        sweep = read_sweep(spec_file)
+    elif spec_file.exists():
+        raise SweepError(
+            f"{sweep_dir} already holds a sweep; continue it with --resume or choose another --name"
+        )
     from ray import tune
+
+    if address is not None and not resume:
+        # join the cluster before sweep.json is written: a bad --address leaves nothing
+        out(start_ray(address, sweep["gym_packages"]))
+    if not resume:
+        created = _missing_dirs(sweep_dir)
+        try:
+            sweep_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(spec_file, json.dumps(sweep, indent=1))
+        except OSError as exc:
+            for d in reversed(created):
+                try:
+                    d.rmdir()
+                except OSError:
+                    break
+            raise SweepError(f"{sweep_dir}: cannot write sweep.json ({exc.strerror or exc})")
 
     states = {t["name"]: trial_state(sweep_dir / t["name"]) for t in sweep["trials"]}
     todo = [t for t in sweep["trials"] if states[t["name"]] != "done"]
@@ -493,7 +571,8 @@ def run_sweep(
     t0 = time.perf_counter()
     failed: dict[str, str] = {}
     if todo:
-        out(start_ray(address, sweep["gym_packages"]))
+        if address is None or resume:
+            out(start_ray(address, sweep["gym_packages"]))
         attempt = (
             len(list((sweep_dir / "ray").glob("attempt*"))) if (sweep_dir / "ray").exists() else 0
         )

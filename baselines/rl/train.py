@@ -25,6 +25,7 @@ end needs reference policies registered for it (``controllers.register``).
 
 from __future__ import annotations
 
+import copy
 import inspect
 import os
 import platform
@@ -81,11 +82,28 @@ def set_threads(threads: int) -> None:
     operations when ``threads`` is 1 (by default XLA spreads each operation
     over every core, and two trainings on a 2-core machine then slow each
     other down); an ``XLA_FLAGS`` set by the user is kept."""
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise C.ConfigError(f"--threads must be a positive integer, got {threads!r}")
+    check_threads(threads)
     torch.set_num_threads(threads)
     if threads == 1 and "jax" not in sys.modules and "XLA_FLAGS" not in os.environ:
         os.environ["XLA_FLAGS"] = XLA_ONE_THREAD
+
+
+def max_threads() -> int:
+    """The most learner threads :func:`set_threads` takes: the machine's CPUs."""
+    return os.cpu_count() or 1
+
+
+def check_threads(threads) -> int:
+    """``threads`` for :func:`set_threads`: an integer in [1, the machine's
+    CPUs] (torch crashes on, say, 100000 threads), refused before any work."""
+    hi = max_threads()
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise C.ConfigError(f"--threads must be a positive integer, got {threads!r}")
+    if threads > hi:
+        raise C.ConfigError(
+            f"--threads must be at most {hi} (the CPUs of this machine), got {threads!r}"
+        )
+    return threads
 
 
 #: XLA's CPU flags of one thread per learner (set_threads)
@@ -241,7 +259,42 @@ def check_run(env_id: str, algo: str, cfg: dict, residual: str | None = None) ->
     (:func:`check_policy_kwargs`). A refusal is a ``ConfigError`` naming the
     value."""
     check_policy_kwargs(algo, cfg)
-    _check_env_kwargs(env_id, cfg, residual)
+    if cfg["residual_gains"] and residual is None:
+        raise C.ConfigError(
+            f"residual_gains {cfg['residual_gains']!r} are the gains of a residual agent's "
+            "controller: they need --residual CONTROLLER (without it they would be ignored)"
+        )
+    train_env = _check_env_kwargs(env_id, cfg, residual)
+    _check_eval_env(env_id, cfg, train_env)
+
+
+def _check_eval_env(env_id: str, cfg: dict, train_spaces) -> None:
+    """Build and reset the env of the end-of-training evaluation as it will
+    be built (``gym.make(env_id, **eval_env_kwargs)``, with the env's default
+    controller on it), so that a bad ``eval_env_kwargs`` key or value fails
+    now and not after the whole training budget; its observation and action
+    spaces must be the training env's, which the agent acts on."""
+    if env_id not in controllers.DEFAULT_POLICY:  # no evaluation at the end
+        return
+    kw = cfg["eval_env_kwargs"]
+    try:
+        env = gym.make(env_id, **kw)
+    except (ValueError, TypeError) as exc:
+        raise C.ConfigError(f"eval_env_kwargs {kw!r}: {exc}") from None
+    try:
+        env.reset(seed=0)
+        controllers.make(controllers.default_name(env_id), env)
+        spaces = (env.unwrapped.observation_space.shape, env.unwrapped.action_space.shape)
+    except (ValueError, TypeError) as exc:
+        raise C.ConfigError(f"eval_env_kwargs {kw!r}: {exc}") from None
+    finally:
+        env.close()
+    if spaces != train_spaces:
+        raise C.ConfigError(
+            f"eval_env_kwargs {kw!r}: the evaluation env's observation and action shapes "
+            f"{spaces} are not the training env's {train_spaces} (env_kwargs "
+            f"{cfg['env_kwargs']!r}), which the agent acts on"
+        )
 
 
 def check_policy_kwargs(algo: str, cfg: dict) -> None:
@@ -286,17 +339,28 @@ def _check_env_kwargs(env_id, cfg, residual=None):
     """Build and reset one env with the config's env_kwargs, its action map
     and its features, so that a bad keyword (also one refused only at a
     reset), a bad ``action_interface``, features the env cannot give or a
-    curriculum naming no reward term of it fail early and clearly."""
-    env = gym.make(env_id, **cfg["env_kwargs"])
+    curriculum naming no reward term of it fail early and clearly; returns
+    the env's (observation, action) shapes."""
+    try:
+        env = gym.make(env_id, **cfg["env_kwargs"])
+    except (ValueError, TypeError) as exc:
+        raise C.ConfigError(str(exc)) from None
     try:
         env.reset(seed=0)
-        amap = ActionMap(env, residual, interface=cfg["action_interface"])
+        amap = ActionMap(
+            env,
+            residual,
+            cfg["residual_scale"],
+            cfg["residual_gains"],
+            interface=cfg["action_interface"],
+        )
         spec = FeatureSpec.from_config(cfg)
         if spec.any:
             FeatureMap(env, spec, amap.n_actions)
         if cfg["curriculum"] is not None:
             check_terms(parse_schedule(cfg["curriculum"]), reward_terms(env_id, cfg["env_kwargs"]))
-    except ValueError as exc:
+        return env.unwrapped.observation_space.shape, env.unwrapped.action_space.shape
+    except (ValueError, TypeError) as exc:
         raise C.ConfigError(str(exc)) from None
     finally:
         env.close()
@@ -345,9 +409,13 @@ def build_model(
         kwargs["replay_buffer_kwargs"] = {"n_terms": len(curriculum.terms) + 1}
     try:
         model = C.algo_class(algo)(policy, venv, seed=seed, device=device, verbose=0, **kwargs)
-    except (TypeError, ValueError, AssertionError) as exc:
+    except (TypeError, ValueError, AssertionError, RuntimeError, IndexError, KeyError) as exc:
+        # RuntimeError: torch refusing the network, e.g. a layer of negative size
         venv.close()
-        raise C.ConfigError(f"{algo} rejected the hyperparameters: {exc}") from None
+        why = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise C.ConfigError(
+            f"{algo} rejected the hyperparameters (policy_kwargs {cfg['policy_kwargs']!r}): {why}"
+        ) from None
     if cfg["initial_action"] == "neutral":
         # residual: a zero correction, so that the start policy is the controller
         a0 = 0.0 if residual else learner_action(env_id, cfg["env_kwargs"], cfg["action_interface"])
@@ -553,11 +621,12 @@ def resume(
     larger ``timesteps``."""
     run_dir = Path(run_dir)
     record = read_record(run_dir)
+    check_resume_record(run_dir, record, device=device, threads=threads)
     algo, env_id, cfg = record["algo"], record["env_id"], record["hyperparams"]
-    for key in ("action_interface", *C.LEARNER_KEYS):  # a run recorded before the key existed
-        cfg.setdefault(key, C.META_DEFAULTS[key])
     if timesteps is not None:
-        cfg["n_timesteps"] = C.positive_int("--timesteps", timesteps)
+        cfg["n_timesteps"] = C.positive_int(
+            "--timesteps", timesteps, C.INT_BOUNDS["n_timesteps"][1]
+        )
     device = check_device(record["device"] if device is None else device)
     set_threads(record["threads"] if threads is None else threads)
     candidates = checkpoints(
@@ -610,6 +679,46 @@ def resume(
             f"{cfg['n_timesteps']}{why}"
         )
     return _learn(model, run_dir, record, **learn)
+
+
+def check_resume_record(run_dir: Path, record: dict, device=None, threads=None) -> None:
+    """Refuse, with one ``ConfigError`` naming ``config.yaml`` and the field,
+    a run record that :func:`resume` cannot continue: ``algo`` one of
+    :data:`~.config.ALGOS`, ``env_id`` registered, ``seed`` an integer in
+    [0, 2**32), ``residual`` present, ``device`` and ``threads`` (unless
+    given), and ``hyperparams`` a resolved config that :func:`.config.validate`
+    takes. ``hyperparams`` gets the defaults of the keys it lacks (a run
+    recorded before a key existed) and the validated values (in place); the
+    rest is :func:`.agent.check_agent_record`'s check."""
+    from .agent import check_agent_record
+
+    path = run_dir / "config.yaml"
+    if record["algo"] not in C.ALGOS:
+        raise C.ConfigError(
+            f"{path}: field algo must be one of {sorted(C.ALGOS)}, got {record['algo']!r}"
+        )
+    if record["env_id"] not in gym.registry:
+        raise C.ConfigError(
+            f"{path}: field env_id {record['env_id']!r} is not a registered env (a plugin's "
+            "envs: --gym-packages MODULE)"
+        )
+    seed = record.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        why = "no field seed" if "seed" not in record else f"field seed {seed!r}"
+        raise C.ConfigError(f"{path}: {why}: the run's seed must be an integer in [0, 2**32)")
+    for field, given in (("device", device), ("threads", threads)):
+        if given is None and field not in record:
+            raise C.ConfigError(f"{path}: no field {field} (or give --{field})")
+    if "hyperparams" not in record:
+        raise C.ConfigError(f"{path}: no field hyperparams (the run's resolved hyperparameters)")
+    cfg = record["hyperparams"]
+    for key, value in C.META_DEFAULTS.items():  # a run recorded before the key existed
+        cfg.setdefault(key, copy.deepcopy(value))
+    try:
+        C.validate(record["algo"], cfg)
+    except C.ConfigError as exc:
+        raise C.ConfigError(f"{path}: field hyperparams: {exc}") from None
+    check_agent_record(path, record)
 
 
 def _failure_text(record: dict) -> str:
