@@ -82,11 +82,12 @@ import numpy as np
 
 from .. import controllers
 from ..envs.registration import ARM_ID, ENV_IDS, env_class
-from .evaluation.evaluate import MAX_EPISODES, check_duplicates, evaluate
+from .evaluation.evaluate import check_duplicates, evaluate
+from .evaluation.evaluate import check_episodes as E_check_episodes
 from .evaluation.tables import format_table
 from .experiments import arm, crazyflie, fjr, hexarotor, hierarchy, quad
 from .rl.config import ALGOS, HYPERPARAMS_DIR, parse_overrides, resolve, rounded_budget
-from .rl.rundir import TrainingInterrupted, default_run_dir
+from .rl.rundir import TrainingInterrupted, default_run_dir, missing_dirs, remove_empty
 from .tools import bench, bench_rl, bench_vec, soak, starts
 
 #: What ``python train.py`` with no arguments does: train this agent with the
@@ -156,12 +157,12 @@ def import_gym_packages(modules) -> list[str]:
 
 
 def check_episodes(episodes, flag: str = "--episodes") -> int:
-    """A number of episodes: an integer in [1, MAX_EPISODES] (refused before any work)."""
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise UsageError(f"{flag} must be a positive integer, got {episodes!r}")
-    if episodes > MAX_EPISODES:
-        raise UsageError(f"{flag} must be at most {MAX_EPISODES:,}, got {episodes!r}")
-    return episodes
+    """:func:`ctrlgym.baselines.evaluation.evaluate.check_episodes` for a
+    command-line flag (a :class:`UsageError`, refused before any work)."""
+    try:
+        return E_check_episodes(episodes, flag)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_env(env_id: str) -> str:
@@ -194,10 +195,7 @@ def prepare_dir(path, flag: str) -> list[Path]:
     before any work starts; returns the directories it created (outermost
     first), for :func:`remove_empty`. A failure is a :class:`UsageError`."""
     path = Path(path)
-    created, p = [], path
-    while not p.exists() and not p.is_symlink() and p != p.parent:
-        created.insert(0, p)
-        p = p.parent
+    created = missing_dirs(path)
     try:
         path.mkdir(parents=True, exist_ok=True)
         probe = path / f".ctrlgym-probe-{os.getpid()}"
@@ -209,15 +207,6 @@ def prepare_dir(path, flag: str) -> list[Path]:
         reason = exc.strerror or type(exc).__name__
         raise UsageError(f"{flag} {path}: cannot create or write this directory ({reason}{where})")
     return created
-
-
-def remove_empty(dirs) -> None:
-    """Remove those of ``dirs`` (made by :func:`prepare_dir`) that are still empty."""
-    for d in reversed(list(dirs)):
-        try:
-            d.rmdir()
-        except OSError:
-            return
 
 
 def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:

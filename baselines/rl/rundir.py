@@ -255,3 +255,23 @@ def model_files(run_dir: str | Path) -> tuple[Path, Path]:
         if path.is_dir():
             raise ConfigError(f"{path} is a directory, not a file")
     return model_path, norm_path
+
+
+def missing_dirs(path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet (outermost
+    first): what creating ``path`` makes, for :func:`remove_empty`."""
+    missing, p = [], Path(path)
+    while not p.exists() and not p.is_symlink() and p != p.parent:
+        missing.insert(0, p)
+        p = p.parent
+    return missing
+
+
+def remove_empty(dirs) -> None:
+    """Remove those of ``dirs`` (from :func:`missing_dirs`) that are still
+    empty, innermost first; stop at the first that is not."""
+    for d in reversed(list(dirs)):
+        try:
+            d.rmdir()
+        except OSError:
+            return

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError
-from .rundir import ENV_SPEC, read_record
+from .rundir import ENV_SPEC, missing_dirs, read_record, remove_empty
 
 #: the largest shipped agent [bytes]
 MAX_BYTES = 1_000_000
@@ -134,7 +134,7 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
     dest = Path(results) / "agents" / name
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
-    created = _missing_dirs(tmp)
+    created = missing_dirs(tmp)
     try:
         tmp.mkdir(parents=True)
         for f in FILES:
@@ -151,7 +151,7 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
         result = evaluate_shipped(tmp, episodes, seed)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
-        _remove_empty(created)
+        remove_empty(created)
         raise
     result.update(
         source=str(run_dir),
@@ -165,24 +165,6 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     return dest
-
-
-def _missing_dirs(path: Path) -> list[Path]:
-    """``path`` and those of its parents that do not exist (outermost first)."""
-    missing, p = [], Path(path)
-    while not p.exists() and not p.is_symlink() and p != p.parent:
-        missing.insert(0, p)
-        p = p.parent
-    return missing
-
-
-def _remove_empty(dirs) -> None:
-    """Remove those of ``dirs`` (from :func:`_missing_dirs`) that are still empty."""
-    for d in reversed(list(dirs)):
-        try:
-            d.rmdir()
-        except OSError:
-            return
 
 
 def _load_model(algo: str, src: Path):

@@ -45,7 +45,7 @@ import traceback
 from pathlib import Path
 
 from . import config as C
-from .rundir import atomic_write_text, read_record
+from .rundir import atomic_write_text, missing_dirs, read_record
 
 #: where ``--name NAME`` sweeps live, relative to the working directory
 SWEEPS_DIR = Path("runs") / "sweeps"
@@ -459,15 +459,6 @@ def sweep_dir_for(name: str, root: Path | None = None) -> Path:
     return Path(root or SWEEPS_DIR) / name
 
 
-def _missing_dirs(path: Path) -> list[Path]:
-    """``path`` and those of its parents that do not exist (outermost first)."""
-    missing, p = [], Path(path)
-    while not p.exists() and not p.is_symlink() and p != p.parent:
-        missing.insert(0, p)
-        p = p.parent
-    return missing
-
-
 #: the fields of sweep.json that a resumed sweep reads, and the types they take
 SWEEP_FIELDS = {
     "trials": (list,),
@@ -550,7 +541,7 @@ def run_sweep(
         # join the cluster before sweep.json is written: a bad --address leaves nothing
         out(start_ray(address, sweep["gym_packages"]))
     if not resume:
-        created = _missing_dirs(sweep_dir)
+        created = missing_dirs(sweep_dir)
         try:
             sweep_dir.mkdir(parents=True, exist_ok=True)
             atomic_write_text(spec_file, json.dumps(sweep, indent=1))

@@ -247,6 +247,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         self._max_steps = env._max_steps
         self._needs_reset = np.zeros(N, bool)
         self._never_reset = np.ones(N, bool)  # worlds step() refuses: no reset() yet
+        self._unseeded = True  # any of them (a Python bool: checked every step)
         self._all = np.ones(N, bool)
         self._all.flags.writeable = False  # shared by the masks of a step
         self._world_setup()
@@ -414,6 +415,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         pairs = self._reset_worlds(idx, seeds, options)
         self._needs_reset[list(idx)] = False
         self._never_reset[list(idx)] = False
+        self._unseeded = bool(self._never_reset.any())
         info, masks = {}, {}
         for i, inf in pairs:
             _put_info(info, masks, inf, i, N)
@@ -422,7 +424,7 @@ class BatchedEnv(gym.vector.VectorEnv):
     def _require_reset(self) -> None:
         """Refuse a step of a world that has had no ``reset()`` (as the single
         env's ``ResetNeeded``, Gymnasium's order check)."""
-        if self._never_reset.any():
+        if self._unseeded:
             raise gym.error.ResetNeeded(
                 f"{self.env_id}: step() before reset(): worlds "
                 f"{np.flatnonzero(self._never_reset).tolist()} have no episode yet; call "
