@@ -24,6 +24,7 @@ def build_arm_xml(
     sim_dt: float,
     target: tuple[float, float],
     show_target_point: bool,
+    joint_ranges=None,
 ) -> str:
     """Return the MJCF (as a string) of a planar arm with uniform-rod links.
 
@@ -36,6 +37,10 @@ def build_arm_xml(
         target: end-effector target (x, y) [m]; the red target line is
             drawn at x, the target point (task "xy") at (x, y).
         show_target_point: draw the target point (task "xy").
+        joint_ranges: (q_min, q_max) [rad] per joint, written as the joints'
+            ``range`` with ``limited="false"``: recorded in the model
+            (``model.jnt_range``) for viewers and tools, without a hard stop
+            (the env's controller keeps the limits).
     """
     root = load_asset("planar_arm.xml", sim_dt, f"0 {fmt(-GRAVITY) if gravity else '0'} 0")
     world = root.find("worldbody")
@@ -51,7 +56,11 @@ def build_arm_xml(
     offset = 0.0
     for i, (length, mass) in enumerate(zip(link_lengths, link_masses), start=1):
         body = ET.SubElement(parent, "body", name=f"link{i}", pos=f"{fmt(offset)} 0 0")
-        ET.SubElement(body, "joint", name=f"q{i}", **{"class": "link"})
+        joint = ET.SubElement(body, "joint", name=f"q{i}", **{"class": "link"})
+        if joint_ranges is not None:
+            lo, hi = joint_ranges[i - 1]
+            joint.set("range", f"{fmt(lo)} {fmt(hi)}")
+            joint.set("limited", "false")
         add_uniform_rod(body, f"link{i}", length, mass)
         ET.SubElement(
             body,

@@ -305,7 +305,7 @@ def pd_law(task, x, x_dot) -> np.ndarray:
 # --- pure functions of the matrices -----------------------------------------
 
 
-def regularised_inverse(Phi, sigma_min=SIGMA_MIN):
+def regularised_inverse(Phi, sigma_min=SIGMA_MIN, rank_atol=0.0):
     """The regularised inverse of a symmetric PSD Phi (module docstring).
 
     Returns ``(Lambda, Phi_pinv, s)``: the damped inverse (for the task
@@ -314,14 +314,18 @@ def regularised_inverse(Phi, sigma_min=SIGMA_MIN):
     """
     s, V = np.linalg.eigh(Phi)
     smax = float(s[-1]) if s.size else 0.0
-    tol = RANK_RTOL * max(smax, 1e-300)
+    tol = max(RANK_RTOL * max(smax, 1e-300), rank_atol)
     kept = s > tol
     inv = np.where(kept, 1.0 / np.where(kept, s, 1.0), 0.0)
+    if sigma_min <= 0.0:  # no damped band: the rank-truncated inverse
+        return (V * inv) @ V.T, (V * inv) @ V.T, s
     g = np.where(s >= sigma_min, inv, np.where(kept, s / sigma_min**2, 0.0))
     return (V * g) @ V.T, (V * inv) @ V.T, s
 
 
-def prioritized_torque(M, h, Js, drifts, us, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None):
+def prioritized_torque(
+    M, h, Js, drifts, us, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None, rank_atol=0.0
+):
     """Prioritised inverse dynamics (module docstring).
 
     Args:
@@ -329,6 +333,10 @@ def prioritized_torque(M, h, Js, drifts, us, tau_null=None, sigma_min=SIGMA_MIN,
         Js, drifts, us: per task (priority order) J_i (m_i x n), J_dot,i q_dot
             (m_i) and u_i (m_i).
         tau_null: torque added through N_r^T (None: zero).
+        sigma_min: the threshold of (48), one value or one per task.
+        rank_atol: an absolute floor of the rank tolerance of (48) (0: the
+            relative one only), so that a task left with no freedom at all
+            (Phi_i numerically zero) gets no force.
         feedforward: optional {task index: F} extra task force [N or N m]
             added to F_i (a control torque J_{i|p}^T F through task i's own
             projector; used to contrast it with an external wrench).
@@ -342,10 +350,12 @@ def prioritized_torque(M, h, Js, drifts, us, tau_null=None, sigma_min=SIGMA_MIN,
     N = np.eye(n)
     total = np.zeros(n)
     taus, Lams, Jrs, Ns, sig, forces = [], [], [], [N.copy()], [], []
+    per_task = np.ndim(sigma_min) == 1
     for i, (J, drift, u) in enumerate(zip(Js, drifts, us)):
         Jr = J @ N
         Phi = Jr @ Minv @ Jr.T
-        Lam, Pinv, s = regularised_inverse(0.5 * (Phi + Phi.T), sigma_min)
+        s_min = sigma_min[i] if per_task else sigma_min
+        Lam, Pinv, s = regularised_inverse(0.5 * (Phi + Phi.T), s_min, rank_atol)
         F = Lam @ (u - drift + J @ (Minv @ (h - total)))
         if feedforward and i in feedforward:
             F = F + np.asarray(feedforward[i], float)
@@ -412,7 +422,9 @@ class StackController:
     allocation-free). Writes tau into ``data.qfrc_applied``; ``feedforward``
     ({task index: F}) adds a force through a task's own projector."""
 
-    def __init__(self, model, data, tasks, sigma_min=SIGMA_MIN, torque_limit=None):
+    def __init__(
+        self, model, data, tasks, sigma_min=SIGMA_MIN, torque_limit=None, joint_limits=None, dt=None
+    ):
         self.model, self.data = model, data
         self.tasks = tuple(tasks)
         self.sigma_min = float(sigma_min)
@@ -424,6 +436,14 @@ class StackController:
         #: summed torque, kept only to show what the priorities buy
         #: (``train.py reproduce hierarchy``)
         self.saturation_mode = "priority"
+        #: joint position/speed limits by SNS (docs/theory.md (51d)-(51h))
+        self.guard = None
+        if joint_limits is not None and joint_limits.any:
+            from .joint_limits import LimitGuard
+
+            self.guard = LimitGuard(
+                joint_limits, dt, self.torque_limit, len(self.tasks) + 1, model.nv
+            )
         self.reset_saturation()
 
     def reset_saturation(self) -> None:
@@ -433,6 +453,8 @@ class StackController:
         whether task 1's hold torque alone exceeded the limit."""
         self.scales = [1.0] * (len(self.tasks) + 1)
         self.clipped = False
+        if self.guard is not None:
+            self.guard.reset()
 
     def bind(self, data) -> None:
         self.data = data
@@ -458,20 +480,43 @@ class StackController:
             self.model, d, self.tasks, tau_null, self.sigma_min, self.feedforward or None
         )
         tau = r["tau"]
+        levels = None
+        if self.guard is not None:
+            levels = self._joint_limits(d, r, terms, tau, tau_null)
+            if levels is not None:
+                tau = sum(levels[1:], levels[0])
         lim = self.torque_limit
         if lim is not None and self.saturation_mode == "clip" and np.any(np.abs(tau) > lim):
             tau = np.clip(tau, -lim, lim)
             self.clipped = True
         elif lim is not None and np.any(np.abs(tau) > lim):
-            # task 1 = hold (its bias and drift compensation) + acceleration
-            F_acc = r["Lambdas"][0] @ terms[0][4]
-            if self.feedforward and 0 in self.feedforward:
-                F_acc = F_acc + np.asarray(self.feedforward[0], float)
-            acc = r["J_restricted"][0].T @ F_acc
-            null = r["NT"] @ np.asarray(tau_null, float)
-            levels = [r["taus"][0] - acc, acc, *r["taus"][1:], null]
+            if levels is None:
+                # task 1 = hold (its bias and drift compensation) + acceleration
+                F_acc = r["Lambdas"][0] @ terms[0][4]
+                if self.feedforward and 0 in self.feedforward:
+                    F_acc = F_acc + np.asarray(self.feedforward[0], float)
+                acc = r["J_restricted"][0].T @ F_acc
+                null = r["NT"] @ np.asarray(tau_null, float)
+                levels = [r["taus"][0] - acc, acc, *r["taus"][1:], null]
             tau, scales, clipped = saturation.saturate(levels, lim)
             self.scales = [min(a, b) for a, b in zip(self.scales, scales)]
             self.clipped = self.clipped or clipped
         self.data.qfrc_applied[:] = tau
         self.sigmas = r["sigmas"]
+
+    def _joint_limits(self, d, r, terms, tau, tau_null):
+        """SNS levels for the joint limits (None: the torque fits the box);
+        in ``"clip"`` mode instead the plain clip of the joint accelerations
+        to the box, tau = M clip(M^-1 (tau - h)) + h, as one level."""
+        if self.feedforward:
+            raise ValueError("StackController: feedforward is not combined with joint limits")
+        M = dynamics.mass_matrix(self.model, d)
+        h = d.qfrc_bias.copy()
+        if self.saturation_mode == "clip":
+            lo, hi = self.guard.box(d.qpos, d.qvel, M, h)
+            a = np.linalg.solve(M, tau - h)
+            if np.all(a >= lo) and np.all(a <= hi):
+                return None
+            return [M @ np.clip(a, lo, hi) + h]
+        tasks = [(t[1], t[2], t[4], self.sigma_min) for t in terms]
+        return self.guard.enforce(d.qpos, d.qvel, M, h, tau, tasks, tau_null)

@@ -325,6 +325,42 @@ def per_item(item: str, lo=None, hi=None, *, allow_zero: bool = False) -> Check:
     return Check(fn, f"scalar or one per {item}, each {rng}")
 
 
+def pair_per_item(item: str, unit: str, limit: float) -> Check:
+    """One (low, high) pair for every ``item`` or one pair per item (the count
+    from the option resolved before, as :func:`per_item`), each finite,
+    low < high, inside [-limit, limit] -> tuple of (low, high) float pairs."""
+
+    def fn(env, name, v, n=None):
+        def one(p):
+            vals = list(p) if isinstance(p, (list, tuple, np.ndarray)) else None
+            if vals is None or len(vals) != 2 or not all(is_real(x) for x in vals):
+                raise ValueError(
+                    f"{env}: {name} must be a (low, high) pair [{unit}] or one pair per {item}, "
+                    f"got {v!r}"
+                )
+            lo, hi = (float(x) for x in vals)
+            if not lo < hi:
+                raise ValueError(f"{env}: {name} needs low < high, got {p!r} in {v!r}")
+            if not (-limit <= lo and hi <= limit):
+                raise ValueError(
+                    f"{env}: {name} must lie in [{-limit:g}, {limit:g}] {unit}, got {p!r}"
+                )
+            return lo, hi
+
+        seq = isinstance(v, (list, tuple, np.ndarray)) and len(v) > 0
+        if seq and all(isinstance(p, (list, tuple, np.ndarray)) for p in v):
+            pairs = tuple(one(p) for p in v)
+            if n is not None and len(pairs) != n:
+                raise ValueError(
+                    f"{env}: {name} needs one (low, high) pair or {n} pairs (one per {item}), "
+                    f"got {len(pairs)}: {v!r}"
+                )
+            return pairs
+        return (one(v),) * (n or 1)
+
+    return Check(fn, f"(low, high) or one pair per {item}, low < high, in [{-limit:g}, {limit:g}]")
+
+
 def vector(n_from: str | int, what: str, limit: float = math.inf) -> Check:
     """``n`` finite numbers (``n`` an int, or the name of an int option
     resolved before), each a real number (no bools, no strings) with

@@ -69,7 +69,16 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import compiled, disturbances, dynamics, hierarchy, options, plant, registration
+from . import (
+    compiled,
+    disturbances,
+    dynamics,
+    hierarchy,
+    joint_limits,
+    options,
+    plant,
+    registration,
+)
 from .arm_model import build_arm_xml
 from .base import Metric, MujocoControlEnv, dot
 from .task_space import TaskGains, TaskSpaceController
@@ -241,6 +250,25 @@ ARM_OPTIONS = (
         "|tau_j| of the built-in controller's total torque, one value or one per joint; "
         "beyond it the lower levels (tau_null, then lower tasks, then the top task's "
         "acceleration) are scaled first (docs/theory.md §2.8). None: no limit",
+        count="n_links",
+    ),
+    O.Option(
+        "joint_position_limits",
+        None,
+        "rad",
+        O.optional(O.pair_per_item("joint", "rad", joint_limits.MAX_POSITION)),
+        "(q_min, q_max) of every joint or one pair per joint, kept by the built-in controller "
+        "with priority-preserving saturation in the null space (SNS; docs/theory.md (51d)-(51h)); "
+        "also the MJCF joint range (without a hard stop). None: no limit",
+        count="n_links",
+    ),
+    O.Option(
+        "joint_speed_limit",
+        None,
+        "rad/s",
+        O.optional(O.per_item("joint")),
+        "|q_dot_j| kept by the built-in controller (SNS, as joint_position_limits), one value "
+        "or one per joint. None: no limit",
         count="n_links",
     ),
     O.Option(
@@ -420,6 +448,17 @@ class RedundantArmEnv(MujocoControlEnv):
                 f"{env}: u_max bounds the single built-in task; with task_stack give u_max "
                 "in each task's dict"
             )
+        pos, speed = cfg["joint_position_limits"], cfg["joint_speed_limit"]
+        self.joint_limits = joint_limits.JointLimits(
+            None if pos is None else np.array([p[0] for p in pos]),
+            None if pos is None else np.array([p[1] for p in pos]),
+            None if speed is None else np.array(speed, dtype=float),
+        )
+        if self.joint_limits.any and backend == "compiled":
+            raise ValueError(
+                f"{env}: joint_position_limits={pos!r} / joint_speed_limit={speed!r} are kept by "
+                "the numpy controller only (the compiled loop has no SNS); use backend='numpy'"
+            )
         self.controller_model = cfg["controller_model"]
         if self.controller_model != "exact" and (self.task_stack is not None or backend != "numpy"):
             raise ValueError(
@@ -427,8 +466,19 @@ class RedundantArmEnv(MujocoControlEnv):
                 "task on the numpy backend only (no task_stack, backend='numpy')"
             )
         return build_arm_xml(
-            lengths, masses, self.gravity, cfg["sim_dt"], (x_target, y_target), m == 2
+            lengths,
+            masses,
+            self.gravity,
+            cfg["sim_dt"],
+            (x_target, y_target),
+            m == 2,
+            self._joint_ranges(),
         )
+
+    def _joint_ranges(self):
+        """The MJCF joint ranges [rad] of the position limits (None: none)."""
+        lim = self.joint_limits
+        return None if lim.low is None else list(zip(lim.low.tolist(), lim.high.tolist()))
 
     PLANT = {
         "link_masses": plant.Parameter("kg", "m_i, the link masses", *options.LINK_MASS_RANGE),
@@ -453,6 +503,7 @@ class RedundantArmEnv(MujocoControlEnv):
             self.sim_dt,
             (x, y),
             self.m == 2,
+            self._joint_ranges(),
         )
 
     def _reset_info(self) -> dict:
@@ -502,6 +553,8 @@ class RedundantArmEnv(MujocoControlEnv):
             ctrl_model,
             self.joint_torque_limit,
             self.u_max,
+            self.joint_limits,
+            self.sim_dt,
         )
         # [kp, kd, x_target, y_target, w0, damping_max] for the compiled loop
         self._loop_params = np.array(
@@ -531,7 +584,12 @@ class RedundantArmEnv(MujocoControlEnv):
             self.m = int(sum(dims))
             self.null_dim = max(0, n_links - self.m)
             self._stack_ctrl = hierarchy.StackController(
-                self.model, self.data, self.task_stack, torque_limit=self.joint_torque_limit
+                self.model,
+                self.data,
+                self.task_stack,
+                torque_limit=self.joint_torque_limit,
+                joint_limits=self.joint_limits,
+                dt=self.sim_dt,
             )
             self.obs_slices = stack_obs_layout(n_links, dims, self.null_dim)
             obs_dim = 2 * n_links + 2 * self.m + self.null_dim
@@ -539,6 +597,15 @@ class RedundantArmEnv(MujocoControlEnv):
             self.null_dim = n_links - self.m
             self.obs_slices = obs_layout(n_links, self.task)
             obs_dim = 3 * n_links + self.m
+        # where each joint is within its limits, for a learner to respect them
+        lim = self.joint_limits
+        for key, given in (
+            ("q_limit", lim.low is not None),
+            ("q_dot_limit", lim.speed is not None),
+        ):
+            if given:
+                self.obs_slices[key] = slice(obs_dim, obs_dim + n_links)
+                obs_dim += n_links
         low = np.full(obs_dim, -np.inf)
         high = np.full(obs_dim, np.inf)
         low[self.obs_slices["q"]], high[self.obs_slices["q"]] = -np.pi, np.pi
@@ -632,6 +699,10 @@ class RedundantArmEnv(MujocoControlEnv):
             obs, info = self._observe_task()
         if self.push is not None:
             info["push_active"] = bool(np.any(self.data.xfrc_applied != 0.0))
+        if self.joint_limits.any:
+            obs = np.concatenate([obs, *self._limit_observation()])
+            ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+            info.update(ctrl.guard.info())
         if self.joint_torque_limit is not None:
             ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
             # per level below the top task's hold torque, the smallest factor
@@ -639,6 +710,18 @@ class RedundantArmEnv(MujocoControlEnv):
             info["torque_scales"] = np.array(ctrl.scales)
             info["torque_clipped"] = bool(ctrl.clipped)
         return obs, info
+
+    def _limit_observation(self):
+        """``q_limit`` 2 (q - q_min) / (q_max - q_min) - 1 (-1 and 1 at the
+        limits) and ``q_dot_limit`` q_dot / v_max (+-1 at the limit), those
+        of the limits given."""
+        lim, d = self.joint_limits, self.data
+        out = []
+        if lim.low is not None:
+            out.append(2.0 * (d.qpos - lim.low) / (lim.high - lim.low) - 1.0)
+        if lim.speed is not None:
+            out.append(d.qvel / lim.speed)
+        return out
 
     def _observe_two_link(self):
         """:meth:`_observe_task` of the two-link arm (n = 2, m = 1) on Python
@@ -763,9 +846,18 @@ class RedundantArmEnv(MujocoControlEnv):
                     break
                 q = q + np.linalg.pinv(J) @ err
             x, J = self._fk(q)
-            if np.linalg.norm(goal - x) < 1e-8 and dynamics.manipulability(J) > w_min:
-                return dynamics.wrap_angle(q)
+            q = dynamics.wrap_angle(q)
+            if (
+                np.linalg.norm(goal - x) < 1e-8
+                and dynamics.manipulability(J) > w_min
+                and self._inside_position_limits(q)
+            ):
+                return q
         raise RuntimeError(f"{self.env_id}: no reachable start found for target {target}")
+
+    def _inside_position_limits(self, q) -> bool:
+        lim = self.joint_limits
+        return lim.low is None or bool(np.all(q >= lim.low) and np.all(q <= lim.high))
 
     def _random_null_velocity(self, q):
         lo, hi = self.init_null_speed
@@ -776,7 +868,10 @@ class RedundantArmEnv(MujocoControlEnv):
         direction = Z.T @ self.np_random.standard_normal(Z.shape[0])
         speed = self.np_random.uniform(lo, hi)
         norm = np.linalg.norm(direction)
-        return direction * (speed / norm) if norm > 0 else direction
+        q_dot = direction * (speed / norm) if norm > 0 else direction
+        if self.joint_limits.speed is not None:  # a start inside the speed limit
+            q_dot = q_dot / max(1.0, float(np.max(np.abs(q_dot) / self.joint_limits.speed)))
+        return q_dot
 
     def _simulate(self, tau_null) -> None:
         self._tau_null[:] = tau_null

@@ -97,6 +97,8 @@ class TaskSpaceController:
         ctrl_model=None,
         torque_limit=None,
         u_max=None,
+        joint_limits=None,
+        dt=None,
     ):
         # the model the law computes with (M, h, J, J_dot): the plant's own
         # (exact), or ``ctrl_model``, a model of the same structure with other
@@ -116,6 +118,13 @@ class TaskSpaceController:
         # |tau_j| <= torque_limit_j [N m] by prioritised saturation
         self.u_max = None if u_max is None else float(u_max)
         self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
+        # joint position/speed limits by SNS (docs/theory.md (51d)-(51h))
+        self.guard = None
+        if joint_limits is not None and joint_limits.any:
+            from .joint_limits import LimitGuard
+
+            self.guard = LimitGuard(joint_limits, dt, self.torque_limit, 2, model.nv)
+            self._Mbuf = np.zeros((model.nv, model.nv))
         self.reset_saturation()
         nv = model.nv
         # rows 0-2: position Jacobian, 3-5: its time derivative, 6..6+m: A^T
@@ -163,6 +172,8 @@ class TaskSpaceController:
         ``clipped``: whether the hold torque alone exceeded the limit)."""
         self.scales = [1.0, 1.0]
         self.clipped = False
+        if self.guard is not None:
+            self.guard.reset()
 
     def _saturate(self, levels) -> None:
         """Write the prioritised saturation of (hold, acceleration, null)
@@ -215,6 +226,8 @@ class TaskSpaceController:
         s = (u - jdot_qdot + ahmt) / (aj + lam2)
         self._out[:] = list(map(_add, map(_mul, j, repeat(s)), tn))
         self.manipulability = w
+        if self.guard is not None and self._joint_limits([u], [jdot_qdot], tn):
+            return
         lim = self.torque_limit
         if lim is not None and np.any(np.abs(self._out) > lim):
             D = aj + lam2
@@ -245,6 +258,8 @@ class TaskSpaceController:
         np.dot(J.T, np.linalg.solve(G, rhs), out=self._out)
         np.add(self._out, tau_null, out=self._out)
         self.manipulability = w
+        if self.guard is not None and self._joint_limits(u, self._jdot[:m] @ qvel, tau_null):
+            return
         lim = self.torque_limit
         if lim is not None and np.any(np.abs(self._out) > lim):
             hold = self._AT @ self._bias - self._jdot[:m] @ qvel
@@ -256,6 +271,33 @@ class TaskSpaceController:
                     tau_null + J.T @ np.linalg.solve(G, null),
                 ]
             )
+
+    def _joint_limits(self, u, drift, tau_null) -> bool:
+        """SNS when the torque just written leaves the joint-acceleration
+        box: write its levels' sum (through the torque saturation if the
+        limit binds) and return True; False if the torque fits. When SNS
+        binds, task 1's Lambda is the exact (rank-truncated) inverse of (48),
+        without the singularity damping of the unconstrained law."""
+        model, data = self.model, self.data
+        mujoco.mj_fullM(model, data, self._Mbuf)
+        levels = self.guard.enforce(
+            data.qpos,
+            data.qvel,
+            self._Mbuf,
+            self._bias,
+            self._out,
+            [(self._J.copy(), np.asarray(drift, float), np.asarray(u, float), 0.0)],
+            np.asarray(tau_null, float),
+        )
+        if levels is None:
+            return False
+        tau = levels[0] + levels[1] + levels[2]
+        lim = self.torque_limit
+        if lim is not None and np.any(np.abs(tau) > lim):
+            self._saturate(levels)
+        else:
+            self._out[:] = tau
+        return True
 
     def run(self, n: int, tau_null) -> None:
         """``n`` physics steps with tau_null held: the loop of

@@ -13,8 +13,8 @@ norms are computed as stacked products (another summation order than the
 single env's dot products: at most 1e-12 relative).
 
 ``push`` is applied inside the C loop (as the compiled single env does).
-``task_stack`` and a ``controller_model`` other than ``"exact"`` have no C
-loop: with either, the worlds are stepped one after the other through the
+``task_stack``, a ``controller_model`` other than ``"exact"`` and joint
+position or speed limits have no C loop: with any of them, the worlds are stepped one after the other through the
 single env's numpy path (on their own ``MjData``), which is correct and as
 slow as N single envs.
 
@@ -42,7 +42,9 @@ class RedundantArmVectorEnv(BatchedEnv):
         env, N = self._env, self.num_envs
         # the C loop runs the exact model's single task; anything else steps the worlds
         # through the single env's numpy path
-        self.native = env.task_stack is None and env.controller_model == "exact"
+        self.native = (
+            env.task_stack is None and env.controller_model == "exact" and not env.joint_limits.any
+        )
         self._site, self._mdim = env.site_id, env.m
         self._params = env._loop_params.copy()
         self._tau_null = np.zeros((N, env.n))
