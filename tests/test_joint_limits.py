@@ -10,53 +10,20 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
-from ctrlgym.baselines.experiments.hierarchy import ARM, effort_stack
+from ctrlgym.baselines.experiments.hierarchy import (
+    LIMIT_SPEED,
+    deviation,
+    limit_run,
+    limit_stack,
+    position_limit_case,
+)
 from ctrlgym.envs import joint_limits as JL
 from ctrlgym.envs.redundant_arm import RedundantArmEnv
 
 DT = 0.001
-TIP = {"kind": "position", "body": "link4", "axes": "xy", "target": (2.0, 1.0)}
-
-
-def _stack(elbow_y, u2, u3):
-    st = effort_stack(elbow_y)
-    for i, u in ((1, u2), (2, u3)):
-        if u is not None:
-            st[i]["u_max"] = u
-    return st
-
-
-def _run(tasks, seconds=3.0, mode="priority", **kw):
-    """Task 1's error, q, q_dot, the torques and the one-step hold error of
-    q_dot (|q_dot_k+1 - q_dot_k - dt M_k^-1 (tau_k - h_k)|, max over joints)
-    of a run with tau_null = 0, one physics step per action."""
-    env = RedundantArmEnv(**ARM, task_stack=tasks, action_dt=DT, episode_seconds=seconds, **kw)
-    env._stack_ctrl.saturation_mode = mode
-    env.reset(seed=4)
-    d, M = env.data, np.zeros((env.n, env.n))
-    e1, q, qd, tau, hold = [], [], [], [], []
-    for _ in range(int(round(seconds / DT))):
-        mujoco.mj_fullM(env.model, d, M)
-        v0, h0 = d.qvel.copy(), d.qfrc_bias.copy()
-        obs, _, term, trunc, info = env.step(np.zeros(env.n))
-        hold.append(np.abs(d.qvel - v0 - DT * np.linalg.solve(M, info["joint_torque"] - h0)).max())
-        e1.append(obs[env.obs_slices["task1_error"]])
-        q.append(d.qpos.copy())
-        qd.append(d.qvel.copy())
-        tau.append(info["joint_torque"])
-        if term or trunc:
-            break
-    return {
-        k: np.array(v) for k, v in zip(("e1", "q", "qd", "tau", "hold"), (e1, q, qd, tau, hold))
-    }
-
-
-def _deviation(a, b) -> float:
-    return float(np.linalg.norm(a["e1"] - b["e1"], axis=1).max())
 
 
 # the rows of the issue's table: (joint_torque_limit, u_max of task 2, task 3)
@@ -100,39 +67,28 @@ ROWS = [
 @pytest.mark.slow
 @pytest.mark.parametrize("limit,u2,u3", ROWS)
 def test_speed_limit_keeps_task1_on_its_path(limit, u2, u3):
-    kw = dict(joint_torque_limit=limit, joint_speed_limit=10.0)
-    ref = _run(_stack(0.5, u2, u3), **kw)
-    run = _run(_stack(3.0, u2, u3), **kw)
+    kw = dict(joint_torque_limit=limit, joint_speed_limit=LIMIT_SPEED)
+    ref = limit_run(limit_stack(0.5, u2, u3), **kw)
+    run = limit_run(limit_stack(3.0, u2, u3), **kw)
     # the torque limit holds, and the speed limit up to the one-step hold error
     assert np.abs(run["tau"]).max() <= limit * (1 + 1e-12)
-    assert np.abs(run["qd"]).max() - 10.0 <= run["hold"].max()
-    assert _deviation(ref, run) <= 1e-3
-
-
-def _position_case():
-    """Tip to (2, 1) m and a posture target 1 rad outside limits of +-0.4
-    rad around the start of seed 4 (for joints 2 and 3)."""
-    env = RedundantArmEnv(**ARM, task_stack=[TIP], action_dt=DT)
-    env.reset(seed=4)
-    q0 = env.data.qpos.copy()
-    posture = {"kind": "posture", "target": tuple((q0 + [1.0, -1.0, 1.0, -1.0]).tolist())}
-    limits = [(a - 0.4, a + 0.4) for a in q0.tolist()]
-    return posture, limits
+    assert np.abs(run["qd"]).max() - LIMIT_SPEED <= run["hold"].max()
+    assert deviation(ref, run) <= 1e-3
 
 
 @pytest.mark.slow
 def test_position_limits_stop_the_joints_and_keep_task1():
-    posture, limits = _position_case()
-    alone = _run([TIP], seconds=2.0)
-    sns = _run([TIP, posture], seconds=2.0, joint_position_limits=limits)
-    clip = _run([TIP, posture], seconds=2.0, joint_position_limits=limits, mode="clip")
+    tasks, limits = position_limit_case()
+    alone = limit_run(tasks[:1], seconds=2.0)
+    sns = limit_run(tasks, seconds=2.0, joint_position_limits=limits)
+    clip = limit_run(tasks, seconds=2.0, joint_position_limits=limits, mode="clip")
     lo, hi = np.array(limits).T
     # the joints stop at the limits: past them at most by one step of the hold error
     over = np.maximum(sns["q"] - hi, lo - sns["q"]).max()
     assert over <= DT * sns["hold"].max()
     # the posture target lies outside: joints 2 and 3 do reach their limits
     assert sns["q"][:, 1].min() - lo[1] < 1e-3 and hi[2] - sns["q"][:, 2].max() < 1e-3
-    dev_sns, dev_clip = _deviation(alone, sns), _deviation(alone, clip)
+    dev_sns, dev_clip = deviation(alone, sns), deviation(alone, clip)
     assert dev_sns <= 1e-3
     # priority against a plain clip of the joint accelerations to the same box
     assert 10.0 * dev_sns <= dev_clip
@@ -140,10 +96,10 @@ def test_position_limits_stop_the_joints_and_keep_task1():
 
 def test_limits_that_never_bind_change_nothing():
     """A reachable stack under wide limits: bit-identical to no limits."""
-    tasks = _stack(0.5, 1.0, 1.0)
-    free = _run(tasks, seconds=0.3)
+    tasks = limit_stack(0.5, 1.0, 1.0)
+    free = limit_run(tasks, seconds=0.3)
     wide = [(-50.0, 50.0)] * 4
-    lim = _run(tasks, seconds=0.3, joint_speed_limit=50.0, joint_position_limits=wide)
+    lim = limit_run(tasks, seconds=0.3, joint_speed_limit=50.0, joint_position_limits=wide)
     for k in ("e1", "q", "qd", "tau"):
         np.testing.assert_array_equal(free[k], lim[k])
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from ...envs.redundant_arm import RedundantArmEnv
@@ -316,6 +317,151 @@ def _fig_effort(runs, path):
     plt.close(fig)
 
 
+#: the rows of the limits table: (joint_torque_limit [N m], u_max of task 2, task 3)
+LIMIT_ROWS = (
+    (100.0, 1.0, 1.0),
+    (200.0, 1.0, 1.0),
+    (200.0, 20.0, None),
+    (200.0, 20.0, 20.0),
+    (200.0, None, None),
+    (1000.0, 20.0, 20.0),
+)
+#: the speed limit of the limits table [rad/s]
+LIMIT_SPEED = 10.0
+
+
+def limit_stack(elbow_y, u2=None, u3=None):
+    """:func:`effort_stack` with u_max ``u2`` on task 2 and ``u3`` on task 3."""
+    st = effort_stack(elbow_y)
+    for i, u in ((1, u2), (2, u3)):
+        if u is not None:
+            st[i]["u_max"] = u
+    return st
+
+
+def limit_run(tasks, seconds=3.0, mode="priority", dt=0.001, seed=4, **kw):
+    """One run of the 4-link arm with ``tasks`` and env keywords ``kw``
+    (limits), tau_null = 0, one physics step of ``dt`` per action: time,
+    task 1's error, q, q_dot, the torques and the one-step hold error of
+    q_dot, |q_dot_k+1 - q_dot_k - dt M_k^-1 (tau_k - h_k)| (max over joints;
+    what holding the torque over a step adds to the box's constant-q_ddot
+    prediction, docs/theory.md (51f))."""
+    env = RedundantArmEnv(
+        **ARM, task_stack=tasks, action_dt=dt, sim_dt=dt, episode_seconds=seconds, **kw
+    )
+    env._stack_ctrl.saturation_mode = mode
+    env.reset(seed=seed)
+    d, M = env.data, np.zeros((env.n, env.n))
+    out = {k: [] for k in ("t", "e1", "q", "qd", "tau", "hold")}
+    for _ in range(int(round(seconds / dt))):
+        mujoco.mj_fullM(env.model, d, M)
+        v0, h0 = d.qvel.copy(), d.qfrc_bias.copy()
+        obs, _, term, trunc, info = env.step(np.zeros(env.n))
+        tau = info["joint_torque"]
+        out["hold"].append(np.abs(d.qvel - v0 - dt * np.linalg.solve(M, tau - h0)).max())
+        out["t"].append(float(d.time))
+        out["e1"].append(obs[env.obs_slices["task1_error"]])
+        out["q"].append(d.qpos.copy())
+        out["qd"].append(d.qvel.copy())
+        out["tau"].append(tau)
+        if term or trunc:
+            break
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def deviation(a, b) -> float:
+    """The largest distance between task 1's errors of two runs [m]."""
+    return float(np.linalg.norm(a["e1"] - b["e1"], axis=1).max())
+
+
+def position_limit_case(seed=4):
+    """Tip to (2, 1) m and a posture target 1 rad outside position limits of
+    +-0.4 rad around the start of ``seed``: (tasks, limits)."""
+    tip = effort_stack(0.5, lower=False)[0]
+    env = RedundantArmEnv(**ARM, task_stack=[tip], action_dt=0.001)
+    env.reset(seed=seed)
+    q0 = env.data.qpos.copy()
+    posture = {"kind": "posture", "target": tuple((q0 + [1.0, -1.0, 1.0, -1.0]).tolist())}
+    return [tip, posture], [(a - 0.4, a + 0.4) for a in q0.tolist()]
+
+
+def limits_experiment(seconds=3.0):
+    """The joint-limit runs (docs/theory.md (51d)-(51h)) and their numbers:
+    the bounded-effort rows with and without ``joint_speed_limit``, task 1
+    measured against the same stack with a reachable elbow (y = 0.5 m) under
+    the same limits; and the position-limit case (SNS against a plain clip
+    of the joint accelerations, task 1 against the tip task alone)."""
+    rows, runs = [], {}
+    for lim, u2, u3 in LIMIT_ROWS:
+        row = {"limit": lim, "u_max": [u2, u3]}
+        for key, speed in (("no speed limit", None), ("speed limit", LIMIT_SPEED)):
+            kw = dict(joint_torque_limit=lim, joint_speed_limit=speed)
+            ref = limit_run(limit_stack(0.5, u2, u3), seconds, **kw)
+            r = limit_run(limit_stack(3.0, u2, u3), seconds, **kw)
+            row[key] = {
+                "task1_deviation": deviation(ref, r),
+                "max_torque": float(np.abs(r["tau"]).max()),
+                "max_joint_speed": float(np.abs(r["qd"]).max()),
+                "max_hold_error": float(r["hold"].max()),
+            }
+            runs[(lim, u2, u3, key)] = (ref, r)
+        rows.append(row)
+    tasks, limits = position_limit_case()
+    alone = limit_run(tasks[:1], seconds)
+    pos = {}
+    for key, kw in (
+        ("no limits", {}),
+        ("SNS", dict(joint_position_limits=limits)),
+        ("plain clip", dict(joint_position_limits=limits, mode="clip")),
+    ):
+        r = limit_run(tasks, seconds, **kw)
+        lo, hi = np.array(limits).T
+        pos[key] = {
+            "task1_deviation": deviation(alone, r),
+            "max_past_limit": float(np.maximum(r["q"] - hi, lo - r["q"]).max()),
+        }
+        runs[("position", key)] = (alone, r)
+    return runs, {"speed_limit": LIMIT_SPEED, "rows": rows, "position": pos, "limits": limits}
+
+
+def _fig_limits(runs, numbers, path):
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for k, (lim, u2, u3) in enumerate(LIMIT_ROWS):
+        label = f"{lim:g} N m, u_max {u2 or '-'}/{u3 or '-'}"
+        for key, ls in (("no speed limit", ":"), ("speed limit", "-")):
+            ref, r = runs[(lim, u2, u3, key)]
+            dev = np.linalg.norm(r["e1"] - ref["e1"], axis=1)
+            axes[0].semilogy(
+                r["t"], np.maximum(dev, 1e-9), ls, color=f"C{k}", label=label if ls == "-" else None
+            )
+            axes[1].plot(r["t"], np.abs(r["qd"]).max(axis=1), ls, color=f"C{k}")
+    axes[0].axhline(1e-3, color="k", lw=0.8)
+    axes[1].axhline(LIMIT_SPEED, color="k", lw=0.8)
+    axes[1].set_yscale("log")
+    axes[0].set_title("task 1 off its path (reachable elbow, same limits) [m]", fontsize=9)
+    axes[1].set_title(
+        f"max_j |q_dot_j| [rad/s]; solid: limit {LIMIT_SPEED:g}, dotted: none", fontsize=9
+    )
+    lo, hi = np.array(numbers["limits"]).T
+    for key, ls in (("SNS", "-"), ("plain clip", "--"), ("no limits", ":")):
+        _, r = runs[("position", key)]
+        for j in (1, 2):
+            axes[2].plot(r["t"], r["q"][:, j], ls, color=f"C{j}", label=f"q{j + 1}, {key}")
+    for j in (1, 2):
+        axes[2].axhline(lo[j], color=f"C{j}", lw=0.6)
+        axes[2].axhline(hi[j], color=f"C{j}", lw=0.6)
+    axes[2].set_title("posture target outside the position limits (lines) [rad]", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("t [s]")
+    axes[0].legend(fontsize=7)
+    axes[2].legend(fontsize=6)
+    fig.suptitle("joint speed and position limits by saturation in the null space (SNS), 1 kHz")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def reproduce(out_dir, verbose: bool = False) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -347,6 +493,11 @@ def reproduce(out_dir, verbose: bool = False) -> dict:
     summary["effort"] = {"limit": EFFORT_LIMIT, "u_max": EFFORT_U_MAX, "runs": numbers}
     p = out / "hierarchy_effort.png"
     _fig_effort(runs, p)
+    files.append(str(p))
+    runs, numbers = limits_experiment()
+    summary["limits"] = numbers
+    p = out / "hierarchy_limits.png"
+    _fig_limits(runs, numbers, p)
     files.append(str(p))
     summary["files"] = files
     summary["elapsed"] = time.perf_counter() - t0
@@ -390,5 +541,25 @@ def format_summary(summary: dict) -> str:
                 f"    {name:38s} max |tau| {r['max_torque']:8.4g} N m, max |q_dot| "
                 f"{r['max_joint_speed']:6.3g} rad/s, task 1 off its path alone "
                 f"{r['task1_from_alone']:.3g} m"
+            )
+    if "limits" in summary:
+        L = summary["limits"]
+        lines.append(
+            f"  joint limits (SNS), same scenario; task 1 against a reachable elbow under the "
+            f"same limits; joint_speed_limit {L['speed_limit']:g} rad/s:"
+        )
+        for row in L["rows"]:
+            u = "/".join("-" if x is None else f"{x:g}" for x in row["u_max"])
+            for key in ("no speed limit", "speed limit"):
+                r = row[key]
+                lines.append(
+                    f"    {row['limit']:6g} N m, u_max {u:5s} {key:15s} task 1 off "
+                    f"{r['task1_deviation']:.2g} m, max |tau| {r['max_torque']:.4g} N m, "
+                    f"max |q_dot| {r['max_joint_speed']:.4g} rad/s"
+                )
+        for key, r in L["position"].items():
+            lines.append(
+                f"    posture target outside +-0.4 rad position limits, {key:10s}: task 1 off "
+                f"{r['task1_deviation']:.2g} m, worst past a limit {r['max_past_limit']:.2g} rad"
             )
     return "\n".join(lines)
