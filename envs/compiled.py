@@ -93,11 +93,22 @@ def load_library() -> ctypes.CDLL:
 #: doubles after the arm loop's 8 nv of scratch: its saturation record
 #: [smallest task-acceleration factor, smallest tau_null factor, clipped]
 ARM_RECORD = 3
+#: then its joint-limit record: [highest-priority level scaled (-1: none),
+#: violated, smallest acceleration factor, smallest null factor], then one
+#: saturated flag per joint (ARM_LIMIT_RECORD + nv doubles)
+ARM_LIMIT_RECORD = 4
 
 
 def arm_work_size(nv: int) -> int:
     """Doubles of the arm loop's ``work`` buffer (``csrc/arm_loop.c``)."""
-    return 8 * nv + ARM_RECORD
+    return 8 * nv + ARM_RECORD + ARM_LIMIT_RECORD + nv
+
+
+def arm_records(work, nv: int):
+    """Views of the (torque, joint-limit) records in an arm ``work`` buffer
+    (one row, or rows of a batch)."""
+    t = 8 * nv
+    return work[..., t : t + ARM_RECORD], work[..., t + ARM_RECORD :]
 
 
 def load_arm_loop():

@@ -324,6 +324,15 @@ class LimitGuard:
         self.violated = self.violated or res.box_violated
         return [res.levels[0]] + [a * t for a, t in zip(res.scales, res.levels[1:])]
 
+    def load_record(self, rec) -> None:
+        """Take the record of the C loop (``compiled.ARM_LIMIT_RECORD`` + n
+        doubles: level, violated, two factors, saturated flags)."""
+        r = np.asarray(rec, float)
+        self.scaled_level = int(r[0])
+        self.violated = bool(r[1] != 0.0)
+        self.scales = r[2:4].tolist()
+        self.saturated = r[4:] != 0.0
+
     def info(self) -> dict:
         return {
             "limit_scales": np.array(self.scales),

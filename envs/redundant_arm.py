@@ -22,6 +22,14 @@ slice           size    meaning [unit]
                         :func:`ctrlgym.envs.dynamics.nullspace_basis`)
 ==============  ======  =====================================================
 
+With ``joint_position_limits`` the observation adds ``q_limit`` (n,
+2 (q - q_min) / (q_max - q_min) - 1: -1 and 1 at the limits) and with
+``joint_speed_limit`` ``q_dot_limit`` (n, q_dot / v_max); the built-in
+controller keeps both by saturation in the null space (SNS;
+:mod:`ctrlgym.envs.joint_limits`, docs/theory.md (51d)-(51h)) and ``info``
+adds ``saturated_joints``, ``limit_level``, ``limit_scales`` and
+``limit_violated`` (over the action).
+
 With ``task_stack`` (see :class:`RedundantArmEnv`) ``task_error`` and
 ``task_dot`` hold the stacked coordinates of all tasks (m = sum m_i; per-task
 slices ``task<i>_error``, ``task<i>_dot``) and ``null_dot`` the
@@ -454,11 +462,6 @@ class RedundantArmEnv(MujocoControlEnv):
             None if pos is None else np.array([p[1] for p in pos]),
             None if speed is None else np.array(speed, dtype=float),
         )
-        if self.joint_limits.any and backend == "compiled":
-            raise ValueError(
-                f"{env}: joint_position_limits={pos!r} / joint_speed_limit={speed!r} are kept by "
-                "the numpy controller only (the compiled loop has no SNS); use backend='numpy'"
-            )
         self.controller_model = cfg["controller_model"]
         if self.controller_model != "exact" and (self.task_stack is not None or backend != "numpy"):
             raise ValueError(
@@ -573,6 +576,7 @@ class RedundantArmEnv(MujocoControlEnv):
                     if self.joint_torque_limit is None
                     else self.joint_torque_limit
                 ),
+                *self._limit_params(),
             ]
         )
         # scratch of the C loop, then its saturation record (compiled.ARM_WORK)
@@ -615,6 +619,22 @@ class RedundantArmEnv(MujocoControlEnv):
         self._J = np.zeros((3, n_links))
         self._tau_null = np.zeros(n_links)
         self._check_reset_feasible()
+
+    def _limit_params(self) -> list[float]:
+        """The joint limits for the C loop: [flag, sim_dt, position flag,
+        low (n), high (n), speed flag, speed (n)] (flag 0: none)."""
+        lim, n = self.joint_limits, self.n
+        zeros = [0.0] * n
+        pos = lim.low is not None
+        return [
+            1.0 if lim.any else 0.0,
+            self.sim_dt,
+            1.0 if pos else 0.0,
+            *(lim.low.tolist() if pos else zeros),
+            *(lim.high.tolist() if pos else zeros),
+            1.0 if lim.speed is not None else 0.0,
+            *(lim.speed.tolist() if lim.speed is not None else zeros),
+        ]
 
     def _push_params(self) -> list[float]:
         """The push for the C loop: [flag, body id, offset, F (3), start,
@@ -877,15 +897,18 @@ class RedundantArmEnv(MujocoControlEnv):
         self._tau_null[:] = tau_null
         limited = self.joint_torque_limit is not None
         ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
-        if limited:
+        if limited or self.joint_limits.any:  # the records are per action
             ctrl.reset_saturation()
         if self._stack_ctrl is not None or (self.push is not None and self._loop is None):
             self._run_python(self.n_substeps)
         elif self._loop is not None:
             self._ctrl.manipulability = self._loop(*self._loop_args)
+            rec, srec = compiled.arm_records(self._loop_work, self.n)
             if limited:  # the C loop's saturation record (compiled.ARM_RECORD)
-                rec = self._loop_work[-3:].tolist()
+                rec = rec.tolist()
                 self._ctrl.scales, self._ctrl.clipped = rec[:2], rec[2] != 0.0
+            if self.joint_limits.any:  # and its joint-limit record
+                self._ctrl.guard.load_record(srec)
         else:
             self._ctrl.run(self.n_substeps, self._tau_null)
 

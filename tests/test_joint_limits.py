@@ -214,7 +214,6 @@ def test_observation_and_info_report_the_limits():
         (dict(joint_speed_limit=0.0), "positive"),
         (dict(joint_speed_limit=float("nan")), "positive"),
         (dict(joint_speed_limit=(1.0, 2.0)), "3 values"),
-        (dict(joint_speed_limit=5.0, backend="compiled"), "backend='numpy'"),
     ],
 )
 def test_bad_limits_are_refused_with_the_value_named(kw, match):
@@ -232,18 +231,59 @@ def test_start_lies_inside_the_limits():
         assert np.abs(env.data.qvel).max() <= 0.2 + 1e-12
 
 
-def test_native_batch_steps_limited_worlds_through_the_numpy_path():
+LIMIT_CASES = [
+    dict(n_links=3, joint_speed_limit=0.5),
+    dict(n_links=3, joint_speed_limit=0.5, joint_torque_limit=30.0),
+    dict(n_links=4, task="xy", joint_speed_limit=0.4),
+    dict(
+        n_links=4,
+        task="xy",
+        joint_speed_limit=0.4,
+        joint_position_limits=(-2.5, 2.5),
+        joint_torque_limit=50.0,
+    ),
+]
+
+
+def _limited_run(env, steps=60):
+    obs, _ = env.reset(seed=2, options={"q_dot": np.zeros(env.n)})
+    out, infos = [obs], []
+    for _ in range(steps):
+        obs, *_, info = env.step(np.r_[0.0, 5.0, -5.0, np.zeros(env.n - 3)])
+        out.append(obs)
+        infos.append(info)
+    return np.array(out), infos
+
+
+@pytest.mark.parametrize("kw", LIMIT_CASES)
+def test_compiled_loop_agrees_with_numpy(kw):
+    """The C loop's SNS (csrc/arm_loop.c) against joint_limits.py: the same
+    joints saturated and levels scaled, the states to 1e-9."""
+    a, ia = _limited_run(RedundantArmEnv(**kw))
+    b, ib = _limited_run(RedundantArmEnv(backend="compiled", **kw))
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
+    assert sum(i["saturated_joints"].any() for i in ia) > 10  # the limits do bind
+    for x, y in zip(ia, ib):
+        np.testing.assert_array_equal(x["saturated_joints"], y["saturated_joints"])
+        assert x["limit_level"] == y["limit_level"]
+        np.testing.assert_allclose(x["limit_scales"], y["limit_scales"], atol=1e-9)
+
+
+@pytest.mark.parametrize("kw", LIMIT_CASES[1::2])
+def test_native_batch_equals_the_compiled_loop_bit_for_bit(kw):
     from ctrlgym.envs.vector.redundant_arm import RedundantArmVectorEnv
 
-    kw = dict(n_links=3, joint_speed_limit=0.5, action_dt=0.01)
     vec = RedundantArmVectorEnv(num_envs=2, **kw)
-    assert not vec.native
-    single = RedundantArmEnv(**kw)
-    obs_v, _ = vec.reset(seed=[3, 4])
-    obs_s, _ = single.reset(seed=4)
+    assert vec.native
+    single = RedundantArmEnv(backend="compiled", **kw)
+    q_dot = np.zeros(single.n)
+    obs_v, _ = vec.reset(seed=[3, 2], options={"q_dot": q_dot})
+    obs_s, _ = single.reset(seed=2, options={"q_dot": q_dot})
     np.testing.assert_array_equal(obs_v[1], obs_s)
-    u = np.array([5.0, -5.0, 5.0])
-    for _ in range(5):
-        obs_v, *_ = vec.step(np.stack([u, u]))
-        obs_s, *_ = single.step(u)
-    np.testing.assert_array_equal(obs_v[1], obs_s)
+    u = np.r_[0.0, 5.0, -5.0, np.zeros(single.n - 3)]
+    for _ in range(30):
+        obs_v, _, _, _, info_v = vec.step(np.stack([u, u]))
+        obs_s, _, _, _, info_s = single.step(u)
+        np.testing.assert_array_equal(obs_v[1], obs_s)
+        np.testing.assert_array_equal(info_v["saturated_joints"][1], info_s["saturated_joints"])
+        assert info_v["limit_level"][1] == info_s["limit_level"]

@@ -158,14 +158,14 @@ static void world_step(const mjModel* m, mjData* d, int nsteps, int kind, const 
 }
 
 /* u: nworld x nu_in (ctrl, or tau_null for the arm); xfrc: nworld x 6 or NULL;
- * save: nworld x ctrlgym_save_size; work: nworld x (8 nv + 3) (compiled.arm_work_size); out: nworld x
+ * save: nworld x ctrlgym_save_size; work: nworld x (9 nv + 7) (compiled.arm_work_size); out: nworld x
  * ctrlgym_out_size. */
 void ctrlgym_batch_step(const mjModel* m, mjData** d, int nworld, int nthread, int nsteps,
                         int kind, const double* u, int nu_in, const double* xfrc, int xfrc_body,
                         const double* params, int site, int mdim, int geom, double max_qvel,
                         const unsigned char* active, double* save_buf, double* work,
                         unsigned char* diverged, double* out) {
-  const int ss = ctrlgym_save_size(m), os = ctrlgym_out_size(m), ws = 8 * m->nv + 3;
+  const int ss = ctrlgym_save_size(m), os = ctrlgym_out_size(m), ws = 8 * m->nv + 3 + 4 + m->nv;
 #pragma omp parallel for schedule(static) num_threads(nthread) if (nthread > 1)
   for (int i = 0; i < nworld; i++) {
     if (!active[i]) continue;

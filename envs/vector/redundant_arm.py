@@ -13,8 +13,8 @@ norms are computed as stacked products (another summation order than the
 single env's dot products: at most 1e-12 relative).
 
 ``push`` is applied inside the C loop (as the compiled single env does).
-``task_stack``, a ``controller_model`` other than ``"exact"`` and joint
-position or speed limits have no C loop: with any of them, the worlds are stepped one after the other through the
+``task_stack`` and a ``controller_model`` other than ``"exact"`` have no C
+loop: with either, the worlds are stepped one after the other through the
 single env's numpy path (on their own ``MjData``), which is correct and as
 slow as N single envs.
 
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import dynamics
+from .. import compiled, dynamics
 from ..redundant_arm import RedundantArmEnv
 from .base import KIND_ARM, BatchedEnv, _put_info, _with_masks
 
@@ -42,9 +42,7 @@ class RedundantArmVectorEnv(BatchedEnv):
         env, N = self._env, self.num_envs
         # the C loop runs the exact model's single task; anything else steps the worlds
         # through the single env's numpy path
-        self.native = (
-            env.task_stack is None and env.controller_model == "exact" and not env.joint_limits.any
-        )
+        self.native = env.task_stack is None and env.controller_model == "exact"
         self._site, self._mdim = env.site_id, env.m
         self._params = env._loop_params.copy()
         self._tau_null = np.zeros((N, env.n))
@@ -77,7 +75,13 @@ class RedundantArmVectorEnv(BatchedEnv):
         n_dot = (Z_bar @ qvel[:, :, None])[:, :, 0]
         err = self._rows("site_xpos")[:, :m] - env.target[:m]
         x_dot = (J @ qvel[:, :, None])[:, :, 0]
-        obs = np.concatenate([dynamics.wrap_angle(qpos), qvel, err, x_dot, n_dot], 1)
+        parts = [dynamics.wrap_angle(qpos), qvel, err, x_dot, n_dot]
+        lim = env.joint_limits
+        if lim.low is not None:  # the single env's _limit_observation, row by row
+            parts.append(2.0 * (qpos - lim.low) / (lim.high - lim.low) - 1.0)
+        if lim.speed is not None:
+            parts.append(qvel / lim.speed)
+        obs = np.concatenate(parts, 1)
         if m == 1:
             w = np.sqrt((J[:, 0] * J[:, 0]).sum(1))
         else:
@@ -96,8 +100,16 @@ class RedundantArmVectorEnv(BatchedEnv):
         }
         if env.push is not None:
             info["push_active"] = self._rows("xfrc_active")[:, 0] != 0.0
+        rec, srec = compiled.arm_records(self._work, n)
+        active = self._active[:, None] != 0
+        if lim.any:  # the C loop's joint-limit record (compiled.ARM_LIMIT_RECORD)
+            srec = np.where(active, srec, [-1.0, 0.0, 1.0, 1.0] + [0.0] * n)
+            info["limit_scales"] = srec[:, 2:4].copy()
+            info["limit_level"] = srec[:, 0].astype(int)
+            info["saturated_joints"] = srec[:, 4:] != 0.0
+            info["limit_violated"] = srec[:, 1] != 0.0
         if env.joint_torque_limit is not None:  # the C loop's saturation record
-            rec = np.where(self._active[:, None] != 0, self._work[:, -3:], [1.0, 1.0, 0.0])
+            rec = np.where(active, rec, [1.0, 1.0, 0.0])
             info["torque_scales"] = rec[:, :2].copy()
             info["torque_clipped"] = rec[:, 2] != 0.0
         return obs, info
