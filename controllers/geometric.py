@@ -321,13 +321,11 @@ def vehicle_gains(gains, vehicle: str):
     v = presets[vehicle]
     s_m = v["mass"] / LEE_MASS
     s_J = 0.5 * (v["J"][0] + v["J"][1]) / LEE_J_ROLL_PITCH
-    return dataclasses.replace(
-        gains,
-        k_x=gains.k_x * s_m,
-        k_v=gains.k_v * s_m,
-        k_R=gains.k_R * s_J,
-        k_Omega=gains.k_Omega * s_J,
-    )
+    scaled = dict(k_x=gains.k_x * s_m, k_v=gains.k_v * s_m)
+    scaled.update(k_R=gains.k_R * s_J, k_Omega=gains.k_Omega * s_J)
+    if hasattr(gains, "k_i"):  # se3-integral: the integral gains scale alike
+        scaled.update(k_i=gains.k_i * s_m, k_I=gains.k_I * s_J)
+    return dataclasses.replace(gains, **scaled)
 
 
 @dataclass(frozen=True)
@@ -442,11 +440,20 @@ class SE3(ModelBasedPolicy):
             obs[:, s["yaw_des"]],
         )
 
-    def commands(self, obs):
-        """(f (k,), M (k, 3), R_des, Omega_des, Omega_des_dot) for observations (k, d)."""
+    def commands(self, obs, integral=None):
+        """(f (k,), M (k, 3), R_des, Omega_des, Omega_des_dot) for observations (k, d).
+
+        ``integral``: None, or ``(k_i e_i, d/dt of it, d2/dt2 of it,
+        attitude_term)`` of :class:`SE3Integral`, the derivatives as
+        functions of the predicted e_v_dot (docs/theory.md
+        (142)-(144)): the position term is added to A = -f_des with its
+        derivatives in the feed-forward, and ``attitude_term(e_R, e_Omega)``
+        returns the moment to add to M."""
         g, m = self.gains, self.m
         ex, ev, R, W, a_des, j_des, s_des, yaw = self.split(obs)
         A = g.k_x * ex + g.k_v * ev + m * self.g * E3 - m * a_des  # -f_des
+        if integral is not None:
+            A = A + integral[0]
         lift, tan_tilt = g.lift_min * m * self.g, np.tan(g.tilt_max)
         zero = np.zeros_like(A)
         A_cmd = bound_force_command(A, zero, zero, lift, tan_tilt)[0]
@@ -455,11 +462,19 @@ class SE3(ModelBasedPolicy):
         if g.feedforward == "commanded":
             b3_dot = _mv(R, _cross(W, E3))  # R hat(Omega) e3
             ev_dot = self.g * E3 - f[:, None] * b3 / m - a_des
+            if integral is not None:
+                # the model with the integral's estimate of the constant force
+                # error, Delta = k_i e_i (docs/theory.md (144))
+                ev_dot = ev_dot + integral[0] / m
             A_dot = g.k_x * ev + g.k_v * ev_dot - m * j_des
+            if integral is not None:
+                A_dot = A_dot + integral[1](ev_dot)
             A_cmd_dot = bound_force_command(A, A_dot, zero, lift, tan_tilt)[1]
             f_dot = np.sum(A_cmd_dot * b3, -1) + np.sum(A_cmd * b3_dot, -1)
             ev_ddot = -(f_dot[:, None] * b3 + f[:, None] * b3_dot) / m - j_des
             A_ddot = g.k_x * ev_dot + g.k_v * ev_ddot - m * s_des
+            if integral is not None:
+                A_ddot = A_ddot + integral[2](ev_dot)
             A_cmd = bound_force_command(A, A_dot, A_ddot, lift, tan_tilt)
             R_des, W_des, W_des_dot = desired_frame(*A_cmd, yaw)
         else:
@@ -476,6 +491,8 @@ class SE3(ModelBasedPolicy):
         RtR_des_W_des = _mv(RtR_des, W_des)
         eW = W - RtR_des_W_des
         M = -g.k_R * eR - g.k_Omega * eW
+        if integral is not None:
+            M = M + integral[3](eR, eW)
         if self.full:
             JW = _mv(self.J, W)
             M = M + _cross(W, JW) - _mv(self.J, _cross(W, RtR_des_W_des) - _mv(RtR_des, W_des_dot))
@@ -522,3 +539,72 @@ class SE3Simple(SE3):
     name = "se3-simple"
     Gains = SE3SimpleGains
     full = False
+
+
+@dataclass(frozen=True)
+class SE3IntegralGains(SE3Gains):
+    """Lee's gains plus the integral terms of Goodarzi, Lee & Lee (2013),
+    docs/theory.md (142)-(144), for m = 4.34 kg: the position loop's
+    characteristic polynomial per unit mass, s^3 + 5.6 s^2 + 24 s + 16
+    (slowest pole 0.79 rad/s); the roll/pitch loop's, 0.082 s^3 + 2.54 s^2
+    + 12.8 s + 8 (slowest pole 0.65 rad/s)."""
+
+    k_i: float = gain(8.0 * 4.34, "N/(m s)", "position integral gain (Goodarzi: k_i)", positive)
+    c_1: float = gain(2.0, "1/s", "weight of e_x in the position integrand e_v + c_1 e_x", positive)
+    sigma_x: float = gain(
+        1.0, "m s", "bound on each entry of the position integral (anti-windup)", positive
+    )
+    k_I: float = gain(4.0, "N m/(rad s)", "attitude integral gain (Goodarzi: k_I)", positive)
+    c_2: float = gain(
+        2.0, "1/s", "weight of e_R in the attitude integrand e_Omega + c_2 e_R", positive
+    )
+    sigma_R: float = gain(
+        1.0, "rad s", "bound on each entry of the attitude integral (anti-windup)", positive
+    )
+
+
+class SE3Integral(SE3):
+    """Geometric PID on SE(3) (Goodarzi, Lee & Lee, "Geometric nonlinear PID
+    control of a quadrotor UAV on SE(3)", ECC 2013): ``se3`` with bounded
+    integrals of the position and attitude errors, reset per episode,
+    docs/theory.md (142)-(144)::
+
+        e_i <- clip(e_i + dt (e_v + c_1 e_x), -sigma_x, sigma_x)
+        e_I <- clip(e_I + dt (e_Omega + c_2 e_R), -sigma_R, sigma_R)
+        f_des = (Lee's) - k_i e_i,      M = (Lee's) - k_I e_I
+
+    dt is the env's ``action_dt`` (one update per action). The state (``state``
+    of ``predict``, shape (6,) per env) is [e_i (m s), e_I (rad s)]; a
+    constant force or torque error (a mass error (127), a disturbance wrench
+    (136)) is then held with zero steady-state error, as long as it needs
+    |k_i e_i| <= k_i sigma_x and |k_I e_I| <= k_I sigma_R."""
+
+    name = "se3-integral"
+    Gains = SE3IntegralGains
+    state_dim = 6
+
+    def __init__(self, env, gains=None, perturb=None):
+        super().__init__(env, gains, perturb)
+        self.dt = float(env.unwrapped.action_dt)
+
+    def _act(self, obs, state):
+        g, dt = self.gains, self.dt
+        ex, ev = self.split(obs)[:2]
+        ei = np.clip(state[:, :3] + dt * (ev + g.c_1 * ex), -g.sigma_x, g.sigma_x)
+        free = np.abs(ei) < g.sigma_x  # where the clamp holds, the integral is constant
+        eI_prev = state[:, 3:]
+        eI_new = {}
+
+        def attitude(eR, eW):
+            eI = np.clip(eI_prev + dt * (eW + g.c_2 * eR), -g.sigma_R, g.sigma_R)
+            eI_new["v"] = eI
+            return -g.k_I * eI
+
+        integral = (
+            g.k_i * ei,
+            lambda ev_dot: g.k_i * free * (ev + g.c_1 * ex),
+            lambda ev_dot: g.k_i * free * (ev_dot + g.c_1 * ev),
+            attitude,
+        )
+        f, M, *_ = self.commands(obs, integral)
+        return self.rotor_thrusts(f, M), np.concatenate([ei, eI_new["v"]], axis=1)

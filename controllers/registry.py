@@ -12,7 +12,7 @@ from .base import ModelBasedPolicy, ZeroPolicy, make_gains
 from .fjr_model_based import CascadeTorque, RigidComputedTorque, SingularPerturbation
 from .fjr_pd import InertiaShaping, LinkPD, MotorPD
 from .fully_actuated import FullyActuatedSE3
-from .geometric import SE3, SE3Simple
+from .geometric import SE3, SE3Integral, SE3Simple
 from .hierarchical import Hierarchical
 from .nullspace import Gradient, JointDamping, NullspacePI
 
@@ -53,7 +53,7 @@ register(
     RigidComputedTorque,
     default="motor-pd",
 )
-register(QUAD_ID, ZeroPolicy, SE3, SE3Simple, default="se3")
+register(QUAD_ID, ZeroPolicy, SE3, SE3Simple, SE3Integral, default="se3")
 register(HEXA_ID, ZeroPolicy, FullyActuatedSE3, SE3, SE3Simple, default="fully-actuated-se3")
 
 
