@@ -183,6 +183,80 @@ class MotorPD(FJRPolicy):
 
 
 # --------------------------------------------------------------------------
+# online-gravity-pd
+# --------------------------------------------------------------------------
+
+#: fixed-point iterations of q_bar(theta) at most, and their tolerance [rad]
+ONLINE_ITERATIONS, ONLINE_TOL = 100, 1e-13
+
+
+@dataclass(frozen=True)
+class OnlineGravityGains:
+    K_P: float = gain(100.0, "N m/rad", "stiffness on the motor error theta_des - theta", positive)
+    K_D: float = gain(10.0, "N m s/rad", "damping on the motor velocity theta_dot", positive)
+
+    def __post_init__(self):
+        validate_gains(self)
+
+
+class OnlineGravityPD(MotorPD):
+    """PD with on-line gravity compensation (De Luca, Siciliano & Zollo,
+    Automatica 41(10), 2005), docs/theory.md (145)-(146)::
+
+        tau_m = K_P (theta_des - theta) - K_D theta_dot + g(q_bar(theta)),
+        theta_des = q_des + K^-1 g(q_des),
+        q_bar(theta) = theta - K^-1 g(q_bar(theta))   (a fixed point)
+
+    q_bar(theta) is the link position in static balance with the motor at
+    theta, computed by iterating q <- theta - K^-1 g(q): a contraction of
+    rate alpha / min(K) when the joints are stiffer than gravity (min K >
+    alpha, the paper's condition; refused otherwise). The gravity term then
+    depends on the motor side only, and at rest g(q) = K (theta - q) means
+    q = q_bar(theta), so the closed loop's only equilibrium is theta =
+    theta_des, q = q_des, for every K_P > 0, where ``motor-pd``'s
+    constant g(q_des) needs lambda_min(K_E) > alpha (69)."""
+
+    name = "online-gravity-pd"
+    Gains = OnlineGravityGains
+
+    def __init__(self, env, gains=None, perturb=None):
+        super().__init__(env, gains, perturb)
+        self.alpha = self.gravity_lipschitz()
+        if not float(np.min(self.K)) > self.alpha:
+            raise ValueError(
+                f"{self.name}: the on-line gravity compensation needs joints stiffer than "
+                f"gravity, min K = {float(np.min(self.K)):g} N m/rad > alpha = {self.alpha:g} "
+                "N m/rad (the fixed point q_bar(theta) is a contraction only then)"
+            )
+
+    def theta_des(self, q_des) -> tuple[np.ndarray, np.ndarray]:
+        gq = self.gravity(q_des)
+        return q_des + gq / self.K, gq
+
+    def q_bar(self, theta) -> np.ndarray:
+        """The fixed point q = theta - K^-1 g(q) [rad] for one theta."""
+        q = np.array(theta, dtype=float)
+        for _ in range(ONLINE_ITERATIONS):
+            q_new = theta - self.gravity(q) / self.K
+            if np.max(np.abs(q_new - q)) <= ONLINE_TOL:
+                return q_new
+            q = q_new
+        return q
+
+    def inner(self, obs) -> np.ndarray:
+        """u = K_P (theta_des - theta) - K_D theta_dot + g(q_bar(theta)), rows of obs."""
+        g, f = self.gains, self.fields(obs)
+        out = np.empty_like(f["q"])
+        for i in range(obs.shape[0]):
+            th_des, _ = self.theta_des(f["q_des"][i])
+            th = f["theta"][i]
+            out[i] = (
+                g.K_P * (th_des - th) - g.K_D * f["theta_dot"][i] + self.gravity(self.q_bar(th))
+            )
+        return out
+
+
+# --------------------------------------------------------------------------
 # inertia-shaping
 # --------------------------------------------------------------------------
 

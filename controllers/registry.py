@@ -10,7 +10,7 @@ import gymnasium as gym
 from ..envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID
 from .base import ModelBasedPolicy, ZeroPolicy, make_gains
 from .fjr_model_based import CascadeTorque, RigidComputedTorque, SingularPerturbation
-from .fjr_pd import InertiaShaping, LinkPD, MotorPD
+from .fjr_pd import InertiaShaping, LinkPD, MotorPD, OnlineGravityPD
 from .fully_actuated import FullyActuatedSE3
 from .geometric import SE3, SE3Integral, SE3Simple
 from .hierarchical import Hierarchical
@@ -48,6 +48,7 @@ register(
     LinkPD,
     MotorPD,
     InertiaShaping,
+    OnlineGravityPD,
     SingularPerturbation,
     CascadeTorque,
     RigidComputedTorque,

@@ -250,3 +250,47 @@ def test_default_gains_documented():
         assert pol.name == name
         for f in pol.gains.__dataclass_fields__.values():
             assert f.metadata["unit"] and f.metadata["doc"]
+
+
+# --------------------------------------------------------------------------
+# online-gravity-pd: docs/theory.md (145)-(146) (De Luca, Siciliano & Zollo 2005)
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.slow  # two 30 s closed-loop runs at 1 kHz
+def test_online_gravity_has_no_spurious_equilibrium_where_motor_pd_does():
+    """One link held upright on a joint stiffer than gravity (K = 3 > alpha
+    = m g l_c = 2.45 N m/rad) with K_P = 1: Tomei's condition (69) fails
+    (lambda_min(K_E) = 0.46 < alpha) and motor-pd rests at a spurious root;
+    with g(q_bar(theta)) the only equilibrium is q_des, whatever K_P."""
+    from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+
+    q_des, final = math.pi / 2, {}
+    for name in ("motor-pd", "online-gravity-pd"):
+        env = FlexibleJointArmEnv(n_links=1, K=3.0, episode_seconds=30.0)
+        pol = make(name, env, K_P=1.0, K_D=1.0)
+        res = X.run(env, pol, 30.0, options={"q": [q_des - 0.01], "q_des": [q_des]})
+        final[name] = res["q"][-1000:, 0]  # the last second
+    assert lambda_min_KE(np.array([3.0]), 1.0) < 1.0 * 9.81 * 0.25 < 3.0
+    assert np.abs(final["motor-pd"] - q_des).min() > 1.0
+    # 1e-3 rad: the lightly damped swing left at 30 s (measured spread 4.4e-4)
+    assert np.abs(final["online-gravity-pd"] - q_des).max() < 1e-3
+
+
+def test_online_gravity_fixed_point_is_the_static_link_balance():
+    env = gym.make("ctrlgym/FlexibleJointArm-v0")
+    pol = make("online-gravity-pd", env)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        theta = rng.uniform(-np.pi, np.pi, pol.n)
+        q = pol.q_bar(theta)
+        # K (theta - q_bar) = g(q_bar), to the iteration tolerance times K
+        np.testing.assert_allclose(pol.K * (theta - q), pol.gravity(q), atol=1e-9)
+    assert float(np.min(pol.K)) > pol.alpha  # the contraction's condition
+
+
+def test_online_gravity_refuses_joints_softer_than_gravity():
+    from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+
+    with pytest.raises(ValueError, match="stiffer than gravity"):
+        make("online-gravity-pd", FlexibleJointArmEnv(n_links=1, K=2.0))
