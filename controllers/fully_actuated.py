@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..envs.quadrotor import G, vehicle_parameters, wrench_matrix, wrench_rank
-from .base import ModelBasedPolicy, choice, flag, gain
+from .base import ModelBasedPolicy, choice, flag, gain, positive
 from .flatness import E3, hat, vee
 from .geometric import LeeGains
 
@@ -150,15 +150,20 @@ class FullyActuatedSE3(ModelBasedPolicy):
             obs[:, s["omega_dot_des"]],
         )
 
-    def commands(self, obs):
+    def commands(self, obs, integral=None):
         """(F (k, 3) body force [N], M (k, 3) moment [N m], e_R, e_Omega) for
-        observations (k, d): (130) and (131)."""
+        observations (k, d): (130) and (131). ``integral``: None, or
+        ``(k_i e_i, attitude_term)`` of :class:`FullyActuatedSE3Integral`
+        (docs/theory.md (142)-(143)): subtracted from f_des, and
+        ``attitude_term(e_R, e_Omega)`` added to M."""
         g, m = self.gains, self.m
         ex, ev, R, W, a_des, j_des, R_des, W_des, W_des_dot = self.split(obs)
         h = self.action_dt
         if g.hold_compensation:
             a_des = a_des + 0.5 * h * j_des
         f_des = -g.k_x * ex - g.k_v * ev - m * self.g * E3 + m * a_des  # world frame
+        if integral is not None:
+            f_des = f_des - integral[0]
         Rt = np.swapaxes(R, -1, -2)
         F = np.einsum("kij,kj->ki", Rt, f_des)
         if g.hold_compensation:  # F in the body frame of the hold's middle, R exp(hat(W) h/2)
@@ -170,6 +175,8 @@ class FullyActuatedSE3(ModelBasedPolicy):
         JW = W @ self.J.T
         ff = np.einsum("kij,kj->ki", hat(W), RtRd_Wd) - np.einsum("kij,kj->ki", RtRd, W_des_dot)
         M = -g.k_R * eR - g.k_Omega * eW + np.cross(W, JW) - ff @ self.J.T
+        if integral is not None:
+            M = M + integral[1](eR, eW)
         return F, M, eR, eW
 
     def rotor_thrusts(self, F, M) -> np.ndarray:
@@ -197,3 +204,49 @@ class FullyActuatedSE3(ModelBasedPolicy):
     def _act(self, obs, state):
         F, M, *_ = self.commands(obs)
         return self.rotor_thrusts(F, M), state
+
+
+@dataclass(frozen=True)
+class FullyActuatedSE3IntegralGains(FullyActuatedSE3Gains):
+    """``fully-actuated-se3``'s gains plus the bounded integrals of
+    ``se3-integral`` (docs/theory.md (142)-(143)), with its defaults: the
+    position loop's polynomial per unit mass s^3 + 5.6 s^2 + 24 s + 16, the
+    attitude loop's per axis J s^3 + k_Omega s^2 + (k_R + k_I) s + c_2 k_I."""
+
+    k_i: float = gain(8.0 * 4.34, "N/(m s)", "position integral gain (Goodarzi: k_i)", positive)
+    c_1: float = gain(2.0, "1/s", "weight of e_x in the position integrand e_v + c_1 e_x", positive)
+    sigma_x: float = gain(
+        1.0, "m s", "bound on each entry of the position integral (anti-windup)", positive
+    )
+    k_I: float = gain(4.0, "N m/(rad s)", "attitude integral gain (Goodarzi: k_I)", positive)
+    c_2: float = gain(
+        2.0, "1/s", "weight of e_R in the attitude integrand e_Omega + c_2 e_R", positive
+    )
+    sigma_R: float = gain(
+        1.0, "rad s", "bound on each entry of the attitude integral (anti-windup)", positive
+    )
+
+
+class FullyActuatedSE3Integral(FullyActuatedSE3):
+    """``fully-actuated-se3`` with the bounded, per-episode integrals of
+    Goodarzi, Lee & Lee (2013) (docs/theory.md (142)-(143)): f_des -= k_i
+    e_i (world frame), M -= k_I e_I; state [e_i (m s), e_I (rad s)] per env.
+    With a fully actuated vehicle the force does not steer the attitude, so
+    the integral needs no feed-forward model (144)."""
+
+    name = "fully-actuated-se3-integral"
+    Gains = FullyActuatedSE3IntegralGains
+    state_dim = 6
+
+    def _act(self, obs, state):
+        g, dt = self.gains, self.action_dt
+        ex, ev = self.split(obs)[:2]
+        ei = np.clip(state[:, :3] + dt * (ev + g.c_1 * ex), -g.sigma_x, g.sigma_x)
+        eI_prev, eI_new = state[:, 3:], {}
+
+        def attitude(eR, eW):
+            eI_new["v"] = np.clip(eI_prev + dt * (eW + g.c_2 * eR), -g.sigma_R, g.sigma_R)
+            return -g.k_I * eI_new["v"]
+
+        F, M, *_ = self.commands(obs, (g.k_i * ei, attitude))
+        return self.rotor_thrusts(F, M), np.concatenate([ei, eI_new["v"]], axis=1)

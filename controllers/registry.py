@@ -11,7 +11,7 @@ from ..envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID
 from .base import ModelBasedPolicy, ZeroPolicy, make_gains
 from .fjr_model_based import CascadeTorque, RigidComputedTorque, SingularPerturbation
 from .fjr_pd import InertiaShaping, LinkPD, MotorPD, OnlineGravityPD
-from .fully_actuated import FullyActuatedSE3
+from .fully_actuated import FullyActuatedSE3, FullyActuatedSE3Integral
 from .geometric import SE3, SE3Integral, SE3Simple
 from .hierarchical import Hierarchical
 from .nullspace import Gradient, JointDamping, NullspacePI
@@ -55,7 +55,15 @@ register(
     default="motor-pd",
 )
 register(QUAD_ID, ZeroPolicy, SE3, SE3Simple, SE3Integral, default="se3")
-register(HEXA_ID, ZeroPolicy, FullyActuatedSE3, SE3, SE3Simple, default="fully-actuated-se3")
+register(
+    HEXA_ID,
+    ZeroPolicy,
+    FullyActuatedSE3,
+    FullyActuatedSE3Integral,
+    SE3,
+    SE3Simple,
+    default="fully-actuated-se3",
+)
 
 
 def _is_sb3_vec_env(env) -> bool:

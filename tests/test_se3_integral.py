@@ -110,3 +110,25 @@ def test_without_error_the_integral_changes_nothing_at_the_reference():
 def test_bad_integral_gains_are_refused(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         make("se3-integral", gym.make(QUAD_ID), **bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kw", [{"plant": {"mass": 1.3}}, {"disturbance": (5.0, 0.5)}])
+def test_hexarotor_integral_holds_constant_errors(kw):
+    """fully-actuated-se3-integral: the same integrals on the hexarotor."""
+
+    def final(name):
+        env = gym.make("ctrlgym/Hexarotor-v0", episode_seconds=20.0, **kw)
+        pol = make(name, env)
+        obs, _ = env.reset(seed=0)
+        state, start = None, True
+        while True:
+            a, state = pol.predict(obs, state, episode_start=np.array([start]))
+            start = False
+            obs, _, term, trunc, info = env.step(a)
+            assert not term
+            if trunc:
+                return info["pos_error"]
+
+    assert final("fully-actuated-se3-integral") <= TOL
+    assert final("fully-actuated-se3") > 100 * TOL
