@@ -132,3 +132,37 @@ def test_hexarotor_integral_holds_constant_errors(kw):
 
     assert final("fully-actuated-se3-integral") <= TOL
     assert final("fully-actuated-se3") > 100 * TOL
+
+
+def _rms_last_10s(name, seed, **kw):
+    env = gym.make(QUAD_ID, episode_seconds=20.0, **kw)
+    pol = make(name, env)
+    obs, _ = env.reset(seed=seed)
+    state, start, errs = None, True, []
+    while True:
+        a, state = pol.predict(obs, state, episode_start=np.array([start]))
+        start = False
+        obs, _, term, trunc, info = env.step(a)
+        errs.append(info["pos_error"])
+        if term or trunc:
+            break
+    return float(np.sqrt(np.mean(np.square(errs[1000:]))))
+
+
+@pytest.mark.slow
+def test_integral_cannot_follow_a_fast_gust():
+    """The integral's failure mode: its slowest pole is 0.79 rad/s (1.3 s),
+    so it cancels a constant force but not a gust that changes faster. RMS
+    error over the last 10 s, se3-integral over se3 (seeds 0-1; 5 N): ~0 for
+    a constant wind, 0.87 measured for an Ornstein-Uhlenbeck gust of
+    correlation time 0.2 s (0.54 at 1 s, 0.28 at 5 s)."""
+
+    def ratio(**kw):
+        a = [_rms_last_10s("se3-integral", s, **kw) for s in (0, 1)]
+        b = [_rms_last_10s("se3", s, **kw) for s in (0, 1)]
+        return float(np.mean(a) / np.mean(b))
+
+    assert ratio(wind=(5.0, 0.0, 0.0)) < 1e-3
+    fast, slow = ratio(gust=5.0, gust_tau=0.2), ratio(gust=5.0, gust_tau=5.0)
+    assert fast > 0.75
+    assert slow < 0.5 * fast
