@@ -31,7 +31,7 @@
                            [--jobs N] [--no-reuse]
     python train.py ship RUN_DIR --name NAME [--results DIR] [--episodes N] [--seed S]
     python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
-    python train.py robustness --env ID --policy SPEC [--policy SPEC ...]
+    python train.py robustness --env ID --policy SPEC [--policy SPEC ...] [--group NAME SPEC ...]
                                --vary PARAM=LO:HI:N [--vary ...] [--episodes N] [--seed S]
                                [--env-kw k=v ...] [--set POLICY.k=v ...] [--out DIR] [--jobs N]
     python train.py starts --env ID [--policy NAME ...] [--episodes 1000] [--seed 0]
@@ -596,8 +596,18 @@ def _add_robustness(r) -> None:
     r.add_argument(
         "--policy",
         action="append",
-        required=True,
+        default=[],
         help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
+    )
+    r.add_argument(
+        "--group",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar=("NAME", "SPEC"),
+        help="one curve for several policies, e.g. the training seeds of one recipe: "
+        "--group ppo-rand sb3:runs/a sb3:runs/b; drawn as the IQM of their episodes "
+        "pooled with a 95 %% stratified bootstrap interval (repeat for several)",
     )
     r.add_argument(
         "--vary",
@@ -1059,7 +1069,16 @@ def cmd_robustness(args, extra_modules=()) -> int:
     check_seed(args.seed, episodes=args.episodes)
     if isinstance(args.jobs, bool) or args.jobs < 1:
         raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
-    check_duplicates(args.policy)
+    groups = {}
+    for g in args.group:
+        if len(g) < 2:
+            raise UsageError(f"--group needs a NAME and at least one SPEC, got {g!r}")
+        if g[0] in groups:
+            raise UsageError(f"--group {g[0]!r} is given twice")
+        groups[g[0]] = g[1:]
+    if not args.policy and not groups:
+        raise UsageError("give at least one --policy or --group")
+    check_duplicates(args.policy + [m for ms in groups.values() for m in ms])
     varies = [RB.parse_vary(v) for v in args.vary]
     gains = parse_gains(args.gain)
     names = [p[5:] if p.startswith("ctrl:") else p for p in args.policy]
@@ -1081,6 +1100,7 @@ def cmd_robustness(args, extra_modules=()) -> int:
             args.jobs,
             args.gym_packages,
             progress=_progress,
+            groups=groups,
         )
         files = RB.write(result, out)
     except BaseException:

@@ -176,3 +176,70 @@ def test_the_axes_carry_the_varied_keywords_and_the_metrics_units():
         "obs_noise.omega",
         "success",
     )
+
+
+# --- groups: one curve for several runs (IQM, stratified bootstrap) -------------
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    from scipy.stats import trim_mean
+
+    rng = np.random.default_rng(0)
+    for n in (4, 7, 50, 101):
+        x = rng.standard_normal(n) ** 3
+        assert RB.iqm(x) == pytest.approx(trim_mean(x, 0.25), rel=1e-12)
+    assert RB.iqm([0, 1, 2, 3, 100, -100, 1.5, 2.5]) == pytest.approx(np.mean([1, 1.5, 2, 2.5]))
+
+
+def test_group_interval_brackets_the_iqm_and_shrinks_with_agreement():
+    rng = np.random.default_rng(1)
+    spread = rng.standard_normal((5, 10))
+    lo, mid, hi = RB.group_interval(spread, reps=2000)
+    assert lo <= mid <= hi and mid == RB.iqm(spread)
+    # five runs that agree give a narrower interval than five that do not
+    agree = 0.1 * spread
+    lo2, _, hi2 = RB.group_interval(agree, reps=2000)
+    assert hi2 - lo2 == pytest.approx(0.1 * (hi - lo), rel=1e-9)  # the same resamples, scaled
+    # identical scores: a point interval
+    assert RB.group_interval(np.full((3, 4), 2.5), reps=200) == [2.5, 2.5, 2.5]
+    # the interval is over runs: one outlying run widens it, the episodes alone do not
+    runs = np.zeros((5, 10))
+    runs[0] = 10.0
+    lo3, _, hi3 = RB.group_interval(runs, reps=2000)
+    assert hi3 > 0.0
+
+
+def test_a_group_is_the_iqm_of_its_members_episodes_on_the_same_starts(tmp_path, capsys):
+    r = RB.robustness(
+        FJR,
+        ["zero"],
+        [RB.parse_vary("action_delay=0:1:2")],
+        episodes=4,
+        env_kwargs={"episode_seconds": 0.3},
+        groups={"pd": ["motor-pd", "online-gravity-pd"]},
+    )
+    assert r["policies"] == ["zero"] and r["groups"] == {"pd": ["motor-pd", "online-gravity-pd"]}
+    for pt in r["sweeps"][0]["points"]:
+        pooled = [e["return"] for s in ("motor-pd", "online-gravity-pd") for e in pt["episodes"][s]]
+        lo, mid, hi = pt["groups"]["pd"]["return"]
+        assert mid == pytest.approx(RB.iqm(pooled)) and lo <= mid <= hi
+    files = RB.write(r, tmp_path)
+    assert any(f.endswith("action_delay__return.png") for f in files)
+    assert "pd (IQM, 2 runs)" in RB.format_result(r)
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--group", "g"], "needs a NAME and at least one SPEC"),
+        (["--group", "g", "motor-pd", "--group", "g", "zero"], "given twice"),
+        (["--group", "zero", "motor-pd", "--policy", "zero"], "also a --policy"),
+        ([], "at least one --policy or --group"),
+        (["--group", "g", "motor-pd", "--policy", "motor-pd"], "motor-pd"),
+    ],
+)
+def test_bad_groups_are_refused_before_any_episode(argv, match, capsys, tmp_path):
+    base = ["robustness", "--env", FJR, "--vary", "action_delay=0:1:2", "--episodes", "1"]
+    assert main(base + argv + ["--out", str(tmp_path / "x")]) == 2
+    assert match in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

@@ -9,6 +9,14 @@ same seeded episodes through :func:`.evaluate.evaluate` (the code of
 each point), and each metric gets its mean with a 95 % percentile bootstrap
 interval over the episodes (:func:`.parallel.episode_interval`).
 
+A *group* (``--group NAME SPEC [SPEC ...]``, e.g. the five training seeds of
+one recipe) is drawn as one curve: at each point the interquartile mean
+(IQM) of every member's episodes pooled, with a 95 % stratified bootstrap
+interval (the members resampled, then each one's episodes; Agarwal et al.,
+"Deep RL at the edge of the statistical precipice", NeurIPS 2021:
+:func:`group_interval`). Its members run on the same seeded episodes as
+every other policy.
+
 PARAM names an env keyword, or one entry of it:
 
 - ``NAME``: a scalar keyword (``gust``, ``motor_tau``, ``action_delay``;
@@ -159,6 +167,48 @@ def _with_entry(env_id, env_kwargs, param, name, key, current, index, value) -> 
     return tuple(base.tolist())
 
 
+def iqm(x) -> float:
+    """The interquartile mean: the mean of the middle half of the sorted
+    values (int(n / 4) cut from each end, as scipy's trim_mean(x, 0.25))."""
+    x = np.sort(np.asarray(x, dtype=float).ravel())
+    k = int(0.25 * x.size)
+    return float(x[k : x.size - k].mean())
+
+
+def group_interval(runs, reps: int = REPS, seed: int = 0) -> list[float]:
+    """[lo, IQM, hi] of the scores of several runs (rows: runs, columns:
+    episodes): the IQM of all scores pooled, with the 95 % percentile
+    interval of a stratified bootstrap (runs resampled with replacement,
+    then the episodes within each resampled run)."""
+    R = np.asarray(runs, dtype=float)
+    if R.ndim != 2 or R.size == 0:
+        raise ValueError(f"group_interval: runs must be (runs, episodes), got shape {R.shape}")
+    k, e = R.shape
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, k, (reps, k))
+    cols = rng.integers(0, e, (reps, k, e))
+    samples = np.sort(R[rows[:, :, None], cols].reshape(reps, k * e), axis=1)
+    cut = int(0.25 * k * e)
+    boot = samples[:, cut : k * e - cut].mean(axis=1)
+    a = (1 - CONFIDENCE) / 2
+    return [float(np.quantile(boot, a)), iqm(R), float(np.quantile(boot, 1 - a))]
+
+
+def check_groups(groups: dict, policies) -> dict:
+    """``{name: [spec, ...]}`` with names unlike the policies' and each other's."""
+    out = {}
+    for name, specs in (groups or {}).items():
+        if not isinstance(name, str) or not name.strip():
+            raise RobustnessError(f"--group needs a NAME, got {name!r}")
+        if name in policies:
+            raise RobustnessError(f"--group {name!r}: the name is also a --policy")
+        specs = list(specs)
+        if not specs:
+            raise RobustnessError(f"--group {name!r} has no members")
+        out[name] = specs
+    return out
+
+
 def robustness(
     env_id: str,
     policies: list[str],
@@ -170,14 +220,20 @@ def robustness(
     jobs: int = 1,
     gym_packages=(),
     progress=None,
+    groups: dict | None = None,
 ) -> dict:
     """Every policy at every grid point of every sweep (module docstring).
     Returns ``{"env_id", "env_kwargs", "episodes", "seed", "confidence",
     "metrics": {name: unit}, "sweeps": [{"param", "values", "points":
     [{"value", "env_kwargs", "policies": {spec: {metric: [lo, mean, hi]}},
     "episodes": {spec: [metrics per episode]}}]}]}``."""
-    if not policies:
-        raise RobustnessError("give at least one --policy")
+    policies = list(policies)
+    groups = check_groups(groups, policies)
+    members = [m for specs in groups.values() for m in specs]
+    if not policies and not members:
+        raise RobustnessError("give at least one --policy or --group")
+    requested = policies
+    policies = policies + members  # every spec evaluated once
     check_specs(policies)
     check_duplicates(policies)
     check_episodes(episodes)
@@ -242,6 +298,14 @@ def robustness(
                     "episodes": {w[1]: r["episodes"] for w, r in rows},
                 }
             )
+            by_spec = {w[1]: r["episodes"] for w, r in rows}
+            points[-1]["groups"] = {
+                g: {
+                    m: group_interval([[e[m] for e in by_spec[spec]] for spec in specs], REPS)
+                    for m in metric_units
+                }
+                for g, specs in groups.items()
+            }
         name, key, _ = _PARAM.match(param).groups()
         unit = _option(env_id, name).unit
         sweeps.append(
@@ -258,7 +322,8 @@ def robustness(
         "episodes": episodes,
         "seed": seed,
         "confidence": CONFIDENCE,
-        "policies": list(policies),
+        "policies": list(requested),
+        "groups": groups,
         "metrics": metric_units,
         "sweeps": sweeps,
     }
@@ -295,9 +360,14 @@ def write(result: dict, out: Path) -> list[str]:
         for metric, unit in result["metrics"].items():
             fig, ax = plt.subplots(figsize=(5.5, 3.6))
             means = []
-            for spec in result["policies"]:
-                ci = np.array([pt["policies"][spec][metric] for pt in sweep["points"]])
-                (line,) = ax.plot(x, ci[:, 1], marker="o", ms=3, label=spec)
+            curves = [(spec, "policies", spec) for spec in result["policies"]]
+            curves += [
+                (g, "groups", f"{g} (IQM of {len(specs)} runs)")
+                for g, specs in result.get("groups", {}).items()
+            ]
+            for key, table, label in curves:
+                ci = np.array([pt[table][key][metric] for pt in sweep["points"]])
+                (line,) = ax.plot(x, ci[:, 1], marker="o", ms=3, label=label)
                 ax.fill_between(x, ci[:, 0], ci[:, 2], color=line.get_color(), alpha=0.2)
                 means.extend(ci[:, 1].tolist())
             means = np.array(means)
@@ -321,8 +391,8 @@ def write(result: dict, out: Path) -> list[str]:
 
 
 def format_result(result: dict) -> str:
-    """Per sweep, one line per (point, policy): return and success, each
-    mean [95 % CI]."""
+    """Per sweep, one line per (point, policy or group): return and
+    success, each mean (a group: IQM) [95 % CI]."""
     shown = [m for m in ("return", "success") if m in result["metrics"]]
     lines = []
     for sweep in result["sweeps"]:
@@ -330,12 +400,15 @@ def format_result(result: dict) -> str:
             f"\n{result['env_id']}: {sweep['param']} (episodes {result['seed']}.."
             f"{result['seed'] + result['episodes'] - 1}; mean [95 % CI])"
         )
-        width = max(len(s) for s in result["policies"])
+        groups = result.get("groups", {})
+        rows = [(s, "policies", s) for s in result["policies"]]
+        rows += [(g, "groups", f"{g} (IQM, {len(m)} runs)") for g, m in groups.items()]
+        width = max(len(label) for *_, label in rows)
         for pt in sweep["points"]:
-            for spec in result["policies"]:
+            for key, table, label in rows:
                 cells = []
                 for m in shown:
-                    lo, mean, hi = pt["policies"][spec][m]
+                    lo, mean, hi = pt[table][key][m]
                     cells.append(f"{m} {mean:.4g} [{lo:.4g}, {hi:.4g}]")
-                lines.append(f"  {pt['value']:>10.4g}  {spec:<{width}}  " + "   ".join(cells))
+                lines.append(f"  {pt['value']:>10.4g}  {label:<{width}}  " + "   ".join(cells))
     return "\n".join(lines)
