@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import hierarchy
+from . import hierarchy, saturation
 
 #: largest |q| of a position limit [rad] (the arm's angles are unwrapped)
 MAX_POSITION = 100.0
@@ -206,7 +206,17 @@ def _solve(M, h, tasks, tau_null, joints, bounds):
     return levels
 
 
-def sns_torque(M, h, tasks, tau_null, lo, hi) -> SNSResult:
+def torque_scale(rest, level, limit) -> float:
+    """The largest alpha in [0, 1] with |rest + alpha level| <= limit for
+    every joint: the torque limit's own factor (51b), taken with the box's
+    in (51h). 1 for a ``rest`` already past the limit (task 1's hold alone:
+    nothing below can help; the torque saturation clips it afterwards)."""
+    if not np.all(np.abs(rest) <= limit * (1.0 + BOX_RTOL)):
+        return 1.0
+    return saturation.level_scale(rest, level, limit)
+
+
+def sns_torque(M, h, tasks, tau_null, lo, hi, torque_limit=None) -> SNSResult:
     """SNS of the module docstring (docs/theory.md (51g)-(51h)).
 
     Args:
@@ -215,6 +225,8 @@ def sns_torque(M, h, tasks, tau_null, lo, hi) -> SNSResult:
             (sigma_i: the regularisation threshold of (48) for task i).
         tau_null: the null-space torque [N m] (None: zero).
         lo, hi: the acceleration box [rad/s^2] (:func:`acceleration_box`).
+        torque_limit: tau_max per joint [N m] (None: none); a level's factor
+            then also keeps the summed torque inside it.
     """
     n, r = M.shape[0], len(tasks)
     Minv = np.linalg.inv(M)
@@ -253,6 +265,8 @@ def sns_torque(M, h, tasks, tau_null, lo, hi) -> SNSResult:
                 levels = _solve(M, h, tasks, tau_null, joints, bounds)
                 continue
             alpha = box_scale(a_rest, a_lvl, lo, hi)
+            if torque_limit is not None:
+                alpha = min(alpha, torque_scale(rest, lvl, torque_limit))
             if best is None or alpha > best[0]:
                 best = (alpha, list(joints[k]), list(bounds[k]), levels)
             if alpha >= 1.0:
@@ -312,9 +326,12 @@ class LimitGuard:
 
     def enforce(self, q, q_dot, M, h, tau, tasks, tau_null):
         lo, hi = self.box(q, q_dot, M, h)
-        if inside(np.linalg.solve(M, tau - h), lo, hi):
+        lim = self.torque_limit
+        if inside(np.linalg.solve(M, tau - h), lo, hi) and (
+            lim is None or np.all(np.abs(tau) <= lim)
+        ):
             return None
-        res = sns_torque(M, h, tasks, tau_null, lo, hi)
+        res = sns_torque(M, h, tasks, tau_null, lo, hi, lim)
         self.scales = [min(a, b) for a, b in zip(self.scales, res.scales)]
         if res.scaled_level >= 0 and (
             self.scaled_level < 0 or res.scaled_level < self.scaled_level

@@ -31,16 +31,7 @@ ROWS = [
     (100.0, 1.0, 1.0),
     (200.0, 1.0, 1.0),
     (200.0, 20.0, None),
-    pytest.param(
-        200.0,
-        20.0,
-        20.0,
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="task 1 keeps 9.2e-4 m, but a joint reaches 10.07 rad/s: the torque "
-            "limit clips the braking torque (more than the 4e-3 rad/s hold error)",
-        ),
-    ),
+    (200.0, 20.0, 20.0),
     pytest.param(
         200.0,
         None,
@@ -234,6 +225,7 @@ def test_start_lies_inside_the_limits():
 LIMIT_CASES = [
     dict(n_links=3, joint_speed_limit=0.5),
     dict(n_links=3, joint_speed_limit=0.5, joint_torque_limit=30.0),
+    dict(n_links=3, joint_speed_limit=0.5, joint_torque_limit=4.0),
     dict(n_links=4, task="xy", joint_speed_limit=0.4),
     dict(
         n_links=4,

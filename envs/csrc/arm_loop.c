@@ -331,11 +331,18 @@ static double box_scale(int n, const double* rest, const double* lvl, const doub
   return a > 0.0 ? a : 0.0;
 }
 
-/* joint_limits.sns_torque for r = 1. scales: the factors of the
+/* joint_limits.torque_scale: 1 for a rest already past the limit. */
+static double torque_scale(int n, const double* rest, const double* lvl, const double* lim) {
+  for (int i = 0; i < n; i++)
+    if (!(fabs(rest[i]) <= lim[i] * (1.0 + SNS_BOX_RTOL))) return 1.0;
+  return level_scale(n, rest, NULL, lvl, lim);
+}
+
+/* joint_limits.sns_torque for r = 1 (lim: the torque limit or NULL). scales: the factors of the
  * acceleration and null levels; returns the scaled level (-1: none);
  * *violated as SNSResult.box_violated; saturated[j] set for fixed joints. */
-static int sns_torque(SNS* P, const double* lo, const double* hi, double* scales, int* violated,
-                      unsigned char* saturated) {
+static int sns_torque(SNS* P, const double* lo, const double* hi, const double* lim,
+                      double* scales, int* violated, unsigned char* saturated) {
   const int n = P->n, md = P->mdim;
   unsigned char taken[SNS_MAXN] = {0};
   int scaled = -1;
@@ -377,7 +384,11 @@ static int sns_torque(SNS* P, const double* lo, const double* hi, double* scales
         sns_solve(P);
         continue;
       }
-      const double alpha = box_scale(n, a_rest, a_lvl, lo, hi);
+      double alpha = box_scale(n, a_rest, a_lvl, lo, hi);
+      if (lim) {
+        const double at = torque_scale(n, rest, P->L[k + 1], lim);
+        alpha = at < alpha ? at : alpha;
+      }
       if (!have_best || alpha > best_a) {
         best = *P;
         best_a = alpha;
@@ -485,7 +496,7 @@ static int sns_apply(const mjModel* m, mjData* d, int mdim, const double* J, con
   int in = 1;
   for (int i = 0; i < n; i++)
     if (!(a[i] >= lo[i] && a[i] <= hi[i])) in = 0;
-  if (in) return 0;
+  if (in && !(lim && exceeds(n, out, lim))) return 0;
   SNS P = {0};
   P.n = n;
   P.mdim = mdim;
@@ -511,7 +522,7 @@ static int sns_apply(const mjModel* m, mjData* d, int mdim, const double* J, con
   double scales[2];
   int violated;
   unsigned char sat[SNS_MAXN];
-  const int scaled = sns_torque(&P, lo, hi, scales, &violated, sat);
+  const int scaled = sns_torque(&P, lo, hi, lim, scales, &violated, sat);
   if (scaled >= 0 && (srec[0] < 0.0 || scaled < srec[0])) srec[0] = scaled;
   if (violated) srec[1] = 1.0;
   for (int k = 0; k < 2; k++)
