@@ -22,13 +22,15 @@ arm's stack (docs/theory.md (41)-(46)).
    so that the level (and every level below) acts in its null space and the
    other joints take over the level's motion. Joints are added one at a
    time until the level fits; if it still does not, the level is scaled by
-   the largest factor that fits (keeping the joint set that allowed the
-   largest factor), and every level below it is dropped.
+   the largest factor that fits the box and, with a torque limit, keeps
+   |sum tau| <= tau_max (keeping the joint set that allowed the largest
+   factor), and every level below it is dropped.
    Each level acts through the projector of the levels above it
    (docs/theory.md (47)), so neither step moves a higher task.
 
 :func:`sns_torque` is used only when the controller's unconstrained torque
-leaves the box, so a limit that does not bind changes nothing, bit for bit.
+leaves the box (or the torque limit), so a limit that does not bind changes
+nothing, bit for bit.
 """
 
 from __future__ import annotations
