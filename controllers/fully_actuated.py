@@ -48,9 +48,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..envs.quadrotor import G, vehicle_parameters, wrench_matrix, wrench_rank
-from .base import ModelBasedPolicy, choice, flag, gain, positive
+from .base import ModelBasedPolicy, choice, flag, gain
 from .flatness import E3, hat, vee
-from .geometric import LeeGains
+from .geometric import IntegralGains, IntegralStep, LeeGains
 
 ALLOCATION = ("priority", "clip")
 
@@ -207,24 +207,11 @@ class FullyActuatedSE3(ModelBasedPolicy):
 
 
 @dataclass(frozen=True)
-class FullyActuatedSE3IntegralGains(FullyActuatedSE3Gains):
+class FullyActuatedSE3IntegralGains(IntegralGains, FullyActuatedSE3Gains):
     """``fully-actuated-se3``'s gains plus the bounded integrals of
     ``se3-integral`` (docs/theory.md (142)-(143)), with its defaults: the
     position loop's polynomial per unit mass s^3 + 5.6 s^2 + 24 s + 16, the
     attitude loop's per axis J s^3 + k_Omega s^2 + (k_R + k_I) s + c_2 k_I."""
-
-    k_i: float = gain(8.0 * 4.34, "N/(m s)", "position integral gain (Goodarzi: k_i)", positive)
-    c_1: float = gain(2.0, "1/s", "weight of e_x in the position integrand e_v + c_1 e_x", positive)
-    sigma_x: float = gain(
-        1.0, "m s", "bound on each entry of the position integral (anti-windup)", positive
-    )
-    k_I: float = gain(4.0, "N m/(rad s)", "attitude integral gain (Goodarzi: k_I)", positive)
-    c_2: float = gain(
-        2.0, "1/s", "weight of e_R in the attitude integrand e_Omega + c_2 e_R", positive
-    )
-    sigma_R: float = gain(
-        1.0, "rad s", "bound on each entry of the attitude integral (anti-windup)", positive
-    )
 
 
 class FullyActuatedSE3Integral(FullyActuatedSE3):
@@ -239,14 +226,7 @@ class FullyActuatedSE3Integral(FullyActuatedSE3):
     state_dim = 6
 
     def _act(self, obs, state):
-        g, dt = self.gains, self.action_dt
         ex, ev = self.split(obs)[:2]
-        ei = np.clip(state[:, :3] + dt * (ev + g.c_1 * ex), -g.sigma_x, g.sigma_x)
-        eI_prev, eI_new = state[:, 3:], {}
-
-        def attitude(eR, eW):
-            eI_new["v"] = np.clip(eI_prev + dt * (eW + g.c_2 * eR), -g.sigma_R, g.sigma_R)
-            return -g.k_I * eI_new["v"]
-
-        F, M, *_ = self.commands(obs, (g.k_i * ei, attitude))
-        return self.rotor_thrusts(F, M), np.concatenate([ei, eI_new["v"]], axis=1)
+        step = IntegralStep(self.gains, self.action_dt, ex, ev, state)
+        F, M, *_ = self.commands(obs, (self.gains.k_i * step.ei, step.attitude))
+        return self.rotor_thrusts(F, M), step.state()

@@ -542,12 +542,10 @@ class SE3Simple(SE3):
 
 
 @dataclass(frozen=True)
-class SE3IntegralGains(SE3Gains):
-    """Lee's gains plus the integral terms of Goodarzi, Lee & Lee (2013),
-    docs/theory.md (142)-(144), for m = 4.34 kg: the position loop's
-    characteristic polynomial per unit mass, s^3 + 5.6 s^2 + 24 s + 16
-    (slowest pole 0.79 rad/s); the roll/pitch loop's, 0.082 s^3 + 2.54 s^2
-    + 12.8 s + 8 (slowest pole 0.65 rad/s)."""
+class IntegralGains:
+    """The bounded integrals of Goodarzi, Lee & Lee (2013), docs/theory.md
+    (142)-(143): the fields that ``se3-integral`` and
+    ``fully-actuated-se3-integral`` add to their base policies' gains."""
 
     k_i: float = gain(8.0 * 4.34, "N/(m s)", "position integral gain (Goodarzi: k_i)", positive)
     c_1: float = gain(2.0, "1/s", "weight of e_x in the position integrand e_v + c_1 e_x", positive)
@@ -561,6 +559,37 @@ class SE3IntegralGains(SE3Gains):
     sigma_R: float = gain(
         1.0, "rad s", "bound on each entry of the attitude integral (anti-windup)", positive
     )
+
+
+class IntegralStep:
+    """One action's update of the integrals (docs/theory.md (142)) from the
+    state [e_i (m s), e_I (rad s)] (rows: envs): ``e_i`` at once from the
+    position errors, e_I through :meth:`attitude` once the controller has
+    e_R and e_Omega; :meth:`state` is the new state."""
+
+    def __init__(self, g: IntegralGains, dt: float, ex, ev, state):
+        self.g, self.dt = g, dt
+        self.ei = np.clip(state[:, :3] + dt * (ev + g.c_1 * ex), -g.sigma_x, g.sigma_x)
+        self.free = np.abs(self.ei) < g.sigma_x  # where clamped, the integral is constant
+        self._eI_prev, self.eI = state[:, 3:], None
+
+    def attitude(self, eR, eW) -> np.ndarray:
+        """-k_I e_I [N m], e_I updated with this action's attitude errors."""
+        g = self.g
+        self.eI = np.clip(self._eI_prev + self.dt * (eW + g.c_2 * eR), -g.sigma_R, g.sigma_R)
+        return -g.k_I * self.eI
+
+    def state(self) -> np.ndarray:
+        return np.concatenate([self.ei, self.eI], axis=1)
+
+
+@dataclass(frozen=True)
+class SE3IntegralGains(IntegralGains, SE3Gains):
+    """Lee's gains plus the integral terms of Goodarzi, Lee & Lee (2013),
+    docs/theory.md (142)-(144), for m = 4.34 kg: the position loop's
+    characteristic polynomial per unit mass, s^3 + 5.6 s^2 + 24 s + 16
+    (slowest pole 0.79 rad/s); the roll/pitch loop's, 0.082 s^3 + 2.54 s^2
+    + 12.8 s + 8 (slowest pole 0.65 rad/s)."""
 
 
 class SE3Integral(SE3):
@@ -583,28 +612,15 @@ class SE3Integral(SE3):
     Gains = SE3IntegralGains
     state_dim = 6
 
-    def __init__(self, env, gains=None, perturb=None):
-        super().__init__(env, gains, perturb)
-        self.dt = float(env.unwrapped.action_dt)
-
     def _act(self, obs, state):
-        g, dt = self.gains, self.dt
+        g = self.gains
         ex, ev = self.split(obs)[:2]
-        ei = np.clip(state[:, :3] + dt * (ev + g.c_1 * ex), -g.sigma_x, g.sigma_x)
-        free = np.abs(ei) < g.sigma_x  # where the clamp holds, the integral is constant
-        eI_prev = state[:, 3:]
-        eI_new = {}
-
-        def attitude(eR, eW):
-            eI = np.clip(eI_prev + dt * (eW + g.c_2 * eR), -g.sigma_R, g.sigma_R)
-            eI_new["v"] = eI
-            return -g.k_I * eI
-
+        step = IntegralStep(g, self.action_dt, ex, ev, state)
         integral = (
-            g.k_i * ei,
-            lambda ev_dot: g.k_i * free * (ev + g.c_1 * ex),
-            lambda ev_dot: g.k_i * free * (ev_dot + g.c_1 * ev),
-            attitude,
+            g.k_i * step.ei,
+            lambda ev_dot: g.k_i * step.free * (ev + g.c_1 * ex),
+            lambda ev_dot: g.k_i * step.free * (ev_dot + g.c_1 * ev),
+            step.attitude,
         )
         f, M, *_ = self.commands(obs, integral)
-        return self.rotor_thrusts(f, M), np.concatenate([ei, eI_new["v"]], axis=1)
+        return self.rotor_thrusts(f, M), step.state()
