@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from ctrlgym.baselines.experiments.hierarchy import (
+    LIMIT_ROWS,
     LIMIT_SPEED,
     deviation,
     limit_run,
@@ -26,32 +27,18 @@ from ctrlgym.envs.redundant_arm import RedundantArmEnv
 DT = 0.001
 
 
-# the rows of the table: (joint_torque_limit, u_max of task 2, task 3)
+#: the two rows of the table that miss 1 mm, and why
+MISSES = {
+    (200.0, None, None): "1.3e-2 m: the configuration the lower tasks reach needs a task-1 hold "
+    "torque beyond 200 N m (gravity and Coriolis at 10 rad/s), which is clipped",
+    (1000.0, 20.0, 20.0): "1.3e-3 m: the hold error of the torque held over 1 ms, 1e-3 m already "
+    "at 0.2 s before any limit binds (it halves at 2 kHz)",
+}
 ROWS = [
-    (100.0, 1.0, 1.0),
-    (200.0, 1.0, 1.0),
-    (200.0, 20.0, None),
-    (200.0, 20.0, 20.0),
-    pytest.param(
-        200.0,
-        None,
-        None,
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="1.3e-2 m: the configuration the lower tasks reach needs a task-1 hold "
-            "torque beyond 200 N m (gravity and Coriolis at 10 rad/s), which is clipped",
-        ),
-    ),
-    pytest.param(
-        1000.0,
-        20.0,
-        20.0,
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="1.3e-3 m: the hold error of the torque held over 1 ms, 1e-3 m already at "
-            "0.2 s before any limit binds (it halves at 2 kHz)",
-        ),
-    ),
+    pytest.param(*row, marks=pytest.mark.xfail(strict=True, reason=MISSES[row]))
+    if row in MISSES
+    else row
+    for row in LIMIT_ROWS
 ]
 
 

@@ -22,18 +22,26 @@ QUAD_ID = "ctrlgym/Quadrotor-v0"
 TOL = 0.5 * np.exp(-0.65 * 15.0)
 
 
-def _final(name, seconds=20.0, seed=0, gains=None, **kw):
-    env = gym.make(QUAD_ID, episode_seconds=seconds, **kw)
+def _episode(name, env_id=QUAD_ID, seconds=20.0, seed=0, gains=None, **kw):
+    """One closed-loop episode: (position errors per step, last observation,
+    last policy state, whether it ended by termination)."""
+    env = gym.make(env_id, episode_seconds=seconds, **kw)
     pol = make(name, env, **(gains or {}))
     obs, _ = env.reset(seed=seed)
-    state, start = None, True
+    state, start, errs = None, True, []
     while True:
         a, state = pol.predict(obs, state, episode_start=np.array([start]))
         start = False
         obs, _, term, trunc, info = env.step(a)
-        assert not term
-        if trunc:
-            return info["pos_error"], obs[:3], state
+        errs.append(info["pos_error"])
+        if term or trunc:
+            return np.array(errs), obs, state, term
+
+
+def _final(name, seconds=20.0, seed=0, gains=None, env_id=QUAD_ID, **kw):
+    errs, obs, state, term = _episode(name, env_id, seconds, seed, gains, **kw)
+    assert not term
+    return errs[-1], obs[:3], state
 
 
 @pytest.mark.slow
@@ -118,34 +126,14 @@ def test_hexarotor_integral_holds_constant_errors(kw):
     """fully-actuated-se3-integral: the same integrals on the hexarotor."""
 
     def final(name):
-        env = gym.make("ctrlgym/Hexarotor-v0", episode_seconds=20.0, **kw)
-        pol = make(name, env)
-        obs, _ = env.reset(seed=0)
-        state, start = None, True
-        while True:
-            a, state = pol.predict(obs, state, episode_start=np.array([start]))
-            start = False
-            obs, _, term, trunc, info = env.step(a)
-            assert not term
-            if trunc:
-                return info["pos_error"]
+        return _final(name, env_id="ctrlgym/Hexarotor-v0", **kw)[0]
 
     assert final("fully-actuated-se3-integral") <= TOL
     assert final("fully-actuated-se3") > 100 * TOL
 
 
 def _rms_last_10s(name, seed, **kw):
-    env = gym.make(QUAD_ID, episode_seconds=20.0, **kw)
-    pol = make(name, env)
-    obs, _ = env.reset(seed=seed)
-    state, start, errs = None, True, []
-    while True:
-        a, state = pol.predict(obs, state, episode_start=np.array([start]))
-        start = False
-        obs, _, term, trunc, info = env.step(a)
-        errs.append(info["pos_error"])
-        if term or trunc:
-            break
+    errs = _episode(name, seed=seed, **kw)[0]
     return float(np.sqrt(np.mean(np.square(errs[1000:]))))
 
 
