@@ -308,7 +308,7 @@ static void mat_vec(int n, const double* A, const double* x, const double* sub, 
   }
 }
 
-/* joint_limits.box_scale */
+/* joint_limits.box_scale: one pass, -1 as soon as a rest entry is outside */
 static double box_scale(int n, const double* rest, const double* lvl, const double* lo,
                         const double* hi) {
   double a = 1.0;
@@ -316,10 +316,6 @@ static double box_scale(int n, const double* rest, const double* lvl, const doub
     const double l = lo[i] - SNS_BOX_RTOL * (1.0 + fabs(lo[i]));
     const double u = hi[i] + SNS_BOX_RTOL * (1.0 + fabs(hi[i]));
     if (!(rest[i] >= l && rest[i] <= u)) return -1.0;
-  }
-  for (int i = 0; i < n; i++) {
-    const double l = lo[i] - SNS_BOX_RTOL * (1.0 + fabs(lo[i]));
-    const double u = hi[i] + SNS_BOX_RTOL * (1.0 + fabs(hi[i]));
     if (lvl[i] > 0.0) {
       const double b = (u - rest[i]) / lvl[i];
       a = b < a ? b : a;
