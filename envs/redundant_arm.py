@@ -660,6 +660,12 @@ class RedundantArmEnv(MujocoControlEnv):
                 f"x_target/y_target (or task_stack[0]'s target), init_task_error="
                 f"{self.init_task_error!r} and singularity_threshold={self.singularity_threshold!r} "
                 f"against link_lengths={self.link_lengths}"
+                + (
+                    ""
+                    if self.joint_limits.low is None
+                    else f", and joint_position_limits={self._joint_ranges()!r} rad, which "
+                    "every start must lie inside"
+                )
             ) from None
         finally:
             mujoco.mj_resetData(self.model, self.data)

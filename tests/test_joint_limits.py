@@ -187,6 +187,7 @@ def test_observation_and_info_report_the_limits():
         (dict(joint_position_limits=(float("nan"), 1.0)), "pair"),
         (dict(joint_position_limits=[(-1.0, 1.0)] * 2), "3 pairs"),
         (dict(joint_position_limits=(-1e9, 1.0)), "lie in"),
+        (dict(joint_position_limits=(-1e-300, 1e-300)), "every start must lie inside"),
         (dict(joint_position_limits="(-1, 1)"), "pair"),
         (dict(joint_speed_limit=-1.0), "positive"),
         (dict(joint_speed_limit=0.0), "positive"),
