@@ -340,7 +340,7 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
     a = [_fake_run(tmp_path, "A", "ppo", s, v) for s, v in enumerate([0.2, 0.4, 0.7])]
     a += [_fake_run(tmp_path, "A", "sac", s, v) for s, v in enumerate([0.9, 1.1])]
     b = [_fake_run(tmp_path, "B", "ppo", s, v) for s, v in enumerate([0.5, 0.7])]
-    summary = R.summarise({"A": _fake_task(a), "B": _fake_task(b)}, reps=500)
+    summary = R.summarise({"A": _fake_task(a), "B": _fake_task(b)}, reps=100)
     pa = summary["per_task"]["A"]
     assert pa["agents"]["ppo"]["mean"][1] == pytest.approx(1.3 / 3)
     assert pa["agents"]["ppo"]["runs"] == 3 and pa["agents"]["sac"]["runs"] == 2
@@ -371,6 +371,23 @@ def test_summary_tables_and_figures_of_synthetic_tasks(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 10_000
 
 
+def test_the_performance_profile_is_rliables_with_a_seeded_band():
+    """The profile's fraction of runs above tau is rliable's, exactly; its
+    band is a percentile bootstrap over the same 7 runs, so with 2000
+    resamples each end lies within one run (1/7) of rliable's, and a seed
+    gives the same band twice."""
+    library, _ = R.require_rliable()
+    v = np.array([0.1, 0.35, 0.4, 0.8, 0.9, 0.95, 1.2])
+    tau = np.linspace(-0.5, 1.5, 81)
+    lo, frac, hi = R.performance_profile(v, tau)
+    dist, cis = library.create_performance_profile({"a": v[:, None]}, tau, reps=2000)
+    np.testing.assert_array_equal(frac, dist["a"])
+    assert np.abs(lo - cis["a"][0]).max() <= 1 / 7 + 1e-12
+    assert np.abs(hi - cis["a"][1]).max() <= 1 / 7 + 1e-12
+    assert (lo <= frac).all() and (frac <= hi).all() and (hi - lo).max() > 0.2
+    np.testing.assert_array_equal(R.performance_profile(v, tau)[0], lo)
+
+
 def test_success_per_seed_and_the_median_final_error_are_reported(tmp_path):
     """Success is a per-seed fraction aggregated like the scores (IQM with
     its bootstrap interval; with 4 seeds the IQM is the mean of the middle
@@ -382,14 +399,14 @@ def test_success_per_seed_and_the_median_final_error_are_reported(tmp_path):
     task["final_error_metric"] = "final_pos_error"
     task["final_errors"] = {f"sb3:{r['dir']}": [0.01 * (s + 1), 0.5] for s, r in enumerate(runs)}
     task["final_errors"] |= {"ctrl:best": [0.001, 0.002, 0.003, 0.004], "ctrl:other": [1.0] * 4}
-    pt = R.summarise({"Q": task}, reps=500)["per_task"]["Q"]
+    pt = R.summarise({"Q": task}, reps=100)["per_task"]["Q"]
     assert pt["success_per_seed"]["tqc"] == [0.0, 0.5, 1.0, 0.75]
     lo, iqm, hi = pt["success"]["tqc"]["iqm"]
     assert iqm == pytest.approx((0.5 + 0.75) / 2) and lo <= iqm <= hi
     # 8 values 0.01, 0.02, 0.03, 0.04, 0.5 x 4: the median is (0.04 + 0.5) / 2
     assert pt["final_error"]["agents"]["tqc"] == pytest.approx(0.27)
     assert pt["final_error"]["controllers"]["best"] == pytest.approx(0.0025)
-    R.write_report(R.summarise({"Q": task}, reps=500), tmp_path / "out")
+    R.write_report(R.summarise({"Q": task}, reps=100), tmp_path / "out")
     md = (tmp_path / "out" / "report.md").read_text()
     assert "| median final_pos_error |" in md
     assert "| 0 / 50 / 100 / 75 % | 27 cm |" in md

@@ -923,7 +923,6 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    library, _ = require_rliable()
     files = []
     names = list(summary["per_task"])
     # intervals: one panel per task (+ across), IQM of agents, mean of controllers
@@ -960,10 +959,9 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
                     profiles.setdefault(r["agent"], []).append(r[key])
         tau = np.linspace(-0.5 if key == "score" else 0.0, 1.5, 81)
         for a, values in profiles.items():
-            scores = np.asarray(values, float)[:, None]
-            dist, cis = library.create_performance_profile({a: scores}, tau, reps=2000)
-            ax.plot(tau, dist[a], label=f"{a} ({scores.shape[0]} runs)")
-            ax.fill_between(tau, cis[a][0], cis[a][1], alpha=0.2)
+            lo, frac, hi = performance_profile(values, tau)
+            ax.plot(tau, frac, label=f"{a} ({len(values)} runs)")
+            ax.fill_between(tau, lo, hi, alpha=0.2)
         ax.axvline(1.0, color="0.5", ls="--", lw=0.8, label="best analytic controller")
         ax.set_xlabel(label)
         ax.set_ylabel("fraction of runs above τ")
@@ -1067,6 +1065,23 @@ def learning_curves(runs, r_zero, r_best, points: int = 50):
             row[k] = last
         curves.append(row)
     return grid, np.array(curves)
+
+
+def performance_profile(values, tau, reps: int = 2000, seed: int = 0):
+    """(lo, fraction, hi) at each threshold of ``tau``: the fraction of runs
+    whose value exceeds it (Agarwal et al. 2021's performance profile of one
+    task's runs) with its 95 % percentile-bootstrap band over the runs,
+    seeded. The resamples are drawn at once as a (reps, runs) index array,
+    where rliable's ``create_performance_profile`` draws them one by one."""
+    v = np.asarray(values, float)
+    tau = np.asarray(tau, float)
+    frac = (v[:, None] > tau).mean(axis=0)
+    if v.size < 2:
+        return frac, frac, frac
+    idx = np.random.default_rng(seed).integers(0, v.size, (reps, v.size))
+    boots = (v[idx][:, :, None] > tau).mean(axis=1)
+    a = (1 - CONFIDENCE) / 2
+    return np.quantile(boots, a, axis=0), frac, np.quantile(boots, 1 - a, axis=0)
 
 
 def curve_band(curves, reps: int = 2000, seed: int = 0):
