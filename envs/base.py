@@ -674,6 +674,14 @@ class MujocoControlEnv(gym.Env):
         noisy or delayed."""
         return np.concatenate([self._privileged_plant(), self._privileged_extra()])
 
+    def observe(self) -> np.ndarray:
+        """The observation of the current ``data`` as ``reset`` and ``step``
+        make it, but without sensor noise (``obs_noise``): a new array. For a
+        state written into ``env.data`` from outside (then ``mj_forward``),
+        e.g. another simulator's state, as ``train.py reproduce crazyflie``
+        does."""
+        return np.array(self._observe()[0])
+
     def neutral_action(self) -> np.ndarray:
         """The action that holds the plant at its nominal operating point, in
         the action's units: the centre of the action Box here (zero torque

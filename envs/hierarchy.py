@@ -419,8 +419,17 @@ def stack_torque(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedfor
 
 class StackController:
     """The env's built-in controller for a task stack (numpy, not
-    allocation-free). Writes tau into ``data.qfrc_applied``; ``feedforward``
-    ({task index: F}) adds a force through a task's own projector."""
+    allocation-free; ``RedundantArmEnv.stack_controller``). Writes tau into
+    ``data.qfrc_applied``. What a caller may set between steps:
+
+    - ``sigma_min``: the damping threshold of each Phi_i (default
+      :data:`SIGMA_MIN`);
+    - ``feedforward``: ``{task index: F}``, a force added through that
+      task's own projector (empty: none);
+    - ``saturation_mode``: ``"priority"`` (docs/theory.md (51b)) or
+      ``"clip"``, a plain clip of the summed torque, kept only to show what
+      the priorities buy (``train.py reproduce hierarchy``).
+    """
 
     def __init__(
         self, model, data, tasks, sigma_min=SIGMA_MIN, torque_limit=None, joint_limits=None, dt=None
@@ -432,9 +441,6 @@ class StackController:
         self.sigmas = [np.zeros(t.dim) for t in self.tasks]
         self.manipulability = 0.0
         self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
-        #: "priority" (docs/theory.md (51b)) or "clip": a plain clip of the
-        #: summed torque, kept only to show what the priorities buy
-        #: (``train.py reproduce hierarchy``)
         self.saturation_mode = "priority"
         #: joint position/speed limits by SNS (docs/theory.md (51d)-(51h))
         self.guard = None

@@ -330,7 +330,10 @@ class RedundantArmEnv(MujocoControlEnv):
     position task) is put within ``init_task_error`` of its target, with a
     random velocity in the null space of task 1. Strict priority holds to
     the integration error of the torque held over a step
-    (tests/test_hierarchy.py).
+    (tests/test_hierarchy.py). ``env.stack_controller`` is that controller
+    (:class:`ctrlgym.envs.hierarchy.StackController`; ``None`` without a
+    stack); its ``sigma_min``, ``feedforward`` and ``saturation_mode`` may be
+    set between steps.
 
     ``push``: a dict ``{"body": "link2", "offset": 1.5 (m along the link,
     default its length), "force": (fx, fy) [N], "start": 0.0 [s],
@@ -582,12 +585,12 @@ class RedundantArmEnv(MujocoControlEnv):
         # scratch of the C loop, then its saturation record (compiled.ARM_WORK)
         self._loop_work = np.zeros(compiled.arm_work_size(self.model.nv))
         self._loop = None
-        self._stack_ctrl = None
+        self.stack_controller = None
         if self.task_stack is not None:
             dims = [t.dim for t in self.task_stack]
             self.m = int(sum(dims))
             self.null_dim = max(0, n_links - self.m)
-            self._stack_ctrl = hierarchy.StackController(
+            self.stack_controller = hierarchy.StackController(
                 self.model,
                 self.data,
                 self.task_stack,
@@ -703,8 +706,8 @@ class RedundantArmEnv(MujocoControlEnv):
         info = {
             "task_error": float(norms[0]),
             "task_errors": norms,
-            "stack_sigma_min": self._stack_ctrl.sigma_kept(),
-            "stack_rank": self._stack_ctrl.ranks(),
+            "stack_sigma_min": self.stack_controller.sigma_kept(),
+            "stack_rank": self.stack_controller.ranks(),
             "null_energy": 0.5 * float(n_dot @ Lambda_n @ n_dot),
             "null_speed": math.sqrt(float(n_dot @ n_dot)),
             "joint_speed": math.sqrt(float(d.qvel @ d.qvel)),
@@ -727,10 +730,10 @@ class RedundantArmEnv(MujocoControlEnv):
             info["push_active"] = bool(np.any(self.data.xfrc_applied != 0.0))
         if self.joint_limits.any:
             obs = np.concatenate([obs, *self._limit_observation()])
-            ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+            ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
             info.update(ctrl.guard.info())
         if self.joint_torque_limit is not None:
-            ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+            ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
             # per level below the top task's hold torque, the smallest factor
             # of the action's physics steps (1: untouched)
             info["torque_scales"] = np.array(ctrl.scales)
@@ -832,12 +835,12 @@ class RedundantArmEnv(MujocoControlEnv):
             q_dot = self._random_null_velocity(q)
         dynamics.set_state(self.model, self.data, q, q_dot)
         self._ctrl.reset_saturation()
-        if self._stack_ctrl is not None:
-            self._stack_ctrl.reset_saturation()
+        if self.stack_controller is not None:
+            self.stack_controller.reset_saturation()
         self._tau_null[:] = 0.0
         self.data.qfrc_applied[:] = 0.0
-        if self._stack_ctrl is not None:  # no physics step yet: no last Phi_i
-            self._stack_ctrl.sigmas = [np.zeros(t.dim) for t in self.task_stack]
+        if self.stack_controller is not None:  # no physics step yet: no last Phi_i
+            self.stack_controller.sigmas = [np.zeros(t.dim) for t in self.task_stack]
 
     def _fk(self, q):
         dynamics.set_state(self.model, self.data, q, np.zeros(self.n))
@@ -902,10 +905,10 @@ class RedundantArmEnv(MujocoControlEnv):
     def _simulate(self, tau_null) -> None:
         self._tau_null[:] = tau_null
         limited = self.joint_torque_limit is not None
-        ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+        ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
         if limited or self.joint_limits.any:  # the records are per action
             ctrl.reset_saturation()
-        if self._stack_ctrl is not None or (self.push is not None and self._loop is None):
+        if self.stack_controller is not None or (self.push is not None and self._loop is None):
             self._run_python(self.n_substeps)
         elif self._loop is not None:
             self._ctrl.manipulability = self._loop(*self._loop_args)
@@ -932,7 +935,7 @@ class RedundantArmEnv(MujocoControlEnv):
         """k physics steps with the stack controller and/or the push (the
         loop of :func:`ctrlgym.envs.task_space.physics_step`)."""
         model, data = self.model, self.data
-        ctrl = self._stack_ctrl if self._stack_ctrl is not None else self._ctrl
+        ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
         for _ in range(k):
             mujoco.mj_fwdPosition(model, data)
             mujoco.mj_fwdVelocity(model, data)
@@ -949,8 +952,8 @@ class RedundantArmEnv(MujocoControlEnv):
         self._ee_x = d.site_xpos[self.site_id, 0:1]
         self._target_x = float(self.target[0])
         self._ctrl.bind(d)
-        if self._stack_ctrl is not None:
-            self._stack_ctrl.bind(self.data)
+        if self.stack_controller is not None:
+            self.stack_controller.bind(self.data)
         if self.backend == "compiled":
             from .compiled import load_arm_loop
 

@@ -60,7 +60,7 @@ def test_default_env_is_bit_identical_to_the_task_space_loop():
     the pre-existing code path (TaskSpaceController + physics_step)."""
     env = gym.make(ID).unwrapped
     ref = gym.make(ID).unwrapped
-    assert env._stack_ctrl is None and env.push is None
+    assert env.stack_controller is None and env.push is None
     env.reset(seed=3)
     ref.reset(seed=3)
     rng = np.random.default_rng(0)
@@ -214,7 +214,7 @@ def _run_env(task_stack, seconds, sim_dt=0.001, controller=None):
         **ARM, task_stack=task_stack, sim_dt=sim_dt, action_dt=0.01, episode_seconds=seconds
     )
     if controller is not None:
-        env._stack_ctrl = controller(env.model, env.data, env.task_stack)
+        env.stack_controller = controller(env.model, env.data, env.task_stack)
     obs, _ = env.reset(seed=0, options={"q": np.array([0.3, 0.5, -0.4, 0.2]), "q_dot": np.zeros(4)})
     rows = [obs]
     for _ in range(int(round(seconds / 0.01))):

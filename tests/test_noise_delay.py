@@ -89,6 +89,25 @@ def test_noise_is_on_the_measurement_only_with_the_declared_statistics(env_id):
     assert np.all(np.abs(z.std(axis=0, ddof=1) - 1) < 4.5 / np.sqrt(2 * n)), z.std(axis=0)
 
 
+@pytest.mark.parametrize("env_id", list(CASES))
+def test_observe_is_the_noise_free_observation_of_the_current_state(env_id):
+    """``env.observe()`` is the observation the noise-free env returns at
+    the same state, bit for bit, while the noisy env's own differs; a new
+    array each call."""
+    clean = gym.make(env_id).unwrapped
+    noisy = gym.make(env_id, obs_noise=CASES[env_id]).unwrapped
+    acts = _actions(gym.make(env_id))[:5]
+    for env in (clean, noisy):
+        env.reset(seed=3)
+    for a in acts:
+        o_clean = clean.step(a)[0]
+        o_noisy = noisy.step(a)[0]
+        np.testing.assert_array_equal(noisy.observe(), o_clean)
+        np.testing.assert_array_equal(clean.observe(), o_clean)
+        assert not np.array_equal(o_noisy, o_clean)
+    assert noisy.observe() is not noisy.observe()
+
+
 def test_noise_is_seeded_fresh_each_episode_and_leaves_the_envs_stream_alone():
     """Same seed, same noise; the next episode's noise differs; and the
     start states (and the gust, drawn from the env's generator during the

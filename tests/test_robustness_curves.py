@@ -32,10 +32,18 @@ QUAD, FJR = "ctrlgym/Quadrotor-v0", "ctrlgym/FlexibleJointArm-v0"
 
 
 def test_the_wind_curve_is_the_steady_state_error_of_the_theory():
-    """10 s episodes: the position loop's slowest pole, Re s = -k_v / (2 m)
-    = -2.8 1/s, has decayed by e^-28 (the module docstring derives the
-    steady state)."""
-    r = RB.robustness(QUAD, ["se3", "se3-simple"], [RB.parse_vary("wind[0]=0:2:3")], episodes=2)
+    """6.5 s episodes: the position loop's slowest pole, Re s = -k_v / (2 m)
+    = -2.8 1/s, leaves e^-18 = 1.5e-8 of the transient; the transient of
+    these starts is below 2 m (at 5 s it is 1.6e-6 m), so what remains is
+    < 1e-7 m, inside atol 1e-6 at F = 0 and 2 % of the offset at F > 0 (the
+    module docstring derives the steady state)."""
+    r = RB.robustness(
+        QUAD,
+        ["se3", "se3-simple"],
+        [RB.parse_vary("wind[0]=0:2:3")],
+        episodes=2,
+        env_kwargs={"episode_seconds": 6.5},
+    )
     (sweep,) = r["sweeps"]
     assert sweep["values"] == [0.0, 1.0, 2.0] and sweep["unit"] == "N"
     vehicle = gym.make(QUAD).unwrapped.params  # Lee 2010's: 4.34 kg, J_yy 0.0845 kg m^2

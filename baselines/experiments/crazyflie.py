@@ -16,7 +16,7 @@ flown in each simulator, on the same references.
 - The controllers act every 10 ms in both simulators: RotorPy's as rotor
   speeds (thrust k_eta w^2 in ours), ctrlgym's ``se3`` as thrusts (speeds
   sqrt(f / k_eta) in RotorPy); ctrlgym's observation of a RotorPy state is
-  built by the env's own ``_observe`` on that state.
+  built by the env's own ``observe()`` on that state.
 
 RotorPy's ``SE3Control`` follows Lee et al. (2010) but feeds back
 Omega_des = (0, 0, yaw_dot) only, without the rates of the commanded
@@ -113,7 +113,7 @@ def _observe_state(env, state) -> np.ndarray:
     d.qpos[:3], d.qpos[3:7] = state["x"], (w, x, y, z)
     d.qvel[:3], d.qvel[3:6] = state["v"], state["w"]
     mujoco.mj_forward(env.model, d)
-    return env._observe()[0]
+    return env.observe()
 
 
 def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
@@ -122,7 +122,7 @@ def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
     env = _env(task, seed, seconds)  # starts level and at rest on the reference
     env.data.act[:] = env.hover_thrust  # the rotors already at hover, as in RotorPy
     mujoco.mj_forward(env.model, env.data)
-    obs = env._observe()[0]
+    obs = env.observe()
     ours = controllers.make("se3", env)
     theirs = SE3Control(rotorpy_params())
     k_eta = CRAZYFLIE["k_eta"]

@@ -104,13 +104,13 @@ def run(
         **env_kw,
     )
     if sigma_min is not None:
-        env._stack_ctrl.sigma_min = float(sigma_min)
+        env.stack_controller.sigma_min = float(sigma_min)
 
     def set_feedforward(step):  # before the next step, at the time it starts
         k, F, start, dur = feedforward
         now = env.data.time
         on = start - 1e-12 <= now < start + dur - 1e-12
-        env._stack_ctrl.feedforward = {k: np.atleast_1d(F)} if on else {}
+        env.stack_controller.feedforward = {k: np.atleast_1d(F)} if on else {}
 
     r = len(env.task_stack)
     tr = rollout(
@@ -248,7 +248,7 @@ def effort_run(elbow_y, seconds=3.0, limit=None, u_max=None, lower=True, mode="p
         action_dt=0.001,
         episode_seconds=seconds,
     )
-    env._stack_ctrl.saturation_mode = mode
+    env.stack_controller.saturation_mode = mode
     tr = rollout(
         env,
         Constant(np.zeros(env.n)),
@@ -349,7 +349,7 @@ def limit_run(tasks, seconds=3.0, mode="priority", dt=0.001, seed=4, **kw):
     env = RedundantArmEnv(
         **ARM, task_stack=tasks, action_dt=dt, sim_dt=dt, episode_seconds=seconds, **kw
     )
-    env._stack_ctrl.saturation_mode = mode
+    env.stack_controller.saturation_mode = mode
     env.reset(seed=seed)
     d, M = env.data, np.zeros((env.n, env.n))
     out = {k: [] for k in ("t", "e1", "q", "qd", "tau", "hold")}

@@ -53,8 +53,8 @@ class RedundantArmVectorEnv(BatchedEnv):
 
     def _import_world(self, i: int) -> None:
         self._tau_null[i] = self._env._tau_null
-        if self._env._stack_ctrl is not None:
-            self._sigmas[i] = self._env._stack_ctrl.sigmas
+        if self._env.stack_controller is not None:
+            self._sigmas[i] = self._env.stack_controller.sigmas
 
     def _controls(self, tau_null):
         self._tau_null[:] = tau_null
@@ -161,13 +161,13 @@ class RedundantArmVectorEnv(BatchedEnv):
                 env._noise_table = self._noise[i]
             if self._delay:
                 env._delay_buf = self._delay_buf[i]  # a view: the queue is updated in place
-            if env._stack_ctrl is not None:
-                env._stack_ctrl.sigmas = self._sigmas[i]
+            if env.stack_controller is not None:
+                env.stack_controller.sigmas = self._sigmas[i]
             obs, r, te, tr, inf = env.step(actions[i])
             self._steps[i] = env._steps
             self._tau_null[i] = env._tau_null
-            if env._stack_ctrl is not None:
-                self._sigmas[i] = env._stack_ctrl.sigmas
+            if env.stack_controller is not None:
+                self._sigmas[i] = env.stack_controller.sigmas
             rewards[i], term[i], trunc[i] = r, te, tr
             self._obs[i] = obs
             if mode == AutoresetMode.SAME_STEP and (te or tr):
