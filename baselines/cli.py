@@ -69,7 +69,6 @@ from __future__ import annotations
 
 import argparse
 import ast
-import importlib
 import json
 import os
 import sys
@@ -81,6 +80,7 @@ import gymnasium as gym
 import numpy as np
 
 from .. import controllers
+from ..envs import registration
 from ..envs.registration import ARM_ID, ENV_IDS, env_class
 from .evaluation.evaluate import check_duplicates, evaluate
 from .evaluation.evaluate import check_episodes as E_check_episodes
@@ -145,15 +145,12 @@ def parse_gains(items) -> dict:
 
 
 def import_gym_packages(modules) -> list[str]:
-    """Import ``modules`` (``--gym-packages``); returns the env ids they registered."""
-    before = set(gym.registry)
-    for name in modules or []:
-        try:
-            importlib.import_module(name)
-        except (ImportError, ValueError, TypeError) as exc:
-            # ValueError: '' (empty module name) or a relative name ('.x')
-            raise UsageError(f"--gym-packages: cannot import {name!r}: {exc}") from None
-    return [k for k in gym.registry if k not in before]
+    """:func:`ctrlgym.envs.registration.import_gym_packages` for the
+    command line (a :class:`UsageError`)."""
+    try:
+        return registration.import_gym_packages(modules)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_episodes(episodes, flag: str = "--episodes") -> int:

@@ -11,6 +11,8 @@ length is each env's own keyword (``episode_seconds``), so no
 
 from __future__ import annotations
 
+import importlib
+
 import gymnasium
 
 ARM_ID = "ctrlgym/RedundantArm-v0"
@@ -59,3 +61,17 @@ def env_class(env_id: str):
     import importlib
 
     return getattr(importlib.import_module(module), attr)
+
+
+def import_gym_packages(modules) -> list[str]:
+    """Import ``modules`` (the commands' ``--gym-packages``: modules that
+    register envs of their own on import); returns the env ids they
+    registered. ``ValueError`` names a module that cannot be imported."""
+    before = set(gymnasium.registry)
+    for name in modules or []:
+        try:
+            importlib.import_module(name)
+        except (ImportError, ValueError, TypeError) as exc:
+            # ValueError: '' (empty module name) or a relative name ('.x')
+            raise ValueError(f"--gym-packages: cannot import {name!r}: {exc}") from None
+    return [k for k in gymnasium.registry if k not in before]

@@ -22,6 +22,7 @@ import pytest
 
 from ctrlgym import controllers
 from ctrlgym.baselines.rollout import rollout
+from ctrlgym.envs import registration
 
 REPO = Path(__file__).resolve().parents[1]
 HERE = Path(__file__).resolve().parent
@@ -206,3 +207,27 @@ def test_light_modules_do_not_import_torch():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     lines = r.stdout.strip().splitlines()
     assert lines == [f"{mod} []" for mod in LIGHT], r.stdout
+
+
+def test_no_module_imports_the_cli_but_the_entry_points():
+    """The command-line hub imports sweep, hpo, report and the rest; none of
+    them imports it back (the cycle they had, through the 9-line
+    ``import_gym_packages`` that now lives in the registration): a scan of
+    every module's import statements, function-level ones included."""
+    import ast
+
+    root = Path(registration.__file__).resolve().parents[1]
+    importers = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root)
+        if rel.parts[0] in ("tests", "build") or "site-packages" in rel.parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] + [a.name for a in node.names]
+                if any(n == "cli" or n.endswith(".cli") for n in names):
+                    importers.append(str(rel))
+    assert sorted(set(importers)) == ["baselines/__main__.py", "train.py"], importers
+    assert registration.import_gym_packages(["json"]) == []
+    with pytest.raises(ValueError, match=r"--gym-packages: cannot import 'no_such_mod_x'"):
+        registration.import_gym_packages(["no_such_mod_x"])

@@ -42,7 +42,7 @@ def evaluate_one(
 def _worker_init(gym_packages) -> None:
     import torch
 
-    from ..cli import import_gym_packages
+    from ...envs.registration import import_gym_packages
 
     torch.set_num_threads(1)
     import_gym_packages(gym_packages)

@@ -218,7 +218,7 @@ def _tune_trial(config, spec):
     parameters; ``spec``: the search's description)."""
     from ray import tune
 
-    from ..cli import import_gym_packages
+    from ...envs.registration import import_gym_packages
     from .train import train
 
     import_gym_packages(spec["gym_packages"])

@@ -269,7 +269,7 @@ def run_trial(spec: dict, sweep: dict, run_dir: Path, report=None) -> dict:
     """Train (or finish) one trial into ``run_dir``; ``report(metrics)`` is
     called every ~2 % of the budget and at the end. Returns the run record.
     Runs in a Ray worker (it is also callable without Ray)."""
-    from ..cli import import_gym_packages
+    from ...envs.registration import import_gym_packages
     from . import train as T
 
     import_gym_packages(sweep["gym_packages"])
