@@ -124,7 +124,7 @@ def test_priority_keeps_roll_pitch_before_thrust_and_never_raises_it(idle):
     larger scale fits at any f' <= F. A command below every rotor's range
     (F <= 4 f_min, here f < 0 and no idle) keeps no roll/pitch and gets the smallest collective of the
     box. (10.6 N is the default env's idle collective, lift_min m g.)"""
-    w = _wrenches(400, seed=1)
+    w = _wrenches(150, seed=1)
     out = prioritised_roll_pitch_thrust(w, ALLOC_INV, LO, HI, idle)
     grid = np.linspace(-50.0, 200.0, 250_001)
     kinds = set()

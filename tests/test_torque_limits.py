@@ -59,6 +59,7 @@ def test_the_unbounded_controller_of_the_scenario_is_violent():
     assert r["speed"].max() > 50.0
 
 
+@pytest.mark.slow  # four 3 s runs of the stack, one at 2 kHz: the scenario's table row
 def test_a_limit_and_u_max_bound_the_scenario_and_keep_task_1():
     """Limit 100 N m, u_max 1 m/s^2 (and 1 rad/s^2 on the posture): the
     limit binds (the lower levels are scaled), the torque never exceeds it,
