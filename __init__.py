@@ -4,7 +4,13 @@
 
 - ``ctrlgym/RedundantArm-v0``: planar redundant arm, action = null-space
   torque tau_null [N m] on top of a built-in task-space inverse-dynamics
-  controller.
+  controller;
+- ``ctrlgym/FlexibleJointArm-v0``: arm with elastic joints, action = motor
+  torque tau_m [N m];
+- ``ctrlgym/Quadrotor-v0``: quadrotor on SE(3), action = the four rotor
+  thrusts [N];
+- ``ctrlgym/Hexarotor-v0``: fully actuated hexarotor, action = the six
+  rotor thrusts [N].
 
 Subpackages: ``ctrlgym.envs`` (environments and rigid-body helpers),
 ``ctrlgym.controllers`` (analytic reference policies), ``ctrlgym.baselines``

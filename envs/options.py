@@ -8,8 +8,8 @@ one declaration come
   and the value;
 - the constructor's signature (``inspect.signature(EnvClass)``) and the
   keyword table of its docstring (:func:`docstring_table`);
-- the README's keyword tables (:func:`markdown_table`, compared with the
-  README by ``tests/test_docs.py``).
+- the documentation's keyword tables (docs/envs.md; :func:`markdown_table`,
+  compared with it by ``tests/test_docs.py``).
 
 Numbers may be any real scalar, Python or numpy (``np.float32(10)``,
 ``np.int64(3)``: what sweep tools hand out); booleans are never numbers
@@ -489,7 +489,7 @@ def docstring_table(declared: tuple[Option, ...]) -> str:
 
 
 def markdown_table(declared: tuple[Option, ...]) -> str:
-    """The README's table of the options: keyword, default, unit, range, meaning."""
+    """The documentation's table (docs/envs.md) of the options: keyword, default, unit, range, meaning."""
     rows = ["| keyword | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for o in declared:
         text = o.check.text.replace("|", "or")

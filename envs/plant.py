@@ -208,7 +208,7 @@ def info_items(values: dict) -> dict:
 
 
 def markdown_table(params: dict) -> str:
-    """The README's table of an env's plant parameters: name, unit, the
+    """The documentation's table (docs/envs.md) of an env's plant parameters: name, unit, the
     range of the simulated value, what it is."""
     rows = ["| parameter | unit | range | what |", "|---|---|---|---|"]
     for name, p in params.items():

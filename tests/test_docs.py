@@ -1,6 +1,8 @@
-"""Documented defaults do not drift from the code: the README's keyword
-tables are the env's option declarations, its policy tables the gain
-dataclasses."""
+"""Documented defaults do not drift from the code: the documentation's
+keyword tables are the env's option declarations, its policy tables the gain
+dataclasses, its results tables the committed reports; and every link of
+the README and the documentation pages (docs/, the MkDocs site of
+mkdocs.yml) leads to a file and a heading that exist."""
 
 import ast
 import inspect
@@ -16,15 +18,20 @@ from ctrlgym.envs.hexarotor import HexarotorEnv
 from ctrlgym.envs.quadrotor import QuadrotorEnv
 from ctrlgym.envs.redundant_arm import RedundantArmEnv
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+REPO = Path(__file__).resolve().parents[1]
+README = (REPO / "README.md").read_text()
+#: the documentation pages, in the site's order (mkdocs.yml's nav)
+PAGES = re.findall(r"^  - [^:]+: (\S+\.md)$", (REPO / "mkdocs.yml").read_text(), re.M)
+#: the README and every page, one text: where a table or a mark is looked for
+DOCS = "\n".join([README] + [(REPO / "docs" / p).read_text() for p in PAGES])
 ENV_CLASSES = [RedundantArmEnv, FlexibleJointArmEnv, QuadrotorEnv, HexarotorEnv]
 
 
 def _table(header: str, occurrence: int = 0):
     start = -1
     for _ in range(occurrence + 1):
-        start = README.index(header, start + 1)
-    lines = README[start:].splitlines()[2:]
+        start = DOCS.index(header, start + 1)
+    lines = DOCS[start:].splitlines()[2:]
     rows = []
     for line in lines:
         if not line.startswith("|"):
@@ -34,16 +41,16 @@ def _table(header: str, occurrence: int = 0):
 
 
 @pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)
-def test_readme_keyword_table_is_the_option_declaration(cls):
-    """The README shows exactly the table generated from ``OPTIONS``."""
-    assert options.markdown_table(cls.options()) in README
+def test_the_keyword_table_is_the_option_declaration(cls):
+    """The documentation shows exactly the table generated from ``OPTIONS``."""
+    assert options.markdown_table(cls.options()) in DOCS
 
 
 @pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)
-def test_readme_plant_table_is_the_plant_declaration(cls):
-    """The README's plant parameters and their ranges are ``cls.PLANT``'s."""
+def test_the_plant_table_is_the_plant_declaration(cls):
+    """The documented plant parameters and their ranges are ``cls.PLANT``'s."""
     table = "\n".join("  " + r for r in plant.markdown_table(cls.PLANT).splitlines())
-    assert table in README
+    assert table in DOCS
 
 
 @pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)
@@ -67,7 +74,7 @@ ENVS = [(0, RedundantArmEnv.env_id), (1, FlexibleJointArmEnv.env_id), (2, Quadro
 
 
 @pytest.mark.parametrize("occurrence, env_id", ENVS)
-def test_readme_policy_gains_match_the_dataclasses(occurrence, env_id):
+def test_the_policy_gains_match_the_dataclasses(occurrence, env_id):
     rows = {
         r[0].split()[0].strip("`"): r[2] for r in _table("| policy | law | gains |", occurrence)
     }
@@ -81,7 +88,7 @@ def test_readme_policy_gains_match_the_dataclasses(occurrence, env_id):
 
 
 @pytest.mark.parametrize("occurrence, env_id", ENVS)
-def test_readme_marks_the_default_policy(occurrence, env_id):
+def test_the_default_policy_is_marked(occurrence, env_id):
     rows = _table("| policy | law | gains |", occurrence)
     marked = [r[0].split()[0].strip("`") for r in rows if "(default)" in r[0]]
     assert marked == [controllers.default_name(env_id)]
@@ -104,22 +111,60 @@ def test_ci_runs_exactly_the_readmes_test_command():
 RESULTS_MARK = re.compile(r"<!-- table: (results/\S+) -->")
 
 
-def test_readme_results_tables_are_the_committed_result_files():
+def test_the_results_tables_are_the_committed_result_files():
     """Every results table the README quotes is, row for row, in the
     committed report it names (so a re-run report and the README cannot
     drift apart, and the README's numbers survive the machine)."""
-    repo = Path(__file__).resolve().parents[1]
-    marks = list(RESULTS_MARK.finditer(README))
-    assert marks, "the README quotes no results table"
+    repo = REPO
+    marks = list(RESULTS_MARK.finditer(DOCS))
+    assert marks, "the documentation quotes no results table"
     for m in marks:
         path = repo / m.group(1)
         assert path.is_file(), f"{m.group(1)} is not committed"
         rows = set(path.read_text(encoding="utf-8").splitlines())
         table = []
-        for line in README[m.end() :].lstrip("\n").splitlines():
+        for line in DOCS[m.end() :].lstrip("\n").splitlines():
             if not line.startswith("|"):
                 break
             table.append(line)
         assert len(table) >= 3, f"no table after the mark of {m.group(1)}"
         missing = [row for row in table if row not in rows]
         assert not missing, f"{m.group(1)} has no rows {missing}"
+
+
+def _slug(heading: str) -> str:
+    """GitHub's (and MkDocs' toc) anchor of a heading: lower case, spaces to
+    hyphens, punctuation but - and _ dropped."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def _anchors(path: Path) -> set[str]:
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)  # no headings in code
+    return {_slug(h) for h in re.findall(r"^#+ (.*)$", text, re.M)}
+
+
+#: a Markdown link or image target: ](target)
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def test_every_link_of_the_readme_and_the_pages_resolves():
+    """Each relative link of README.md and docs/*.md names a file of the
+    repository (tracked or generated by a test: none here), and its #anchor,
+    if any, a heading of that file; every page is in the site's nav and the
+    README's list."""
+    docs = sorted(p.name for p in (REPO / "docs").glob("*.md"))
+    assert sorted(PAGES) == docs, "mkdocs.yml's nav and docs/*.md differ"
+    assert all(f"(docs/{p})" in README for p in docs if p != "index.md")
+    broken = []
+    for page in [REPO / "README.md"] + [REPO / "docs" / p for p in docs]:
+        text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        for target in LINK.findall(text):
+            if re.match(r"^[a-z]+:", target):
+                continue  # http(s), mailto
+            file, _, anchor = target.partition("#")
+            dest = (page.parent / file).resolve() if file else page
+            if not dest.exists():
+                broken.append(f"{page.name}: {target} (no file)")
+            elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+                broken.append(f"{page.name}: {target} (no heading)")
+    assert not broken, broken

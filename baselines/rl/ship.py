@@ -1,7 +1,7 @@
 """Ship a trained agent into the repository (``train.py ship RUN_DIR --name NAME``).
 
 Run directories live under the ignored ``runs/`` and are lost with the
-machine. The agents that the README quotes are copied into a tracked folder
+machine. The agents that the documentation (docs/results.md) quotes are copied into a tracked folder
 (``results/agents/<NAME>/``, as rl-baselines3-zoo ships its trained agents)
 with what it takes to load and evaluate them anywhere ctrlgym is installed:
 

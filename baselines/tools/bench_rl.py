@@ -47,7 +47,7 @@ LEARNERS = (
     ("SB3 TD3 64x64, 0.5 updates/step", "td3", {"_offpolicy": True}),
     ("SBX TD3, sbx-td3.yml", "sbx-td3", {}),
     ("SBX SAC, sbx-sac.yml", "sbx-sac", {}),
-    # the settings of the README's off-policy results: 2 updates per 16 env steps
+    # the settings of the off-policy results of docs/results.md: 2 updates per 16 env steps
     ("SBX TD3, 2 updates per 16 steps", "sbx-td3", {"gradient_steps": 2}),
     ("SBX TQC, 2 updates per 16 steps", "sbx-tqc", {"gradient_steps": 2}),
 )

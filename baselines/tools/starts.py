@@ -22,7 +22,7 @@ not succeed, its cause, read from the env's own ``info`` at the end:
   env's success bound (the final value of the env's ``ERROR_SERIES`` is kept
   with the cause).
 
-This is the check behind the README's claim that each env's reference
+This is the check behind the documentation's claim (docs/reproductions.md) that each env's reference
 policies succeed from every start of seeds 0-999 (docs/theory.md states the
 controllers' guarantees; this measures them on the seeded resets).
 """
