@@ -15,6 +15,12 @@ import pytest
 
 import ctrlgym.baselines.rl
 from ctrlgym.baselines import cli
+from ctrlgym.baselines.commands import evaluation as eval_command
+from ctrlgym.baselines.commands.common import budget_text
+from ctrlgym.baselines.commands.training import DEFAULT_JOB
+from ctrlgym.baselines.experiments import arm
+from ctrlgym.baselines.rl.config import resolve
+from ctrlgym.baselines.tools import soak, starts
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -48,7 +54,7 @@ def no_evaluate(monkeypatch):
     def evaluate(*args, **kwargs):
         raise Started
 
-    monkeypatch.setattr(cli, "evaluate", evaluate)
+    monkeypatch.setattr(eval_command, "evaluate", evaluate)
 
 
 def one_error_line(capsys, match: str) -> str:
@@ -99,7 +105,7 @@ def test_train_run_dir_that_cannot_be_made_is_refused_before_the_header(
 def test_reproduce_out_that_cannot_be_written_is_refused_before_the_experiment(
     tmp_path, capsys, monkeypatch
 ):
-    monkeypatch.setattr(cli.arm, "reproduce", lambda *a, **k: pytest.fail("the experiment ran"))
+    monkeypatch.setattr(arm, "reproduce", lambda *a, **k: pytest.fail("the experiment ran"))
     for out in unwritable_dirs(tmp_path):
         assert cli.main(["reproduce", "arm", "--out", str(out)]) == 2
         assert one_error_line(capsys, f"--out {out}: cannot create or write") == ""
@@ -126,7 +132,7 @@ def test_bad_seeds_are_refused_before_any_work(
     argv, match, tmp_path, monkeypatch, capsys, fake_train, no_evaluate
 ):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(cli.soak, "soak", lambda **kw: pytest.fail("soak ran"))
+    monkeypatch.setattr(soak, "soak", lambda **kw: pytest.fail("soak ran"))
     assert cli.main(argv) == 2
     assert one_error_line(capsys, match) == ""
     assert fake_train == [] and not (tmp_path / "runs").exists()
@@ -172,8 +178,8 @@ def test_every_command_refuses_seeds_outside_numpys_range_at_once(
     argv, match, tmp_path, monkeypatch, capsys, fake_train, no_evaluate
 ):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(cli.soak, "soak", lambda **kw: pytest.fail("soak ran"))
-    monkeypatch.setattr(cli.starts, "starts", lambda *a, **kw: pytest.fail("starts ran"))
+    monkeypatch.setattr(soak, "soak", lambda **kw: pytest.fail("soak ran"))
+    monkeypatch.setattr(starts, "starts", lambda *a, **kw: pytest.fail("starts ran"))
     assert cli.main(argv) == 2
     assert one_error_line(capsys, match) == ""
     assert not any(tmp_path.iterdir())
@@ -196,7 +202,7 @@ def test_eval_results_are_printed_when_writing_them_fails_at_the_end(tmp_path, c
         exc.result = result
         raise exc
 
-    monkeypatch.setattr(cli, "evaluate", evaluate)
+    monkeypatch.setattr(eval_command, "evaluate", evaluate)
     out = tmp_path / "ev"
     argv = ["eval", "--policy", "zero", "--episodes", "2", "--seed", "5", "--out", str(out)]
     assert cli.main(argv) == 1
@@ -240,7 +246,7 @@ def test_an_os_error_without_results_is_one_line_not_a_traceback(tmp_path, capsy
     def evaluate(*args, **kwargs):
         raise PermissionError(errno.EACCES, "Permission denied", "/somewhere")
 
-    monkeypatch.setattr(cli, "evaluate", evaluate)
+    monkeypatch.setattr(eval_command, "evaluate", evaluate)
     assert cli.main(["eval", "--policy", "zero", "--out", str(tmp_path / "ev")]) == 1
     one_error_line(capsys, "Permission denied")
     assert not (tmp_path / "ev").exists()
@@ -332,7 +338,7 @@ def test_a_run_that_fails_while_its_model_is_built_leaves_nothing_behind(tmp_pat
     run_dir = tmp_path / "run"
     with pytest.raises(C.ConfigError, match="ppo rejected the hyperparameters.*nope"):
         T.train(
-            cli.DEFAULT_JOB["env"],
+            DEFAULT_JOB["env"],
             "ppo",
             run_dir=run_dir,
             overrides={"policy_kwargs.nope": 1},
@@ -342,7 +348,7 @@ def test_a_run_that_fails_while_its_model_is_built_leaves_nothing_behind(tmp_pat
     run_dir.mkdir()  # a directory given (the command's probe made it): it stays, empty
     with pytest.raises(C.ConfigError):
         T.train(
-            cli.DEFAULT_JOB["env"],
+            DEFAULT_JOB["env"],
             "ppo",
             run_dir=run_dir,
             overrides={"policy_kwargs.nope": 1},
@@ -369,7 +375,7 @@ def test_the_default_job_takes_timesteps_seed_and_no_progress(
     with pytest.raises(Started):
         cli.main(["--timesteps", "100", "--seed", "3", "--no-progress"])
     ((args, kwargs),) = fake_train
-    assert args == (cli.DEFAULT_JOB["env"], "ppo")
+    assert args == (DEFAULT_JOB["env"], "ppo")
     assert kwargs["seed"] == 3 and kwargs["progress"] is False
     assert kwargs["overrides"]["n_timesteps"] == 100
     assert "-s3-" in Path(kwargs["run_dir"]).name
@@ -382,7 +388,7 @@ def test_the_default_job_takes_timesteps_seed_and_no_progress(
 
 def test_the_default_job_header_matches_an_exact_budget(tmp_path, monkeypatch, capsys, fake_train):
     monkeypatch.chdir(tmp_path)
-    cfg = cli.resolve("ppo", cli.DEFAULT_JOB["env"], {})
+    cfg = resolve("ppo", DEFAULT_JOB["env"], {})
     rollout = cfg["n_steps"] * cfg["n_envs"]
     with pytest.raises(Started):
         cli.main(["--timesteps", str(3 * rollout)])
@@ -399,8 +405,8 @@ def test_the_default_job_header_matches_an_exact_budget(tmp_path, monkeypatch, c
     ],
 )
 def test_the_stated_budget_is_what_sb3_runs(algo, overrides, expected):
-    cfg = cli.resolve(algo, cli.DEFAULT_JOB["env"], overrides)
-    assert cli._budget(algo, cfg).startswith(expected)
+    cfg = resolve(algo, DEFAULT_JOB["env"], overrides)
+    assert budget_text(algo, cfg).startswith(expected)
 
 
 def test_default_job_options_before_a_command_are_refused(capsys):

@@ -95,6 +95,7 @@ def test_wheel_contains_only_ctrlgym(wheel):
         "ctrlgym/envs/assets/planar_arm.xml",
         "ctrlgym/controllers/nullspace.py",
         "ctrlgym/baselines/cli.py",
+        "ctrlgym/baselines/commands/training.py",
         "ctrlgym/baselines/rl/hyperparams/ppo.yml",
         "ctrlgym/baselines/rl/hyperparams/sac.yml",
         "ctrlgym/baselines/rl/hyperparams/td3.yml",

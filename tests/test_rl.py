@@ -28,6 +28,7 @@ import yaml
 
 from ctrlgym import ENV_IDS, controllers
 from ctrlgym.baselines import cli
+from ctrlgym.baselines.commands import training as training_command
 from ctrlgym.baselines.rl import callbacks, rundir
 from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
@@ -625,7 +626,7 @@ def test_the_end_of_training_evaluation_reports_progress_and_the_budget_is_said_
 def test_default_job_trains_evaluates_and_names_its_run_dir(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setitem(
-        cli.DEFAULT_JOB, "overrides", {**tiny("ppo", **QUICK_EVAL), "n_timesteps": 512}
+        training_command.DEFAULT_JOB, "overrides", {**tiny("ppo", **QUICK_EVAL), "n_timesteps": 512}
     )
     assert cli.main([]) == 0
     out = capsys.readouterr().out

@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 import yaml
 
+from ctrlgym.baselines.commands.common import DEFAULT_ALGO
 from ctrlgym.baselines.evaluation import report as R
 from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import hpo
@@ -112,7 +113,7 @@ def test_sweep_refuses_bad_seeds_before_any_work_and_defaults_to_ppo(tmp_path, m
     assert plans == [] and not any(tmp_path.iterdir())
     # no --algo: train's default learner
     assert cli.main(["sweep", "--env", ARM, "--seeds", "0-2"]) == 0
-    assert plans[0]["algos"] == [cli.DEFAULT_ALGO] == ["ppo"] and len(plans[0]["trials"]) == 3
+    assert plans[0]["algos"] == [DEFAULT_ALGO] == ["ppo"] and len(plans[0]["trials"]) == 3
     with pytest.raises(SystemExit):
         cli.main(["sweep", "--help"])
     assert "default ppo, as train's" in " ".join(capsys.readouterr().out.split())

@@ -1,0 +1,95 @@
+"""``eval``: policies and trained agents on the same seeded episodes."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from ...envs.registration import ARM_ID
+from ..evaluation.evaluate import evaluate
+from ..evaluation.tables import format_table
+from ..rl.rundir import remove_empty
+from .common import (
+    MAX_SEED,
+    add_env_kw_and_gains,
+    check_env,
+    check_episodes,
+    check_seed,
+    prepare_dir,
+    print_progress,
+)
+
+
+def add_eval(e) -> None:
+    e.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
+    e.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
+    )
+    e.add_argument("--episodes", type=int, default=10)
+    e.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help=f"episode i is reset with seed S+i (default 0; seeds in [0, {MAX_SEED}])",
+    )
+    add_env_kw_and_gains(e, "joint-damping.D=2.0")
+    e.add_argument("--out", default=None, help="output directory (default runs/eval-<time>)")
+    e.add_argument(
+        "--video",
+        action="store_true",
+        help="also record the first episode of each policy as an MP4",
+    )
+
+
+def cmd_eval(env_id, policies, episodes, seed, env_kwargs, gains, out, video=False) -> int:
+    check_env(env_id)
+    check_episodes(episodes)
+    check_seed(seed, episodes=episodes)
+    out = Path(out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
+    created = prepare_dir(out, "--out")  # before any episode runs
+    t0 = time.perf_counter()
+    try:
+        result = evaluate(
+            env_id,
+            policies,
+            episodes,
+            seed,
+            env_kwargs,
+            gains,
+            out,
+            progress=print_progress,
+            video=video,
+        )
+    except OSError as exc:
+        # the episodes ran but their files could not be written: keep the table
+        finished = getattr(exc, "result", None)
+        if finished is None:
+            remove_empty(created)
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        print_eval_table(finished)
+        print(
+            f"error: could not write the results to {out} ({exc}); the table above is "
+            "what the episodes gave",
+            file=sys.stderr,
+        )
+        return 1
+    except BaseException:
+        remove_empty(created)
+        raise
+    print_eval_table(result)
+    print(f"\nwrote {', '.join(result['files'])} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def print_eval_table(result: dict) -> None:
+    seed, episodes = result["seed"], result["episodes"]
+    print(
+        f"\n{result['env_id']}, {episodes} episodes (seeds {seed}..{seed + episodes - 1}), "
+        f"same initial states for all policies: {result.get('same_initial_states')}\n"
+    )
+    print(format_table(result))

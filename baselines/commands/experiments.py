@@ -1,0 +1,263 @@
+"""``reproduce``, ``robustness`` and ``starts``: the reproductions, the sweeps of env
+keywords, every seeded start.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from ... import controllers
+from ...envs.registration import ARM_ID, env_class
+from ..evaluation.evaluate import check_duplicates
+from ..experiments import arm, crazyflie, fjr, hexarotor, hierarchy, quad
+from ..rl.rundir import remove_empty
+from ..tools import starts
+from .common import (
+    MAX_SEED,
+    UsageError,
+    add_env_kw_and_gains,
+    check_env,
+    check_episodes,
+    check_seed,
+    jsonable,
+    parse_assignments,
+    parse_gains,
+    prepare_dir,
+    print_progress,
+)
+
+#: the experiments of ``reproduce``: name -> module (``reproduce``, ``format_summary``)
+EXPERIMENTS = {
+    "arm": arm,
+    "fjr": fjr,
+    "quad": quad,
+    "hierarchy": hierarchy,
+    "crazyflie": crazyflie,
+    "hexarotor": hexarotor,
+}
+
+
+def add_reproduce(r) -> None:
+    r.add_argument(
+        "experiment",
+        choices=list(EXPERIMENTS),
+        help="arm: 2-link null-space damping (Figs. 1-6); fjr: flexible-joint "
+        "regulation and tracking; quad: Lee et al. 2010's two cases and a "
+        "minimum-snap flight; hierarchy: a prioritised 3-task stack with and "
+        "without conflict and a push",
+    )
+    r.add_argument("--out", default=None, help="output directory (default runs/reproduce-<exp>)")
+    r.add_argument(
+        "--seconds",
+        type=float,
+        default=60.0,
+        help="arm: simulated time per run [s] (default 60, the classic experiment's)",
+    )
+
+
+def add_robustness(r) -> None:
+    r.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
+    r.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
+    )
+    r.add_argument(
+        "--group",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar=("NAME", "SPEC"),
+        help="one curve for several policies, e.g. the training seeds of one recipe: "
+        "--group ppo-rand sb3:runs/a sb3:runs/b; drawn as the IQM of their episodes "
+        "pooled with a 95 %% stratified bootstrap interval (repeat for several)",
+    )
+    r.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="PARAM=LO:HI:N",
+        help="sweep one env keyword over N values from LO to HI (NAME, NAME.KEY of a dict "
+        "keyword as obs_noise.omega, NAME[I] of a vector keyword as wind[0]); repeat for "
+        "several one-dimensional sweeps",
+    )
+    r.add_argument("--episodes", type=int, default=20, help="episodes per point (default 20)")
+    r.add_argument(
+        "--seed",
+        type=int,
+        default=1000,
+        help=f"episode i is reset with seed S+i (default 1000; seeds in [0, {MAX_SEED}])",
+    )
+    add_env_kw_and_gains(r, "se3.k_x=50")
+    r.add_argument("--out", default=None, help="output directory (default runs/robustness-<time>)")
+    r.add_argument(
+        "--jobs", type=int, default=1, help="evaluations run at once, one process each (default 1)"
+    )
+
+
+def add_starts(s) -> None:
+    s.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
+    s.add_argument(
+        "--policy",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="an analytic policy of the env, or zero (repeat; default the env's default policy)",
+    )
+    s.add_argument("--episodes", type=int, default=1000, help="seeded starts (default 1000)")
+    s.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help=f"episode i is reset with seed S+i (default 0; seeds in [0, {MAX_SEED}])",
+    )
+    s.add_argument(
+        "--variant",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="one of the env's named variants (train.py bench lists them) or 'all' "
+        "(repeat; default: the env keywords alone)",
+    )
+    add_env_kw_and_gains(s, "se3.tilt_max=0.5")
+    s.add_argument(
+        "--vectorization",
+        choices=starts.VECTORIZATIONS,
+        default=None,
+        help="native: the env's batched vector env (the default where it has one); sync: one "
+        "env per start, stepped in turn (what --env-kw randomize=... needs; the same episodes)",
+    )
+    s.add_argument("--out", default=None, help="also write starts.json into this directory")
+
+
+def cmd_reproduce(experiment: str, out, seconds: float = 60.0) -> int:
+    if not (seconds > 0 and seconds <= 3600):
+        raise UsageError(f"--seconds must be in (0, 3600], got {seconds}")
+    out = Path(out or f"runs/reproduce-{experiment}")
+    prepare_dir(out, "--out")
+    t0 = time.perf_counter()
+    module = EXPERIMENTS[experiment]
+    if experiment == "arm":
+        summary = module.reproduce(out, seconds=seconds, verbose=False)
+    else:
+        summary = module.reproduce(out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=jsonable))
+    summary["files"] = list(summary.get("files", [])) + [str(out / "summary.json")]
+    print(module.format_summary(summary))
+    print(
+        f"\nwrote {len(summary.get('files', []))} files to {out} ({time.perf_counter() - t0:.1f} s)"
+    )
+    return 0
+
+
+def cmd_robustness(args, extra_modules=()) -> int:
+    from ..evaluation import robustness as RB
+
+    env_id = check_env(args.env)
+    check_episodes(args.episodes)
+    check_seed(args.seed, episodes=args.episodes)
+    if isinstance(args.jobs, bool) or args.jobs < 1:
+        raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
+    groups = {}
+    for g in args.group:
+        if len(g) < 2:
+            raise UsageError(f"--group needs a NAME and at least one SPEC, got {g!r}")
+        if g[0] in groups:
+            raise UsageError(f"--group {g[0]!r} is given twice")
+        groups[g[0]] = g[1:]
+    if not args.policy and not groups:
+        raise UsageError("give at least one --policy or --group")
+    check_duplicates(args.policy + [m for ms in groups.values() for m in ms])
+    varies = [RB.parse_vary(v) for v in args.vary]
+    gains = parse_gains(args.gain)
+    names = [p[5:] if p.startswith("ctrl:") else p for p in args.policy]
+    for name in gains:
+        if name not in names and name not in args.policy:
+            raise UsageError(f"--set {name}.*: {name!r} is not among the policies {args.policy}")
+    out = Path(args.out or f"runs/robustness-{time.strftime('%Y%m%d-%H%M%S')}")
+    created = prepare_dir(out, "--out")
+    t0 = time.perf_counter()
+    try:
+        result = RB.robustness(
+            env_id,
+            args.policy,
+            varies,
+            args.episodes,
+            args.seed,
+            parse_assignments(args.env_kw, "--env-kw"),
+            gains,
+            args.jobs,
+            args.gym_packages,
+            progress=print_progress,
+            groups=groups,
+        )
+        files = RB.write(result, out)
+    except BaseException:
+        remove_empty(created)
+        raise
+    print(RB.format_result(result))
+    print(f"\nwrote {len(files)} files to {out} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def cmd_starts(args) -> int:
+    env_id = check_env(args.env)
+    check_episodes(args.episodes)
+    check_seed(args.seed, episodes=args.episodes)
+    policies = args.policy or [controllers.default_name(env_id)]
+    known = list(dict.fromkeys(["zero", *controllers.names(env_id)]))
+    for name in policies:
+        if name not in known:
+            raise UsageError(f"--policy {name!r} is not a policy of {env_id}; known: {known}")
+    gains = parse_gains(args.gain)
+    for name in gains:
+        if name not in policies:
+            raise UsageError(f"--set {name}.*: {name!r} is not among the policies {policies}")
+    env_kw = parse_assignments(args.env_kw, "--env-kw")
+    variants = dict(getattr(env_class(env_id), "VARIANTS", {"default": {}}))
+    names = args.variant or []
+    if "all" in names:
+        names = list(variants)
+    for name in names:
+        if name not in variants:
+            raise UsageError(f"--variant {name!r} of {env_id} is unknown; known: {list(variants)}")
+    configs = [(n, {**variants[n], **env_kw}) for n in names] or [(None, env_kw)]
+    for variant, kw in configs:
+        try:
+            starts.vector_mode(env_id, kw, args.vectorization)
+        except starts.NativeBatchRefused as exc:
+            where = f" (variant {variant})" if variant else ""
+            raise UsageError(
+                f"{exc.reason}{where}; fly these starts one env each with --vectorization sync"
+            ) from None
+    created = prepare_dir(Path(args.out), "--out") if args.out else []
+    results = []
+    try:
+        for variant, kw in configs:
+            for name in policies:
+                r = starts.starts(
+                    env_id,
+                    name,
+                    args.episodes,
+                    args.seed,
+                    kw,
+                    gains.get(name),
+                    vectorization=args.vectorization,
+                )
+                r["variant"] = variant
+                print(starts.format_starts(r), flush=True)
+                results.append(r)
+    except BaseException:
+        remove_empty(created)
+        raise
+    failed = sum(r["episodes"] - r["success"] for r in results)
+    total = sum(r["episodes"] for r in results)
+    if args.out:
+        path = Path(args.out) / "starts.json"
+        path.write_text(json.dumps(results, indent=1))
+        print(f"wrote {path}")
+    print(f"starts: {total - failed}/{total} episodes succeed" + (" (FAILED)" if failed else ""))
+    return 1 if failed else 0
