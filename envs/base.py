@@ -8,8 +8,25 @@ hook / attribute                      what the env supplies
 ====================================  ==========================================
 ``env_id``, ``OPTIONS``               its id and keyword options
                                       (:mod:`ctrlgym.envs.options`)
-``_configure(config) -> mjcf``        cross-keyword checks, parameters; the plant
-``_setup()``                          after the model is compiled: spaces, ids
+``_configure(config) -> mjcf``        cross-keyword checks, parameters; the plant.
+                                      ``self.sim_dt`` holds ``config["sim_dt"]``
+                                      before the call; an env that chooses its
+                                      own physics step (``sim_dt=None``) sets it
+``_setup()``                          after the model is compiled:
+                                      ``observation_space``, ``action_space``,
+                                      ``obs_slices`` (name -> slice; ``{}``
+                                      before), ids
+``_bind()``                           the cached views of ``self.data`` (after
+                                      construction, unpickling, and a new
+                                      ``MjData``); extend with ``super()``
+``_refresh()``                        derived quantities after a step
+                                      (default ``mj_forward``)
+``PLANT``, ``PLANT_SHARED``,          the plant parameters ``plant`` and
+``_plant_nominal()``,                 ``randomize`` scale, their nominal values,
+``_plant_xml(values)``,               the MJCF of scaled values, the checks
+``_check_plant(values, model)``,      that couple them (each declared with its
+``_plant_constraints()``,             worst direction), and the constants kept
+``_use_plant(values)``                outside the model (:mod:`.plant`)
 ``RESET_OPTIONS``, ``_reset_state``   what ``reset(options=...)`` takes; the
                                       initial state (``self.np_random``)
 ``_simulate(action)``                 the ``n_substeps`` physics steps of one
@@ -20,6 +37,10 @@ hook / attribute                      what the env supplies
                                       in ``info["reward_<term>"]``
 ``_is_success(info)``                 success at the end of an episode, in
                                       ``info["is_success"]``
+``_reset_info()``                     keys the first ``info`` adds (those a
+                                      step sets besides ``_observe``)
+``neutral_action()``                  the action at the nominal operating
+                                      point (default: the Box's centre)
 ``SUCCESS``, ``METRICS``              the documented success definition and
                                       the metrics an evaluation reports
                                       (:class:`Metric`)
@@ -416,8 +437,12 @@ class MujocoControlEnv(gym.Env):
         self._renderer = None
         self._renderer_pid = None
         self._viewer = None
-        xml = self._configure(cfg)  # may settle sim_dt (self.sim_dt) itself
-        sim_dt = getattr(self, "sim_dt", None) or cfg["sim_dt"]
+        self.sim_dt = cfg["sim_dt"]  # an env whose sim_dt may be None chooses it in _configure
+        self.obs_slices: dict[str, slice] = {}
+        xml = self._configure(cfg)
+        sim_dt = self.sim_dt
+        if sim_dt is None:
+            raise RuntimeError(f"{self.env_id}: _configure left sim_dt unset")
         action_dt = cfg["action_dt"]
         self.n_substeps = substeps(sim_dt, action_dt, self.env_id)
         self.sim_dt, self.action_dt = float(sim_dt), float(action_dt)
@@ -479,7 +504,7 @@ class MujocoControlEnv(gym.Env):
         entry (None when off), checked against ``obs_slices``."""
         if table is None:
             return None
-        slices = dict(getattr(self, "obs_slices", None) or {})
+        slices = self.obs_slices
         sigma = np.zeros(self.observation_space.shape[0])
         for key, std in table.items():
             if key not in slices:
