@@ -108,7 +108,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.quadrotor import G, allocation_inverse_matrix, vehicle_parameters
+from ..envs.multirotor_model import G, allocation_inverse_matrix, vehicle_parameters
 from .base import ModelBasedPolicy, choice, gain, positive, validate_gains
 from .flatness import E3, allocation_inverse, hat, thrust_allocation, vee
 
@@ -313,7 +313,7 @@ def vehicle_gains(gains, vehicle: str):
     default and lee2010 presets are Lee's vehicle: unchanged."""
     if vehicle in ("default", "lee2010"):
         return gains
-    from ..envs.quadrotor import CRAZYFLIE
+    from ..envs.multirotor_model import CRAZYFLIE
 
     presets = {"crazyflie": CRAZYFLIE}
     if vehicle not in presets:

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from .base import dot
-from .hierarchy import _num, _vec
+from .options import field_number, field_numbers
 
 
 class Push:
@@ -43,14 +43,14 @@ class Push:
         if self.body not in bodies:
             raise ValueError(f"{name}: body must be one of {bodies}, got {self.body!r}")
         k = bodies.index(self.body)
-        self.offset = _num(name, "offset", spec.get("offset", link_lengths[k]))
+        self.offset = field_number(name, "offset", spec.get("offset", link_lengths[k]))
         if "force" not in spec:
             raise ValueError(f"{name}: needs a force (fx, fy) [N]")
-        self.force = np.array(_vec(name, "force", spec["force"], 2) + (0.0,))
-        self.start = _num(name, "start", spec.get("start", 0.0))
+        self.force = np.array(field_numbers(name, "force", spec["force"], 2) + (0.0,))
+        self.start = field_number(name, "start", spec.get("start", 0.0))
         if self.start < 0:
             raise ValueError(f"{name}: start must be >= 0 s, got {self.start!r}")
-        self.duration = _num(name, "duration", spec.get("duration", 0.1), True)
+        self.duration = field_number(name, "duration", spec.get("duration", 0.1), True)
 
     def active(self, t: float) -> bool:
         return self.start <= t < self.start + self.duration

@@ -22,7 +22,7 @@ frame (e3 down, b3 down), the tasks, the termination, the keyword options
 - the action: six rotor thrusts [N] within ``thrust_limits`` (default
   (0, 2.5 m g / 6): the quadrotor's 2.5 x its level share of m g);
 - the wrench matrix ``env.wrench`` (6 x 6, [F; M] in Lee's body frame per
-  newton, read from the compiled model: ``quadrotor.wrench_matrix``),
+  newton, read from the compiled model: ``multirotor_model.wrench_matrix``),
   ``env.allocation_rank`` and ``env.fully_actuated`` (False at ``tilt`` =
   0, where the rank is 4 and the env warns: it is then an under-actuated
   vehicle like a quadrotor);
@@ -54,14 +54,8 @@ from . import attitude_reference as att
 from . import options, registration
 from .base import Metric
 from .mjcf import fmt
-from .quadrotor import (
-    OBS_LAYOUT,
-    QUAD_OPTIONS,
-    G,
-    QuadrotorEnv,
-    wrench_matrix,
-    wrench_rank,
-)
+from .multirotor_model import G, wrench_matrix, wrench_rank
+from .quadrotor import OBS_LAYOUT, QUAD_OPTIONS, QuadrotorEnv
 
 N_ROTORS = 6
 #: default per-rotor thrust limit as a multiple of the level share m g / 6

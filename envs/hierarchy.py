@@ -85,7 +85,7 @@ import mujoco
 import numpy as np
 
 from . import dynamics, saturation
-from .options import is_real
+from .options import field_number, field_numbers
 
 #: Default regularisation threshold sigma_min on the eigenvalues of Phi_i.
 SIGMA_MIN = 0.1
@@ -135,27 +135,9 @@ class PostureTask:
         return self.n
 
 
-def _num(where, key, v, positive=False):
-    if not is_real(v) or (positive and v <= 0):
-        raise ValueError(
-            f"{where}: {key} must be a finite number{' > 0' if positive else ''}, got {v!r}"
-        )
-    return float(v)
-
-
-def _vec(where, key, v, size):
-    try:
-        vals = tuple(v)
-    except TypeError:
-        raise ValueError(f"{where}: {key} must be {size} numbers, got {v!r}") from None
-    if len(vals) != size:
-        raise ValueError(f"{where}: {key} must be {size} numbers, got {v!r}")
-    return tuple(_num(where, key, x) for x in vals)
-
-
 def _u_max(where, item):
     v = item.get("u_max")
-    return None if v is None else _num(where, "u_max", v, True)
+    return None if v is None else field_number(where, "u_max", v, True)
 
 
 def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_stack"):
@@ -186,7 +168,7 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
             if body not in bodies:
                 raise ValueError(f"{where}: body must be one of {bodies}, got {body!r}")
             k = bodies.index(body)
-            offset = _num(where, "offset", item.get("offset", link_lengths[k]))
+            offset = field_number(where, "offset", item.get("offset", link_lengths[k]))
             axes = item.get("axes", "xy")
             if axes not in _AXES:
                 raise ValueError(f"{where}: axes must be 'x', 'y' or 'xy', got {axes!r}")
@@ -197,7 +179,7 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
             target = item["target"]
             if isinstance(target, (int, float)) and not isinstance(target, bool):
                 target = (target,)
-            target = _vec(where, "target", target, len(axes))
+            target = field_numbers(where, "target", target, len(axes))
             reach = sum(link_lengths[:k]) + abs(offset)
             if math.hypot(*target) > reach + 1e-12 and len(axes) == 2:
                 raise ValueError(
@@ -209,8 +191,8 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
                     offset,
                     axes,
                     target,
-                    _num(where, "kp", item.get("kp", 100.0), True),
-                    _num(where, "kd", item.get("kd", 20.0), True),
+                    field_number(where, "kp", item.get("kp", 100.0), True),
+                    field_number(where, "kd", item.get("kd", 20.0), True),
                     u_max=_u_max(where, item),
                 )
             )
@@ -223,12 +205,12 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
             target = item.get("target")
             if target is None:
                 target = np.zeros(n) if posture is None else posture
-            target = _vec(where, "target", target, n)
+            target = field_numbers(where, "target", target, n)
             out.append(
                 PostureTask(
                     target,
-                    _num(where, "kp", item.get("kp", 25.0), True),
-                    _num(where, "kd", item.get("kd", 10.0), True),
+                    field_number(where, "kp", item.get("kp", 25.0), True),
+                    field_number(where, "kd", item.get("kd", 10.0), True),
                     n=n,
                     u_max=_u_max(where, item),
                 )

@@ -52,6 +52,28 @@ def is_real(v) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) and math.isfinite(v)
 
 
+def field_number(where, key, v, positive=False) -> float:
+    """The entry ``key`` of a keyword's mapping (a task of ``task_stack``, a
+    ``push``) as a float: a finite real (> 0 with ``positive``), else a
+    ``ValueError`` naming ``where``, the key and the value."""
+    if not is_real(v) or (positive and v <= 0):
+        raise ValueError(
+            f"{where}: {key} must be a finite number{' > 0' if positive else ''}, got {v!r}"
+        )
+    return float(v)
+
+
+def field_numbers(where, key, v, size) -> tuple[float, ...]:
+    """The entry ``key`` as ``size`` finite reals (:func:`field_number`)."""
+    try:
+        vals = tuple(v)
+    except TypeError:
+        raise ValueError(f"{where}: {key} must be {size} numbers, got {v!r}") from None
+    if len(vals) != size:
+        raise ValueError(f"{where}: {key} must be {size} numbers, got {v!r}")
+    return tuple(field_number(where, key, x) for x in vals)
+
+
 def is_int(v) -> bool:
     """An integer scalar, Python or numpy, and not a boolean."""
     return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))

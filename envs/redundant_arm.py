@@ -562,8 +562,9 @@ class RedundantArmEnv(MujocoControlEnv):
             self.joint_limits,
             self.sim_dt,
         )
-        # [kp, kd, x_target, y_target, w0, damping_max] for the compiled loop
-        self._loop_params = np.array(
+        #: the compiled loop's parameters (csrc/arm_loop.c): [kp, kd, x_target,
+        #: y_target, w0, damping_max]; read by the native batch and ``bench vec``
+        self.loop_params = np.array(
             [
                 self.gains.kp,
                 self.gains.kd,
@@ -967,7 +968,7 @@ class RedundantArmEnv(MujocoControlEnv):
                 self.n_substeps,
                 self.site_id,
                 self.m,
-                self._loop_params.ctypes.data,
+                self.loop_params.ctypes.data,
                 self._tau_null.ctypes.data,
                 self._loop_work.ctypes.data,
             )

@@ -44,7 +44,7 @@ def test_one_physics_step_matches_numpy(kwargs):
             1,
             env.site_id,
             env.m,
-            env._loop_params.ctypes.data,
+            env.loop_params.ctypes.data,
             env._tau_null.ctypes.data,
             env._loop_work.ctypes.data,
         )

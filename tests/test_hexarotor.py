@@ -20,7 +20,12 @@ from ctrlgym import controllers
 from ctrlgym.controllers.flatness import vee
 from ctrlgym.controllers.fully_actuated import FullyActuatedSE3
 from ctrlgym.envs import attitude_reference as att
-from ctrlgym.envs.quadrotor import P, set_state_from_lee_frame, state_in_lee_frame, wrench_matrix
+from ctrlgym.envs.multirotor_model import (
+    P,
+    set_state_from_lee_frame,
+    state_in_lee_frame,
+    wrench_matrix,
+)
 from ctrlgym.envs.registration import HEXA_ID, QUAD_ID
 
 ROLL = PITCH = math.radians(10.0)

@@ -86,7 +86,7 @@ def test_a_plant_changes_the_simulation_and_not_the_policies_model(env_id):
 
 
 def test_quadrotor_plant_values_are_the_compiled_vehicle():
-    from ctrlgym.envs.quadrotor import vehicle_parameters
+    from ctrlgym.envs.multirotor_model import vehicle_parameters
 
     env = gym.make(QUAD_ID, plant={"mass": 1.2, "J": (1.1, 1.2, 1.3), "arm_length": 0.8})
     p = vehicle_parameters(env.unwrapped.model)

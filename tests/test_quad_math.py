@@ -416,7 +416,7 @@ def test_flatness_feedforward_flies_the_mujoco_vehicle_open_loop(task):
     drifts by orders of magnitude more."""
     import gymnasium as gym
 
-    from ctrlgym.envs.quadrotor import vehicle_parameters
+    from ctrlgym.envs.multirotor_model import vehicle_parameters
 
     def fly(sign, dt):
         env = gym.make(

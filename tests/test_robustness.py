@@ -779,7 +779,7 @@ def test_se3_from_upside_down_in_closed_loop(vehicle, angle, rate, recovers):
     equilibrium: with reversible rotors the vehicle holds its position upside
     down (Lee's stability is almost global, this is the excluded set). Any
     rate leaves it. Actions stay finite and clipped throughout."""
-    from ctrlgym.envs.quadrotor import rotation
+    from ctrlgym.envs.multirotor_model import rotation
 
     env = gym.make(QUAD, task="recovery", vehicle=vehicle).unwrapped
     obs, _ = env.reset(

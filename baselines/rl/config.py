@@ -177,7 +177,7 @@ META_DEFAULTS = {
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: torch.nn class names of ACTIVATIONS (the zoo's ``activation_fn=nn.Tanh``)
-_NN_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}
+NN_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}
 #: keys the zoo turns from ``lin_<x>`` into a linear schedule
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 _NN_MODULES = (["nn"], ["th", "nn"], ["torch", "nn"])
@@ -469,13 +469,13 @@ def _parse_python_mapping(key: str, text: str) -> dict:
         if isinstance(node, (ast.List, ast.Tuple)):
             items = [value(e) for e in node.elts]
             return items if isinstance(node, ast.List) else tuple(items)
-        if isinstance(node, ast.Attribute) and node.attr in _NN_NAMES:
+        if isinstance(node, ast.Attribute) and node.attr in NN_NAMES:
             path, base = [], node.value
             while isinstance(base, ast.Attribute):
                 path.insert(0, base.attr)
                 base = base.value
             if isinstance(base, ast.Name) and [base.id, *path] in _NN_MODULES:
-                return _NN_NAMES[node.attr]
+                return NN_NAMES[node.attr]
             raise ValueError(f"unknown name {ast.unparse(node)}")
         return ast.literal_eval(node)
 

@@ -41,7 +41,7 @@ import yaml
 
 from . import config as C
 from .rundir import atomic_write_text
-from .sweep import SweepError, _progress_callback, require_ray, start_ray
+from .sweep import SweepError, progress_callback, require_ray, start_ray
 
 TUNE_DIR = Path("runs") / "tune"
 #: evaluations per trial (the ASHA rungs are on them) and episodes per evaluation
@@ -82,7 +82,7 @@ def sample_overrides(algo: str, params: dict, n_actions: int, n_envs: int, n_ste
         if key == "policy_kwargs":
             pk = dict(value)
             if "activation_fn" in pk:
-                pk["activation_fn"] = C._NN_NAMES[pk["activation_fn"].__name__]
+                pk["activation_fn"] = C.NN_NAMES[pk["activation_fn"].__name__]
             out[key] = pk
         elif key == "action_noise":
             out["noise_type"] = (
@@ -114,7 +114,7 @@ def python_mapping(d: dict) -> str:
     """``{"net_arch": {"pi": [64]}, "activation_fn": "tanh"}`` ->
     ``dict(net_arch=dict(pi=[64]), activation_fn=nn.Tanh)`` (the zoo's form,
     read back by the tables without ``eval``)."""
-    names = {v: k for k, v in C._NN_NAMES.items()}
+    names = {v: k for k, v in C.NN_NAMES.items()}
 
     def text(v):
         if isinstance(v, dict):
@@ -338,7 +338,7 @@ def tune_hyperparams(
                 storage_path=str(tdir / "ray"),
                 name="search",
                 verbose=0,
-                callbacks=[_progress_callback(out, name_of=lambda trial: trial.trial_id)],
+                callbacks=[progress_callback(out, name_of=lambda trial: trial.trial_id)],
             ),
         )
         out(f"tune {name}: {trials} trials of {algo} on {env_id}, {budget} steps each, in {tdir}")

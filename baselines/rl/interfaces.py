@@ -45,7 +45,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ...envs.quadrotor import (
+from ...envs.multirotor_model import (
     allocation_inverse_matrix,
     allocation_matrix,
     vehicle_parameters,

@@ -380,7 +380,7 @@ def _trainable(config):
 # --------------------------------------------------------------------------- the driver
 
 
-def _progress_callback(out, name_of=None):
+def progress_callback(out, name_of=None):
     """A Ray Tune callback printing one line per trial event and, at most
     every 15 s, the totals: trials done/running/failed/pending, the summed
     steps/s of the running trials (and the best score so far, for a search
@@ -578,7 +578,7 @@ def run_sweep(
                 storage_path=str(sweep_dir / "ray"),
                 name=f"attempt{attempt}",
                 verbose=0,
-                callbacks=[_progress_callback(out)],
+                callbacks=[progress_callback(out)],
                 failure_config=tune.FailureConfig(max_failures=0, fail_fast=False),
             ),
         )

@@ -272,7 +272,7 @@ class NativeVecEnv(VecEnv):
     # --- per-world attributes ------------------------------------------------
 
     def _world_env(self, i: int) -> gym.Env:
-        return self.batch._point_template(int(i))
+        return self.batch.world_env(int(i))
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         """``attr_name`` of the template single env pointed at each world (its

@@ -49,7 +49,7 @@ def _raw_rate(vec, seconds: float) -> float:
         from ...envs.compiled import arm_work_size, load_arm_loop
 
         loop = load_arm_loop()
-        params = env._loop_params
+        params = env.loop_params
         tau = np.zeros(model.nv)
         work = np.zeros(arm_work_size(model.nv))
         args = (k, env.site_id, env.m, params.ctypes.data, tau.ctypes.data, work.ctypes.data)

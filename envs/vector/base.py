@@ -353,7 +353,10 @@ class BatchedEnv(gym.vector.VectorEnv):
         """World i's ``MjData`` (read it; writing it bypasses the env)."""
         return self._datas[i]
 
-    def _point_template(self, i: int) -> gym.Env:
+    def world_env(self, i: int) -> gym.Env:
+        """The template single env pointed at world i's ``MjData`` (one
+        object for every world: valid until the next call). Its ``render()``
+        draws world i."""
         env = self._env
         if env.data is not self._datas[i]:
             env.data = self._datas[i]
@@ -365,7 +368,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         (index, info) pairs and writes their observations into ``self._obs``."""
         infos = []
         for i in idx:
-            env = self._point_template(i)
+            env = self.world_env(i)
             if seeds[i] is not None:
                 obs, info = env.reset(seed=seeds[i], options=options)
             else:
@@ -556,7 +559,7 @@ class BatchedEnv(gym.vector.VectorEnv):
             return self._env.render()
         frames = []
         for i in range(self.num_envs):
-            frames.append(self._point_template(i).render())
+            frames.append(self.world_env(i).render())
         return tuple(frames)
 
     def close_extras(self, **kwargs):

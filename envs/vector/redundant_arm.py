@@ -44,7 +44,7 @@ class RedundantArmVectorEnv(BatchedEnv):
         # through the single env's numpy path
         self.native = env.task_stack is None and env.controller_model == "exact"
         self._site, self._mdim = env.site_id, env.m
-        self._params = env._loop_params.copy()
+        self._params = env.loop_params.copy()
         self._tau_null = np.zeros((N, env.n))
         self._sigmas = [None] * N  # the stack controller's last Phi_i eigenvalues
 
@@ -153,7 +153,7 @@ class RedundantArmVectorEnv(BatchedEnv):
                 ((_, inf),) = self._reset_worlds([i], [None] * N, {})
                 _put_info(info, masks, inf, i, N)
                 continue
-            env = self._point_template(i)
+            env = self.world_env(i)
             env._np_random = self._rngs[i]
             env._steps = int(self._steps[i])
             env._tau_null[:] = self._tau_null[i]

@@ -1,0 +1,255 @@
+"""The multirotor plant's math: frames, allocation, vehicle parameters and
+the MJCF edits of its presets (Lee, Leok & McClamroch 2010's vehicle and the
+Crazyflie 2.x), used by the quadrotor and hexarotor envs, their controllers
+and the RL action interfaces.
+
+Frames (docs/theory.md (93)): MuJoCo's world is z-up, Lee's e3 points down;
+they are related by P = diag(1, -1, -1), p = P p_mj, v = P v_mj,
+R = P R_mj P, Omega = P omega_mj. The allocation [f, M1, M2, M3] = A u and
+its inverse are read from the compiled model (docs/theory.md (94); the
+6 x n wrench matrix W of a tilted-rotor vehicle, (128)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+P = np.diag([1.0, -1.0, -1.0])  # MuJoCo (z up) <-> Lee's frame (e3 down), both ways
+#: the signs that P puts on (p, v, R row by row, Omega) (lee_state)
+P_SIGNS = (1.0, -1.0, -1.0)
+LEE_STATE_SIGNS = P_SIGNS * 2 + tuple(a * b for a in P_SIGNS for b in P_SIGNS) + P_SIGNS
+G = 9.81
+#: ranges of the simulated vehicle's parameters (the ``plant``/``randomize``
+#: keywords): mass [kg], principal moments of inertia [kg m^2], arm length
+#: d [m], reaction torque per thrust c_tf [m], rotor time constant [s]
+MASS_RANGE = (1e-3, 1e3)
+INERTIA_RANGE = (1e-8, 1e3)
+ARM_LENGTH_RANGE = (1e-3, 10.0)
+C_TF_RANGE = (1e-5, 1.0)
+MOTOR_TAU_MAX = 10.0
+#: default per-rotor thrust limit as a multiple of the hover thrust m g / 4
+THRUST_MAX_HOVER_MULTIPLE = 2.5
+#: thrust limits [N] of the "lee2010" preset. The paper's simulations have no
+#: rotor saturation: its case II needs rotor forces down to about -11 N (a
+#: reversible rotor), and case I's yaw rate of pi rad/s needs rotor forces of
+#: about +-195 N (measured), because c_tf = 8e-4 m makes yaw authority small
+LEE2010_THRUST_LIMITS = (-200.0, 200.0)
+
+
+def state_in_lee_frame(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(p, v, R, Omega) of the free joint in Lee's frame (module doc)."""
+    R_mj = np.zeros(9)
+    mujoco.mju_quat2Mat(R_mj, data.qpos[3:7])
+    x = lee_state(data.qpos.tolist(), data.qvel.tolist(), R_mj.tolist())
+    return np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:15]).reshape(3, 3), np.array(x[15:])
+
+
+def lee_state(qpos, qvel, R_mj) -> list[float]:
+    """p, v, R (row by row), Omega in Lee's frame, one list of 18 floats,
+    from the free joint's qpos, qvel and its rotation matrix R_mj (9 entries
+    row by row; all lists of floats). The same bits as numpy's ``P @ x`` and
+    ``P @ R_mj @ P``: with P diagonal each entry is one signed term added to
+    0.0 (which turns -0.0 into +0.0, as the BLAS sums do; checked on random
+    and signed-zero inputs)."""
+    mj = qpos[:3] + qvel[:3] + R_mj + qvel[3:6]
+    return [s * x + 0.0 for s, x in zip(LEE_STATE_SIGNS, mj)]
+
+
+def set_state_from_lee_frame(data, p, v, R, omega) -> None:
+    """Write a Lee-frame state (p, v, R, Omega) into the free joint."""
+    R_mj = P @ np.asarray(R, float) @ P
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R_mj.ravel())
+    data.qpos[:3] = P @ np.asarray(p, float)
+    data.qpos[3:7] = quat
+    data.qvel[:3] = P @ np.asarray(v, float)
+    data.qvel[3:6] = P @ np.asarray(omega, float)
+
+
+def rotation(axis, angle) -> np.ndarray:
+    """Rotation matrix about a unit ``axis`` by ``angle`` [rad] (Rodrigues)."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def wrench_matrix(model) -> np.ndarray:
+    """The 6 x n matrix W of [F; M] = W [f_1..f_n]: the body force F [N] and
+    moment M [N m] about the centre of mass, in Lee's body frame (b3 down),
+    per newton of each rotor thrust, from the compiled model
+    (docs/theory.md (95a), (128)). Rotor i's actuator acts at its site s_i (position
+    r_i, rotation R_i in MuJoCo's body frame) with gear (g_F, g_M) in the
+    site's frame, so it pushes u_i = R_i g_F and turns R_i g_M + r_i x u_i;
+    P maps both into Lee's frame. For an untilted rotor u_i = (0, 0, 1) up,
+    i.e. -b3."""
+    n = model.nu
+    W = np.zeros((6, n))
+    R = np.zeros(9)
+    for i in range(n):
+        site = model.actuator_trnid[i, 0]
+        mujoco.mju_quat2Mat(R, model.site_quat[site])
+        Ri = R.reshape(3, 3)
+        r = model.site_pos[site]
+        gear = model.actuator_gear[i]
+        u = Ri @ gear[:3]
+        W[:3, i] = P @ u
+        W[3:, i] = P @ (Ri @ gear[3:] + np.cross(r, u))
+    return W
+
+
+def wrench_rank(W) -> int:
+    """The rank of a wrench matrix: its singular values above 1e-9 of the largest."""
+    sv = np.linalg.svd(W, compute_uv=False)
+    return int(np.sum(sv > 1e-9 * sv[0]))
+
+
+def allocation_matrix(model) -> np.ndarray:
+    """The 4 x n A of [f, M1, M2, M3] = A [f_1..f_n] (docs/theory.md (94)):
+    the rows -F_3 (thrust along -b3), M of :func:`wrench_matrix`. For the
+    "+" vehicle of the asset this is (94) exactly (up to signed zeros)."""
+    W = wrench_matrix(model)
+    return np.vstack([-W[2], W[3:]]) + 0.0
+
+
+def allocation_inverse_matrix(model) -> np.ndarray:
+    """The n x 4 B with A B = I for the A of :func:`allocation_matrix`: the
+    rotor thrusts [N] of a collective thrust f [N] and body moments M [N m],
+    u = B [f; M]. Four rotors: A^-1 (theory (95)). More rotors
+    (ctrlgym/Hexarotor-v0): the columns (-F3, M) of the pseudo-inverse of the
+    6 x n wrench matrix (theory (128)), i.e. with no lateral body force; with
+    untilted rotors (rank 4) the least-norm thrusts."""
+    if model.nu == 4:
+        return np.linalg.inv(allocation_matrix(model))
+    W_pinv = np.linalg.pinv(wrench_matrix(model))
+    return np.column_stack([-W_pinv[:, 2], W_pinv[:, 3:]])
+
+
+def vehicle_parameters(model) -> dict:
+    """m [kg], J [kg m^2] (Lee's body frame), d [m] (rotor 1's distance from
+    the centre), c [m] (|reaction torque| per newton) and the allocation
+    matrix A (:func:`allocation_matrix`) from the model."""
+    body = model.body("quad").id
+    rotor1 = model.site("rotor1").id
+    return {
+        "m": float(model.body_mass[body]),
+        "J": P @ np.diag(model.body_inertia[body]) @ P,
+        "d": float(np.linalg.norm(model.site_pos[rotor1])),
+        "c": float(abs(model.actuator_gear[0, 5])),
+        "allocation": allocation_matrix(model),
+    }
+
+
+#: The Crazyflie 2.x of RotorPy's parameter set (rotorpy/vehicles/
+#: crazyflie_params.py, RotorPy 3.0.0; Folk et al. 2023, its rotor
+#: coefficients from Forster 2015), stated here once: mass [kg], principal
+#: moments [kg m^2], arm length [m] (rotors on the diagonals: an "X"),
+#: thrust and yaw-moment coefficients k_eta [N/(rad/s)^2], k_m [N m/(rad/s)^2],
+#: rotor speed range [rad/s], motor time constant [s] (RotorPy's lag acts on
+#: the rotor speed; to first order about hover it is the same lag of the
+#: thrust, which is what ``motor_tau`` models) and the rotors' spin
+#: directions (+1: reaction torque +k_m w^2 about the body's up axis).
+#: RotorPy's I_zz = 2.89e-5 kg m^2 exceeds I_xx + I_yy = 2.86e-5, which no
+#: rigid body has (MuJoCo refuses it); the preset takes the largest valid
+#: value, 2.86e-5 (1 % less).
+CRAZYFLIE = {
+    "mass": 0.03,
+    "J": (1.43e-5, 1.43e-5, 2.86e-5),
+    "arm_length": 0.043,
+    "k_eta": 2.3e-8,
+    "k_m": 7.8e-10,
+    "rotor_speed": (0.0, 2500.0),
+    "tau_m": 0.072,
+    "directions": (1.0, -1.0, 1.0, -1.0),
+}
+#: rotor i of the Crazyflie preset at arm_length * (cos, sin) of these angles
+#: in MuJoCo's body frame (x forward, y left): RotorPy's r1..r4 at +-45 deg
+CRAZYFLIE_ANGLES = (math.pi / 4, -math.pi / 4, -3 * math.pi / 4, 3 * math.pi / 4)
+
+
+def crazyflie_thrust_limits() -> tuple[float, float]:
+    """(f_min, f_max) [N] per rotor: k_eta w^2 at the rotor speed limits."""
+    lo, hi = CRAZYFLIE["rotor_speed"]
+    return CRAZYFLIE["k_eta"] * lo * lo, CRAZYFLIE["k_eta"] * hi * hi
+
+
+def set_crazyflie(root) -> None:
+    """Make the asset's vehicle the Crazyflie of :data:`CRAZYFLIE`: mass,
+    inertia, rotors on the diagonals with RotorPy's numbering and spin
+    directions (gear[5] = direction * k_m / k_eta [m]), the drawing scaled."""
+    cf = CRAZYFLIE
+    body = root.find("worldbody").find("body[@name='quad']")
+    inertial = body.find("inertial")
+    inertial.set("mass", repr(cf["mass"]))
+    inertial.set("diaginertia", " ".join(repr(j) for j in cf["J"]))
+    d = cf["arm_length"]
+    body.find("geom[@name='hull']").set("size", "0.015 0.015 0.005")
+    pos = [(d * math.cos(a), d * math.sin(a)) for a in CRAZYFLIE_ANGLES]
+    for i, (x, y) in enumerate(pos, start=1):
+        body.find(f"site[@name='rotor{i}']").set("pos", f"{x!r} {y!r} 0")
+        disc = body.find(f"geom[@name='rotor{i}']")
+        disc.set("pos", f"{x!r} {y!r} 0.006")
+        disc.set("size", "0.023 0.001")
+    for name, (a, b) in (("arm13", (0, 2)), ("arm24", (1, 3))):
+        arm = body.find(f"geom[@name='{name}']")
+        (x0, y0), (x1, y1) = pos[a], pos[b]
+        arm.set("fromto", f"{x0!r} {y0!r} 0 {x1!r} {y1!r} 0")
+        arm.set("size", "0.003")
+    c = cf["k_m"] / cf["k_eta"]
+    for act, direction in zip(root.find("actuator"), cf["directions"]):
+        act.set("gear", f"0 0 1 0 0 {direction * c!r}")
+    body.find("camera[@name='onboard']").set("pos", "-0.08 0 0.035")
+
+
+def set_motor_lag(root, motor_tau) -> None:
+    """Give every rotor actuator of the parsed MJCF the first-order lag (96)
+    with time constant ``motor_tau`` [s] (None: none).
+
+    "filter" (not "filterexact"): under RK4 MuJoCo integrates the plain
+    first-order filter to x^5/120 per step (x = h/tau), while its
+    exact-filter factor compounds with RK4's averaging and makes the time
+    constant too slow (2x at tau = sim_dt)."""
+    if motor_tau is None:
+        return
+    for act in root.find("actuator"):
+        act.set("dyntype", "filter")
+        act.set("dynprm", repr(float(motor_tau)))
+
+
+def set_vehicle(root, values) -> None:
+    """Write mass [kg], J (3 principal moments) [kg m^2], arm_length d [m] and
+    c_tf [m] into the parsed vehicle of ``assets/quadrotor.xml``: every
+    rotor site (and its drawing) is moved along its arm to the distance d,
+    and every reaction-torque gear keeps its sign with magnitude c_tf (the
+    layout, "+" or "X", stays)."""
+    body = root.find("worldbody").find("body[@name='quad']")
+    inertial = body.find("inertial")
+    inertial.set("mass", repr(float(values["mass"])))
+    inertial.set("diaginertia", " ".join(repr(float(j)) for j in values["J"]))
+    d = float(values["arm_length"])
+
+    def along(text, k=None):
+        v = [float(x) for x in text.split()]
+        xy = v[:2] if k is None else v[k : k + 2]
+        r = math.hypot(*xy)
+        scale = d / r if r > 0 else 1.0
+        if k is None:
+            return f"{v[0] * scale!r} {v[1] * scale!r} " + " ".join(repr(x) for x in v[2:])
+        v[k], v[k + 1] = v[k] * scale, v[k + 1] * scale
+        return " ".join(repr(x) for x in v)
+
+    for i in range(1, 5):
+        site = body.find(f"site[@name='rotor{i}']")
+        site.set("pos", along(site.get("pos")))
+        disc = body.find(f"geom[@name='rotor{i}']")
+        disc.set("pos", along(disc.get("pos")))
+    for name in ("arm13", "arm24"):
+        arm = body.find(f"geom[@name='{name}']")
+        arm.set("fromto", along(along(arm.get("fromto"), 0), 3))
+    c = float(values["c_tf"])
+    for act in root.find("actuator"):
+        g = float(act.get("gear").split()[5])
+        act.set("gear", f"0 0 1 0 0 {math.copysign(c, g)!r}")
