@@ -84,7 +84,9 @@ What this class does the same way for every env:
   observation is clipped to ``observation_space``. ``action_delay=k``
   applies the action received k agent steps earlier (the neutral action,
   :meth:`MujocoControlEnv.neutral_action`, for the first k steps of an
-  episode); the reward's effort terms see the action applied;
+  episode); the reward's effort terms see the action applied. Both are
+  components in :mod:`ctrlgym.envs.sensing` (``env.noise``, ``env.delay``;
+  ``None`` when off);
 - plants that differ from the nominal model, off by default: ``plant=
   {name: scale}`` and ``randomize={name: (low, high)}`` scale the physical
   parameters an env lists in ``PLANT`` (:mod:`ctrlgym.envs.plant`;
@@ -117,17 +119,15 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import options, plant
+from . import options, plant, sensing
 
 #: Most physics steps per action: more is a unit slip (action_dt in ms) or a
 #: sim_dt far below what any model here needs, and one ``step`` would run for
 #: minutes inside a single MuJoCo call; refused instead of hanging.
 MAX_SUBSTEPS = 100_000
 #: the longest episode [agent steps] (1e7: 28 h at 100 Hz; a longer run is
-#: several episodes), and the most numbers the per-episode observation
-#: noise draws at reset (2e7 float64: 160 MB)
+#: several episodes)
 MAX_EPISODE_STEPS = 10_000_000
-MAX_NOISE_TABLE = 20_000_000
 
 
 def substeps(sim_dt: float, action_dt: float, env_name: str) -> int:
@@ -485,51 +485,23 @@ class MujocoControlEnv(gym.Env):
         self._use_plant(self.plant)
         self._bind()
         self.privileged_slices = self._privileged_layout()
-        self._noise_sigma = self._noise_vector(cfg["obs_noise"])
-        entries = (self._max_steps + 1) * self.observation_space.shape[0]
-        if self._noise_sigma is not None and entries > MAX_NOISE_TABLE:
-            raise ValueError(
-                f"{self.env_id}: obs_noise draws the episode's noise at reset, {entries:.3g} "
-                f"numbers for episode_seconds={self.episode_seconds!r} s at action_dt="
-                f"{self.action_dt!r} s; at most {MAX_NOISE_TABLE:.0e} (160 MB): shorten the "
-                "episode"
+        self.noise = None
+        if cfg["obs_noise"] is not None:
+            self.noise = sensing.ObservationNoise(
+                self.env_id,
+                cfg["obs_noise"],
+                self.obs_slices,
+                self.observation_space.shape[0],
+                self._max_steps,
+                f"episode_seconds={self.episode_seconds!r} s at action_dt={self.action_dt!r} s",
             )
-        self._noise_table = None
         self.action_delay = cfg["action_delay"]
-        self._delay_buf = self._fresh_delay_buffer()
+        self.delay = (
+            sensing.ActionDelay(self.action_delay, self.neutral_action())
+            if self.action_delay
+            else None
+        )
         self._has_episode = False  # step() needs a reset() first
-
-    def _noise_vector(self, table) -> np.ndarray | None:
-        """The ``obs_noise`` table as one standard deviation per observation
-        entry (None when off), checked against ``obs_slices``."""
-        if table is None:
-            return None
-        slices = self.obs_slices
-        sigma = np.zeros(self.observation_space.shape[0])
-        for key, std in table.items():
-            if key not in slices:
-                raise ValueError(
-                    f"{self.env_id}: obs_noise names the slice {key!r}, which the observation "
-                    f"does not have; its slices: {list(slices)}"
-                )
-            sl = slices[key]
-            n = len(range(*sl.indices(sigma.size)))
-            if isinstance(std, tuple) and len(std) != n:
-                raise ValueError(
-                    f"{self.env_id}: obs_noise[{key!r}] needs one standard deviation or {n} "
-                    f"(the slice's entries), got {len(std)}"
-                )
-            sigma[sl] = std
-        return sigma
-
-    def _fresh_delay_buffer(self) -> np.ndarray | None:
-        """The ``action_delay`` queue at an episode start: the neutral action
-        in every slot (None when there is no delay)."""
-        if not self.action_delay:
-            return None
-        return np.tile(self.neutral_action(), (self.action_delay, 1))
-
-    # --- hooks ------------------------------------------------------------
 
     def _configure(self, config: dict) -> str:
         """Check keyword combinations, set the env's parameters; return the MJCF."""
@@ -738,7 +710,7 @@ class MujocoControlEnv(gym.Env):
         # the start states and the gusts are those of the env without noise
         # or randomisation); the noise's child first, so that its draws do
         # not depend on whether the plant is randomised
-        noise_rng = self.np_random.spawn(1)[0] if self._noise_sigma is not None else None
+        noise_rng = self.np_random.spawn(1)[0] if self.noise is not None else None
         if self._randomize:
             draw = plant.draw(
                 self.np_random.spawn(1)[0], self._randomize, self.plant_nominal, self.PLANT_SHARED
@@ -751,39 +723,22 @@ class MujocoControlEnv(gym.Env):
         info.update(self._reset_info(), clipped_fraction=0.0, diverged=False)
         if self._plant_scale or self._randomize:
             info.update(plant.info_items(self.plant))
-        self._delay_buf = self._fresh_delay_buffer()
+        if self.delay is not None:
+            self.delay.new_episode(self.neutral_action())
         self._has_episode = True
         if noise_rng is not None:
-            self._noise_table = noise_rng.standard_normal((self._max_steps + 1, obs.shape[0]))
-            self._noise_table *= self._noise_sigma
-            obs = self._noisy(obs)
+            self.noise.new_episode(noise_rng)
+            obs = self.noise.apply(obs, self._steps, self.observation_space)
         if self.render_mode == "human":
             self.render()
         return obs, info
-
-    def _noisy(self, obs: np.ndarray) -> np.ndarray:
-        """``obs`` plus this step's row of the episode's noise table, clipped
-        to the observation space."""
-        table = self._noise_table
-        space = self.observation_space
-        noisy = obs + table[self._steps % table.shape[0]]
-        return np.minimum(np.maximum(noisy, space.low), space.high)
-
-    def _delayed(self, action: np.ndarray) -> np.ndarray:
-        """Queue ``action``; return the one received ``action_delay`` steps ago."""
-        if self._delay_buf is None:  # stepped before any reset
-            self._delay_buf = self._fresh_delay_buffer()
-        slot = self._steps % self.action_delay
-        applied = self._delay_buf[slot].copy()
-        self._delay_buf[slot] = action
-        return applied
 
     def step(self, action):
         if not self._has_episode:  # as Gymnasium's order check, for the unwrapped env too
             raise gym.error.ResetNeeded(f"{self.env_id}: step() before reset(); call reset() first")
         action, clipped = self._check_action(action)
-        if self.action_delay:
-            action = self._delayed(action)
+        if self.delay is not None:
+            action = self.delay.push(action, self._steps)
         saved = self._save_state()
         self._simulate(action)
         diverged = self._finish_physics(saved)
@@ -802,8 +757,8 @@ class MujocoControlEnv(gym.Env):
         truncated = (not terminated) and self._steps >= self._max_steps
         if terminated or truncated:
             info["is_success"] = (not diverged) and bool(self._is_success(info))
-        if self._noise_table is not None:
-            obs = self._noisy(obs)
+        if self.noise is not None:
+            obs = self.noise.apply(obs, self._steps, self.observation_space)
         return obs, float(reward), terminated, truncated, info
 
     def vector_option(

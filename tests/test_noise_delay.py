@@ -183,6 +183,15 @@ def test_bad_noise_and_delay_are_refused_naming_the_value(kw, match):
         gym.make(QUAD_ID, **kw)
 
 
+def test_a_noise_table_too_large_for_memory_is_refused_naming_the_episode():
+    """10^6 steps of the arm's 7 observation entries take 56 MB; 10^7
+    steps would take 560 MB, above the 160 MB the table may take: refused at
+    construction, naming the episode's length."""
+    gym.make(ARM_ID, obs_noise={"q": 0.01}, episode_seconds=1e4)
+    with pytest.raises(ValueError, match=r"episode_seconds=100000\.0 s at action_dt=0\.01 s"):
+        gym.make(ARM_ID, obs_noise={"q": 0.01}, episode_seconds=1e5)
+
+
 def test_numpy_scalars_are_accepted():
     env = gym.make(QUAD_ID, obs_noise={"omega": np.float32(0.1)}, action_delay=np.int64(2))
     assert env.unwrapped.action_delay == 2

@@ -152,7 +152,7 @@ def test_randomizing_leaves_start_states_and_noise_alone(env_id):
     for seed in (0, 1, 2):
         base.reset(seed=seed)
         rand.reset(seed=seed)
-        np.testing.assert_array_equal(base._noise_table, rand._noise_table)
+        np.testing.assert_array_equal(base.noise.table, rand.noise.table)
         if env_id == ARM_ID and "link_lengths" in RANGES[env_id]:
             continue  # the start search runs on the plant's own kinematics
         keys = {ARM_ID: ("q",), FJR_ID: ("q", "q_dot", "q_des"), QUAD_ID: ("pos_error", "R")}

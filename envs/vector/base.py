@@ -256,8 +256,8 @@ class BatchedEnv(gym.vector.VectorEnv):
         # single env's), then are indexed by the step count
         self._arange = np.arange(N)
         self._noise = None
-        if env._noise_sigma is not None:
-            self._noise = np.zeros((N, env._max_steps + 1) + env.observation_space.shape)
+        if env.noise is not None:
+            self._noise = np.zeros((N, env.noise.rows) + env.observation_space.shape)
         self._delay = env.action_delay
         self._delay_buf = None
         if self._delay:
@@ -378,9 +378,9 @@ class BatchedEnv(gym.vector.VectorEnv):
             self._obs[i] = obs
             self._steps[i] = 0
             if self._noise is not None:
-                self._noise[i] = env._noise_table
+                self._noise[i] = env.noise.table
             if self._delay:
-                self._delay_buf[i] = env._delay_buf
+                self._delay_buf[i] = env.delay.buffer
             self._import_world(i)
             infos.append((i, info))
         return infos

@@ -158,9 +158,9 @@ class RedundantArmVectorEnv(BatchedEnv):
             env._steps = int(self._steps[i])
             env._tau_null[:] = self._tau_null[i]
             if self._noise is not None:
-                env._noise_table = self._noise[i]
+                env.noise.table = self._noise[i]
             if self._delay:
-                env._delay_buf = self._delay_buf[i]  # a view: the queue is updated in place
+                env.delay.buffer = self._delay_buf[i]  # a view: the queue is updated in place
             if env.stack_controller is not None:
                 env.stack_controller.sigmas = self._sigmas[i]
             obs, r, te, tr, inf = env.step(actions[i])
