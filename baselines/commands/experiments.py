@@ -11,7 +11,7 @@ from pathlib import Path
 from ... import controllers
 from ...envs.registration import ARM_ID, env_class
 from ..evaluation.evaluate import check_duplicates
-from ..experiments import arm, crazyflie, fjr, hexarotor, hierarchy, quad
+from ..experiments import arm, crazyflie, crazyflie_transfer, fjr, hexarotor, hierarchy, quad
 from ..rl.rundir import remove_empty
 from ..tools import starts
 from .common import (
@@ -35,6 +35,7 @@ EXPERIMENTS = {
     "quad": quad,
     "hierarchy": hierarchy,
     "crazyflie": crazyflie,
+    "crazyflie-transfer": crazyflie_transfer,
     "hexarotor": hexarotor,
 }
 
@@ -46,14 +47,25 @@ def add_reproduce(r) -> None:
         help="arm: 2-link null-space damping (Figs. 1-6); fjr: flexible-joint "
         "regulation and tracking; quad: Lee et al. 2010's two cases and a "
         "minimum-snap flight; hierarchy: a prioritised 3-task stack with and "
-        "without conflict and a push",
+        "without conflict and a push; crazyflie: the Crazyflie against RotorPy; "
+        "crazyflie-transfer: hover policies (and --agent agents) in ctrlgym and in "
+        "RotorPy with its aerodynamics",
     )
     r.add_argument("--out", default=None, help="output directory (default runs/reproduce-<exp>)")
     r.add_argument(
         "--seconds",
         type=float,
-        default=60.0,
-        help="arm: simulated time per run [s] (default 60, the classic experiment's)",
+        default=None,
+        help="arm: simulated time per run [s] (default 60, the classic experiment's); "
+        "crazyflie-transfer: episode length (default 10)",
+    )
+    r.add_argument(
+        "--agent",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="crazyflie-transfer: also fly this trained Crazyflie agent (a run directory or "
+        "a shipped agent; repeat)",
     )
 
 
@@ -133,15 +145,24 @@ def add_starts(s) -> None:
     s.add_argument("--out", default=None, help="also write starts.json into this directory")
 
 
-def cmd_reproduce(experiment: str, out, seconds: float = 60.0) -> int:
-    if not (seconds > 0 and seconds <= 3600):
+def cmd_reproduce(experiment: str, out, seconds: float | None = None, agents=()) -> int:
+    if seconds is not None and experiment not in ("arm", "crazyflie-transfer"):
+        raise UsageError(f"--seconds is for arm and crazyflie-transfer, not {experiment}")
+    if agents and experiment != "crazyflie-transfer":
+        raise UsageError(f"--agent is for crazyflie-transfer, not {experiment}")
+    if seconds is not None and not (seconds > 0 and seconds <= 3600):
         raise UsageError(f"--seconds must be in (0, 3600], got {seconds}")
+    missing = [a for a in agents if not Path(a).is_dir()]
+    if missing:
+        raise UsageError(f"--agent: no run directory {missing[0]!r}")
     out = Path(out or f"runs/reproduce-{experiment}")
     prepare_dir(out, "--out")
     t0 = time.perf_counter()
     module = EXPERIMENTS[experiment]
     if experiment == "arm":
-        summary = module.reproduce(out, seconds=seconds, verbose=False)
+        summary = module.reproduce(out, seconds=seconds or 60.0, verbose=False)
+    elif experiment == "crazyflie-transfer":
+        summary = module.reproduce(out, agents=agents, seconds=seconds or 10.0)
     else:
         summary = module.reproduce(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=jsonable))

@@ -42,7 +42,7 @@ from ...envs.registration import QUAD_ID
 HOLD = 0.01  # [s] the controllers' period in both simulators
 
 
-def _rotorpy():
+def rotorpy_classes():
     try:
         from rotorpy.controllers.quadrotor_control import SE3Control
         from rotorpy.vehicles.crazyflie_params import quad_params
@@ -57,7 +57,7 @@ def _rotorpy():
 
 def rotorpy_params(motor_tau=CRAZYFLIE["tau_m"]) -> dict:
     """RotorPy's Crazyflie parameters with the preset's I_zz and this lag."""
-    _, quad_params, _ = _rotorpy()
+    _, quad_params, _ = rotorpy_classes()
     params = copy.deepcopy(quad_params)
     params["Izz"] = CRAZYFLIE["J"][2]
     params["tau_m"] = motor_tau
@@ -78,7 +78,7 @@ def _env(task, seed, seconds):
     return env
 
 
-def _flat(ref, t) -> dict:
+def flat_outputs(ref, t) -> dict:
     """The reference at t as RotorPy's flat outputs (its z-up frame)."""
     p, v, a, j, s = (P @ np.asarray(x, float) for x in ref(t)[:5])
     psi, psi_dot, _ = (float(x) for x in ref.yaw(t))
@@ -93,7 +93,7 @@ def _flat(ref, t) -> dict:
     }
 
 
-def _rotorpy_state(env) -> dict:
+def rotorpy_state(env) -> dict:
     """RotorPy's state dict of the env's current state."""
     d = env.data
     w, x, y, z = d.qpos[3:7]
@@ -105,7 +105,7 @@ def _rotorpy_state(env) -> dict:
     }
 
 
-def _observe_state(env, state) -> np.ndarray:
+def observe_rotorpy_state(env, state) -> np.ndarray:
     """ctrlgym's observation of a RotorPy state (written into a scratch copy
     of the env's data at the state's time)."""
     d = env.data
@@ -118,7 +118,7 @@ def _observe_state(env, state) -> np.ndarray:
 
 def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
     """RMS position error [m] of ``controller`` ('se3' or 'rotorpy') in ctrlgym."""
-    SE3Control, _, _ = _rotorpy()
+    SE3Control, _, _ = rotorpy_classes()
     env = _env(task, seed, seconds)  # starts level and at rest on the reference
     env.data.act[:] = env.hover_thrust  # the rotors already at hover, as in RotorPy
     mujoco.mj_forward(env.model, env.data)
@@ -132,7 +132,9 @@ def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
             action = ours.predict(obs)[0]
         else:
             t = env.data.time
-            w = theirs.update(t, _rotorpy_state(env), _flat(env.reference, t))["cmd_motor_speeds"]
+            w = theirs.update(t, rotorpy_state(env), flat_outputs(env.reference, t))[
+                "cmd_motor_speeds"
+            ]
             w = np.clip(w, *CRAZYFLIE["rotor_speed"])
             action = k_eta * w * w
         obs, _, term, _, info = env.step(action)
@@ -144,14 +146,14 @@ def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
 
 def fly_rotorpy(controller: str, task: str, seed: int, seconds: float) -> float:
     """RMS position error [m] of ``controller`` ('se3' or 'rotorpy') in RotorPy."""
-    SE3Control, _, Multirotor = _rotorpy()
+    SE3Control, _, Multirotor = rotorpy_classes()
     env = _env(task, seed, seconds)  # its reference, and its observation code
     ref = env.reference
     ours = controllers.make("se3", env)
     params = rotorpy_params()
     theirs = SE3Control(params)
     w_hover = float(np.sqrt(CRAZYFLIE["mass"] * 9.81 / (4 * CRAZYFLIE["k_eta"])))
-    flat0 = _flat(ref, 0.0)
+    flat0 = flat_outputs(ref, 0.0)
     state = {
         "x": flat0["x"].copy(),
         "v": flat0["x_dot"].copy(),
@@ -174,10 +176,10 @@ def fly_rotorpy(controller: str, task: str, seed: int, seconds: float) -> float:
     for _ in range(int(round(seconds / HOLD))):
         if controller == "se3":
             env.data.time = t
-            thrust = np.clip(ours.predict(_observe_state(env, state))[0], lo, hi)
+            thrust = np.clip(ours.predict(observe_rotorpy_state(env, state))[0], lo, hi)
             w = np.sqrt(thrust / k_eta)
         else:
-            w = theirs.update(t, state, _flat(ref, t))["cmd_motor_speeds"]
+            w = theirs.update(t, state, flat_outputs(ref, t))["cmd_motor_speeds"]
         state = vehicle.step(state, {"cmd_motor_speeds": w}, HOLD)
         t += HOLD
         p_des = P @ np.asarray(ref(t)[0], float)

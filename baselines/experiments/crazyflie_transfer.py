@@ -1,0 +1,228 @@
+"""``python train.py reproduce crazyflie-transfer [--agent DIR ...]``: the
+Crazyflie hover flown by the same policies in ctrlgym and in RotorPy with
+its aerodynamics on, from the same starts: the sim-to-sim gap.
+
+- **The vehicle**: ctrlgym's ``vehicle="crazyflie"`` with its 72 ms motor
+  lag; in RotorPy its ``Multirotor`` with the same parameters
+  (:func:`.crazyflie.rotorpy_params`) and ``aero=True``: RotorPy's rotor
+  drag (its ``k_d``, a force against the rotors' velocity through the air)
+  and parasitic drag (its ``c_D``; zero in its Crazyflie parameters), which
+  ctrlgym does not model. RotorPy is stepped by SciPy's RK45 at rtol 1e-9.
+- **The starts**: the hover task's seeded starts of the ctrlgym env
+  (position within 0.5 m per axis, velocity within 0.5 m/s, tilt up to 30
+  degrees, body rates within 0.5 rad/s), episodes ``seeds``, with the
+  rotors already at the hover thrust (:func:`start`); RotorPy starts from
+  the same state.
+- **The policies**: ctrlgym's ``se3`` and ``se3-integral``, RotorPy's stock
+  ``SE3Control`` (``rotorpy``; rotor speeds, fed the hover reference as flat
+  outputs), and trained agents (``--agent DIR``: a run directory or a
+  shipped agent, trained on the Crazyflie), each acting every 10 ms on
+  ctrlgym's observation (built by the env's ``observe()`` on the RotorPy
+  state), with its state (error integrals, feature memories) carried through
+  the episode.
+- **The measure**: success as the env defines it (still flying at the end,
+  within 5 cm of the reference; in RotorPy "flying" is above the env's
+  floor and inside its box), the final and the RMS position error [m] and
+  whether the episode crashed, per policy and simulator. A hover that
+  settles ends at rest, where drag vanishes: the aerodynamics show in the
+  transient (the RMS error) more than in the final error.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from ... import controllers
+from ...envs.multirotor_model import CRAZYFLIE, P
+from ...envs.registration import QUAD_ID
+from .crazyflie import (
+    HOLD,
+    flat_outputs,
+    observe_rotorpy_state,
+    rotorpy_classes,
+    rotorpy_params,
+    rotorpy_state,
+)
+
+#: the analytic policies of the table (RotorPy's own is ``rotorpy``)
+POLICIES = ("se3", "se3-integral", "rotorpy")
+#: success: within this distance of the reference at the end [m] (the env's)
+SUCCESS_RADIUS = 0.05
+
+
+def make_env(seconds: float) -> gym.Env:
+    """The Crazyflie hover env of the experiment (the ``crazyflie`` variant)."""
+    return gym.make(
+        QUAD_ID,
+        vehicle="crazyflie",
+        motor_tau=CRAZYFLIE["tau_m"],
+        task="hover",
+        episode_seconds=seconds,
+    ).unwrapped
+
+
+def start(env, seed: int) -> np.ndarray:
+    """Reset ``env`` to the hover start of ``seed`` with its rotors already
+    at the hover thrust (the env starts them at rest; RotorPy lags the rotor
+    speed, ctrlgym the thrust, and from rest the two spin-ups differ at first
+    order, from hover at second); returns the observation."""
+    obs, _ = env.reset(seed=seed)
+    env.data.act[:] = env.hover_thrust
+    mujoco.mj_forward(env.model, env.data)
+    return env.observe()
+
+
+def _policy(name: str, env):
+    """(kind, policy): an analytic ctrlgym policy, RotorPy's SE3Control or an agent."""
+    if name == "rotorpy":
+        SE3Control, _, _ = rotorpy_classes()
+        return "rotorpy", SE3Control(rotorpy_params())
+    if name in controllers.POLICIES.get(QUAD_ID, {}):
+        return "ctrlgym", controllers.make(name, env)
+    from ..rl.agent import load_agent
+
+    return "ctrlgym", load_agent(name, env=env)
+
+
+def _act(kind, policy, obs, state, rotor_state, env, t):
+    """(thrusts [N], policy state) of one 10 ms step."""
+    if kind == "rotorpy":
+        w = policy.update(t, rotor_state, flat_outputs(env.reference, t))["cmd_motor_speeds"]
+        w = np.clip(w, *CRAZYFLIE["rotor_speed"])
+        return CRAZYFLIE["k_eta"] * w * w, state
+    action, state = policy.predict(obs, state)
+    return np.asarray(action, float), state
+
+
+def fly_ctrlgym(name: str, seed: int, seconds: float) -> dict:
+    """One hover episode of policy ``name`` in ctrlgym."""
+    env = make_env(seconds)
+    kind, policy = _policy(name, env)
+    obs = start(env, seed)
+    state, errors = None, []
+    while True:
+        t = env.data.time
+        thrust, state = _act(kind, policy, obs, state, rotorpy_state(env), env, t)
+        obs, _, term, trunc, info = env.step(thrust)
+        errors.append(info["pos_error"])
+        if term or trunc:
+            break
+    crashed = bool(info["ground_contact"] or info["out_of_box"] or info["diverged"])
+    return {
+        "final_pos_error": float(info["pos_error"]),
+        "rms_pos_error": float(np.sqrt(np.mean(np.square(errors)))),
+        "success": bool(info["is_success"]),
+        "crashed": crashed,
+    }
+
+
+def fly_rotorpy(name: str, seed: int, seconds: float, aero: bool = True) -> dict:
+    """One hover episode of policy ``name`` in RotorPy, from the start of
+    ctrlgym's episode ``seed``."""
+    _, _, Multirotor = rotorpy_classes()
+    env = make_env(seconds)
+    kind, policy = _policy(name, env)
+    start(env, seed)
+    state = rotorpy_state(env)
+    k_eta = CRAZYFLIE["k_eta"]
+    state["wind"] = np.zeros(3)
+    state["rotor_speeds"] = np.sqrt(np.maximum(env.data.actuator_force, 0.0) / k_eta)
+    vehicle = Multirotor(
+        rotorpy_params(),
+        initial_state=state,
+        aero=aero,
+        control_abstraction="cmd_motor_speeds",
+        integrator_kwargs={"method": "RK45", "rtol": 1e-9, "atol": 1e-12},
+    )
+    lo, hi = env.thrust_limits
+    floor_z = -env.floor_depth  # MuJoCo's (and RotorPy's) z is up
+    pstate, t, crashed, errors = None, 0.0, False, []
+    p_des = P @ np.asarray(env.reference(0.0)[0], float)
+    for _ in range(int(round(seconds / HOLD))):
+        env.data.time = t
+        obs = observe_rotorpy_state(env, state)
+        thrust, pstate = _act(kind, policy, obs, pstate, state, env, t)
+        w = np.sqrt(np.clip(thrust, max(lo, 0.0), hi) / k_eta)
+        state = vehicle.step(state, {"cmd_motor_speeds": w}, HOLD)
+        t += HOLD
+        x = state["x"]
+        if not np.all(np.isfinite(x)) or x[2] <= floor_z or np.any(np.abs(x - p_des) > env.box):
+            crashed = True
+            break
+        errors.append(float(np.linalg.norm(x - p_des)))
+    err = errors[-1] if not crashed else float("nan")
+    return {
+        "final_pos_error": err,
+        "rms_pos_error": float(np.sqrt(np.mean(np.square(errors)))) if errors else float("nan"),
+        "success": (not crashed) and err < SUCCESS_RADIUS,
+        "crashed": crashed,
+    }
+
+
+def transfer(
+    policies=POLICIES, seeds=range(1000, 1020), seconds: float = 10.0, aero: bool = True
+) -> list[dict]:
+    """Per (policy, simulator): the episodes and their success rate and
+    median final error."""
+    rows = []
+    for name in policies:
+        for sim in ("ctrlgym", "rotorpy"):
+            if sim == "ctrlgym":
+                eps = [fly_ctrlgym(name, s, seconds) for s in seeds]
+            else:
+                eps = [fly_rotorpy(name, s, seconds, aero) for s in seeds]
+            errors = [e["final_pos_error"] for e in eps if not e["crashed"]]
+            rms = [e["rms_pos_error"] for e in eps if not e["crashed"]]
+            rows.append(
+                {
+                    "policy": name,
+                    "simulator": sim if sim == "ctrlgym" else ("rotorpy-aero" if aero else sim),
+                    "episodes": eps,
+                    "success": float(np.mean([e["success"] for e in eps])),
+                    "crashed": int(sum(e["crashed"] for e in eps)),
+                    "median_final_pos_error": float(np.median(errors)) if errors else None,
+                    "median_rms_pos_error": float(np.median(rms)) if rms else None,
+                }
+            )
+    return rows
+
+
+def reproduce(out_dir, agents=(), seconds: float = 10.0, seeds=range(1000, 1020)) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rows = transfer(tuple(POLICIES) + tuple(str(a) for a in agents), seeds, seconds)
+    summary = {"seconds": seconds, "seeds": [int(s) for s in seeds], "rows": rows}
+    summary["elapsed"] = time.perf_counter() - t0
+    (out / "crazyflie_transfer.json").write_text(json.dumps(summary, indent=1))
+    summary["files"] = [str(out / "crazyflie_transfer.json")]
+    return summary
+
+
+def format_summary(summary: dict) -> str:
+    seeds = summary["seeds"]
+    lines = [
+        f"Crazyflie hover, {len(seeds)} starts (seeds {seeds[0]}..{seeds[-1]}), "
+        f"{summary['seconds']:g} s; RotorPy with its aerodynamics (rotor and parasitic drag)",
+        "",
+        "| policy | simulator | success | crashed | median final error | median RMS error |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def cm(x):
+        return "–" if x is None else (f"{100 * x:.2f} cm" if x >= 1e-4 else "< 0.01 cm")
+
+    for r in summary["rows"]:
+        lines.append(
+            f"| {r['policy']} | {r['simulator']} | {100 * r['success']:.0f} % | "
+            f"{r['crashed']} | {cm(r['median_final_pos_error'])} | "
+            f"{cm(r['median_rms_pos_error'])} |"
+        )
+    lines.append(f"\n({summary['elapsed']:.0f} s)")
+    return "\n".join(lines)
