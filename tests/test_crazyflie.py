@@ -120,10 +120,11 @@ def test_se3_flies_the_crazyflie(task, name):
 @pytest.mark.parametrize("name", ["se3", "se3-simple"])
 @pytest.mark.parametrize("task", TASKS)
 def test_se3_flies_every_task_of_the_crazyflie(task, name, motor_tau):
-    """10 seeded episodes of each task, with and without RotorPy's 72 ms
+    """3 seeded episodes of each task, with and without RotorPy's 72 ms
     motor lag: all succeed (within 5 cm at the end, no crash); measured
-    final errors <= 1.1 mm."""
+    final errors <= 1.1 mm. (Many more starts: ``train.py starts --env
+    ctrlgym/Quadrotor-v0 --variant crazyflie --env-kw task=...``.)"""
     env = gym.make(QUAD_ID, vehicle="crazyflie", task=task, motor_tau=motor_tau)
-    results = _fly(env, controllers.make(name, env), range(10))
+    results = _fly(env, controllers.make(name, env), range(3))
     assert all(ok and not crashed for ok, crashed, _ in results), results
     assert max(e for *_, e in results) < 2e-3

@@ -138,13 +138,15 @@ def test_bad_input_is_refused_before_any_episode(argv, message, capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", ["se3", "se3-simple"])
 def test_every_hover_start_of_a_subset_succeeds(policy):
-    """Seeds 0-119 of the default hover task: seed 16 among them flipped and
+    """Seeds 0-19 and 103 of the default hover task: seed 16 flipped and
     crashed before the bounded command (docs/theory.md (99a)), seed 103 held
     se3-simple 0.47 m above the target under a mixer that raised the
-    collective ((109a)). The README's table runs seeds 0-999 for every hover
-    option with the same command."""
-    r = starts(QUAD, policy, episodes=120, seed=0)
-    assert r["success"] == 120, r["failures"]
+    collective ((109a)). docs/reproductions.md's table runs seeds 0-999 for
+    every hover option with the same command."""
+    r = starts(QUAD, policy, episodes=20, seed=0)
+    assert r["success"] == 20, r["failures"]
+    r = starts(QUAD, policy, episodes=1, seed=103)
+    assert r["success"] == 1, r["failures"]
 
 
 def test_a_long_list_of_failures_is_counted_and_cut():

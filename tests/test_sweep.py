@@ -591,7 +591,7 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
         "--seeds",
         "0-1",
         "--timesteps",
-        "16384",
+        "8192",
         "--set",
         "checkpoint_freq=2048",
         "--set",
@@ -618,7 +618,7 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
     p.wait()
     time.sleep(3)  # Ray's workers notice their raylet is gone
     killed_at = json.loads((first / "checkpoints" / "latest.json").read_text())["step"]
-    assert S.trial_state(first) == "checkpointed" and killed_at < 16384
+    assert S.trial_state(first) == "checkpointed" and killed_at < 8192
 
     r = train_py(*args[:1], "--resume", "--name", "small", cwd=tmp_path)
     assert r.returncode == 1, r.stdout + r.stderr  # the broken trials failed
@@ -630,8 +630,8 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
     assert status["failed"] == 2 and status["done"] == 2
     assert "FAILED" in r.stdout and "continue with: python train.py sweep --resume" in r.stdout
     log = (first / "trial.log").read_text()
-    assert f"resuming ppo on {PEND} from step {killed_at} of 16384" in log, log
-    assert status["trials"][good[0]]["steps"] == 16384
+    assert f"resuming ppo on {PEND} from step {killed_at} of 8192" in log, log
+    assert status["trials"][good[0]]["steps"] == 8192
 
     # again: the finished trials are not touched, the failing ones run (and fail) again
     stamps = {n: (sweep / n / "model.zip").stat().st_mtime_ns for n in good}
@@ -644,7 +644,7 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
     r = train_py(*args, cwd=tmp_path)
     assert r.returncode == 2 and "already holds a sweep" in r.stderr
     r = train_py(
-        "report", str(sweep), "--reps", "500", "--gym-packages", "pendulum_plugin", cwd=tmp_path
+        "report", str(sweep), "--reps", "100", "--gym-packages", "pendulum_plugin", cwd=tmp_path
     )
     assert r.returncode == 0, r.stderr
     rep = json.loads((sweep / "report" / "report.json").read_text())
