@@ -75,7 +75,7 @@ BAD_INPUT = [
         ["eval", "--policy", "joint-damping", "--gain", "joint-damping.X=1", "--episodes", "1"],
         "unknown gain(s) ['X']",
     ),
-    (["eval", "--policy", "zero", "--gain", "D=1"], "--set must look like POLICY.key=value"),
+    (["eval", "--policy", "zero", "--gain", "D=1"], "--gain must look like POLICY.key=value"),
     (["eval", "--policy", "zero", "--policy", "zero"], "more than once"),
     (["eval", "--policy", "zero", "--env-kw", "n_links=2.5", "--episodes", "1"], "n_links must be"),
     (["eval", "--policy", "zero", "--env-kw", "colour=3", "--episodes", "1"], "colour"),

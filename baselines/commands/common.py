@@ -20,8 +20,6 @@ from ..rl.rundir import missing_dirs, remove_empty
 
 #: the learner of ``train`` and ``sweep`` without ``--algo``
 DEFAULT_ALGO = "ppo"
-
-
 #: the largest seed: SB3 seeds numpy's legacy generator, which takes [0, 2**32 - 1]
 MAX_SEED = 2**32 - 1
 
@@ -55,7 +53,7 @@ def parse_gains(items) -> dict:
         lhs, sep, value = item.partition("=")
         policy, dot, key = lhs.rpartition(".")
         if not sep or not dot or not policy or not key:
-            raise UsageError(f"--set must look like POLICY.key=value, got {item!r}")
+            raise UsageError(f"--gain must look like POLICY.key=value, got {item!r}")
         out.setdefault(policy, {})[key] = parse_value(value)
     return out
 
