@@ -13,6 +13,7 @@ import pytest
 
 from ctrlgym import controllers
 from ctrlgym.envs import options, plant
+from ctrlgym.envs.base import COMMON_OPTIONS
 from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
 from ctrlgym.envs.hexarotor import HexarotorEnv
 from ctrlgym.envs.quadrotor import QuadrotorEnv
@@ -42,8 +43,16 @@ def _table(header: str, occurrence: int = 0):
 
 @pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)
 def test_the_keyword_table_is_the_option_declaration(cls):
-    """The documentation shows exactly the table generated from ``OPTIONS``."""
-    assert options.markdown_table(cls.options()) in DOCS
+    """The documentation shows exactly the tables generated from the
+    declarations: the env's own ``OPTIONS`` (a common option it declares
+    again, with its own default, among them) and, once, the options every
+    env has; together they are every keyword the env takes."""
+    own_names = {o.name for o in cls.OPTIONS}
+    own = tuple(o for o in cls.options() if o.name in own_names)
+    assert options.markdown_table(own) in DOCS
+    assert DOCS.count(options.markdown_table(COMMON_OPTIONS)) == 1
+    common = {o.name for o in COMMON_OPTIONS}
+    assert own_names | common == {o.name for o in cls.options()}
 
 
 @pytest.mark.parametrize("cls", ENV_CLASSES, ids=lambda c: c.__name__)
