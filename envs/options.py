@@ -511,7 +511,8 @@ def docstring_table(declared: tuple[Option, ...]) -> str:
 
 
 def markdown_table(declared: tuple[Option, ...]) -> str:
-    """The documentation's table (docs/envs.md) of the options: keyword, default, unit, range, meaning."""
+    """The documentation's table (docs/envs.md) of the options: keyword,
+    default, unit, range, meaning."""
     rows = ["| keyword | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for o in declared:
         text = o.check.text.replace("|", "or")

@@ -20,8 +20,9 @@ frame, so the controllers are the paper's equations verbatim. Its origin is
 spin so that the allocation holds as written:
 [f, M1, M2, M3] = [[1,1,1,1],[0,-d,0,d],[d,0,-d,0],[-c,c,-c,c]] f_i
 (docs/theory.md (94)). ``vehicle="crazyflie"`` is the Crazyflie 2.x of
-RotorPy's parameters (:data:`ctrlgym.envs.multirotor_model.CRAZYFLIE`), rotors on the diagonals; the
-controllers read the allocation of either layout from the compiled model
+RotorPy's parameters (:data:`ctrlgym.envs.multirotor_model.CRAZYFLIE`),
+rotors on the diagonals; the controllers read the allocation of either
+layout from the compiled model
 (:func:`ctrlgym.envs.multirotor_model.allocation_matrix`).
 
 Observation (float64, ``env.obs_slices``): ``pos_error`` p - p_des [m],
