@@ -120,6 +120,16 @@ def prepare_dir(path, flag: str) -> list[Path]:
     return created
 
 
+def add_episode_seed(p, default: int) -> None:
+    """``--seed``: the first episode's seed (episode i is reset with S+i)."""
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=default,
+        help=f"episode i is reset with seed S+i (default {default}; seeds in [0, {MAX_SEED}])",
+    )
+
+
 def add_env_kw_and_gains(p, example: str) -> None:
     """``--env-kw KEY=VALUE`` and ``--set/--gain POLICY.KEY=VALUE`` (both
     Python literals, repeatable) of the commands that run policies."""

@@ -11,8 +11,8 @@ from ..evaluation.evaluate import evaluate
 from ..evaluation.tables import format_table
 from ..rl.rundir import remove_empty
 from .common import (
-    MAX_SEED,
     add_env_kw_and_gains,
+    add_episode_seed,
     check_env,
     check_episodes,
     check_seed,
@@ -30,12 +30,7 @@ def add_eval(e) -> None:
         help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
     )
     e.add_argument("--episodes", type=int, default=10)
-    e.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        help=f"episode i is reset with seed S+i (default 0; seeds in [0, {MAX_SEED}])",
-    )
+    add_episode_seed(e, 0)
     add_env_kw_and_gains(e, "joint-damping.D=2.0")
     e.add_argument("--out", default=None, help="output directory (default runs/eval-<time>)")
     e.add_argument(

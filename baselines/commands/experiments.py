@@ -15,9 +15,9 @@ from ..experiments import arm, crazyflie, crazyflie_transfer, fjr, hexarotor, hi
 from ..rl.rundir import remove_empty
 from ..tools import starts
 from .common import (
-    MAX_SEED,
     UsageError,
     add_env_kw_and_gains,
+    add_episode_seed,
     check_env,
     check_episodes,
     check_seed,
@@ -97,12 +97,7 @@ def add_robustness(r) -> None:
         "several one-dimensional sweeps",
     )
     r.add_argument("--episodes", type=int, default=20, help="episodes per point (default 20)")
-    r.add_argument(
-        "--seed",
-        type=int,
-        default=1000,
-        help=f"episode i is reset with seed S+i (default 1000; seeds in [0, {MAX_SEED}])",
-    )
+    add_episode_seed(r, 1000)
     add_env_kw_and_gains(r, "se3.k_x=50")
     r.add_argument("--out", default=None, help="output directory (default runs/robustness-<time>)")
     r.add_argument(
@@ -120,12 +115,7 @@ def add_starts(s) -> None:
         help="an analytic policy of the env, or zero (repeat; default the env's default policy)",
     )
     s.add_argument("--episodes", type=int, default=1000, help="seeded starts (default 1000)")
-    s.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        help=f"episode i is reset with seed S+i (default 0; seeds in [0, {MAX_SEED}])",
-    )
+    add_episode_seed(s, 0)
     s.add_argument(
         "--variant",
         action="append",

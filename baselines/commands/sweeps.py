@@ -14,6 +14,7 @@ from .common import (
     DEFAULT_ALGO,
     MAX_SEED,
     UsageError,
+    add_episode_seed,
     check_algo,
     check_env,
     check_episodes,
@@ -106,12 +107,7 @@ def add_report(r) -> None:
         default=None,
         help="evaluation episodes per policy (default: the runs' eval_episodes)",
     )
-    r.add_argument(
-        "--seed",
-        type=int,
-        default=1000,
-        help=f"first episode seed (default 1000; seeds in [0, {MAX_SEED}])",
-    )
+    add_episode_seed(r, 1000)
     r.add_argument("--out", default=None, help="output directory (default SWEEP_DIR/report)")
     r.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples (default 10000)")
     r.add_argument(

@@ -13,6 +13,7 @@ from ..tools import bench, bench_rl, bench_vec, soak
 from .common import (
     MAX_SEED,
     UsageError,
+    add_episode_seed,
     check_env,
     check_episodes,
     check_seed,
@@ -81,12 +82,7 @@ def add_ship(s) -> None:
     s.add_argument(
         "--episodes", type=int, default=5, help="episodes of the recorded evaluation (default 5)"
     )
-    s.add_argument(
-        "--seed",
-        type=int,
-        default=1000,
-        help=f"first episode seed (default 1000; seeds in [0, {MAX_SEED}])",
-    )
+    add_episode_seed(s, 1000)
 
 
 def cmd_ship(args) -> int:
