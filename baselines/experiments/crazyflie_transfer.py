@@ -108,7 +108,8 @@ def fly_ctrlgym(name: str, seed: int, seconds: float) -> dict:
     state, errors = None, []
     while True:
         t = env.data.time
-        thrust, state = _act(kind, policy, obs, state, rotorpy_state(env), env, t)
+        rotor = rotorpy_state(env) if kind == "rotorpy" else None  # only RotorPy's law reads it
+        thrust, state = _act(kind, policy, obs, state, rotor, env, t)
         obs, _, term, trunc, info = env.step(thrust)
         errors.append(info["pos_error"])
         if term or trunc:
