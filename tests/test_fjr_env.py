@@ -450,3 +450,44 @@ def test_the_error_cap_leaves_the_flexible_joint_laws_returns_unchanged(task):
                 returns.append(total)
             out.append(returns)
         assert out[0] == out[1], name
+
+
+def test_the_default_rewards_static_optimum_is_off_the_target_by_the_hold_torque():
+    """At rest the motor holds the link at q with tau_m = g(q) (the gravity
+    torque on the motor joints), so the reward's static optimum minimises
+    e^2 + (w_torque / w_error) ||g(q)||^2, not e^2: on the starts of episodes
+    1000-1019 it lies 1.0-5.3 mrad from q_des (median 3.3), inside the
+    10 mrad of success but half its margin (docs/results.md). With the
+    torque term x0.1 it moves ten times closer (the offset is linear in the
+    weight while it is small)."""
+    from scipy.optimize import minimize
+
+    env = gym.make(ID).unwrapped
+    m, d = env.model, mujoco.MjData(env.model)
+
+    def g(q):
+        d.qpos[:] = 0.0
+        d.qvel[:] = 0.0
+        d.qpos[env.theta_dofs] = q  # no deflection: the link at q
+        mujoco.mj_forward(m, d)
+        return d.qfrc_bias[env.theta_dofs].copy()
+
+    def offset(q_des, w):
+        r = minimize(
+            lambda q: np.sum((q - q_des) ** 2) + w * np.sum(g(q) ** 2),
+            q_des,
+            method="Nelder-Mead",
+            options={"xatol": 1e-10, "fatol": 1e-16, "maxiter": 4000},
+        )
+        return np.linalg.norm(r.x - q_des)
+
+    w = env.w_torque / env.w_error
+    q_des = []
+    for seed in range(1000, 1020):
+        env.reset(seed=seed)
+        q_des.append(np.asarray(env.reference(0.0)[0], float))
+    full = np.array([offset(q, w) for q in q_des])
+    assert np.median(full) == pytest.approx(3.3e-3, abs=0.1e-3)
+    assert 0.9e-3 < full.min() and full.max() < 5.4e-3 < 0.01
+    tenth = np.array([offset(q, 0.1 * w) for q in q_des[:3]])
+    np.testing.assert_allclose(tenth, 0.1 * full[:3], rtol=0.05)
