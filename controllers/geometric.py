@@ -108,12 +108,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.multirotor_model import G, allocation_inverse_matrix, vehicle_parameters
+from ..envs.multirotor_model import (
+    ALLOCATIONS,
+    G,
+    allocation_inverse_matrix,
+    desaturate,
+    vehicle_parameters,
+)
 from .base import ModelBasedPolicy, choice, gain, positive, validate_gains
 from .flatness import E3, allocation_inverse, hat, thrust_allocation, vee
 
 FEEDFORWARD = ("commanded", "reference", "off")
-ALLOCATION = ("priority", "yaw-last", "clip")
+ALLOCATION = ALLOCATIONS
 _EPS = 1e-9
 _feedforward = choice(*FEEDFORWARD)
 _allocation = choice(*ALLOCATION)
@@ -239,54 +245,6 @@ def bound_force_command(A, A_dot, A_ddot, lift_min, tan_tilt_max):
         y[:, :2] = np.where(w, xs_h, x[:, :2])
         out.append(y)
     return tuple(out)
-
-
-def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> np.ndarray:
-    """[f, M1, M2] (batched (k, 3)) made feasible for rotor limits lo, hi
-    (per rotor, [N]) in priority order, as a flight stack's mixer
-    desaturates with its "air mode" off (docs/theory.md (109a)): the
-    collective thrust is never raised above the command (or above the idle
-    collective ``f_idle`` [N], whichever is larger: the thrust a stack keeps
-    so that a vehicle commanded to zero thrust can still turn), only
-    lowered; roll and pitch are kept where that suffices, else scaled down
-    (direction kept); yaw, M3, comes last, in :meth:`SE3.rotor_thrusts`.
-
-    With f_i = q f + b_i (b = the roll/pitch columns of ``alloc_inv`` times
-    (M1, M2); q = 1/4 for every rotor of (95)) and c = q max(f, f_idle): (M1, M2) is
-    scaled by the largest s <= 1 for which some collective c' <= c fits every
-    rotor in the box, s = min(1, over rotor pairs (hi_j - lo_i) / (b_j -
-    b_i), over rotors with b_i < 0 (c - lo_i) / -b_i) (0 if c is below a
-    rotor's minimum), and c' = min(c, min_i(hi_i - s b_i)) (raised to
-    max_i(lo_i - s b_i) only when c itself is below every rotor's range).
-    Rows that already fit are returned unchanged, bit for bit.
-
-    Raising the collective to keep a roll/pitch demand ("air mode") holds a
-    vehicle up that the position loop commands down: a start above the
-    target with the lift bound of (99a) active then chatters at a constant
-    height instead of descending (hover seeds 103 and 456 of the default
-    env with ``se3-simple``)."""
-    q = alloc_inv[0, 0]
-    b = _mv(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
-    c0 = q * w[:, 0]
-    fit = np.all((c0[:, None] + b >= lo) & (c0[:, None] + b <= hi), axis=1)
-    if fit.all():
-        return w
-    c = np.maximum(c0, q * f_idle)
-    spread = b[:, None, :] - b[:, :, None]  # [row, i, j] = b_j - b_i
-    room = hi[None, None, :] - lo[None, :, None]  # hi_j - lo_i
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(spread > 0, room / spread, np.inf)
-        # rotors pushed below their minimum by the roll/pitch part at c
-        floor = np.where(b < 0, np.maximum(c[:, None] - lo[None, :], 0.0) / -b, np.inf)
-    s = np.minimum(1.0, np.minimum(ratio.min(axis=(1, 2)), floor.min(axis=1)))
-    c_lo = np.max(lo - s[:, None] * b, axis=1)  # the collective per rotor, q f
-    c_hi = np.min(hi - s[:, None] * b, axis=1)
-    need = ~fit
-    c_new = np.where(c_lo <= c_hi, np.clip(c, c_lo, c_hi), 0.5 * (c_lo + c_hi))
-    out = w.copy()
-    out[:, 0] = np.where(need, c_new / q, w[:, 0])
-    out[:, 1:3] = np.where(need[:, None], s[:, None] * w[:, 1:3], w[:, 1:3])
-    return out
 
 
 def attitude_error_function(R, R_des) -> np.ndarray:
@@ -504,27 +462,13 @@ class SE3(ModelBasedPolicy):
         return attitude_error_function(R, self.commands(obs)[2])
 
     def rotor_thrusts(self, f, M):
-        """f_i = A^-1 [f, M] (docs/theory.md (95)); with
-        ``allocation="priority"`` (M1, M2) and then f are first made to fit
-        the box (:func:`prioritised_roll_pitch_thrust`, (109a)); with
-        ``"priority"`` or ``"yaw-last"`` M3 is then limited to the interval
-        that keeps every rotor inside the action box given f, M1, M2 (the
-        midpoint of the violation if none does; (109))."""
+        """f_i = A^-1 [f, M] (docs/theory.md (95)) after the ``allocation``
+        gain's desaturation (:func:`~ctrlgym.envs.multirotor_model.desaturate`,
+        (109), (109a)), with the idle collective ``lift_min`` m g."""
         wrench = np.concatenate([np.asarray(f, float).reshape(-1, 1), M], axis=1)
         lo, hi = self.action_space.low, self.action_space.high
-        if self.gains.allocation == "priority":
-            idle = self.gains.lift_min * self.m * self.g
-            wrench[:, :3] = prioritised_roll_pitch_thrust(
-                wrench[:, :3], self.alloc_inv, lo, hi, idle
-            )
-        if self.gains.allocation in ("priority", "yaw-last"):
-            base = _mv(self.alloc_inv[:, :3], wrench[:, :3])  # rotor thrusts for M3 = 0
-            s = self.alloc_inv[:, 3]  # d f_i / d M3: (-1, 1, -1, 1) / (4 c) for (95)
-            a, b = (lo - base) / s, (hi - base) / s  # bounds on M3 from each rotor
-            m3_lo = np.max(np.minimum(a, b), axis=1)
-            m3_hi = np.min(np.maximum(a, b), axis=1)
-            ok = m3_lo <= m3_hi
-            wrench[:, 3] = np.where(ok, np.clip(wrench[:, 3], m3_lo, m3_hi), 0.5 * (m3_lo + m3_hi))
+        idle = self.gains.lift_min * self.m * self.g
+        wrench = desaturate(wrench, self.alloc_inv, lo, hi, self.gains.allocation, idle)
         return _mv(self.alloc_inv, wrench)
 
     def _act(self, obs, state):

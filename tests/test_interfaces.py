@@ -22,7 +22,7 @@ from ctrlgym.envs.multirotor_model import allocation_matrix, wrench_matrix
 
 ARM, FJR, QUAD, HEXA = list(ENV_IDS)[:4]
 MULTIROTORS = [QUAD, HEXA]
-INTERFACES = ["wrench", "rates"]
+INTERFACES = ["wrench", "rates", "wrench-priority", "rates-priority"]
 
 
 def _model(env):
@@ -85,6 +85,48 @@ def test_learner_action_inverts_the_map_at_hover(env_id, interface):
     a0 = amap.learner_action(hover)
     assert np.all(np.abs(a0) <= 1)
     np.testing.assert_allclose(amap(obs, a0)[0], hover, rtol=1e-13)
+
+
+@pytest.mark.parametrize("kind", ["wrench", "rates"])
+@pytest.mark.parametrize("env_id", MULTIROTORS)
+def test_the_priority_allocation_is_the_plain_one_inside_the_limits(env_id, kind):
+    """Where the plain map's thrusts are inside the box, ``-priority``
+    changes nothing, bit for bit (desaturation only acts on a demand that
+    does not fit)."""
+    env = gym.make(env_id)
+    obs = np.tile(env.reset(seed=0)[0], (300, 1))
+    plain, prio = ActionMap(env, interface=kind), ActionMap(env, interface=f"{kind}-priority")
+    a = np.random.default_rng(1).uniform(-0.6, 0.6, (300, 4))
+    a[:, 0] += plain.learner_action(env.unwrapped.neutral_action())[0]
+    u, _ = plain(obs, a)
+    inside = np.all((u > plain.low) & (u < plain.high), axis=1)
+    assert 10 < inside.sum() < 290  # both kinds of row
+    np.testing.assert_array_equal(prio(obs, a)[0][inside], u[inside])
+
+
+@pytest.mark.parametrize("env_id", MULTIROTORS)
+def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
+    """A full yaw demand with a roll and pitch demand that fit at M3 = 0:
+    ``wrench-priority``'s thrusts deliver f, M1 and M2 exactly (A u, the
+    allocation (94)) and the largest yaw moment of the demand's sign that
+    the box leaves (a rotor on its limit); plain ``wrench`` clips the
+    thrusts of the whole demand and loses part of the roll and pitch. This
+    is the clip that let a learned hover on two rotors fall (a yaw-rate
+    error of 0.12 rad/s saturates Lee's vehicle's yaw)."""
+    env = gym.make(env_id)
+    A = allocation_matrix(_model(env))
+    prio, plain = ActionMap(env, interface="wrench-priority"), ActionMap(env, interface="wrench")
+    mr = prio.multirotor
+    a = prio.learner_action(env.unwrapped.neutral_action())
+    a[1:] = (0.3, -0.2, 1.0)
+    demand = mr.center + mr.half * a
+    u = prio(None, a)[0]
+    got = A @ u
+    np.testing.assert_allclose(got[:3], demand[:3], rtol=0, atol=1e-12)
+    assert 0.0 < got[3] < demand[3]
+    assert np.minimum(u - prio.low, prio.high - u).min() == pytest.approx(0.0, abs=1e-12)
+    lost = np.abs(A @ plain(None, a)[0] - demand)[1:3] / np.abs(demand[1:3])
+    assert lost.max() > 0.1
 
 
 def test_rate_loop_makes_the_body_rate_first_order_in_simulation():

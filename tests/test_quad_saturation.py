@@ -20,8 +20,8 @@ from ctrlgym.controllers.geometric import (
     SE3Gains,
     SE3Simple,
     bound_force_command,
-    prioritised_roll_pitch_thrust,
 )
+from ctrlgym.envs.multirotor_model import prioritised_roll_pitch_thrust
 
 ID = "ctrlgym/Quadrotor-v0"
 ALLOCATIONS = ("priority", "yaw-last", "clip")

@@ -12,7 +12,8 @@ action the agent's is added to:
 
 or, for the multirotors, through a learner-side interface (``interface``:
 ``"wrench"`` collective thrust and body moments, ``"rates"`` collective
-thrust and body rates; :mod:`.interfaces`) that ends in the same thrusts.
+thrust and body rates, each also ``"-priority"``, allocated as ``se3``'s
+thrusts are; :mod:`.interfaces`) that ends in the same thrusts.
 
 ``LearnerAction`` applies it inside a training env; ``AgentPolicy`` applies
 the same map around a trained model at evaluation time, so an agent and an
@@ -106,8 +107,8 @@ class ActionMap:
         """``bounds=(low, high)``: the map of a trained agent, as recorded at
         training time (its env may have had other action bounds than ``env``);
         default: ``env``'s action Box. ``interface``: ``"direct"`` (the
-        affine map above), ``"wrench"`` or ``"rates"`` (multirotors, plain
-        mode only; :mod:`.interfaces`)."""
+        affine map above), ``"wrench"``, ``"rates"``, their ``"-priority"``
+        forms or ``"wrench6"`` (multirotors, plain mode only; :mod:`.interfaces`)."""
         space = env.unwrapped.action_space
         if (
             not isinstance(space, gym.spaces.Box)

@@ -36,6 +36,18 @@ run directory records the interface), not of the env:
     the thrusts as in ``wrench``. J is the nominal model's inertia. The rate
     loop is a fixed part of the agent, as a flight controller's is.
 
+``wrench-priority``, ``rates-priority``
+    ``wrench`` and ``rates`` with the thrusts allocated as ``se3``'s own
+    default: a demand [f, M] whose thrusts leave the limits is desaturated
+    before the inverse (:func:`~ctrlgym.envs.multirotor_model.desaturate`,
+    ``"priority"``,
+    docs/theory.md (109), (109a), with no idle collective): roll and pitch
+    first, then the collective (only lowered), the yaw moment last. Plain
+    ``wrench`` and ``rates`` clip each moment to its hover margin and then
+    the thrusts, so that a yaw demand, which a quadrotor's small drag ratio
+    c_tf saturates at once (Lee's vehicle: at a yaw-rate error of about
+    0.12 rad/s), takes the thrust differences that roll and pitch need.
+
 All are pure numpy on one observation or a batch (rows). The equations
 are docs/theory.md (133)-(135) and (135a).
 """
@@ -48,12 +60,15 @@ import numpy as np
 from ...envs.multirotor_model import (
     allocation_inverse_matrix,
     allocation_matrix,
+    desaturate,
     vehicle_parameters,
     wrench_matrix,
     wrench_rank,
 )
 
-INTERFACES = ("direct", "wrench", "rates", "wrench6")
+#: the plain names allocate by clipping; "-priority" desaturates as ``se3`` does
+INTERFACES = ("direct", "wrench", "rates", "wrench6", "wrench-priority", "rates-priority")
+PRIORITY = "-priority"
 #: ``rates``: the commanded body rate at a learner action of ±1 [rad/s]
 RATE_MAX = 3.0
 #: ``rates``: time constant of the rate loop [s] (5 control steps at 100 Hz)
@@ -104,6 +119,9 @@ class MultirotorInterface:
 
     def __init__(self, env, name: str, low, high):
         self.name = check_interface(name)
+        #: "wrench", "rates" or "wrench6", and how the thrusts are allocated
+        self.kind = name.removesuffix(PRIORITY)
+        self.allocation = "priority" if name.endswith(PRIORITY) else "clip"
         if name == "direct":
             raise ValueError("MultirotorInterface is for 'wrench' or 'rates'")
         base = env.unwrapped
@@ -148,6 +166,14 @@ class MultirotorInterface:
                 f"for a moment within the limits ({self.low.tolist()}, {self.high.tolist()}) N"
             )
         self.h_M = h_M
+        if self.allocation == "priority" and not np.allclose(
+            self.B[:, 0], self.B[0, 0], rtol=1e-12, atol=0
+        ):
+            raise ValueError(
+                f"action_interface={name!r}: the rotors do not share the collective thrust "
+                f"equally (A^-1 first column {self.B[:, 0].tolist()}); the desaturation of "
+                "docs/theory.md (109a) needs a symmetric layout"
+            )
         self.center = np.array([0.5 * (f_lo + f_hi), 0.0, 0.0, 0.0])
         self.half = np.array([0.5 * (f_hi - f_lo), *h_M])
 
@@ -160,7 +186,7 @@ class MultirotorInterface:
         """[f, M1, M2, M3] (``wrench6``: [F1, F2, F3, M1, M2, M3]) (rows) of
         learner action(s) ``a`` in [-1, 1]."""
         w = self.center + self.half * a
-        if self.name == "rates":
+        if self.kind == "rates":
             omega = np.asarray(obs, float)[..., self.omega]
             Jw = _apply(self.J, omega)
             gyro = np.stack(
@@ -177,7 +203,15 @@ class MultirotorInterface:
 
     def thrusts(self, obs, a) -> np.ndarray:
         """The env's rotor thrusts [N] of learner action(s) ``a`` in [-1, 1]."""
-        return np.clip(_apply(self.B, self.wrench(obs, a)), self.low, self.high)
+        w = self.wrench(obs, a)
+        u = _apply(self.B, w)
+        if self.allocation == "priority":  # desaturate the demands that do not fit
+            out = np.any((u < self.low) | (u > self.high), axis=-1)
+            if np.any(out):
+                w2, u2, out2 = np.atleast_2d(w), np.atleast_2d(u).copy(), np.atleast_1d(out)
+                u2[out2] = _apply(self.B, desaturate(w2[out2], self.B, self.low, self.high))
+                u = u2.reshape(u.shape)
+        return np.clip(u, self.low, self.high)
 
     def learner_action(self, u) -> np.ndarray:
         """The learner action of thrusts ``u`` at rest (Ω = 0): the inverse
@@ -185,6 +219,6 @@ class MultirotorInterface:
         part maps to Ω_cmd = 0 when M = 0, the hover)."""
         w = _apply(self.A, np.asarray(u, float))
         a = (w - self.center) / self.half
-        if self.name == "rates":
+        if self.kind == "rates":
             a[..., 1:] = w[..., 1:] @ np.linalg.inv(self.J).T * RATE_TAU / RATE_MAX
         return a
