@@ -129,18 +129,20 @@ def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
     assert lost.max() > 0.1
 
 
-def test_rate_loop_makes_the_body_rate_first_order_in_simulation():
-    """``rates`` on the simulated quadrotor: a roll-rate command from rest
-    (a principal axis, so Ω × JΩ = 0 and the moment is constant over each
-    10 ms hold) gives Ω₁ₖ = Ω_cmd (1 − (1 − h/τ)ᵏ), h = 10 ms, τ = RATE_TAU,
-    exactly (RK4 integrates a constant moment exactly), with Ω₂ = Ω₃ = 0."""
-    env = gym.make(QUAD, task="setpoint")
-    amap = ActionMap(env, interface="rates")
+@pytest.mark.parametrize("env_id, interface", [(QUAD, "rates"), (HEXA, "rates6")])
+def test_rate_loop_makes_the_body_rate_first_order_in_simulation(env_id, interface):
+    """``rates`` on the simulated quadrotor, ``rates6`` on the hexarotor: a
+    roll-rate command from rest (a principal axis, so Ω × JΩ = 0 and the
+    moment is constant over each 10 ms hold) gives Ω₁ₖ = Ω_cmd (1 − (1 −
+    h/τ)ᵏ), h = 10 ms, τ = RATE_TAU, exactly (RK4 integrates a constant
+    moment exactly), with Ω₂ = Ω₃ = 0."""
+    env = gym.make(env_id, task="setpoint")
+    amap = ActionMap(env, interface=interface)
     obs, _ = env.reset(seed=0)
     sl = env.unwrapped.obs_slices["omega"]
     cmd = 1.0  # rad/s
     a = amap.learner_action(env.unwrapped.neutral_action())
-    a[1] = cmd / RATE_MAX
+    a[amap.n_actions - 3] = cmd / RATE_MAX
     h = env.unwrapped.action_dt
     for k in range(1, 16):
         obs, *_ = env.step(amap(obs, a)[0])
@@ -165,13 +167,15 @@ def test_rate_loop_cancels_the_gyroscopic_moment():
     )
 
 
-@pytest.mark.parametrize("interface", INTERFACES)
-def test_a_batch_maps_as_its_rows(interface):
-    env = gym.make(QUAD)
+@pytest.mark.parametrize(
+    "env_id, interface", [(QUAD, i) for i in INTERFACES] + [(HEXA, "wrench6"), (HEXA, "rates6")]
+)
+def test_a_batch_maps_as_its_rows(env_id, interface):
+    env = gym.make(env_id)
     amap = ActionMap(env, interface=interface)
     rng = np.random.default_rng(1)
     obs = np.array([env.reset(seed=s)[0] for s in range(8)])
-    a = rng.uniform(-1.2, 1.2, (8, 4))
+    a = rng.uniform(-1.2, 1.2, (8, amap.n_actions))
     batch = amap(obs, a)[0]
     rows = np.array([amap(o, x)[0] for o, x in zip(obs, a)])
     np.testing.assert_array_equal(batch, rows)
@@ -383,6 +387,26 @@ def test_wrench6_commands_the_hexarotors_whole_body_wrench():
     assert LearnerAction(env, interface="wrench").action_space.shape == (4,)
 
 
-def test_wrench6_is_refused_on_a_vehicle_that_is_not_fully_actuated():
-    with pytest.raises(ValueError, match="wrench6' needs a fully actuated vehicle.*rank 4"):
-        ActionMap(gym.make(QUAD), interface="wrench6")
+@pytest.mark.parametrize("interface", ["wrench6", "rates6"])
+def test_wrench6_is_refused_on_a_vehicle_that_is_not_fully_actuated(interface):
+    with pytest.raises(ValueError, match=f"{interface}' needs a fully actuated vehicle.*rank 4"):
+        ActionMap(gym.make(QUAD), interface=interface)
+
+
+def test_rates6_is_wrench6_with_the_rate_loop_on_the_moments():
+    """``rates6``: the force part is ``wrench6``'s, the moments those of the
+    rate loop (134) clipped to ``wrench6``'s margins; at hover (Ω = 0,
+    a = its learner action of the hover thrusts) both give the hover
+    thrusts."""
+    env = gym.make(HEXA)
+    obs, _ = env.reset(seed=3)
+    r6, w6 = ActionMap(env, interface="rates6"), ActionMap(env, interface="wrench6")
+    m6 = r6.multirotor
+    hover = env.unwrapped.neutral_action()
+    np.testing.assert_allclose(r6(obs * 0, r6.learner_action(hover))[0], hover, rtol=1e-12)
+    a = np.random.default_rng(2).uniform(-1, 1, (50, 6))
+    w = m6.wrench(np.tile(obs, (50, 1)), a)
+    np.testing.assert_array_equal(w[:, :3], w6.multirotor.wrench(None, a)[:, :3])
+    omega = obs[env.unwrapped.obs_slices["omega"]]
+    M = (RATE_MAX * a[:, 3:] - omega) @ m6.J.T / RATE_TAU + np.cross(omega, m6.J @ omega)
+    np.testing.assert_allclose(w[:, 3:], np.clip(M, -m6.h_M, m6.h_M), rtol=0, atol=1e-12)

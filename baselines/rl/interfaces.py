@@ -36,6 +36,11 @@ run directory records the interface), not of the env:
     the thrusts as in ``wrench``. J is the nominal model's inertia. The rate
     loop is a fixed part of the agent, as a flight controller's is.
 
+``rates6`` (a fully actuated multirotor's body force and body rates)
+    [F; M] as in ``wrench6`` with M from the rate loop of ``rates`` on the
+    commanded body rates Ω_cmd = RATE_MAX a_{4:6}, each M_j clipped to the
+    ``wrench6`` moment range h_Mj; the hexarotor's acro mode.
+
 ``wrench-priority``, ``rates-priority``
     ``wrench`` and ``rates`` with the thrusts allocated as ``se3``'s own
     default: a demand [f, M] whose thrusts leave the limits is desaturated
@@ -67,7 +72,15 @@ from ...envs.multirotor_model import (
 )
 
 #: the plain names allocate by clipping; "-priority" desaturates as ``se3`` does
-INTERFACES = ("direct", "wrench", "rates", "wrench6", "wrench-priority", "rates-priority")
+INTERFACES = (
+    "direct",
+    "wrench",
+    "rates",
+    "wrench6",
+    "rates6",
+    "wrench-priority",
+    "rates-priority",
+)
 PRIORITY = "-priority"
 #: ``rates``: the commanded body rate at a learner action of ±1 [rad/s]
 RATE_MAX = 3.0
@@ -119,7 +132,7 @@ class MultirotorInterface:
 
     def __init__(self, env, name: str, low, high):
         self.name = check_interface(name)
-        #: "wrench", "rates" or "wrench6", and how the thrusts are allocated
+        #: "wrench", "rates", "wrench6" or "rates6", and how the thrusts are allocated
         self.kind = name.removesuffix(PRIORITY)
         self.allocation = "priority" if name.endswith(PRIORITY) else "clip"
         if name == "direct":
@@ -134,11 +147,11 @@ class MultirotorInterface:
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         self.omega = base.obs_slices["omega"]
         self.J = vehicle_parameters(model)["J"]
-        if name == "wrench6":
+        if self.kind in ("wrench6", "rates6"):
             W = wrench_matrix(model)
             if wrench_rank(W) < 6:
                 raise ValueError(
-                    f"action_interface='wrench6' needs a fully actuated vehicle (a wrench matrix "
+                    f"action_interface={name!r} needs a fully actuated vehicle (a wrench matrix "
                     f"of rank 6); {getattr(base, 'env_id', '')} has rank {wrench_rank(W)}"
                 )
             self.A, self.B = W, np.linalg.pinv(W)  # (6, n), (n, 6)
@@ -147,7 +160,7 @@ class MultirotorInterface:
             self.half = column_margins(self.B, hover, self.low, self.high)
             if not np.all(self.half > 0):
                 raise ValueError(
-                    f"action_interface='wrench6': hover thrust {hover.tolist()} N leaves no room "
+                    f"action_interface={name!r}: hover thrust {hover.tolist()} N leaves no room "
                     f"for a wrench within the limits ({self.low.tolist()}, "
                     f"{self.high.tolist()}) N"
                 )
@@ -179,14 +192,16 @@ class MultirotorInterface:
 
     @property
     def n_actions(self) -> int:
-        """The learner's action size: 4 (``wrench``, ``rates``) or 6 (``wrench6``)."""
+        """The learner's action size: 4 (``wrench``, ``rates``) or 6 (``wrench6``,
+        ``rates6``)."""
         return self.half.shape[0]
 
     def wrench(self, obs, a) -> np.ndarray:
-        """[f, M1, M2, M3] (``wrench6``: [F1, F2, F3, M1, M2, M3]) (rows) of
-        learner action(s) ``a`` in [-1, 1]."""
+        """[f, M1, M2, M3] (``wrench6``, ``rates6``: [F1, F2, F3, M1, M2, M3])
+        (rows) of learner action(s) ``a`` in [-1, 1]."""
         w = self.center + self.half * a
-        if self.kind == "rates":
+        if self.kind in ("rates", "rates6"):
+            k = self.n_actions - 3  # where the moments start
             omega = np.asarray(obs, float)[..., self.omega]
             Jw = _apply(self.J, omega)
             gyro = np.stack(
@@ -197,8 +212,8 @@ class MultirotorInterface:
                 ],
                 axis=-1,
             )
-            M = _apply(self.J, RATE_MAX * a[..., 1:] - omega) / RATE_TAU + gyro
-            w[..., 1:] = np.clip(M, -self.h_M, self.h_M)
+            M = _apply(self.J, RATE_MAX * a[..., k:] - omega) / RATE_TAU + gyro
+            w[..., k:] = np.clip(M, -self.h_M, self.h_M)
         return w
 
     def thrusts(self, obs, a) -> np.ndarray:
@@ -219,6 +234,7 @@ class MultirotorInterface:
         part maps to Ω_cmd = 0 when M = 0, the hover)."""
         w = _apply(self.A, np.asarray(u, float))
         a = (w - self.center) / self.half
-        if self.kind == "rates":
-            a[..., 1:] = w[..., 1:] @ np.linalg.inv(self.J).T * RATE_TAU / RATE_MAX
+        if self.kind in ("rates", "rates6"):
+            k = self.n_actions - 3
+            a[..., k:] = w[..., k:] @ np.linalg.inv(self.J).T * RATE_TAU / RATE_MAX
         return a
