@@ -404,7 +404,7 @@ class MujocoControlEnv(gym.Env):
     CAMERA = ""
     #: (action space, its shape, low and high as lists) of ``_check_action``
     _box_cache: tuple = (None,)
-    #: (plant dict, its flat vector) of the last ``_privileged_plant``
+    #: (plant dict, its flat vector) of the last ``privileged_plant``
     _plant_vec: tuple = (None, None)
 
     @classmethod
@@ -641,7 +641,7 @@ class MujocoControlEnv(gym.Env):
             i += n
         return out
 
-    def _privileged_plant(self) -> np.ndarray:
+    def privileged_plant(self) -> np.ndarray:
         """The simulated plant's parameters, ``env.plant[k]`` flattened for
         each key of ``PLANT`` (the plant part of ``privileged_state``; the
         native vector envs share it: one plant per batch). Do not modify."""
@@ -669,7 +669,54 @@ class MujocoControlEnv(gym.Env):
 
         Read at the current state (after ``reset`` or ``step``); never
         noisy or delayed."""
-        return np.concatenate([self._privileged_plant(), self._privileged_extra()])
+        return np.concatenate([self.privileged_plant(), self._privileged_extra()])
+
+    # --- what the native batch reads and restores per world -----------------
+
+    @property
+    def max_steps(self) -> int:
+        """The steps of an episode: ``episode_seconds`` / ``action_dt``, rounded."""
+        return self._max_steps
+
+    @property
+    def steps(self) -> int:
+        """The steps taken in the current episode. The native vector envs
+        set it when they step a world through this env."""
+        return self._steps
+
+    @steps.setter
+    def steps(self, value: int) -> None:
+        self._steps = int(value)
+
+    @property
+    def generator(self):
+        """The env's random generator, or None before the first seeded
+        reset (unlike ``np_random``, reading it does not create one). The
+        native vector envs keep one per world and set it here."""
+        return self._np_random
+
+    @generator.setter
+    def generator(self, rng) -> None:
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise TypeError(f"{self.env_id}: generator must be a numpy Generator or None")
+        self._np_random = rng
+
+    @property
+    def randomizes_plant(self) -> bool:
+        """Whether ``randomize`` draws a plant per episode."""
+        return bool(self._randomize)
+
+    @property
+    def renderer(self):
+        """The env's open ``mujoco.Renderer`` (None until the first
+        ``render()`` and after ``close()``)."""
+        return self._renderer
+
+    def bind_data(self, data: mujoco.MjData) -> None:
+        """Simulate on ``data``, another ``MjData`` of this env's model (the
+        native vector envs point their template env at each world's)."""
+        self.data = data
+        self._bind()
 
     def observe(self) -> np.ndarray:
         """The observation of the current ``data`` as ``reset`` and ``step``

@@ -88,7 +88,7 @@ class Wind:
     def __init__(self, wind, gust: float, gust_tau: float, action_dt: float, to_mujoco):
         self.wind = np.asarray(wind, dtype=float)
         self.gust, self.gust_tau = float(gust), float(gust_tau)
-        self._a = math.exp(-action_dt / gust_tau)
+        self.decay = math.exp(-action_dt / gust_tau)  # a, per action
         self._to_mujoco = np.asarray(to_mujoco, dtype=float)
         self.value = np.zeros(3)  # the gust g [N]
         self.offset = None  # the episode's constant extra force [N] (None: none)
@@ -112,7 +112,7 @@ class Wind:
         """Advance the gust by one action (draws from ``rng`` only if
         ``gust`` > 0) and write the total force for the coming substeps."""
         if self.gust > 0.0:
-            a = self._a
+            a = self.decay
             self.value = a * self.value + self.gust * math.sqrt(1 - a * a) * rng.normal(size=3)
             force = self._to_mujoco @ self.total()
         else:

@@ -341,9 +341,9 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self.obs_slices = obs_layout(n)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (len(OBS_KEYS) * n,), np.float64)
         self.action_space = gym.spaces.Box(-self.tau_max, self.tau_max, (n,), np.float64)
-        self._has_coulomb = bool(np.any(self.coulomb_friction > 0))
-        self._tau_m = np.zeros(n)
-        self._ref = None  # (q_c, A, omega, phase) of the reference
+        self.has_coulomb = bool(np.any(self.coulomb_friction > 0))  # any Coulomb friction
+        self.tau_m = np.zeros(n)  # the motor torque of the last step [N m]
+        self.reference_params = None  # (q_c, A, omega, phase) of the reference
         self._ref_cache = (None,)  # of _reference_flat
         # the observation reads qpos, qvel as Python floats (n <= 2 joints):
         # theta and phi are every other dof (fjr_model.theta_phi_dofs)
@@ -494,19 +494,19 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         phase all +0: w t + phase is +0 at every t >= 0) is constant and kept
         whole (``_ref_cache``: the reference, its coefficients, the constant
         list or None)."""
-        if self._ref_cache[0] is not self._ref:
-            q_c, A, w, ph = self._ref
+        if self._ref_cache[0] is not self.reference_params:
+            q_c, A, w, ph = self.reference_params
             coef = [x.tolist() for x in (q_c, A, A * w, -A * w**2, -A * w**3, A * w**4)]
             const = not any(np.any(x) or np.any(np.signbit(x)) for x in (A, w, ph))
-            self._ref_cache = (self._ref, coef, None)
+            self._ref_cache = (self.reference_params, coef, None)
             if const:
-                self._ref_cache = (self._ref, coef, self._reference_at(coef, 0.0))
+                self._ref_cache = (self.reference_params, coef, self._reference_at(coef, 0.0))
         _, coef, const = self._ref_cache
         return const if const is not None else self._reference_at(coef, t)
 
     def _reference_at(self, coef, t: float) -> list[float]:
         q_c, A, Aw, Aw2, Aw3, Aw4 = coef
-        _, _, w, ph = self._ref
+        _, _, w, ph = self.reference_params
         arg = w * t + ph
         s, c = np.sin(arg).tolist(), np.cos(arg).tolist()
         return (
@@ -540,7 +540,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             "tracking_error": math.sqrt(err_sq),
             "tau_j": np.array(tau_j),
             "deflection": np.array(list(map(_sub, theta, q))),
-            "tau_m": self._tau_m.copy(),
+            "tau_m": self.tau_m.copy(),
             # MuJoCo's kinetic + potential (gravity and joint springs) [J]
             "energy": energy[0] + energy[1],
             "time": t,
@@ -556,11 +556,11 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         lo, hi = self.q_range
         if self.task == "regulation":
             q_des = rng.uniform(lo, hi, n)
-            self._ref = (q_des, np.zeros(n), np.zeros(n), np.zeros(n))
+            self.reference_params = (q_des, np.zeros(n), np.zeros(n), np.zeros(n))
         else:
             a_lo, a_hi = self.tracking_amplitude
             f_lo, f_hi = self.tracking_frequency
-            self._ref = (
+            self.reference_params = (
                 rng.uniform(lo, hi, n),
                 rng.uniform(a_lo, a_hi, n),
                 2 * np.pi * rng.uniform(f_lo, f_hi, n),
@@ -570,7 +570,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             if self.task != "regulation":
                 raise ValueError(f"{self.env_id}: reset option q_des needs task='regulation'")
             q_des = self.vector_option("q_des", options["q_des"], n, "angles")
-            self._ref = (q_des,) + self._ref[1:]
+            self.reference_params = (q_des,) + self.reference_params[1:]
         if "q" in options:
             q0 = self.vector_option("q", options["q"], n, "angles")
             q_dot0 = np.zeros(n)
@@ -587,13 +587,13 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         d.qvel[self.theta_dofs] = q_dot0
         d.qvel[self.phi_dofs] = 0.0
         mujoco.mj_forward(self.model, d)
-        self._tau_m[:] = 0.0
+        self.tau_m[:] = 0.0
 
     def _simulate(self, tau_m) -> None:
-        self._tau_m[:] = tau_m
+        self.tau_m[:] = tau_m
         d, m = self.data, self.model
         d.ctrl[:] = tau_m
-        if self._has_coulomb:
+        if self.has_coulomb:
             c, v, dofs = self.coulomb_friction, self.coulomb_smoothing, self.theta_dofs
             for _ in range(self.n_substeps):
                 d.qfrc_applied[dofs] = -c * np.tanh(d.qvel[dofs] / v)

@@ -266,20 +266,22 @@ class HexarotorEnv(QuadrotorEnv):
             self.obs_slices[name] = slice(i, i + k)
             i += k
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (i,), np.float64)
-        self._att_ref = {"level": att.Level, "tilted": att.Tilted, "sway": att.Sway}[self.attitude](
-            *self._att_args
-        )
+        self.attitude_reference = {"level": att.Level, "tilted": att.Tilted, "sway": att.Sway}[
+            self.attitude
+        ](*self._att_args)
         self._att_psi = 0.0
 
     def attitude_des(self, t: float | None = None):
         """(R_des, Omega_des, Omega_des_dot) at time t [s] (default: now)."""
         t = self.data.time if t is None else t
-        return att.attitude_des(self._att_ref, t, self.reference.yaw(t))
+        return att.attitude_des(self.attitude_reference, t, self.reference.yaw(t))
 
     def _observe(self):
         obs, info = super()._observe()
         s = self.obs_slices
-        ref = att.attitude_des_flat(self._att_ref, info["time"], obs[s["yaw_des"]].tolist())
+        ref = att.attitude_des_flat(
+            self.attitude_reference, info["time"], obs[s["yaw_des"]].tolist()
+        )
         R = obs[s["R"]].tolist()
         obs = np.concatenate([obs, ref])
         self._att_psi = psi = att.attitude_error_psi(R, ref[:9])

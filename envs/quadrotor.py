@@ -395,13 +395,13 @@ class QuadrotorEnv(MujocoControlEnv):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float64)
         self.action_space = gym.spaces.Box(lo, hi, (self.n_rotors,), np.float64)
         self.reference = refs.Setpoint(np.zeros(3))
-        self._wind = disturbances.Wind(self.wind, self.gust, self.gust_tau, self.action_dt, P)
-        self._disturbance = (
+        self.wind_model = disturbances.Wind(self.wind, self.gust, self.gust_tau, self.action_dt, P)
+        self.disturbance_model = (
             None
             if self.disturbance is None
             else disturbances.RandomWrench(*self.disturbance, P_SIGNS)
         )
-        self._thrust_cmd = np.zeros(self.n_rotors)
+        self.thrust_command = np.zeros(self.n_rotors)  # the last commanded thrusts [N]
         self._obs_sq = (None, ())  # (obs, ||e_x||^2, ||e_v||^2, ||Omega||^2) of the last _observe
         if self.task == "minsnap":  # refuse a floor/box that no waypoint path fits, at construction
             if self.floor_depth < 0.5 or self.box < 1.0:  # the path starts at the origin
@@ -510,7 +510,7 @@ class QuadrotorEnv(MujocoControlEnv):
             "omega_norm": math.sqrt(sq[2]),
             "position": np.array(x[:3]),
             "thrust": self._actuator_force.copy(),
-            "thrust_cmd": self._thrust_cmd.copy(),
+            "thrust_cmd": self.thrust_command.copy(),
             "time": t,
         }
         return obs, info
@@ -523,8 +523,8 @@ class QuadrotorEnv(MujocoControlEnv):
 
     def _reset_info(self) -> dict:
         info = {"ground_contact": False, "out_of_box": False}
-        if self._disturbance is not None:
-            w = self._disturbance.wrench
+        if self.disturbance_model is not None:
+            w = self.disturbance_model.wrench
             info.update(disturbance_force=w[:3].copy(), disturbance_torque=w[3:].copy())
         return info
 
@@ -534,7 +534,7 @@ class QuadrotorEnv(MujocoControlEnv):
         F [N] in Lee's world frame (e3 down), then the torque tau [N m] about
         the centre of mass in Lee's body frame (b1 forward, b2 right, b3
         down); zeros without ``disturbance`` (a copy)."""
-        dist = self._disturbance
+        dist = self.disturbance_model
         return np.zeros(6) if dist is None else dist.wrench.copy()
 
     def _draw_disturbance(self):
@@ -542,7 +542,7 @@ class QuadrotorEnv(MujocoControlEnv):
         generator (spawning draws nothing from its own stream: the start
         state and the gusts are those of the env without ``disturbance``);
         returns the force to add to the wind (None: none)."""
-        dist = self._disturbance
+        dist = self.disturbance_model
         if dist is None:
             return None
         w = dist.draw(self.np_random.spawn(1)[0])
@@ -558,7 +558,7 @@ class QuadrotorEnv(MujocoControlEnv):
         Lee's body frame; ``thrust``: the rotors' actual thrusts [N]
         (``data.actuator_force``: behind the command under ``motor_tau``)."""
         return np.concatenate(
-            [self._wind.total(), self.disturbance_wrench[3:], self._actuator_force]
+            [self.wind_model.total(), self.disturbance_wrench[3:], self._actuator_force]
         )
 
     def _reset_state(self, options) -> None:
@@ -601,15 +601,15 @@ class QuadrotorEnv(MujocoControlEnv):
                 )
         set_state_from_lee_frame(self.data, p0, v0, R0, w0)
         mujoco.mj_forward(self.model, self.data)
-        self._wind.reset(self._draw_disturbance())
-        self._thrust_cmd[:] = 0.0
+        self.wind_model.reset(self._draw_disturbance())
+        self.thrust_command[:] = 0.0
 
     def _simulate(self, thrust) -> None:
         d = self.data
-        self._thrust_cmd[:] = thrust
+        self.thrust_command[:] = thrust
         d.ctrl[:] = thrust
-        self._wind.apply(d, self.body_id, self.np_random)
-        dist = self._disturbance
+        self.wind_model.apply(d, self.body_id, self.np_random)
+        dist = self.disturbance_model
         if dist is not None and dist.has_torque:  # held over the substeps, as the thrusts
             dist.apply_torque(d, self.body_id, self._quat)
         mujoco.mj_step(self.model, d, self.n_substeps)

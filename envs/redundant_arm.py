@@ -621,7 +621,7 @@ class RedundantArmEnv(MujocoControlEnv):
         self.action_space = gym.spaces.Box(-self.tau_max, self.tau_max, (n_links,), np.float64)
         self._M = np.zeros((n_links, n_links))
         self._J = np.zeros((3, n_links))
-        self._tau_null = np.zeros(n_links)
+        self.tau_null = np.zeros(n_links)  # the last applied null-space torque [N m]
         self._check_reset_feasible()
 
     def _limit_params(self) -> list[float]:
@@ -714,7 +714,7 @@ class RedundantArmEnv(MujocoControlEnv):
             "joint_speed": math.sqrt(float(d.qvel @ d.qvel)),
             "kinetic_energy": 0.5 * float(d.qvel @ self._M @ d.qvel),
             "joint_torque": d.qfrc_applied.copy(),
-            "tau_null": self._tau_null.copy(),
+            "tau_null": self.tau_null.copy(),
             "manipulability": dynamics.manipulability(terms[0][1]),
             "time": float(d.time),
         }
@@ -788,7 +788,7 @@ class RedundantArmEnv(MujocoControlEnv):
             "joint_speed": math.sqrt(0.0 + v0 * v0 + v1 * v1),
             "kinetic_energy": 0.5 * (0.0 + Mq0 * v0 + Mq1 * v1),
             "joint_torque": self._qfrc_applied.copy(),
-            "tau_null": self._tau_null.copy(),
+            "tau_null": self.tau_null.copy(),
             "manipulability": math.sqrt(0.0 + j0 * j0 + j1 * j1),
             "time": d.time,
         }
@@ -809,7 +809,7 @@ class RedundantArmEnv(MujocoControlEnv):
             "joint_speed": math.sqrt(float(d.qvel @ d.qvel)),
             "kinetic_energy": 0.5 * float(d.qvel @ self._M @ d.qvel),
             "joint_torque": d.qfrc_applied.copy(),
-            "tau_null": self._tau_null.copy(),
+            "tau_null": self.tau_null.copy(),
             "manipulability": w,
             "time": float(d.time),
         }
@@ -838,7 +838,7 @@ class RedundantArmEnv(MujocoControlEnv):
         self._ctrl.reset_saturation()
         if self.stack_controller is not None:
             self.stack_controller.reset_saturation()
-        self._tau_null[:] = 0.0
+        self.tau_null[:] = 0.0
         self.data.qfrc_applied[:] = 0.0
         if self.stack_controller is not None:  # no physics step yet: no last Phi_i
             self.stack_controller.sigmas = [np.zeros(t.dim) for t in self.task_stack]
@@ -904,7 +904,7 @@ class RedundantArmEnv(MujocoControlEnv):
         return q_dot
 
     def _simulate(self, tau_null) -> None:
-        self._tau_null[:] = tau_null
+        self.tau_null[:] = tau_null
         limited = self.joint_torque_limit is not None
         ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
         if limited or self.joint_limits.any:  # the records are per action
@@ -920,7 +920,7 @@ class RedundantArmEnv(MujocoControlEnv):
             if self.joint_limits.any:  # and its joint-limit record
                 self._ctrl.guard.load_record(srec)
         else:
-            self._ctrl.run(self.n_substeps, self._tau_null)
+            self._ctrl.run(self.n_substeps, self.tau_null)
 
     def _reward_terms(self, obs, info, tau_null) -> dict[str, float]:
         tau = tau_null.tolist()
@@ -940,7 +940,7 @@ class RedundantArmEnv(MujocoControlEnv):
         for _ in range(k):
             mujoco.mj_fwdPosition(model, data)
             mujoco.mj_fwdVelocity(model, data)
-            ctrl.apply(self._tau_null)
+            ctrl.apply(self.tau_null)
             if self.push is not None:
                 self.push.apply(model, data)
             mujoco.mj_forwardSkip(model, data, _STAGE_VEL, 0)
@@ -969,7 +969,7 @@ class RedundantArmEnv(MujocoControlEnv):
                 self.site_id,
                 self.m,
                 self.loop_params.ctypes.data,
-                self._tau_null.ctypes.data,
+                self.tau_null.ctypes.data,
                 self._loop_work.ctypes.data,
             )
 

@@ -514,7 +514,7 @@ def _episode(kw, seed, policy, project=True):
     J, Jd = np.zeros((3, n)), np.zeros((3, n))
     rng = np.random.default_rng(seed + 1)
     xs, ds, states, wmin = [data.site_xpos[sid, :m].copy()], [np.zeros(m)], [], np.inf
-    for _ in range(U._max_steps):
+    for _ in range(U.max_steps):
         a = policy(rng, U)
         for _ in range(U.n_substeps):
             if project:

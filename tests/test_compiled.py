@@ -37,7 +37,7 @@ def test_one_physics_step_matches_numpy(kwargs):
         tau_null = rng.uniform(-5, 5, env.n)
         dynamics.set_state(env.model, env.data, q, qd)
         dynamics.set_state(env.model, ref, q, qd)
-        env._tau_null[:] = tau_null
+        env.tau_null[:] = tau_null
         env._loop(
             env._model_ptr,
             env._data_ptr,
@@ -45,7 +45,7 @@ def test_one_physics_step_matches_numpy(kwargs):
             env.site_id,
             env.m,
             env.loop_params.ctypes.data,
-            env._tau_null.ctypes.data,
+            env.tau_null.ctypes.data,
             env._loop_work.ctypes.data,
         )
         env._ctrl.bind(ref)

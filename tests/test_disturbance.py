@@ -134,7 +134,7 @@ def test_the_draw_is_seeded_new_each_episode_and_moves_no_other_draw(env_id):
             a.step(act)
             plain.step(act)
             # the gust comes from the env's own generator: the same draws
-            np.testing.assert_array_equal(a._wind.value, plain._wind.value)
+            np.testing.assert_array_equal(a.wind_model.value, plain.wind_model.value)
             assert a.np_random.bit_generator.state == plain.np_random.bit_generator.state
     assert len(seen) == 4  # a new wrench every episode
 
@@ -426,10 +426,10 @@ def test_privileged_state_shows_the_disturbance_and_the_external_force(env_id):
         env.step(a)
         x = env.privileged_state()
         force = x[sl["external_force"]]
-        np.testing.assert_array_equal(force, wind + env._wind.value + F)
+        np.testing.assert_array_equal(force, wind + env.wind_model.value + F)
         np.testing.assert_array_equal(env.data.xfrc_applied[env.body_id, :3], PM @ force)
         np.testing.assert_array_equal(x[sl["disturbance_torque"]], tau)
-    assert np.all(env._wind.value != 0.0)  # the gust is in it
+    assert np.all(env.wind_model.value != 0.0)  # the gust is in it
 
 
 @pytest.mark.parametrize("env_id", MULTIROTORS)

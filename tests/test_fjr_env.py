@@ -68,7 +68,7 @@ def test_tracking_reference_derivatives_are_consistent():
                 atol=1e-6 * np.abs(r[k + 1]).max(),
             )
     # and it is a sinusoid inside the documented ranges
-    q_c, A, w, _ = env._ref
+    q_c, A, w, _ = env.reference_params
     assert np.all((A >= 0.2) & (A <= 0.5)) and np.all(
         (w >= 2 * np.pi * 0.2) & (w <= 2 * np.pi * 0.5)
     )

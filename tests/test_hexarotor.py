@@ -273,7 +273,7 @@ def test_position_tracking_does_not_depend_on_the_attitude_reference():
     # ... which really moves: the roll reaches the sway amplitude
     u = env.unwrapped
     rolls = [
-        math.asin(att.euler_zyx(*u._att_ref.angles(t, (0, 0, 0)))[0][2, 1])
+        math.asin(att.euler_zyx(*u.attitude_reference.angles(t, (0, 0, 0)))[0][2, 1])
         for t in np.linspace(0, 4, 41)
     ]
     assert max(rolls) == pytest.approx(math.radians(8), rel=1e-3)

@@ -231,3 +231,42 @@ def test_no_module_imports_the_cli_but_the_entry_points():
     assert registration.import_gym_packages(["json"]) == []
     with pytest.raises(ValueError, match=r"--gym-packages: cannot import 'no_such_mod_x'"):
         registration.import_gym_packages(["no_such_mod_x"])
+
+
+#: other libraries' private attributes the package reads, each for want of a
+#: public one: MuJoCo's struct pointers (for ctypes) and its renderer's GL
+#: contexts (the soak's release check), SB3's run length and noise scale
+FOREIGN_PRIVATE = {
+    "_address",
+    "_gl_context",
+    "_mjr_context",
+    "_total_timesteps",
+    "_sigma",
+}
+
+
+def test_no_module_reads_another_objects_private_attributes():
+    """Every ``x._name`` in the package is on ``self``, ``cls`` or
+    ``super()``, or one of the foreign privates above: the native batches,
+    the experiments and the tools use the envs' and controllers' public
+    names (an AST scan of every module)."""
+    import ast
+
+    root = Path(registration.__file__).resolve().parents[1]
+    reaches = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root)
+        if rel.parts[0] in ("tests", "build") or "site-packages" in rel.parts:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.Attribute) or not node.attr.startswith("_"):
+                continue
+            if node.attr.startswith("__") or node.attr in FOREIGN_PRIVATE:
+                continue
+            v = node.value
+            if isinstance(v, ast.Name) and v.id in ("self", "cls"):
+                continue
+            if isinstance(v, ast.Call) and getattr(v.func, "id", None) == "super":
+                continue
+            reaches.append(f"{rel}:{node.lineno} {ast.unparse(node)}")
+    assert reaches == []

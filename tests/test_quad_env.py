@@ -544,7 +544,7 @@ def test_without_floor_ends_episode_the_vehicle_rests_on_the_floor_and_takes_off
     while not (term or trunc):
         _, r, term, trunc, info = rests.step(lift)
     assert trunc and not term and not info["ground_contact"]
-    assert rests.unwrapped._steps == rests.unwrapped._max_steps
+    assert rests.unwrapped.steps == rests.unwrapped.max_steps
     assert info["position"][2] < 0.5 - 0.035 - 0.1  # climbed (z is down)
 
 
@@ -587,7 +587,7 @@ def test_a_crash_costs_the_crash_states_reward_to_the_end(how):
         rs.append(r)
         done = term or trunc
     assert term and info["ground_contact" if how == "floor" else "out_of_box"]
-    steps, max_steps = len(rs), env.unwrapped._max_steps
+    steps, max_steps = len(rs), env.unwrapped.max_steps
     # the crashing step's reward without the crash term, summed as the env does
     own = sum(info[f"reward_{k}"] for k in ("pos", "vel", "att", "rate", "thrust"))
     assert own < 0 and steps < max_steps

@@ -443,7 +443,7 @@ def test_train_with_several_envs_uses_the_native_batch_and_loads_in_sb3(tmp_path
     venv.training, venv.norm_reward = False, False
     model = PPO.load(run / "model.zip", env=venv, device="cpu")
     returns, lengths = evaluate_policy(model, venv, n_eval_episodes=1, return_episode_rewards=True)
-    assert lengths == [gym.make(spec).unwrapped._max_steps] and np.isfinite(returns).all()
+    assert lengths == [gym.make(spec).unwrapped.max_steps] and np.isfinite(returns).all()
     # and resume continues on the native batch, appending to the monitors
     before = _monitor_rows(run / "monitor")
     T.resume(run, timesteps=512, progress=False, evaluate_at_end=False, log=lambda m: None)

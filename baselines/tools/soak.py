@@ -278,7 +278,7 @@ def _snapshot(base):
         d.qvel.tobytes(),
         d.act.tobytes(),
         d.ctrl.tobytes(),
-        base._steps,
+        base.steps,
         repr(base.np_random.bit_generator.state),
     )
 
@@ -658,10 +658,10 @@ def soak_render(
         shapes_ok += img is not None and img.shape == (height, width, 3) and img.dtype == np.uint8
     seconds = time.perf_counter() - t0
     rss1, fd1 = _measure()
-    renderer = env.unwrapped._renderer
+    renderer = env.unwrapped.renderer
     env.close()
     released = (
-        env.unwrapped._renderer is None
+        env.unwrapped.renderer is None
         and renderer is not None
         and renderer._gl_context is None
         and renderer._mjr_context is None

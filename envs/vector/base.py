@@ -206,7 +206,7 @@ class BatchedEnv(gym.vector.VectorEnv):
                 "(render() returns one frame per world)"
             )
         self._env = env = self.SINGLE(**kwargs)
-        if env._randomize:
+        if env.randomizes_plant:
             raise ValueError(
                 f"{name}: randomize={kwargs['randomize']!r} draws a plant per world and episode, "
                 "and the native batch steps one model for all its worlds (a fixed plant= works); "
@@ -244,7 +244,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         self._action_shape = (N,) + env.action_space.shape
         self._rngs: list = [None] * N
         self._steps = np.zeros(N, np.int64)
-        self._max_steps = env._max_steps
+        self._max_steps = env.max_steps
         self._needs_reset = np.zeros(N, bool)
         self._never_reset = np.ones(N, bool)  # worlds step() refuses: no reset() yet
         self._unseeded = True  # any of them (a Python bool: checked every step)
@@ -321,7 +321,7 @@ class BatchedEnv(gym.vector.VectorEnv):
 
     def _privileged_extra_batch(self) -> np.ndarray:
         """(N, k): world i's row is the single env's ``_privileged_extra()``."""
-        if self._env._privileged_extra_layout():
+        if self._env.privileged_state().size > self._env.privileged_plant().size:
             raise NotImplementedError(
                 f"{self.env_id}: the single env has a privileged part beyond its plant; its "
                 "vector env must give it (_privileged_extra_batch)"
@@ -333,7 +333,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         ``privileged_state()`` (bit for bit), parts named by
         ``privileged_slices``. The plant part is the batch's one plant in
         every row (one compiled model for all worlds)."""
-        plant = self._env._privileged_plant()
+        plant = self._env.privileged_plant()
         rows = np.broadcast_to(plant, (self.num_envs, plant.size))
         return np.concatenate([rows, self._privileged_extra_batch()], axis=1)
 
@@ -359,8 +359,7 @@ class BatchedEnv(gym.vector.VectorEnv):
         draws world i."""
         env = self._env
         if env.data is not self._datas[i]:
-            env.data = self._datas[i]
-            env._bind()
+            env.bind_data(self._datas[i])
         return env
 
     def _reset_worlds(self, idx, seeds, options):
@@ -372,9 +371,9 @@ class BatchedEnv(gym.vector.VectorEnv):
             if seeds[i] is not None:
                 obs, info = env.reset(seed=seeds[i], options=options)
             else:
-                env._np_random = self._rngs[i]  # None: seeded from entropy, as gym.Env
+                env.generator = self._rngs[i]  # None: seeded from entropy, as gym.Env
                 obs, info = env.reset(options=options)
-            self._rngs[i] = env._np_random
+            self._rngs[i] = env.generator
             self._obs[i] = obs
             self._steps[i] = 0
             if self._noise is not None:

@@ -29,7 +29,7 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
     def _world_setup(self) -> None:
         env, N = self._env, self.num_envs
         n = env.n
-        self.KIND = KIND_COULOMB if env._has_coulomb else KIND_PLAIN
+        self.KIND = KIND_COULOMB if env.has_coulomb else KIND_PLAIN
         self._params = np.concatenate(
             [[env.coulomb_smoothing, n], env.coulomb_friction, env.theta_dofs.astype(float)]
         )
@@ -38,9 +38,9 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
         self._tau_m = np.zeros((N, n))
 
     def _import_world(self, i: int) -> None:
-        for k, x in enumerate(self._env._ref):
+        for k, x in enumerate(self._env.reference_params):
             self._ref[k, i] = x
-        self._tau_m[i] = self._env._tau_m
+        self._tau_m[i] = self._env.tau_m
 
     def _controls(self, actions):
         self._tau_m[:] = actions

@@ -30,7 +30,7 @@ class HexarotorVectorEnv(QuadrotorVectorEnv):
         env, s = self._env, self._env.obs_slices
         yaw = obs[:, s["yaw_des"]]
         rows = [
-            att.attitude_des_flat(env._att_ref, t, y)
+            att.attitude_des_flat(env.attitude_reference, t, y)
             for t, y in zip(info["time"].tolist(), yaw.tolist())
         ]
         obs = np.concatenate([obs, np.array(rows)], 1)

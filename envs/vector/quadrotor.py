@@ -58,12 +58,12 @@ class QuadrotorVectorEnv(BatchedEnv):
         self._refs = [None] * N
         self._setpoint = np.zeros((N, 3))
         self._psi = np.zeros(N)
-        self._a = float(env._wind._a)
+        self._a = float(env.wind_model.decay)
         self._gust_scale = env.gust * np.sqrt(1 - self._a * self._a)
         # the disturbance wrench (F, tau) of each world's episode, tau in
         # MuJoCo's body frame (P tau) and the attitude R_mj (row by row) at
         # the start of the coming action; the rotors' actual thrusts
-        dist = env._disturbance
+        dist = env.disturbance_model
         self._force_on = dist is not None and dist.has_force
         self._torque_on = dist is not None and dist.has_torque
         self._wrench = np.zeros((N, 6))
@@ -76,8 +76,8 @@ class QuadrotorVectorEnv(BatchedEnv):
         self._refs[i] = ref = env.reference
         if isinstance(ref, refs.Setpoint):
             self._setpoint[i], self._psi[i] = ref.p, ref.psi
-        self._gust[i] = env._wind.value
-        self._thrust_cmd[i] = env._thrust_cmd
+        self._gust[i] = env.wind_model.value
+        self._thrust_cmd[i] = env.thrust_command
         d = self._datas[i]
         self._wrench[i] = env.disturbance_wrench
         if self._torque_on:

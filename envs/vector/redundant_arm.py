@@ -52,7 +52,7 @@ class RedundantArmVectorEnv(BatchedEnv):
         return self.model.nv  # tau_null
 
     def _import_world(self, i: int) -> None:
-        self._tau_null[i] = self._env._tau_null
+        self._tau_null[i] = self._env.tau_null
         if self._env.stack_controller is not None:
             self._sigmas[i] = self._env.stack_controller.sigmas
 
@@ -154,9 +154,9 @@ class RedundantArmVectorEnv(BatchedEnv):
                 _put_info(info, masks, inf, i, N)
                 continue
             env = self.world_env(i)
-            env._np_random = self._rngs[i]
-            env._steps = int(self._steps[i])
-            env._tau_null[:] = self._tau_null[i]
+            env.generator = self._rngs[i]
+            env.steps = int(self._steps[i])
+            env.tau_null[:] = self._tau_null[i]
             if self._noise is not None:
                 env.noise.table = self._noise[i]
             if self._delay:
@@ -164,8 +164,8 @@ class RedundantArmVectorEnv(BatchedEnv):
             if env.stack_controller is not None:
                 env.stack_controller.sigmas = self._sigmas[i]
             obs, r, te, tr, inf = env.step(actions[i])
-            self._steps[i] = env._steps
-            self._tau_null[i] = env._tau_null
+            self._steps[i] = env.steps
+            self._tau_null[i] = env.tau_null
             if env.stack_controller is not None:
                 self._sigmas[i] = env.stack_controller.sigmas
             rewards[i], term[i], trunc[i] = r, te, tr
