@@ -90,18 +90,27 @@ def test_learner_action_inverts_the_map_at_hover(env_id, interface):
 @pytest.mark.parametrize("kind", ["wrench", "rates"])
 @pytest.mark.parametrize("env_id", MULTIROTORS)
 def test_the_priority_allocation_is_the_plain_one_inside_the_limits(env_id, kind):
-    """Where the plain map's thrusts are inside the box, ``-priority``
-    changes nothing, bit for bit (desaturation only acts on a demand that
-    does not fit)."""
+    """Where the thrusts B [f, M] of the demand are inside the box,
+    ``-priority`` allocates them unchanged (desaturation only acts on a
+    demand that does not fit): ``wrench-priority`` is ``wrench`` there, bit
+    for bit; ``rates-priority``, whose rate loop has its own time constants,
+    gives B times its own demand."""
     env = gym.make(env_id)
     obs = np.tile(env.reset(seed=0)[0], (300, 1))
-    plain, prio = ActionMap(env, interface=kind), ActionMap(env, interface=f"{kind}-priority")
+    prio = ActionMap(env, interface=f"{kind}-priority")
+    mr = prio.multirotor
     a = np.random.default_rng(1).uniform(-0.6, 0.6, (300, 4))
-    a[:, 0] += plain.learner_action(env.unwrapped.neutral_action())[0]
-    u, _ = plain(obs, a)
-    inside = np.all((u > plain.low) & (u < plain.high), axis=1)
+    a[:, 0] += prio.learner_action(env.unwrapped.neutral_action())[0]
+    w = mr.wrench(obs, a)
+    u_demand = w @ mr.B.T
+    inside = np.all((u_demand > prio.low) & (u_demand < prio.high), axis=1)
     assert 10 < inside.sum() < 290  # both kinds of row
-    np.testing.assert_array_equal(prio(obs, a)[0][inside], u[inside])
+    u = prio(obs, a)[0]
+    np.testing.assert_allclose(u[inside], u_demand[inside], rtol=0, atol=1e-12)
+    assert not np.allclose(u[~inside], np.clip(u_demand[~inside], prio.low, prio.high))
+    if kind == "wrench":
+        plain = ActionMap(env, interface=kind)
+        np.testing.assert_array_equal(u[inside], plain(obs, a)[0][inside])
 
 
 @pytest.mark.parametrize("env_id", MULTIROTORS)
@@ -111,8 +120,8 @@ def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
     allocation (94)) and the largest yaw moment of the demand's sign that
     the box leaves (a rotor on its limit); plain ``wrench`` clips the
     thrusts of the whole demand and loses part of the roll and pitch. This
-    is the clip that let a learned hover on two rotors fall (a yaw-rate
-    error of 0.12 rad/s saturates Lee's vehicle's yaw)."""
+    is the clip that let a learned hover on two rotors fall (at RATE_TAU, a
+    yaw-rate error of 0.012 rad/s saturates Lee's vehicle's yaw)."""
     env = gym.make(env_id)
     A = allocation_matrix(_model(env))
     prio, plain = ActionMap(env, interface="wrench-priority"), ActionMap(env, interface="wrench")
@@ -129,26 +138,39 @@ def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
     assert lost.max() > 0.1
 
 
-@pytest.mark.parametrize("env_id, interface", [(QUAD, "rates"), (HEXA, "rates6")])
-def test_rate_loop_makes_the_body_rate_first_order_in_simulation(env_id, interface):
+@pytest.mark.parametrize(
+    "env_id, interface, axis, tau",
+    [
+        (QUAD, "rates", 0, RATE_TAU),
+        (HEXA, "rates6", 0, RATE_TAU),
+        (QUAD, "rates-priority", 0, RATE_TAU),
+        (QUAD, "rates-priority", 2, 0.1377 * RATE_MAX / (4 * 8.004e-4 * 4.34 * 9.81 / 4)),
+    ],
+)
+def test_rate_loop_makes_the_body_rate_first_order_in_simulation(env_id, interface, axis, tau):
     """``rates`` on the simulated quadrotor, ``rates6`` on the hexarotor: a
     roll-rate command from rest (a principal axis, so Ω × JΩ = 0 and the
-    moment is constant over each 10 ms hold) gives Ω₁ₖ = Ω_cmd (1 − (1 −
+    moment is constant over each 10 ms hold) gives Ωₖ = Ω_cmd (1 − (1 −
     h/τ)ᵏ), h = 10 ms, τ = RATE_TAU, exactly (RK4 integrates a constant
-    moment exactly), with Ω₂ = Ω₃ = 0."""
+    moment exactly), the other rates 0. ``rates-priority`` on Lee's vehicle
+    (J₃₃ = 0.1377 kg m², c_tf = 8.004e-4 m, m = 4.34 kg): roll as ``rates``,
+    yaw at τ₃ = J₃₃ RATE_MAX / h_M3 with the yaw margin h_M3 = c_tf · 4 ·
+    m g / 4 (the hover thrust m g / 4 taken off two rotors and put on the
+    other two), about 12 s."""
     env = gym.make(env_id, task="setpoint")
     amap = ActionMap(env, interface=interface)
     obs, _ = env.reset(seed=0)
     sl = env.unwrapped.obs_slices["omega"]
     cmd = 1.0  # rad/s
     a = amap.learner_action(env.unwrapped.neutral_action())
-    a[amap.n_actions - 3] = cmd / RATE_MAX
+    a[amap.n_actions - 3 + axis] = cmd / RATE_MAX
     h = env.unwrapped.action_dt
+    others = [j for j in range(3) if j != axis]
     for k in range(1, 16):
         obs, *_ = env.step(amap(obs, a)[0])
         omega = obs[sl]
-        assert omega[0] == pytest.approx(cmd * (1 - (1 - h / RATE_TAU) ** k), abs=1e-12)
-        np.testing.assert_allclose(omega[1:], 0.0, atol=1e-12)
+        assert omega[axis] == pytest.approx(cmd * (1 - (1 - h / tau) ** k), rel=1e-9, abs=1e-12)
+        np.testing.assert_allclose(omega[others], 0.0, atol=1e-12)
 
 
 def test_rate_loop_cancels_the_gyroscopic_moment():

@@ -45,13 +45,20 @@ run directory records the interface), not of the env:
     ``wrench`` and ``rates`` with the thrusts allocated as ``se3``'s own
     default: a demand [f, M] whose thrusts leave the limits is desaturated
     before the inverse (:func:`~ctrlgym.envs.multirotor_model.desaturate`,
-    ``"priority"``,
-    docs/theory.md (109), (109a), with no idle collective): roll and pitch
-    first, then the collective (only lowered), the yaw moment last. Plain
-    ``wrench`` and ``rates`` clip each moment to its hover margin and then
-    the thrusts, so that a yaw demand, which a quadrotor's small drag ratio
-    c_tf saturates at once (Lee's vehicle: at a yaw-rate error of about
-    0.12 rad/s), takes the thrust differences that roll and pitch need.
+    ``"priority"``, docs/theory.md (109), (109a), with no idle collective):
+    roll and pitch first, then the collective (only lowered), the yaw moment
+    last. Plain ``wrench`` and ``rates`` clip each moment to its hover
+    margin and then the thrusts, so that a yaw demand takes the thrust
+    differences that roll and pitch need.
+
+    ``rates-priority``'s rate loop is also limited by each axis's authority:
+    M = J ((Ω_cmd − Ω) ⊘ τ) + Ω × J Ω with τ_j = max(RATE_TAU, J_jj RATE_MAX
+    / h_Mj), the time constant at which a full-range rate step from rest
+    asks for at most the axis's moment margin. A quadrotor's yaw margin is
+    small (the drag ratio c_tf): Lee's vehicle has h_M3 = 0.034 N m for
+    J_33 = 0.138 kg m², so at RATE_TAU its yaw loop saturates at a yaw-rate
+    error of 0.012 rad/s and every yaw command is bang-bang, with two rotors
+    at zero (τ_3 = 12 s instead; roll and pitch keep RATE_TAU).
 
 All are pure numpy on one observation or a batch (rows). The equations
 are docs/theory.md (133)-(135) and (135a).
@@ -165,6 +172,7 @@ class MultirotorInterface:
                     f"{self.high.tolist()}) N"
                 )
             self.h_M = self.half[3:]
+            self.tau = None
             return
         self.A = A = allocation_matrix(model)  # (4, n)
         self.B = allocation_inverse_matrix(model)  # (n, 4)
@@ -187,6 +195,10 @@ class MultirotorInterface:
                 f"equally (A^-1 first column {self.B[:, 0].tolist()}); the desaturation of "
                 "docs/theory.md (109a) needs a symmetric layout"
             )
+        #: ``rates-priority``: the rate loop's time constant per axis [s] (None: RATE_TAU)
+        self.tau = None
+        if self.kind == "rates" and self.allocation == "priority":
+            self.tau = np.maximum(RATE_TAU, np.diag(self.J) * RATE_MAX / h_M)
         self.center = np.array([0.5 * (f_lo + f_hi), 0.0, 0.0, 0.0])
         self.half = np.array([0.5 * (f_hi - f_lo), *h_M])
 
@@ -212,7 +224,10 @@ class MultirotorInterface:
                 ],
                 axis=-1,
             )
-            M = _apply(self.J, RATE_MAX * a[..., k:] - omega) / RATE_TAU + gyro
+            if self.tau is None:
+                M = _apply(self.J, RATE_MAX * a[..., k:] - omega) / RATE_TAU + gyro
+            else:
+                M = _apply(self.J, (RATE_MAX * a[..., k:] - omega) / self.tau) + gyro
             w[..., k:] = np.clip(M, -self.h_M, self.h_M)
         return w
 
@@ -236,5 +251,6 @@ class MultirotorInterface:
         a = (w - self.center) / self.half
         if self.kind in ("rates", "rates6"):
             k = self.n_actions - 3
-            a[..., k:] = w[..., k:] @ np.linalg.inv(self.J).T * RATE_TAU / RATE_MAX
+            tau = RATE_TAU if self.tau is None else self.tau
+            a[..., k:] = w[..., k:] @ np.linalg.inv(self.J).T * tau / RATE_MAX
         return a
