@@ -20,10 +20,12 @@ from ctrlgym import controllers
 from ctrlgym.controllers.flatness import vee
 from ctrlgym.controllers.fully_actuated import FullyActuatedSE3
 from ctrlgym.envs import attitude_reference as att
+from ctrlgym.envs import hexarotor
 from ctrlgym.envs.multirotor_model import (
     P,
     set_state_from_lee_frame,
     state_in_lee_frame,
+    vehicle_parameters,
     wrench_matrix,
 )
 from ctrlgym.envs.registration import HEXA_ID, QUAD_ID
@@ -436,3 +438,50 @@ def test_numpy_scalars_are_numbers_for_the_env_and_the_policy():
         controllers.make("fully-actuated-se3", env, k_x=np.float64("nan"))
     with pytest.raises(ValueError, match="k_x must be a finite number > 0"):
         controllers.make("fully-actuated-se3", env, k_x=np.True_)
+
+
+def test_the_tilted_tasks_reward_optimum_is_outside_the_attitude_success_test():
+    """Held at rest at the target with attitude R, the hexarotor needs the
+    body force R^T (-m g e3) from its rotors, u = W^+ [F; 0] (W the wrench
+    matrix (128)); the reward then pays w_att Psi(R, R_des) + w_thrust
+    sum(((u - f_0)/f_0)^2) per step (the other terms are 0). On the tilted
+    task (R_des 14.1 deg from level) its minimum over R lies 5.87 deg from
+    R_des, beyond the 5 deg of success: a policy that maximises the default
+    reward fails the task (docs/results.md). The training curriculum of
+    results/reports/hexa-rates6 (w_att x100, w_thrust x10) moves it to
+    0.92 deg."""
+    from scipy.optimize import minimize
+    from scipy.spatial.transform import Rotation
+
+    env = gym.make(HEXA_ID, attitude="tilted").unwrapped
+    obs, _ = env.reset(seed=1000)
+    R_des = obs[env.obs_slices["R_des"]].reshape(3, 3)
+    model = mujoco.MjModel.from_xml_string(env.mjcf)
+    W_pinv = np.linalg.pinv(wrench_matrix(model))
+    mg = vehicle_parameters(model)["m"] * 9.81
+    f0 = env.neutral_action()
+    w_att, w_thrust = env.weights["w_att"], env.weights["w_thrust"]
+
+    def cost(rotvec, c_att, c_thrust):
+        R = Rotation.from_rotvec(rotvec).as_matrix() @ R_des
+        u = W_pinv @ np.r_[R.T @ (-mg * np.array([0.0, 0.0, 1.0])), 0.0, 0.0, 0.0]
+        psi = 0.5 * np.trace(np.eye(3) - R_des.T @ R)
+        return c_att * w_att * psi + c_thrust * w_thrust * np.sum(((u - f0) / f0) ** 2)
+
+    def optimum_deg(c_att, c_thrust):
+        r = minimize(
+            cost,
+            np.zeros(3),
+            args=(c_att, c_thrust),
+            method="Nelder-Mead",
+            options={"xatol": 1e-10, "fatol": 1e-16, "maxiter": 20000},
+        )
+        return math.degrees(np.linalg.norm(r.x))
+
+    assert math.degrees(math.acos(R_des[2, 2])) == pytest.approx(14.1, abs=0.05)
+    level = Rotation.from_matrix(R_des.T).as_rotvec()  # R = I: the hover thrusts, no cost
+    assert cost(level, 0.0, 1.0) == pytest.approx(0.0, abs=1e-20)
+    default = optimum_deg(1.0, 1.0)
+    assert default == pytest.approx(5.87, abs=0.01)
+    assert default > math.degrees(hexarotor.ATT_SUCCESS) == 5.0
+    assert optimum_deg(100.0, 10.0) == pytest.approx(0.92, abs=0.01)
