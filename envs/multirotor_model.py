@@ -155,96 +155,6 @@ def vehicle_parameters(model) -> dict:
 #: RotorPy's I_zz = 2.89e-5 kg m^2 exceeds I_xx + I_yy = 2.86e-5, which no
 #: rigid body has (MuJoCo refuses it); the preset takes the largest valid
 #: value, 2.86e-5 (1 % less).
-
-
-# --- desaturation: a thrust-and-moment demand made to fit the rotor limits ------
-
-#: the allocations of :func:`desaturate`
-ALLOCATIONS = ("priority", "yaw-last", "clip")
-
-
-def _mv(A, x):
-    """Batched A x for A (n, m) and rows x (k, m), summed as the controllers' own."""
-    return np.sum(A * x[..., None, :], axis=-1)
-
-
-def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> np.ndarray:
-    """[f, M1, M2] (batched (k, 3)) made feasible for rotor limits lo, hi
-    (per rotor, [N]) in priority order, as a flight stack's mixer
-    desaturates with its "air mode" off (docs/theory.md (109a)): the
-    collective thrust is never raised above the command (or above the idle
-    collective ``f_idle`` [N], whichever is larger: the thrust a stack keeps
-    so that a vehicle commanded to zero thrust can still turn), only
-    lowered; roll and pitch are kept where that suffices, else scaled down
-    (direction kept); yaw, M3, comes last (:func:`desaturate`).
-
-    With f_i = q f + b_i (b = the roll/pitch columns of ``alloc_inv`` times
-    (M1, M2); q = 1/4 for every rotor of (95)) and c = q max(f, f_idle): (M1, M2) is
-    scaled by the largest s <= 1 for which some collective c' <= c fits every
-    rotor in the box, s = min(1, over rotor pairs (hi_j - lo_i) / (b_j -
-    b_i), over rotors with b_i < 0 (c - lo_i) / -b_i) (0 if c is below a
-    rotor's minimum), and c' = min(c, min_i(hi_i - s b_i)) (raised to
-    max_i(lo_i - s b_i) only when c itself is below every rotor's range).
-    Rows that already fit are returned unchanged, bit for bit.
-
-    Raising the collective to keep a roll/pitch demand ("air mode") holds a
-    vehicle up that the position loop commands down: a start above the
-    target with the lift bound of (99a) active then chatters at a constant
-    height instead of descending (hover seeds 103 and 456 of the default
-    env with ``se3-simple``)."""
-    q = alloc_inv[0, 0]
-    b = _mv(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
-    c0 = q * w[:, 0]
-    fit = np.all((c0[:, None] + b >= lo) & (c0[:, None] + b <= hi), axis=1)
-    if fit.all():
-        return w
-    c = np.maximum(c0, q * f_idle)
-    spread = b[:, None, :] - b[:, :, None]  # [row, i, j] = b_j - b_i
-    room = hi[None, None, :] - lo[None, :, None]  # hi_j - lo_i
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(spread > 0, room / spread, np.inf)
-        # rotors pushed below their minimum by the roll/pitch part at c
-        floor = np.where(b < 0, np.maximum(c[:, None] - lo[None, :], 0.0) / -b, np.inf)
-    s = np.minimum(1.0, np.minimum(ratio.min(axis=(1, 2)), floor.min(axis=1)))
-    c_lo = np.max(lo - s[:, None] * b, axis=1)  # the collective per rotor, q f
-    c_hi = np.min(hi - s[:, None] * b, axis=1)
-    need = ~fit
-    c_new = np.where(c_lo <= c_hi, np.clip(c, c_lo, c_hi), 0.5 * (c_lo + c_hi))
-    out = w.copy()
-    out[:, 0] = np.where(need, c_new / q, w[:, 0])
-    out[:, 1:3] = np.where(need[:, None], s[:, None] * w[:, 1:3], w[:, 1:3])
-    return out
-
-
-def desaturate(wrench, alloc_inv, lo, hi, allocation: str = "priority", f_idle: float = 0.0):
-    """The demand ``wrench`` = [f, M1, M2, M3] [N, N m] (rows (k, 4)) made to
-    fit the rotor limits ``lo``, ``hi`` [N] of thrusts f_i = A^-1 [f, M]
-    (``alloc_inv``, docs/theory.md (95)); a new array.
-
-    ``"priority"``: (M1, M2) and f first (:func:`prioritised_roll_pitch_thrust`,
-    (109a), with the idle collective ``f_idle`` [N]), then M3 limited to the
-    interval that keeps every rotor inside the box given f, M1, M2 (the
-    midpoint of the violation if none does; (109)). ``"yaw-last"``: that
-    last step only. ``"clip"``: unchanged (the caller clips the thrusts).
-    The yaw moment comes last because a multirotor's yaw authority is small
-    (the drag ratio c_tf): a clipped yaw demand takes the thrust differences
-    that roll and pitch need."""
-    if allocation not in ALLOCATIONS:
-        raise ValueError(f"allocation must be one of {ALLOCATIONS}, got {allocation!r}")
-    w = np.array(wrench, dtype=float)
-    if allocation == "priority":
-        w[:, :3] = prioritised_roll_pitch_thrust(w[:, :3], alloc_inv, lo, hi, f_idle)
-    if allocation in ("priority", "yaw-last"):
-        base = _mv(alloc_inv[:, :3], w[:, :3])  # rotor thrusts for M3 = 0
-        s = alloc_inv[:, 3]  # d f_i / d M3: (-1, 1, -1, 1) / (4 c) for (95)
-        a, b = (lo - base) / s, (hi - base) / s  # bounds on M3 from each rotor
-        m3_lo = np.max(np.minimum(a, b), axis=1)
-        m3_hi = np.min(np.maximum(a, b), axis=1)
-        ok = m3_lo <= m3_hi
-        w[:, 3] = np.where(ok, np.clip(w[:, 3], m3_lo, m3_hi), 0.5 * (m3_lo + m3_hi))
-    return w
-
-
 CRAZYFLIE = {
     "mass": 0.03,
     "J": (1.43e-5, 1.43e-5, 2.86e-5),
@@ -343,3 +253,91 @@ def set_vehicle(root, values) -> None:
     for act in root.find("actuator"):
         g = float(act.get("gear").split()[5])
         act.set("gear", f"0 0 1 0 0 {math.copysign(c, g)!r}")
+
+
+# --- desaturation: a thrust-and-moment demand made to fit the rotor limits ------
+
+#: the allocations of :func:`desaturate`
+ALLOCATIONS = ("priority", "yaw-last", "clip")
+
+
+def _mv(A, x):
+    """Batched A x for A (n, m) and rows x (k, m), summed as the controllers' own."""
+    return np.sum(A * x[..., None, :], axis=-1)
+
+
+def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> np.ndarray:
+    """[f, M1, M2] (batched (k, 3)) made feasible for rotor limits lo, hi
+    (per rotor, [N]) in priority order, as a flight stack's mixer
+    desaturates with its "air mode" off (docs/theory.md (109a)): the
+    collective thrust is never raised above the command (or above the idle
+    collective ``f_idle`` [N], whichever is larger: the thrust a stack keeps
+    so that a vehicle commanded to zero thrust can still turn), only
+    lowered; roll and pitch are kept where that suffices, else scaled down
+    (direction kept); yaw, M3, comes last (:func:`desaturate`).
+
+    With f_i = q f + b_i (b = the roll/pitch columns of ``alloc_inv`` times
+    (M1, M2); q = 1/4 for every rotor of (95)) and c = q max(f, f_idle): (M1, M2) is
+    scaled by the largest s <= 1 for which some collective c' <= c fits every
+    rotor in the box, s = min(1, over rotor pairs (hi_j - lo_i) / (b_j -
+    b_i), over rotors with b_i < 0 (c - lo_i) / -b_i) (0 if c is below a
+    rotor's minimum), and c' = min(c, min_i(hi_i - s b_i)) (raised to
+    max_i(lo_i - s b_i) only when c itself is below every rotor's range).
+    Rows that already fit are returned unchanged, bit for bit.
+
+    Raising the collective to keep a roll/pitch demand ("air mode") holds a
+    vehicle up that the position loop commands down: a start above the
+    target with the lift bound of (99a) active then chatters at a constant
+    height instead of descending (hover seeds 103 and 456 of the default
+    env with ``se3-simple``)."""
+    q = alloc_inv[0, 0]
+    b = _mv(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
+    c0 = q * w[:, 0]
+    fit = np.all((c0[:, None] + b >= lo) & (c0[:, None] + b <= hi), axis=1)
+    if fit.all():
+        return w
+    c = np.maximum(c0, q * f_idle)
+    spread = b[:, None, :] - b[:, :, None]  # [row, i, j] = b_j - b_i
+    room = hi[None, None, :] - lo[None, :, None]  # hi_j - lo_i
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(spread > 0, room / spread, np.inf)
+        # rotors pushed below their minimum by the roll/pitch part at c
+        floor = np.where(b < 0, np.maximum(c[:, None] - lo[None, :], 0.0) / -b, np.inf)
+    s = np.minimum(1.0, np.minimum(ratio.min(axis=(1, 2)), floor.min(axis=1)))
+    c_lo = np.max(lo - s[:, None] * b, axis=1)  # the collective per rotor, q f
+    c_hi = np.min(hi - s[:, None] * b, axis=1)
+    need = ~fit
+    c_new = np.where(c_lo <= c_hi, np.clip(c, c_lo, c_hi), 0.5 * (c_lo + c_hi))
+    out = w.copy()
+    out[:, 0] = np.where(need, c_new / q, w[:, 0])
+    out[:, 1:3] = np.where(need[:, None], s[:, None] * w[:, 1:3], w[:, 1:3])
+    return out
+
+
+def desaturate(wrench, alloc_inv, lo, hi, allocation: str = "priority", f_idle: float = 0.0):
+    """The demand ``wrench`` = [f, M1, M2, M3] [N, N m] (rows (k, 4)) made to
+    fit the rotor limits ``lo``, ``hi`` [N] of thrusts f_i = A^-1 [f, M]
+    (``alloc_inv``, docs/theory.md (95)); a new array.
+
+    ``"priority"``: (M1, M2) and f first (:func:`prioritised_roll_pitch_thrust`,
+    (109a), with the idle collective ``f_idle`` [N]), then M3 limited to the
+    interval that keeps every rotor inside the box given f, M1, M2 (the
+    midpoint of the violation if none does; (109)). ``"yaw-last"``: that
+    last step only. ``"clip"``: unchanged (the caller clips the thrusts).
+    The yaw moment comes last because a multirotor's yaw authority is small
+    (the drag ratio c_tf): a clipped yaw demand takes the thrust differences
+    that roll and pitch need."""
+    if allocation not in ALLOCATIONS:
+        raise ValueError(f"allocation must be one of {ALLOCATIONS}, got {allocation!r}")
+    w = np.array(wrench, dtype=float)
+    if allocation == "priority":
+        w[:, :3] = prioritised_roll_pitch_thrust(w[:, :3], alloc_inv, lo, hi, f_idle)
+    if allocation in ("priority", "yaw-last"):
+        base = _mv(alloc_inv[:, :3], w[:, :3])  # rotor thrusts for M3 = 0
+        s = alloc_inv[:, 3]  # d f_i / d M3: (-1, 1, -1, 1) / (4 c) for (95)
+        a, b = (lo - base) / s, (hi - base) / s  # bounds on M3 from each rotor
+        m3_lo = np.max(np.minimum(a, b), axis=1)
+        m3_hi = np.min(np.maximum(a, b), axis=1)
+        ok = m3_lo <= m3_hi
+        w[:, 3] = np.where(ok, np.clip(w[:, 3], m3_lo, m3_hi), 0.5 * (m3_lo + m3_hi))
+    return w
