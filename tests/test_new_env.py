@@ -270,3 +270,29 @@ def test_no_module_reads_another_objects_private_attributes():
                 continue
             reaches.append(f"{rel}:{node.lineno} {ast.unparse(node)}")
     assert reaches == []
+
+
+def test_the_batch_facing_accessors_read_and_restore_an_episode():
+    """``generator`` is None before a seeded reset (reading it creates
+    none, unlike ``np_random``), and a generator set back restores the
+    episode draws (the native batch keeps one per world this way); anything
+    but a Generator or None is refused by name. ``steps`` and
+    ``max_steps`` count the episode."""
+    env = gym.make("ctrlgym/Quadrotor-v0").unwrapped
+    assert env.generator is None and env.steps == 0 and env.max_steps == 1000
+    env.reset(seed=3)
+    env.step(env.neutral_action())
+    assert env.steps == 1
+    saved = env.generator.bit_generator.state
+    starts = []
+    for _ in range(2):
+        rng = np.random.default_rng()
+        rng.bit_generator.state = saved
+        env.generator = rng
+        starts.append(env.reset()[0])
+    np.testing.assert_array_equal(starts[0], starts[1])
+    assert env.steps == 0
+    with pytest.raises(TypeError, match="Quadrotor-v0: generator must be a numpy Generator"):
+        env.generator = 7
+    env.generator = None
+    assert env.generator is None
