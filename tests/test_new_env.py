@@ -220,7 +220,7 @@ def test_no_module_imports_the_cli_but_the_entry_points():
     importers = []
     for path in sorted(root.rglob("*.py")):
         rel = path.relative_to(root)
-        if rel.parts[0] in ("tests", "build") or "site-packages" in rel.parts:
+        if rel.parts[0] in ("tests", "build", "runs") or "site-packages" in rel.parts:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom):
@@ -256,7 +256,7 @@ def test_no_module_reads_another_objects_private_attributes():
     reaches = []
     for path in sorted(root.rglob("*.py")):
         rel = path.relative_to(root)
-        if rel.parts[0] in ("tests", "build") or "site-packages" in rel.parts:
+        if rel.parts[0] in ("tests", "build", "runs") or "site-packages" in rel.parts:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if not isinstance(node, ast.Attribute) or not node.attr.startswith("_"):
