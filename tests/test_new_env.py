@@ -9,6 +9,7 @@ the experiments, the physics benchmark) import neither torch nor SB3.
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import subprocess
@@ -209,20 +210,25 @@ def test_light_modules_do_not_import_torch():
     assert lines == [f"{mod} []" for mod in LIGHT], r.stdout
 
 
+def _package_modules():
+    """(path relative to the package root, parsed AST) of every module of
+    the package: not the tests, a build, run directories or a venv."""
+    root = Path(registration.__file__).resolve().parents[1]
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root)
+        if rel.parts[0] in ("tests", "build", "runs") or "site-packages" in rel.parts:
+            continue
+        yield rel, ast.parse(path.read_text())
+
+
 def test_no_module_imports_the_cli_but_the_entry_points():
     """The command-line hub imports sweep, hpo, report and the rest; none of
     them imports it back (the cycle they had, through the 9-line
     ``import_gym_packages`` that now lives in the registration): a scan of
     every module's import statements, function-level ones included."""
-    import ast
-
-    root = Path(registration.__file__).resolve().parents[1]
     importers = []
-    for path in sorted(root.rglob("*.py")):
-        rel = path.relative_to(root)
-        if rel.parts[0] in ("tests", "build", "runs") or "site-packages" in rel.parts:
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
+    for rel, tree in _package_modules():
+        for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
                 names = [node.module or ""] + [a.name for a in node.names]
                 if any(n == "cli" or n.endswith(".cli") for n in names):
@@ -250,15 +256,9 @@ def test_no_module_reads_another_objects_private_attributes():
     ``super()``, or one of the foreign privates above: the native batches,
     the experiments and the tools use the envs' and controllers' public
     names (an AST scan of every module)."""
-    import ast
-
-    root = Path(registration.__file__).resolve().parents[1]
     reaches = []
-    for path in sorted(root.rglob("*.py")):
-        rel = path.relative_to(root)
-        if rel.parts[0] in ("tests", "build", "runs") or "site-packages" in rel.parts:
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
+    for rel, tree in _package_modules():
+        for node in ast.walk(tree):
             if not isinstance(node, ast.Attribute) or not node.attr.startswith("_"):
                 continue
             if node.attr.startswith("__") or node.attr in FOREIGN_PRIVATE:
