@@ -112,17 +112,18 @@ from ..envs.multirotor_model import (
     ALLOCATIONS,
     G,
     allocation_inverse_matrix,
+    check_symmetric_collective,
     desaturate,
     vehicle_parameters,
 )
+from ..envs.multirotor_model import matvec as _mv
 from .base import ModelBasedPolicy, choice, gain, positive, validate_gains
 from .flatness import E3, allocation_inverse, hat, thrust_allocation, vee
 
 FEEDFORWARD = ("commanded", "reference", "off")
-ALLOCATION = ALLOCATIONS
 _EPS = 1e-9
 _feedforward = choice(*FEEDFORWARD)
-_allocation = choice(*ALLOCATION)
+_allocation = choice(*ALLOCATIONS)
 
 
 def _tilt(v):
@@ -157,11 +158,6 @@ def _mm(A, B):
     """Batched A @ B by explicit sums: row i's result never depends on the
     batch size (BLAS picks different kernels for different k)."""
     return np.sum(A[..., :, :, None] * B[..., None, :, :], axis=-2)
-
-
-def _mv(A, x):
-    """Batched A x for A (..., n, m) (or one (n, m) matrix) and x (..., m)."""
-    return np.sum(A * x[..., None, :], axis=-1)
 
 
 def _unit_with_derivatives(x, x_dot, x_ddot):
@@ -376,12 +372,7 @@ class SE3(ModelBasedPolicy):
             # (ctrlgym/Hexarotor-v0): the thrusts of [f, M] with no lateral
             # body force (allocation_inverse_matrix)
             self.alloc, self.alloc_inv = A, allocation_inverse_matrix(self.model)
-        if not np.allclose(self.alloc_inv[:, 0], self.alloc_inv[0, 0], rtol=1e-12, atol=0):
-            raise ValueError(
-                f"{self.name}: the vehicle's rotors do not share the collective thrust equally "
-                f"(A^-1 first column {self.alloc_inv[:, 0].tolist()}); the desaturation of "
-                "(109a) needs a symmetric layout"
-            )
+        check_symmetric_collective(self.alloc_inv, self.name)
 
     # the pieces, exposed for tests and plots
     def split(self, obs):

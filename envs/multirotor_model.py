@@ -261,9 +261,23 @@ def set_vehicle(root, values) -> None:
 ALLOCATIONS = ("priority", "yaw-last", "clip")
 
 
-def _mv(A, x):
-    """Batched A x for A (n, m) and rows x (k, m), summed as the controllers' own."""
+def matvec(A, x):
+    """Batched A x for A (..., n, m) (or one (n, m) matrix) and x (..., m),
+    summed over the last axis of A * x (the controllers' and the
+    desaturation's product: a batch gives what its rows give)."""
     return np.sum(A * x[..., None, :], axis=-1)
+
+
+def check_symmetric_collective(alloc_inv, who: str) -> None:
+    """Refuse, naming ``who``, a layout whose rotors do not share the
+    collective thrust equally (the first column of A^-1 not constant): the
+    desaturation of docs/theory.md (109a) needs a symmetric layout."""
+    if not np.allclose(alloc_inv[:, 0], alloc_inv[0, 0], rtol=1e-12, atol=0):
+        raise ValueError(
+            f"{who}: the vehicle's rotors do not share the collective thrust equally "
+            f"(A^-1 first column {alloc_inv[:, 0].tolist()}); the desaturation of "
+            "docs/theory.md (109a) needs a symmetric layout"
+        )
 
 
 def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> np.ndarray:
@@ -291,7 +305,7 @@ def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> 
     height instead of descending (hover seeds 103 and 456 of the default
     env with ``se3-simple``)."""
     q = alloc_inv[0, 0]
-    b = _mv(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
+    b = matvec(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
     c0 = q * w[:, 0]
     fit = np.all((c0[:, None] + b >= lo) & (c0[:, None] + b <= hi), axis=1)
     if fit.all():
@@ -333,7 +347,7 @@ def desaturate(wrench, alloc_inv, lo, hi, allocation: str = "priority", f_idle: 
     if allocation == "priority":
         w[:, :3] = prioritised_roll_pitch_thrust(w[:, :3], alloc_inv, lo, hi, f_idle)
     if allocation in ("priority", "yaw-last"):
-        base = _mv(alloc_inv[:, :3], w[:, :3])  # rotor thrusts for M3 = 0
+        base = matvec(alloc_inv[:, :3], w[:, :3])  # rotor thrusts for M3 = 0
         s = alloc_inv[:, 3]  # d f_i / d M3: (-1, 1, -1, 1) / (4 c) for (95)
         a, b = (lo - base) / s, (hi - base) / s  # bounds on M3 from each rotor
         m3_lo = np.max(np.minimum(a, b), axis=1)

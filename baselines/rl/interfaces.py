@@ -61,7 +61,7 @@ run directory records the interface), not of the env:
     at zero (τ_3 = 12 s instead; roll and pitch keep RATE_TAU).
 
 All are pure numpy on one observation or a batch (rows). The equations
-are docs/theory.md (133)-(135) and (135a).
+are docs/theory.md (133)-(135), (134a) and (135a).
 """
 
 from __future__ import annotations
@@ -72,6 +72,7 @@ import numpy as np
 from ...envs.multirotor_model import (
     allocation_inverse_matrix,
     allocation_matrix,
+    check_symmetric_collective,
     desaturate,
     vehicle_parameters,
     wrench_matrix,
@@ -187,14 +188,8 @@ class MultirotorInterface:
                 f"for a moment within the limits ({self.low.tolist()}, {self.high.tolist()}) N"
             )
         self.h_M = h_M
-        if self.allocation == "priority" and not np.allclose(
-            self.B[:, 0], self.B[0, 0], rtol=1e-12, atol=0
-        ):
-            raise ValueError(
-                f"action_interface={name!r}: the rotors do not share the collective thrust "
-                f"equally (A^-1 first column {self.B[:, 0].tolist()}); the desaturation of "
-                "docs/theory.md (109a) needs a symmetric layout"
-            )
+        if self.allocation == "priority":
+            check_symmetric_collective(self.B, f"action_interface={name!r}")
         #: ``rates-priority``: the rate loop's time constant per axis [s] (None: RATE_TAU)
         self.tau = None
         if self.kind == "rates" and self.allocation == "priority":
