@@ -225,6 +225,11 @@ class BatchedEnv(gym.vector.VectorEnv):
         self.metadata = dict(env.metadata, autoreset_mode=self.autoreset_mode)
         self.obs_slices = getattr(env, "obs_slices", None)
         self.privileged_slices = env.privileged_slices
+        # entries of privileged_state beyond the plant's (sizes fixed per instance)
+        self._extra_privileged = (
+            sum(sl.stop - sl.start for sl in env.privileged_slices.values())
+            - env.privileged_plant().size
+        )
         self.action_dt, self.sim_dt, self.n_substeps = env.action_dt, env.sim_dt, env.n_substeps
 
         step, gather, save_size, out_size = compiled.load_batch()
@@ -321,7 +326,7 @@ class BatchedEnv(gym.vector.VectorEnv):
 
     def _privileged_extra_batch(self) -> np.ndarray:
         """(N, k): world i's row is the single env's ``_privileged_extra()``."""
-        if self._env.privileged_state().size > self._env.privileged_plant().size:
+        if self._extra_privileged:
             raise NotImplementedError(
                 f"{self.env_id}: the single env has a privileged part beyond its plant; its "
                 "vector env must give it (_privileged_extra_batch)"
