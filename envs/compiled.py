@@ -13,8 +13,9 @@ compiler (``CC`` or ``cc``; OpenMP for the batch's threads) against the
 headers and library shipped in the installed ``mujoco`` wheel, and cached in
 ``$CTRLGYM_CACHE`` (default ``~/.cache/ctrlgym``) under a name that hashes
 the sources and the MuJoCo version. There is no silent fallback: without a
-compiler, asking for either is a clear ``RuntimeError``; the single envs'
-default backend is numpy.
+compiler, asking for either is a clear ``RuntimeError`` (the arm's default
+``backend="auto"`` is the C loop wherever it runs the configured law:
+:func:`ctrlgym.envs.redundant_arm.resolve_backend`).
 """
 
 from __future__ import annotations

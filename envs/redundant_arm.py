@@ -299,12 +299,29 @@ ARM_OPTIONS = (
     ),
     O.Option(
         "backend",
-        "numpy",
+        "auto",
         "",
-        O.choice("numpy", "compiled"),
-        "control law in Python, or all substeps of an action in C",
+        O.choice("auto", "numpy", "compiled"),
+        "where the built-in task-space law runs: 'compiled' (all substeps of an action in C, "
+        "built on first use; a clear error without a C compiler), 'numpy' (in Python) or "
+        "'auto': 'compiled' for the single built-in task with controller_model='exact', "
+        "'numpy' for a task_stack or another controller_model. The choice depends on the "
+        "keywords only, never on the machine",
     ),
 )
+
+
+def resolve_backend(cfg) -> str:
+    """The backend that ``backend="auto"`` names for the keywords ``cfg``:
+    ``"compiled"`` where the C loop runs the same law (the single built-in
+    task, ``controller_model="exact"``), ``"numpy"`` otherwise. An explicit
+    ``"numpy"`` or ``"compiled"`` is returned as given (a ``"compiled"`` the C
+    loop cannot run is refused by the env)."""
+    if cfg["backend"] != "auto":
+        return cfg["backend"]
+    if cfg["task_stack"] is not None or cfg["controller_model"] != "exact":
+        return "numpy"
+    return "compiled"
 
 
 class RedundantArmEnv(MujocoControlEnv):
@@ -345,7 +362,10 @@ class RedundantArmEnv(MujocoControlEnv):
     (:mod:`ctrlgym.envs.compiled`; needs a C compiler on first use); both
     backends compute the same law (tested to agree). It runs the single
     built-in task, with or without a push (applied in C as in the numpy
-    path).
+    path). The default ``backend="auto"`` is ``"compiled"`` wherever the C
+    loop runs the configured law and ``"numpy"`` where it does not (a
+    ``task_stack``, a ``controller_model`` other than ``"exact"``):
+    :func:`resolve_backend`. ``self.backend`` holds the resolved name.
 
     A keyword set for which the reset's search finds no start (a
     ``singularity_threshold`` beyond the arm's manipulability, a target or
@@ -397,7 +417,7 @@ class RedundantArmEnv(MujocoControlEnv):
 
     def _configure(self, cfg) -> str:
         env = self.env_id
-        n_links, task, backend = cfg["n_links"], cfg["task"], cfg["backend"]
+        n_links, task, backend = cfg["n_links"], cfg["task"], resolve_backend(cfg)
         m = TASK_DIMS[task]
         if n_links <= m:
             raise ValueError(

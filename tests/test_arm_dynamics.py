@@ -570,8 +570,9 @@ def _predicted_deviation(d1, d0, dt, kp):
 def test_env_null_torque_moves_task_only_by_hold_error(case):
     kw = ENV_CASES[case]
     seed = 3
-    # the replica is the env: same states as env.step at every action boundary
-    env = gym.make("ctrlgym/RedundantArm-v0", **kw)
+    # the replica is the env's numpy path: same states as env.step at every
+    # action boundary (the C loop agrees to rounding: tests/test_compiled.py)
+    env = gym.make("ctrlgym/RedundantArm-v0", backend="numpy", **kw)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed + 1)
     x1, d1, states, wmin1, U = _episode(kw, seed, _random_policy)

@@ -1,6 +1,9 @@
 """backend="compiled" (the C loop) computes the same law as the numpy path."""
 
+import os
 import shutil
+import subprocess
+import sys
 
 import gymnasium as gym
 import mujoco
@@ -61,7 +64,7 @@ def test_episodes_agree_with_the_numpy_backend(kwargs):
     """0.5 s of random actions: observations agree to 1e-11 (round-off of
     ~1e-15 per step, grown by the arm's sensitivity over 500 physics steps;
     measured ~1e-14 for the 2-link arm)."""
-    a = gym.make("ctrlgym/RedundantArm-v0", **kwargs)
+    a = gym.make("ctrlgym/RedundantArm-v0", backend="numpy", **kwargs)
     b = gym.make("ctrlgym/RedundantArm-v0", backend="compiled", **kwargs)
     oa, _ = a.reset(seed=3)
     ob, _ = b.reset(seed=3)
@@ -73,3 +76,46 @@ def test_episodes_agree_with_the_numpy_backend(kwargs):
         ob, rb, *_ = b.step(u)
         np.testing.assert_allclose(oa, ob, rtol=1e-11, atol=1e-11)
     assert ra == pytest.approx(rb, rel=1e-9, abs=1e-12)
+
+
+def test_the_default_backend_is_the_c_loop_wherever_it_runs_the_law():
+    """``backend="auto"`` is decided by the keywords alone: the C loop for the
+    single built-in task with the exact model, the numpy path for a task
+    stack or a model error (which the C loop does not run). The default env
+    is then bit-identical to an explicit ``backend="compiled"``."""
+    stack = RedundantArmEnv.VARIANTS["stack"]
+    assert RedundantArmEnv().backend == "compiled"
+    assert RedundantArmEnv(**CONFIGS[1]).backend == "compiled"
+    assert RedundantArmEnv(**stack).backend == "numpy"
+    assert RedundantArmEnv(controller_model="nominal").backend == "numpy"
+    assert RedundantArmEnv(backend="numpy").backend == "numpy"
+    a = gym.make("ctrlgym/RedundantArm-v0")
+    b = gym.make("ctrlgym/RedundantArm-v0", backend="compiled")
+    oa, _ = a.reset(seed=4)
+    ob, _ = b.reset(seed=4)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        u = rng.uniform(-5, 5, a.action_space.shape)
+        oa, ra, *_ = a.step(u)
+        ob, rb, *_ = b.step(u)
+        np.testing.assert_array_equal(oa, ob)
+        assert ra == rb
+
+
+def test_without_a_compiler_the_default_arm_says_so_instead_of_switching(tmp_path):
+    """No silent fallback: with no C compiler (and no cached library) the
+    default arm is a RuntimeError that names backend='numpy'; asking for the
+    numpy path works."""
+    code = (
+        "import gymnasium as gym, ctrlgym\n"
+        "assert gym.make('ctrlgym/RedundantArm-v0', backend='numpy').unwrapped.backend == 'numpy'\n"
+        "try:\n"
+        "    gym.make('ctrlgym/RedundantArm-v0')\n"
+        "except RuntimeError as exc:\n"
+        "    print('REFUSED', exc)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    env.update(PATH=str(tmp_path), CTRLGYM_CACHE=str(tmp_path / "cache"))
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "REFUSED" in r.stdout and "backend='numpy'" in r.stdout, r.stdout

@@ -239,7 +239,7 @@ def _limited_run(env, steps=60):
 def test_compiled_loop_agrees_with_numpy(kw):
     """The C loop's SNS (csrc/arm_loop.c) against joint_limits.py: the same
     joints saturated and levels scaled, the states to 1e-9."""
-    a, ia = _limited_run(RedundantArmEnv(**kw))
+    a, ia = _limited_run(RedundantArmEnv(backend="numpy", **kw))
     b, ib = _limited_run(RedundantArmEnv(backend="compiled", **kw))
     np.testing.assert_allclose(b, a, rtol=0, atol=1e-9)
     assert sum(i["saturated_joints"].any() for i in ia) > 10  # the limits do bind

@@ -225,7 +225,7 @@ def test_the_compiled_and_batched_paths_saturate_as_the_numpy_path(task):
         u_max=3.0,
     )
     a = np.array([30.0, -20.0, 25.0])
-    num = gym.make(ARM_ID, **kw)
+    num = gym.make(ARM_ID, backend="numpy", **kw)
     com = gym.make(ARM_ID, backend="compiled", **kw)
     vec = gym.make_vec(ARM_ID, num_envs=2, vectorization_mode="vector_entry_point", **kw)
     num.reset(seed=6)

@@ -132,7 +132,7 @@ def test_the_arm_batch_agrees_with_the_numpy_backend():
     # the batch always runs the C law; the numpy backend is the reference
     kw = {"n_links": 3, "task": "xy", "x_target": 1.0, "y_target": 0.5, "link_lengths": 1.0}
     vec = gym.make_vec(ARM_ID, N, vectorization_mode="vector_entry_point", **kw)
-    singles = [gym.make(ARM_ID, **kw).unwrapped for _ in range(N)]
+    singles = [gym.make(ARM_ID, backend="numpy", **kw).unwrapped for _ in range(N)]
     obs, _ = vec.reset(seed=3)
     for i, s in enumerate(singles):
         np.testing.assert_array_equal(obs[i], s.reset(seed=3 + i)[0])

@@ -148,8 +148,8 @@ STEP_CASES = (
         {},
         {"p": (0.0, 0.0, 0.0), "v": (0.0, 0.0, 0.0), "omega": (0.0, 0.0, 0.0), "R": np.eye(3)},
     ),
-    ("RedundantArm compiled", "ctrlgym/RedundantArm-v0", {"backend": "compiled"}, None),
-    ("RedundantArm numpy", "ctrlgym/RedundantArm-v0", {}, None),
+    ("RedundantArm default (compiled)", "ctrlgym/RedundantArm-v0", {}, None),
+    ("RedundantArm numpy", "ctrlgym/RedundantArm-v0", {"backend": "numpy"}, None),
 )
 
 
