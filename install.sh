@@ -5,19 +5,22 @@ set -euo pipefail
 cd "$(dirname "$0")"
 PY="${PYTHON:-python}"
 
-# Headless rendering (MuJoCo's EGL backend on Mesa, no GPU needed).
+# Headless rendering (MuJoCo's EGL backend on Mesa, no GPU needed), and a C
+# compiler: the arm's default backend and the native vector envs compile
+# ctrlgym's C loops against the installed MuJoCo on first use.
 GL_PKGS="libegl1 libgl1-mesa-dri libopengl0"
 missing=""
 for p in $GL_PKGS; do
   dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"
 done
+command -v cc >/dev/null || command -v gcc >/dev/null || missing="$missing gcc libc6-dev"
 if [ -n "$missing" ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "installing Debian packages:$missing"
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
   else
-    echo "warning: rendering needs the Debian packages:$missing (apt-get install them as root)" >&2
+    echo "warning: rendering and the C loops need the Debian packages:$missing (apt-get install them as root)" >&2
   fi
 fi
 
