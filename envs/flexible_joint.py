@@ -71,6 +71,42 @@ from . import options, plant, registration
 from .base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
 from .fjr_model import build_fjr_xml, link_gravity, theta_phi_dofs
 
+#: success: the tracking error ||q - q_des|| below this at the end [rad]
+SUCCESS_ERROR = 0.01
+
+
+# --- the per-step math, written once: the single env calls these on Python
+# floats, the native batch (envs/vector/flexible_joint.py) on arrays ---
+
+
+def capped_error_sq(err_sq, err, cap_sq):
+    """sum_i min(e_i^2, cap^2) [rad^2], the reward's error: ``err_sq``
+    (= sum_i e_i^2) itself while it is <= ``cap_sq``, since then no term
+    reaches the cap.
+
+    Args:
+        err_sq: sum_i e_i^2, a float or one per world (N,).
+        err: the errors e_i [rad], a sequence of floats or (N, n).
+        cap_sq: error_cap^2 (inf: no cap).
+    """
+    if np.ndim(err_sq) == 0:
+        if err_sq <= cap_sq:
+            return err_sq
+        return sum(min(e * e, cap_sq) for e in err)
+    return np.where(err_sq <= cap_sq, err_sq, np.minimum(err * err, cap_sq).sum(1))
+
+
+def reward_terms(w_error, w_torque, capped_err_sq, torque_sq) -> dict:
+    """``{"error": -w_error sum_i min(e_i^2, cap^2), "torque": -w_torque
+    ||tau_m||^2}``, on floats or arrays of worlds (the same bits)."""
+    return {"error": -w_error * capped_err_sq, "torque": -w_torque * torque_sq}
+
+
+def is_success(tracking_error):
+    """||q - q_des|| < :data:`SUCCESS_ERROR` (floats or arrays)."""
+    return tracking_error < SUCCESS_ERROR
+
+
 TASKS = ("regulation", "tracking")
 OBS_KEYS = (
     "q",
@@ -534,7 +570,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         obs = np.array(q + q_dot + theta + theta_dot + tau_j + ref)
         err = list(map(_sub, q, ref))  # ref starts with q_des
         err_sq = dot(err, err)
-        self._err_sq = (obs, self._capped(err, err_sq))
+        self._err_sq = (obs, capped_error_sq(err_sq, err, self.error_cap_sq))
         energy = self._energy.tolist()
         info = {
             "tracking_error": math.sqrt(err_sq),
@@ -601,25 +637,15 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         else:
             mujoco.mj_step(m, d, self.n_substeps)
 
-    def _capped(self, err, err_sq) -> float:
-        """sum_i min(e_i^2, error_cap^2); ``err_sq`` itself while no joint reaches the cap."""
-        cap = self.error_cap_sq
-        if err_sq <= cap:  # no single term can exceed the cap: the plain sum
-            return err_sq
-        return sum(min(e * e, cap) for e in err)
-
     def _reward_terms(self, obs, info, tau_m) -> dict[str, float]:
         if self._err_sq[0] is obs:  # the observation just made: its error, reused
             capped = self._err_sq[1]
         else:
             s = self.obs_slices
             err = list(map(_sub, obs[s["q"]].tolist(), obs[s["q_des"]].tolist()))
-            capped = self._capped(err, dot(err, err))
+            capped = capped_error_sq(dot(err, err), err, self.error_cap_sq)
         tau = tau_m.tolist()
-        return {
-            "error": -self.w_error * capped,
-            "torque": -self.w_torque * dot(tau, tau),
-        }
+        return reward_terms(self.w_error, self.w_torque, capped, dot(tau, tau))
 
     def _is_success(self, info) -> bool:
-        return info["tracking_error"] < 0.01
+        return is_success(info["tracking_error"])

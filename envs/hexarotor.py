@@ -51,7 +51,7 @@ import gymnasium as gym
 import numpy as np
 
 from . import attitude_reference as att
-from . import options, registration
+from . import options, quadrotor, registration
 from .base import Metric
 from .mjcf import fmt
 from .multirotor_model import G, wrench_matrix, wrench_rank
@@ -62,6 +62,17 @@ N_ROTORS = 6
 THRUST_MAX_SHARE_MULTIPLE = 2.5
 #: success needs the attitude error angle below this at the end [rad]
 ATT_SUCCESS = math.radians(5.0)
+
+
+def is_success(pos_error, ground_contact, out_of_box, att_error):
+    """The quadrotor's success (:func:`ctrlgym.envs.quadrotor.is_success`)
+    with the attitude within :data:`ATT_SUCCESS` of R_des (floats or arrays
+    of worlds)."""
+    return np.logical_and(
+        quadrotor.is_success(pos_error, ground_contact, out_of_box), att_error < ATT_SUCCESS
+    )
+
+
 ATTITUDES = ("level", "tilted", "sway")
 ATT_LAYOUT = (("R_des", 9), ("omega_des", 3), ("omega_dot_des", 3))
 
@@ -289,19 +300,16 @@ class HexarotorEnv(QuadrotorEnv):
         self._obs_sq = (obs, self._obs_sq[1])
         return obs, info
 
-    def _reward_terms(self, obs, info, thrust) -> dict[str, float]:
-        terms = super()._reward_terms(obs, info, thrust)
-        s = self.obs_slices
+    def _attitude_cost(self, obs) -> float:
+        """The attitude term's error Psi(R, R_des) = 1/2 tr(I - R_des^T R):
+        the quadrotor's reward with this in place of 1 - b3 . e3 (its crash
+        cost-to-go included)."""
         if self._obs_sq[0] is obs:
-            psi = self._att_psi
-        else:
-            psi = att.attitude_error_psi(obs[s["R"]].tolist(), obs[s["R_des"]].tolist())
-        att_term = -self.weights["w_att"] * psi
-        # the cost-to-go of a crash counts this att term
-        if self.crash_cost_to_go and self._crashed(info):
-            terms["crash"] += (self._max_steps - self._steps) * (att_term - terms["att"])
-        terms["att"] = att_term
-        return terms
+            return self._att_psi
+        s = self.obs_slices
+        return att.attitude_error_psi(obs[s["R"]].tolist(), obs[s["R_des"]].tolist())
 
     def _is_success(self, info) -> bool:
-        return super()._is_success(info) and info["att_error"] < ATT_SUCCESS
+        return is_success(
+            info["pos_error"], info["ground_contact"], info["out_of_box"], info["att_error"]
+        )

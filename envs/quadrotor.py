@@ -122,6 +122,68 @@ from .multirotor_model import (
 #: of the default 10 m box in 0.3 s at 70 m/s, well below max_qvel
 MAX_FORCE = 1e3
 MAX_TORQUE = 100.0
+#: success radius [m]: |p - p_des| below it at the end of the episode
+SUCCESS_RADIUS = 0.05
+
+
+# --- the per-step math, written once: the single env calls these on Python
+# floats, the native batch (envs/vector/quadrotor.py) on arrays of worlds ---
+
+
+def crashed(ground_contact, out_of_box, floor_ends_episode: bool):
+    """The steps that end an episode early and pay the crash terms: leaving
+    the box, or floor contact if ``floor_ends_episode`` (bools or bool
+    arrays)."""
+    return out_of_box | (ground_contact & floor_ends_episode)
+
+
+def reward_terms(
+    weights, pos_error, vel_sq, attitude, rate_sq, thrust_sq, crash, crash_penalty, steps_left
+) -> dict:
+    """The reward terms of the module docstring, on floats or on arrays of
+    worlds (the same operations in the same order: the same bits).
+
+    Args:
+        weights: ``{"w_pos", "w_vel", "w_att", "w_rate", "w_thrust"}``.
+        pos_error: ||e_x|| [m].
+        vel_sq: ||e_v||^2 [m^2/s^2].
+        attitude: the attitude term's error [-]: 1 - b3 . e3 (the
+            quadrotor), Psi(R, R_des) (the hexarotor's attitude reference).
+        rate_sq: ||Omega||^2 [rad^2/s^2].
+        thrust_sq: ||(f - f_hover) / f_hover||^2 [-].
+        crash: whether this step crashed (:func:`crashed`).
+        crash_penalty: paid once by a crash step [-].
+        steps_left: the steps the crash cuts off, each paid at this step's
+            reward (``crash_cost_to_go``), or None.
+
+    Returns:
+        ``{"pos", "vel", "att", "rate", "thrust", "crash"}``; ``crash`` is 0
+        where no crash happened.
+    """
+    terms = {
+        "pos": -weights["w_pos"] * pos_error,
+        "vel": -weights["w_vel"] * vel_sq,
+        "att": -weights["w_att"] * attitude,
+        "rate": -weights["w_rate"] * rate_sq,
+        "thrust": -weights["w_thrust"] * thrust_sq,
+    }
+    cost = -crash_penalty
+    if steps_left is not None:
+        r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+        cost = cost + steps_left * r
+    if np.ndim(crash) == 0:
+        terms["crash"] = cost if crash else 0.0
+    else:
+        terms["crash"] = np.where(crash, cost, 0.0)
+    return terms
+
+
+def is_success(pos_error, ground_contact, out_of_box):
+    """Still flying (no floor contact, inside the box) within
+    :data:`SUCCESS_RADIUS` of the reference (floats or arrays)."""
+    return np.logical_and(pos_error < SUCCESS_RADIUS, np.logical_not(ground_contact | out_of_box))
+
+
 TASKS = ("hover", "setpoint", "helix", "circle", "figure8", "minsnap", "recovery")
 OBS_LAYOUT = (
     ("pos_error", 3),
@@ -623,34 +685,34 @@ class QuadrotorEnv(MujocoControlEnv):
 
     def _crashed(self, info) -> bool:
         """Leaving the box, or floor contact if ``floor_ends_episode``: the
-        steps that end the episode and pay the crash terms."""
-        return info["out_of_box"] or (info["ground_contact"] and self.floor_ends_episode)
+        steps that end the episode and pay the crash terms (:func:`crashed`)."""
+        return crashed(info["ground_contact"], info["out_of_box"], self.floor_ends_episode)
+
+    def _attitude_cost(self, obs) -> float:
+        """The attitude term's error, 1 - R33 = 1 - b3 . e3 (0 when level)."""
+        return 1.0 - obs.item(self.obs_slices["R"].start + 8)
 
     def _reward_terms(self, obs, info, thrust) -> dict[str, float]:
-        w, s = self.weights, self.obs_slices
+        s = self.obs_slices
         if self._obs_sq[0] is obs:  # the observation just made: its squares, reused
             sq = self._obs_sq[1]
         else:
             o = obs.tolist()
             sq = [dot(o[s[k]], o[s[k]]) for k in ("pos_error", "vel_error", "omega")]
-        up = obs.item(s["R"].start + 8)  # R33 = b3 . e3 (1 when level)
         f0 = self.hover_thrust
         df = [(f - f0) / f0 for f in thrust.tolist()]
-        terms = {
-            "pos": -w["w_pos"] * math.sqrt(sq[0]),
-            "vel": -w["w_vel"] * sq[1],
-            "att": -w["w_att"] * (1.0 - up),
-            "rate": -w["w_rate"] * sq[2],
-            "thrust": -w["w_thrust"] * dot(df, df),
-            "crash": 0.0,
-        }
-        if self._crashed(info):
-            crash = -self.crash_penalty
-            if self.crash_cost_to_go:  # this step's reward for each step left
-                r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
-                crash += (self._max_steps - self._steps) * r
-            terms["crash"] = crash
-        return terms
+        left = (self._max_steps - self._steps) if self.crash_cost_to_go else None
+        return reward_terms(
+            self.weights,
+            math.sqrt(sq[0]),
+            sq[1],
+            self._attitude_cost(obs),
+            sq[2],
+            dot(df, df),
+            self._crashed(info),
+            self.crash_penalty,
+            left,
+        )
 
     def neutral_action(self) -> np.ndarray:
         """The hover thrust (m g / 4 [N] for a quadrotor) on each rotor,
@@ -659,4 +721,4 @@ class QuadrotorEnv(MujocoControlEnv):
         return np.full(self.n_rotors, min(max(self.hover_thrust, lo), hi))
 
     def _is_success(self, info) -> bool:
-        return not (info["ground_contact"] or info["out_of_box"]) and info["pos_error"] < 0.05
+        return is_success(info["pos_error"], info["ground_contact"], info["out_of_box"])

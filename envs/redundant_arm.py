@@ -97,6 +97,48 @@ MAX_INIT_SPEED = 1e6
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 OBJECTIVES = ("null_energy", "posture", "manipulability")
 
+#: success at the end of an episode: joint speed ||q_dot|| [rad/s] and task
+#: error |x - x_des| [m] below these
+SUCCESS_JOINT_SPEED = 0.05
+SUCCESS_TASK_ERROR = 1e-3
+
+
+# --- the per-step math, written once: the single env calls these on Python
+# floats, the native batch (envs/vector/redundant_arm.py) on arrays ---
+
+
+def reward_terms(
+    objective, w_objective, null_energy, posture_sq, manipulability, w_torque, torque_sq
+) -> dict:
+    """``{objective: w_objective * value, "torque": -w_torque ||tau_null||^2}``
+    with value -E_null (``"null_energy"``), -1/2 ||wrap(q - q_posture)||^2
+    (``"posture"``) or the manipulability w (``"manipulability"``), on floats
+    or arrays of worlds.
+
+    Args:
+        objective: one of :data:`OBJECTIVES`.
+        w_objective: the objective's weight [-].
+        null_energy: E_null = 1/2 n_dot^T Lambda_n n_dot [J].
+        posture_sq: ||wrap(q - q_posture)||^2 [rad^2] (read for ``"posture"`` only).
+        manipulability: w = sqrt(det(J J^T)) [m^m].
+        w_torque: the torque weight [1/(N m)^2].
+        torque_sq: ||tau_null||^2 [(N m)^2].
+    """
+    if objective == "null_energy":
+        value = -null_energy
+    elif objective == "posture":
+        value = -0.5 * posture_sq
+    else:
+        value = manipulability
+    return {objective: w_objective * value, "torque": -w_torque * torque_sq}
+
+
+def is_success(joint_speed, task_error):
+    """The null motion stopped and the task held (floats or arrays):
+    ||q_dot|| < :data:`SUCCESS_JOINT_SPEED` and |x - x_des| <
+    :data:`SUCCESS_TASK_ERROR`."""
+    return np.logical_and(joint_speed < SUCCESS_JOINT_SPEED, task_error < SUCCESS_TASK_ERROR)
+
 
 def _consecutive(sizes) -> dict[str, slice]:
     """(name, size) pairs -> consecutive slices."""
@@ -835,14 +877,6 @@ class RedundantArmEnv(MujocoControlEnv):
         }
         return obs, info
 
-    def _objective(self, info) -> float:
-        if self.objective == "null_energy":
-            return -info["null_energy"]
-        if self.objective == "posture":
-            e = dynamics.wrap_angle(self.data.qpos - self.posture)
-            return -0.5 * float(e @ e)
-        return info["manipulability"]
-
     # --- hooks of the template (reset, step) ---------------------------------
 
     def _reset_state(self, options) -> None:
@@ -944,13 +978,22 @@ class RedundantArmEnv(MujocoControlEnv):
 
     def _reward_terms(self, obs, info, tau_null) -> dict[str, float]:
         tau = tau_null.tolist()
-        return {
-            self.objective: self.w_objective * self._objective(info),
-            "torque": -self.w_torque * dot(tau, tau),
-        }
+        posture_sq = None
+        if self.objective == "posture":
+            e = dynamics.wrap_angle(self.data.qpos - self.posture)
+            posture_sq = float(e @ e)
+        return reward_terms(
+            self.objective,
+            self.w_objective,
+            info["null_energy"],
+            posture_sq,
+            info["manipulability"],
+            self.w_torque,
+            dot(tau, tau),
+        )
 
     def _is_success(self, info) -> bool:
-        return info["joint_speed"] < 0.05 and info["task_error"] < 1e-3
+        return is_success(info["joint_speed"], info["task_error"])
 
     def _run_python(self, k: int) -> None:
         """k physics steps with the stack controller and/or the push (the

@@ -162,7 +162,10 @@ class BatchedEnv(gym.vector.VectorEnv):
     - ``_observe_batch()``: (obs (N, d), info dict of arrays) from the
       gathered rows (``self._rows(name)``) and the per-world arrays;
     - ``_terminated_batch(obs, info)``, ``_reward_terms_batch(obs, info,
-      actions)``, ``_is_success_batch(info)``: as the single env's hooks;
+      actions)``, ``_is_success_batch(info)``: as the single env's hooks,
+      calling the same module-level functions of the env's module (its
+      ``reward_terms`` and ``is_success``, written once for floats and arrays:
+      tests/test_one_definition.py);
     - ``_privileged_extra_batch()``: (N, k), the single env's
       ``_privileged_extra`` per world (needed only if it has one).
     """

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import flexible_joint as F
 from ..flexible_joint import FlexibleJointArmEnv
 from .base import KIND_COULOMB, KIND_PLAIN, BatchedEnv
 
@@ -70,9 +71,7 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
         energy = self._rows("energy")
         sq = err * err
         self._err2 = sq.sum(1)  # shared by info and the reward
-        cap = env.error_cap_sq
-        # the single env's sum_i min(e_i^2, cap): the plain sum while it is <= cap
-        self._err2_capped = np.where(self._err2 <= cap, self._err2, np.minimum(sq, cap).sum(1))
+        self._err2_capped = F.capped_error_sq(self._err2, err, env.error_cap_sq)
         info = {
             "tracking_error": np.sqrt(self._err2),
             "tau_j": tau_j,
@@ -85,10 +84,7 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
 
     def _reward_terms_batch(self, obs, info, tau_m) -> dict:
         env = self._env
-        return {
-            "error": -env.w_error * self._err2_capped,
-            "torque": -env.w_torque * (tau_m * tau_m).sum(1),
-        }
+        return F.reward_terms(env.w_error, env.w_torque, self._err2_capped, (tau_m * tau_m).sum(1))
 
     def _is_success_batch(self, info) -> np.ndarray:
-        return info["tracking_error"] < 0.01
+        return F.is_success(info["tracking_error"])

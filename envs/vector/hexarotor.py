@@ -3,8 +3,9 @@
 The quadrotor's batch (:mod:`.quadrotor`) with six rotors, plus the
 attitude reference: R_des, Omega_des, Omega_des_dot are evaluated per world
 by the single env's own function on that world's time and yaw, and the
-attitude term of the reward and ``info["att_error"]`` use the single env's
-expressions, so every entry is bit-identical to the single env's
+attitude term of the reward (the quadrotor's reward function with Psi in
+place of 1 - R33), ``info["att_error"]`` and the success use the single
+env's functions, so every entry is bit-identical to the single env's
 (tests/test_vector_envs.py). The ``disturbance`` wrench (six rotors, the
 same force and torque) and ``privileged_state()`` are the quadrotor batch's
 (tests/test_disturbance.py).
@@ -15,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import attitude_reference as att
-from ..hexarotor import ATT_SUCCESS, HexarotorEnv
+from .. import hexarotor as H
+from ..hexarotor import HexarotorEnv
 from .quadrotor import QuadrotorVectorEnv
 
 
@@ -38,18 +40,10 @@ class HexarotorVectorEnv(QuadrotorVectorEnv):
         info["att_error"] = np.arccos(np.minimum(np.maximum(1.0 - psi, -1.0), 1.0))
         return obs, info
 
-    def _reward_terms_batch(self, obs, info, thrust) -> dict:
-        env = self._env
-        terms = super()._reward_terms_batch(obs, info, thrust)
-        att_term = -env.weights["w_att"] * self._att_psi
-        crashed = self._crashed_batch(info)
-        if env.crash_cost_to_go and crashed.any():
-            left = self._max_steps - (self._steps + 1)
-            terms["crash"] = np.where(
-                crashed, terms["crash"] + left * (att_term - terms["att"]), terms["crash"]
-            )
-        terms["att"] = att_term
-        return terms
+    def _attitude_cost_batch(self, obs) -> np.ndarray:
+        return self._att_psi
 
     def _is_success_batch(self, info) -> np.ndarray:
-        return super()._is_success_batch(info) & (info["att_error"] < ATT_SUCCESS)
+        return H.is_success(
+            info["pos_error"], info["ground_contact"], info["out_of_box"], info["att_error"]
+        )

@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 
 from .. import quad_reference as refs
+from .. import quadrotor as Q
 from ..quadrotor import QuadrotorEnv
 from .base import KIND_PLAIN, BatchedEnv
 
@@ -168,36 +169,33 @@ class QuadrotorVectorEnv(BatchedEnv):
 
     def _crashed_batch(self, info) -> np.ndarray:
         """The single env's ``_crashed``, per row."""
-        if self._env.floor_ends_episode:
-            return info["ground_contact"] | info["out_of_box"]
-        return info["out_of_box"]
+        return Q.crashed(info["ground_contact"], info["out_of_box"], self._env.floor_ends_episode)
+
+    def _attitude_cost_batch(self, obs) -> np.ndarray:
+        """The single env's ``_attitude_cost``, per row: 1 - R33."""
+        return 1.0 - obs[:, self._env.obs_slices["R"]][:, 8]
 
     def _reward_terms_batch(self, obs, info, thrust) -> dict:
         env = self._env
-        w, h = env.weights, env.hover_thrust
-        sq = self._sq
-        up = obs[:, env.obs_slices["R"]][:, 8]
+        h, sq = env.hover_thrust, self._sq
         df = (thrust - h) / h
-        crashed = self._crashed_batch(info)
-        terms = {
-            "pos": -w["w_pos"] * info["pos_error"],
-            "vel": -w["w_vel"] * sq["v"],
-            "att": -w["w_att"] * (1.0 - up),
-            "rate": -w["w_rate"] * sq["om"],
-            "thrust": -w["w_thrust"] * (df * df).sum(1),
-        }
-        crash = np.where(crashed, -env.crash_penalty, 0.0)
-        if env.crash_cost_to_go and crashed.any():
-            # the single env's: this step's reward once per step left (this
-            # step is counted after the reward here, in the single env before)
-            r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
-            left = self._max_steps - (self._steps + 1)
-            crash = np.where(crashed, crash + left * r, crash)
-        terms["crash"] = crash
-        return terms
+        # the single env's steps left: this step is counted after the reward
+        # here, in the single env before
+        left = (self._max_steps - (self._steps + 1)) if env.crash_cost_to_go else None
+        return Q.reward_terms(
+            env.weights,
+            info["pos_error"],
+            sq["v"],
+            self._attitude_cost_batch(obs),
+            sq["om"],
+            (df * df).sum(1),
+            self._crashed_batch(info),
+            env.crash_penalty,
+            left,
+        )
 
     def _is_success_batch(self, info) -> np.ndarray:
-        return ~(info["ground_contact"] | info["out_of_box"]) & (info["pos_error"] < 0.05)
+        return Q.is_success(info["pos_error"], info["ground_contact"], info["out_of_box"])
 
 
 def _time_yaw(ref, t: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import compiled, dynamics
+from .. import redundant_arm as A
 from ..redundant_arm import RedundantArmEnv
 from .base import KIND_ARM, BatchedEnv, _put_info, _with_masks
 
@@ -116,20 +117,22 @@ class RedundantArmVectorEnv(BatchedEnv):
 
     def _reward_terms_batch(self, obs, info, tau_null) -> dict:
         env = self._env
-        if env.objective == "null_energy":
-            objective = -info["null_energy"]
-        elif env.objective == "posture":
+        posture_sq = None
+        if env.objective == "posture":
             e = dynamics.wrap_angle(self._rows("qpos") - env.posture)
-            objective = -0.5 * (e * e).sum(1)
-        else:
-            objective = info["manipulability"]
-        return {
-            env.objective: env.w_objective * objective,
-            "torque": -env.w_torque * (tau_null * tau_null).sum(1),
-        }
+            posture_sq = (e * e).sum(1)
+        return A.reward_terms(
+            env.objective,
+            env.w_objective,
+            info["null_energy"],
+            posture_sq,
+            info["manipulability"],
+            env.w_torque,
+            (tau_null * tau_null).sum(1),
+        )
 
     def _is_success_batch(self, info) -> np.ndarray:
-        return (info["joint_speed"] < 0.05) & (info["task_error"] < 1e-3)
+        return A.is_success(info["joint_speed"], info["task_error"])
 
     # --- task_stack: world by world through the single env ----------------------
 

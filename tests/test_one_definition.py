@@ -1,0 +1,67 @@
+"""Each env's reward and success are written once: the single env and its
+native batch both call the env module's ``reward_terms`` and ``is_success``
+(a probe put in their place shows up in both), and agree bit for bit with
+each other (tests/test_vector_envs.py)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ctrlgym.envs import flexible_joint, hexarotor, quadrotor, redundant_arm
+from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID
+
+# env id -> (module whose reward_terms it calls, module whose is_success it calls)
+CASES = {
+    ARM_ID: (redundant_arm, redundant_arm),
+    FJR_ID: (flexible_joint, flexible_joint),
+    QUAD_ID: (quadrotor, quadrotor),
+    HEXA_ID: (quadrotor, hexarotor),
+}
+N = 2
+
+
+def _probe_reward(real):
+    def reward_terms(*args, **kwargs):
+        terms = real(*args, **kwargs)
+        first = next(iter(terms.values()))
+        terms["probe"] = 0.0 * first + 7.0  # a float, or one per world
+        return terms
+
+    return reward_terms
+
+
+def _probe_success(*args):
+    # success everywhere: the short zero-action episodes below succeed nowhere
+    return np.logical_or(np.ones_like(args[0], dtype=bool), True)
+
+
+@pytest.mark.parametrize("env_id", list(CASES))
+def test_the_single_env_and_the_batch_call_the_one_reward_and_success(env_id, monkeypatch):
+    rmod, smod = CASES[env_id]
+    kw = {"episode_seconds": 0.05}
+    single = gym.make(env_id, **kw).unwrapped
+    vec = gym.make_vec(env_id, N, vectorization_mode="vector_entry_point", **kw)
+    if env_id == ARM_ID:  # the arm's C loop, not its world-by-world fallback
+        assert vec.unwrapped.native
+    zero = np.zeros(single.action_space.shape)
+
+    def run():
+        single.reset(seed=1)
+        vec.reset(seed=1)
+        for _ in range(single.max_steps):
+            _, r, term, trunc, info = single.step(zero)
+            _, rv, tv, uv, iv = vec.step(np.stack([zero] * N))
+        assert term or trunc, "the episode did not end"
+        assert (tv | uv).all()
+        return r, info, rv, iv
+
+    r0, info0, rv0, iv0 = run()
+    assert not info0["is_success"] and not iv0["is_success"].any()
+    monkeypatch.setattr(rmod, "reward_terms", _probe_reward(rmod.reward_terms))
+    monkeypatch.setattr(smod, "is_success", _probe_success)
+    r1, info1, rv1, iv1 = run()
+    assert info1["reward_probe"] == 7.0 and r1 == pytest.approx(r0 + 7.0, abs=1e-9)
+    np.testing.assert_array_equal(iv1["reward_probe"], [7.0] * N)
+    np.testing.assert_allclose(rv1, rv0 + 7.0, atol=1e-9)
+    assert info1["is_success"] is True
+    assert iv1["is_success"].all()
