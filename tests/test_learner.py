@@ -359,8 +359,8 @@ def _obs_space(n):
         "ppo",
         "sac",
         "td3",
-        "sbx-td3",
-        pytest.param("sbx-sac", marks=pytest.mark.slow),  # JIT compiles: seconds each
+        pytest.param("sbx-td3", marks=pytest.mark.slow),  # JIT compiles: seconds each
+        pytest.param("sbx-sac", marks=pytest.mark.slow),
         pytest.param("sbx-tqc", marks=pytest.mark.slow),
         pytest.param("sbx-ppo", marks=pytest.mark.slow),
     ],
