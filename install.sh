@@ -26,7 +26,7 @@ fi
 
 # The CPU build of PyTorch first: an unpinned torch would pull a multi-GB CUDA build.
 "$PY" -m pip install -q torch==2.13.0
-# the tests, the optional extra of sweep/tune/report (Ray Tune, Optuna, rliable)
-# and the SBX (JAX) learners
-"$PY" -m pip install -q -e ".[test,sweep,sbx]"
+# the tests, the optional extra of sweep/tune/report (Ray Tune, Optuna, rliable),
+# the SBX (JAX) learners and the documentation site (MkDocs)
+"$PY" -m pip install -q -e ".[test,sweep,sbx,docs]"
 "$PY" -c "import ctrlgym, torch; print('ctrlgym', ctrlgym.__version__, '| torch', torch.__version__)"

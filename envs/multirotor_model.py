@@ -329,7 +329,7 @@ def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> 
 
 
 def desaturate(wrench, alloc_inv, lo, hi, allocation: str = "priority", f_idle: float = 0.0):
-    """The demand ``wrench`` = [f, M1, M2, M3] [N, N m] (rows (k, 4)) made to
+    """The demand ``wrench`` = (f, M1, M2, M3) [N, N m] (rows (k, 4)) made to
     fit the rotor limits ``lo``, ``hi`` [N] of thrusts f_i = A^-1 [f, M]
     (``alloc_inv``, docs/theory.md (95)); a new array.
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from ctrlgym import controllers
+from ctrlgym.baselines.tools import site
 from ctrlgym.envs import options, plant
 from ctrlgym.envs.base import COMMON_OPTIONS
 from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
@@ -21,8 +22,11 @@ from ctrlgym.envs.redundant_arm import RedundantArmEnv
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
-#: the documentation pages, in the site's order (mkdocs.yml's nav)
-PAGES = re.findall(r"^  - [^:]+: (\S+\.md)$", (REPO / "mkdocs.yml").read_text(), re.M)
+#: the site's pages generated from the code at build time (docs/hooks.py)
+GENERATED = {*site.env_pages(), "gallery.md", "controllers.md"}
+#: the site's pages, in its order (mkdocs.yml's nav), and those written in docs/
+NAV = re.findall(r"^\s+- [^:]+: (\S+\.md)$", (REPO / "mkdocs.yml").read_text(), re.M)
+PAGES = [p for p in NAV if p not in GENERATED]
 #: the README and every page, one text: where a table or a mark is looked for
 DOCS = "\n".join([README] + [(REPO / "docs" / p).read_text() for p in PAGES])
 ENV_CLASSES = [RedundantArmEnv, FlexibleJointArmEnv, QuadrotorEnv, HexarotorEnv]
@@ -163,6 +167,7 @@ def test_every_link_of_the_readme_and_the_pages_resolves():
     README's list."""
     docs = sorted(p.name for p in (REPO / "docs").glob("*.md"))
     assert sorted(PAGES) == docs, "mkdocs.yml's nav and docs/*.md differ"
+    assert GENERATED <= set(NAV), "a generated page is not in mkdocs.yml's nav"
     assert all(f"(docs/{p})" in README for p in docs if p != "index.md")
     broken = []
     for page in [REPO / "README.md"] + [REPO / "docs" / p for p in docs]:
@@ -172,8 +177,39 @@ def test_every_link_of_the_readme_and_the_pages_resolves():
                 continue  # http(s), mailto
             file, _, anchor = target.partition("#")
             dest = (page.parent / file).resolve() if file else page
+            generated = dest.is_relative_to(REPO / "docs") and (
+                dest.relative_to(REPO / "docs").as_posix() in GENERATED
+            )
+            if generated:
+                continue  # a page of the site only (its text: test_the_generated_pages_...)
             if not dest.exists():
                 broken.append(f"{page.name}: {target} (no file)")
             elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
                 broken.append(f"{page.name}: {target} (no heading)")
     assert not broken, broken
+
+
+def test_the_generated_pages_show_the_declarations():
+    """Each env's generated page holds its own keyword table, its success
+    text, every observation slice and every reference policy's gain table;
+    the controllers page lists every registered policy."""
+    pages = site.env_pages()
+    assert len(pages) == len(ENV_CLASSES)
+    for cls in ENV_CLASSES:
+        page = pages[f"envs/{site.env_slug(cls.env_id)}.md"]
+        own_names = {o.name for o in cls.OPTIONS}
+        own = tuple(o for o in cls.options() if o.name in own_names)
+        assert options.markdown_table(own) in page
+        assert cls.SUCCESS[1:] in page
+        for name, sl in cls().obs_slices.items():
+            assert f"| {sl.start}–{sl.stop - 1} | `{name}` | {sl.stop - sl.start} |" in page
+        for m in cls.METRICS:
+            assert f"| `{m.name}` | {m.unit or '-'} |" in page
+        for name, rows in controllers.gain_table(cls.env_id).items():
+            assert f"### `{name}`" in page
+            for gain, default, unit, _ in rows:
+                assert f"| `{gain}` | `{default!r}` | {unit or '-'} |" in page
+    ctrl = site.controllers_page()
+    for cls in ENV_CLASSES:
+        for name in controllers.names(cls.env_id):
+            assert f"| `{name}`" in ctrl
