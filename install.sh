@@ -14,13 +14,15 @@ for p in $GL_PKGS; do
   dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"
 done
 command -v cc >/dev/null || command -v gcc >/dev/null || missing="$missing gcc libc6-dev"
+# headless Chromium: tests/test_site.py looks at the documentation site in it
+command -v chromium >/dev/null || missing="$missing chromium"
 if [ -n "$missing" ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "installing Debian packages:$missing"
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
   else
-    echo "warning: rendering and the C loops need the Debian packages:$missing (apt-get install them as root)" >&2
+    echo "warning: rendering, the C loops and the site test need the Debian packages:$missing (apt-get install them as root)" >&2
   fi
 fi
 
