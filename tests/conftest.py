@@ -1,7 +1,12 @@
 """Test-wide settings: headless rendering, one torch thread; RL runs shared
-by the tests of a session (``trained_run``)."""
+by the tests of a session (``trained_run``); the helpers the test modules
+share (``from conftest import REPO, train_py, finite_info``)."""
 
+import math
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 # Before MuJoCo is first imported: EGL renders without a display.
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -11,9 +16,45 @@ import torch  # noqa: E402
 # Two threads make SB3 13-20x slower on the 2-core test machine.
 torch.set_num_threads(1)
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import ctrlgym  # noqa: E402,F401  (registers the envs)
+
+#: the repository's root and its tests folder (the plugins' home: pendulum_plugin)
+REPO = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+
+
+def subprocess_env(**extra) -> dict:
+    """The environment of a ``train.py`` subprocess: this one's, unbuffered,
+    with the tests folder on ``PYTHONPATH`` (so that ``--gym-packages
+    pendulum_plugin`` imports), plus ``extra``."""
+    path = [str(TESTS)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return dict(os.environ, PYTHONUNBUFFERED="1", PYTHONPATH=os.pathsep.join(path), **extra)
+
+
+def train_py(*args, cwd=None, timeout=600, env=None):
+    """``python train.py ARGS`` in a fresh process (in ``cwd``, default the
+    repository; ``env`` default :func:`subprocess_env`), its output captured."""
+    return subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *map(str, args)],
+        cwd=cwd or REPO,
+        env=env or subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def finite_info(info) -> bool:
+    """No float and no float array of ``info`` is NaN or infinite."""
+    for v in info.values():
+        if isinstance(v, float) and not math.isfinite(v):
+            return False
+        if isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.isfinite(v).all():
+            return False
+    return True
 
 
 @pytest.fixture(scope="session")

@@ -4,21 +4,10 @@ import json
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
-
-
-def run(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, str(REPO / "train.py"), *args],
-        cwd=cwd or REPO,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+from conftest import REPO
+from conftest import train_py as run
 
 
 def test_list_shows_envs_policies_and_gain_units():

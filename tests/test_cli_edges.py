@@ -12,6 +12,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
+from conftest import REPO
 
 import ctrlgym.baselines.rl
 from ctrlgym.baselines import cli
@@ -21,8 +22,6 @@ from ctrlgym.baselines.commands.training import DEFAULT_JOB
 from ctrlgym.baselines.experiments import arm
 from ctrlgym.baselines.rl.config import resolve
 from ctrlgym.baselines.tools import soak, starts
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 class Started(Exception):

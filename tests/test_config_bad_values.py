@@ -5,16 +5,15 @@ directory; every value of the shipped tables and agents stays valid."""
 
 import copy
 import os
-from pathlib import Path
 
 import pytest
 import yaml
+from conftest import REPO
 
 from ctrlgym.baselines import cli
 from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
 
-REPO = Path(__file__).resolve().parents[1]
 ARM = "ctrlgym/RedundantArm-v0"
 
 

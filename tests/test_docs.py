@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 import pytest
+from conftest import REPO
 
 from ctrlgym import controllers
 from ctrlgym.baselines.tools import site
@@ -20,7 +21,6 @@ from ctrlgym.envs.hexarotor import HexarotorEnv
 from ctrlgym.envs.quadrotor import QuadrotorEnv
 from ctrlgym.envs.redundant_arm import RedundantArmEnv
 
-REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
 #: the site's pages generated from the code at build time (docs/hooks.py)
 GENERATED = {*site.env_pages(), "gallery.md", "controllers.md"}

@@ -38,6 +38,7 @@ from unittest import mock
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import finite_info
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -317,15 +318,6 @@ def _same_step(s1, s2) -> bool:
     return all(_same(x, y) for x, y in zip(s1, s2))
 
 
-def _finite_info(info) -> bool:
-    for v in info.values():
-        if isinstance(v, float) and not math.isfinite(v):
-            return False
-        if isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.isfinite(v).all():
-            return False
-    return True
-
-
 _STATE_FIELDS = ("time", "qpos", "qvel", "act", "ctrl", "qfrc_applied", "xfrc_applied")
 
 
@@ -361,7 +353,7 @@ def test_obs_is_finite_inside_the_space_and_named_by_the_slices(env_id, variant)
     space = env.observation_space
     base = env.unwrapped
     obs, info = env.reset(seed=0)
-    assert _finite_info(info)
+    assert finite_info(info)
     n = len(obs)
     named = np.zeros(n, bool)
     for key, sl in base.obs_slices.items():
@@ -376,7 +368,7 @@ def test_obs_is_finite_inside_the_space_and_named_by_the_slices(env_id, variant)
         obs, reward, terminated, truncated, info = env.step(a)
         steps += 1
         assert type(reward) is float and math.isfinite(reward)
-        assert _finite_info(info), info
+        assert finite_info(info), info
         if terminated or truncated:
             break
     assert np.isfinite(obs).all() and space.contains(obs), obs
@@ -525,7 +517,7 @@ def test_divergence_ends_the_episode_with_a_finite_obs_and_a_healthy_reset(
     for k in range(provocation.steps[1] + 1):
         prev = obs
         obs, reward, terminated, truncated, info = env.step(action)
-        assert np.isfinite(obs).all() and math.isfinite(reward) and _finite_info(info)
+        assert np.isfinite(obs).all() and math.isfinite(reward) and finite_info(info)
         if terminated:
             break
     lo, hi = provocation.steps

@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import pickle
 import warnings
-from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -45,7 +44,6 @@ from ctrlgym.envs.task_space import physics_step
 ID = "ctrlgym/RedundantArm-v0"
 EPS = np.finfo(float).eps
 C_STABLE = 64.0
-REPO = Path(__file__).resolve().parents[1]
 
 
 def _stack_env(**kw):

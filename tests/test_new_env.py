@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import ast
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -20,32 +19,13 @@ import gymnasium as gym
 import numpy as np
 import pendulum_plugin as P
 import pytest
+from conftest import train_py
 
 from ctrlgym import controllers
 from ctrlgym.baselines.rollout import rollout
 from ctrlgym.envs import registration
 
-REPO = Path(__file__).resolve().parents[1]
-HERE = Path(__file__).resolve().parent
 PLUGIN = ["--gym-packages", "pendulum_plugin"]
-
-
-def train_py(*args, timeout=300):
-    """``python train.py ARGS`` in a fresh process that can import the plugin."""
-    env = dict(
-        os.environ,
-        PYTHONPATH=os.pathsep.join(
-            [str(HERE)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
-        ),
-    )
-    return subprocess.run(
-        [sys.executable, str(REPO / "train.py"), *args],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
 
 
 def test_the_plugin_registers_an_env_and_its_policies_idempotently():

@@ -11,10 +11,9 @@ from pathlib import Path
 
 import gymnasium as gym
 import pytest
+from conftest import REPO
 
 import ctrlgym
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 def test_import_registers_envs_once():

@@ -11,7 +11,6 @@ import csv
 import hashlib
 import json
 import math
-import os
 import pickle
 import re
 import shutil
@@ -25,6 +24,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import REPO
+from conftest import train_py as _cli
 
 from ctrlgym import ENV_IDS, controllers
 from ctrlgym.baselines import cli
@@ -35,7 +36,6 @@ from ctrlgym.baselines.rl import train as T
 from ctrlgym.baselines.rl.agent import ActionMap, LearnerAction, load_agent
 
 ARM, FJR, QUAD = list(ENV_IDS)[:3]  # the arm, the FJR, the quadrotor
-REPO = Path(__file__).resolve().parents[1]
 
 #: tiny, fast settings per algo; short training episodes so monitors fill
 TINY = {
@@ -350,18 +350,6 @@ def test_loaded_agent_predicts_exactly_what_the_trained_model_did(tmp_path):
     # the normalisation is really used: without it the actions differ
     a_raw, _ = model.predict(obs, deterministic=True)
     assert not np.allclose(amap(obs, a_raw)[0], got)
-
-
-def _cli(*args, cwd=None, timeout=240):
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.run(
-        [sys.executable, str(REPO / "train.py"), *args],
-        cwd=cwd or REPO,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-    )
 
 
 def _progress_rows(run, part):

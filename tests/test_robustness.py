@@ -18,6 +18,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from conftest import finite_info
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -40,22 +41,13 @@ STACK = [
 ]
 
 
-def _finite_tree(info) -> bool:
-    for v in info.values():
-        if isinstance(v, float) and not math.isfinite(v):
-            return False
-        if isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.isfinite(v).all():
-            return False
-    return True
-
-
 def _assert_healthy(env, obs, reward=0.0, info=None):
     space = env.observation_space
     assert obs.dtype == np.float64 and obs.shape == space.shape
     assert np.isfinite(obs).all(), obs
     assert space.contains(obs), obs
     assert isinstance(reward, float) and math.isfinite(reward), reward
-    assert info is None or _finite_tree(info), info
+    assert info is None or finite_info(info), info
 
 
 # --- keyword combinations ----------------------------------------------------------
@@ -591,7 +583,7 @@ def test_provoked_divergence_is_undone_every_time_and_the_next_reset_is_healthy(
         obs2, reward, terminated, _, info = env.step(action)
         assert terminated and info["diverged"] and np.array_equal(obs2, obs)
         assert env.data.time == t and math.isfinite(reward)
-        assert _finite_tree(info)  # joint_torque was NaN after an undone arm step
+        assert finite_info(info)  # joint_torque was NaN after an undone arm step
     env.model.opt.timestep = env.sim_dt  # (undo the sabotage of _fjr_unresolved_step)
     obs, info = env.reset(seed=3)
     _assert_healthy(env, obs, info=info)

@@ -27,6 +27,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import REPO, train_py
+from conftest import TESTS as HERE
+from conftest import subprocess_env as _env
 
 from ctrlgym.baselines.commands.common import DEFAULT_ALGO
 from ctrlgym.baselines.evaluation import report as R
@@ -35,28 +38,8 @@ from ctrlgym.baselines.rl import hpo
 from ctrlgym.baselines.rl import sweep as S
 from ctrlgym.baselines.rl.rundir import write_record
 
-REPO = Path(__file__).resolve().parents[1]
-HERE = Path(__file__).resolve().parent
 ARM, FJR = "ctrlgym/RedundantArm-v0", "ctrlgym/FlexibleJointArm-v0"
 PEND, BROKEN = "ctrlgym-test/Pendulum-v0", "ctrlgym-test/BrokenPendulum-v0"
-
-
-def _env(**extra):
-    path = os.pathsep.join(
-        [str(HERE)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
-    )
-    return dict(os.environ, PYTHONPATH=path, **extra)
-
-
-def train_py(*args, cwd, timeout=600, env=None):
-    return subprocess.run(
-        [sys.executable, str(REPO / "train.py"), *args],
-        cwd=cwd,
-        env=env or _env(),
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
 
 
 # --------------------------------------------------------------------------- planning
