@@ -223,7 +223,20 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv=None, prog: str | None = None) -> int:
     """Run one command; returns the exit code. ``prog``: the name shown in
-    usage and help (``train.py``, ``ctrlgym``, ``python -m ctrlgym.baselines``)."""
+    usage and help (``train.py``, ``ctrlgym``, ``python -m ctrlgym.baselines``).
+
+    Args:
+        argv: the arguments (None: ``sys.argv[1:]``).
+        prog: the program name (None: ``train.py``).
+
+    Returns:
+        The exit code: 0, 1 (a command or training run that failed), 2 (bad
+            input: a ``UsageError``, ``ValueError`` or ``TypeError``), 130
+            (interrupted) or 141 (stdout's reader went away).
+
+    Raises:
+        SystemExit: from argparse, for ``--help`` and unparsable arguments.
+    """
     args = _build_parser(prog).parse_args(argv)
     try:
         if args.command is None:

@@ -72,7 +72,17 @@ class Trace:
         return bool(self.final_info.get("is_success", False))
 
     def slice(self, name: str) -> np.ndarray:
-        """The observation slice ``name``, (N+1, k)."""
+        """The observation slice ``name``, (N+1, k).
+
+        Args:
+            name: a key of ``obs_slices``.
+
+        Returns:
+            ``obs[:, obs_slices[name]]``, shape (N+1, k).
+
+        Raises:
+            KeyError: the env has no observation slice ``name``.
+        """
         return self.obs[:, self.obs_slices[name]]
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -96,6 +106,17 @@ class Constant:
         self.action = np.asarray(action, dtype=float)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's ``predict``: the constant action, whatever the observation.
+
+        Args:
+            observation: ignored.
+            state: the policy state, returned as it is.
+            episode_start: ignored.
+            deterministic: ignored.
+
+        Returns:
+            A copy of ``action`` and ``state``.
+        """
         return self.action.copy(), state
 
 
@@ -113,15 +134,27 @@ def rollout(
 ) -> Trace:
     """Run ``policy`` on ``env`` until the episode ends or ``max_steps`` steps.
 
-    ``seed``, ``options``: of ``env.reset``; ``start=(obs, info)`` continues
-    from that observation instead of resetting (the policy's state starts
-    fresh, as at an episode start). ``record``: info keys to keep, read from
-    the start info and every step's (a key the start info lacks is not
-    recorded: ``trace[key]`` then raises ``KeyError``); observation slices
-    need no recording (``trace[name]``; an info key of the same name wins,
-    :meth:`Trace.slice` reads the slice).
-    ``on_step(step: Step)`` is called after the start and after every step;
-    returning True ends the rollout there.
+    Observation slices need no recording (``trace[name]``; an info key of the
+    same name wins, :meth:`Trace.slice` reads the slice).
+
+    Args:
+        env: the Gymnasium env (``env.unwrapped.obs_slices``, if any, names the
+            observation slices).
+        policy: anything with SB3's ``predict`` (module docstring).
+        seed: the seed of ``env.reset``.
+        options: the options of ``env.reset``.
+        start: ``(obs, info)`` to continue from that observation instead of
+            resetting (the policy's state starts fresh, as at an episode start).
+        max_steps: the most steps to take (None: until the episode ends).
+        record: info keys to keep, read from the start info and every step's (a
+            key the start info lacks is not recorded: ``trace[key]`` then raises
+            ``KeyError``).
+        on_step: ``on_step(step: Step)`` is called after the start and after every
+            step; returning True ends the rollout there.
+        deterministic: passed to ``policy.predict``.
+
+    Returns:
+        The rollout's :class:`Trace`.
     """
     if start is None:
         obs, info = env.reset(seed=seed, options=options)

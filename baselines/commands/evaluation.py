@@ -22,6 +22,12 @@ from .common import (
 
 
 def add_eval(e) -> None:
+    """Add the flags of ``eval``: ``--env``, ``--policy`` (required, repeatable),
+    ``--episodes``, ``--seed``, ``--env-kw``, ``--set``, ``--out`` and ``--video``.
+
+    Args:
+        e: the ``eval`` subparser (:class:`argparse.ArgumentParser`).
+    """
     e.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     e.add_argument(
         "--policy",
@@ -41,6 +47,28 @@ def add_eval(e) -> None:
 
 
 def cmd_eval(env_id, policies, episodes, seed, env_kwargs, gains, out, video=False) -> int:
+    """``eval``: the policies on the same seeded episodes; prints the table and the
+    files written.
+
+    Args:
+        env_id: the env id (``--env``).
+        policies: the policy specs (``--policy``: NAME, ctrl:NAME, sb3:RUN_DIR, zero
+            or random).
+        episodes: the number of episodes; episode i is reset with seed ``seed + i``.
+        seed: the first episode's seed.
+        env_kwargs: the env keywords {key: value} (``--env-kw``, parsed).
+        gains: the gains {policy: {key: value}} (``--set``, parsed).
+        out: the output directory (None: ``runs/eval-<time>``).
+        video: also record the first episode of each policy as an MP4.
+
+    Returns:
+        The exit code: 0, or 1 if the results could not be written (the table
+            is printed first when the episodes ran).
+
+    Raises:
+        UsageError: a bad env id, episode count, seed or output directory, before
+            any episode runs.
+    """
     check_env(env_id)
     check_episodes(episodes)
     check_seed(seed, episodes=episodes)
@@ -82,6 +110,12 @@ def cmd_eval(env_id, policies, episodes, seed, env_kwargs, gains, out, video=Fal
 
 
 def print_eval_table(result: dict) -> None:
+    """Print an evaluation's header line (env, episodes, seeds, same initial states)
+    and its table.
+
+    Args:
+        result: the dict of :func:`ctrlgym.baselines.evaluation.evaluate.evaluate`.
+    """
     seed, episodes = result["seed"], result["episodes"]
     print(
         f"\n{result['env_id']}, {episodes} episodes (seeds {seed}..{seed + episodes - 1}), "

@@ -41,6 +41,12 @@ EXPERIMENTS = {
 
 
 def add_reproduce(r) -> None:
+    """Add the arguments of ``reproduce``: the experiment (a key of
+    :data:`EXPERIMENTS`), ``--out``, ``--seconds`` and ``--agent`` (repeatable).
+
+    Args:
+        r: the ``reproduce`` subparser (:class:`argparse.ArgumentParser`).
+    """
     r.add_argument(
         "experiment",
         choices=list(EXPERIMENTS),
@@ -70,6 +76,13 @@ def add_reproduce(r) -> None:
 
 
 def add_robustness(r) -> None:
+    """Add the flags of ``robustness``: ``--env``, ``--policy`` and ``--group``
+    (repeatable), ``--vary`` (required, repeatable), ``--episodes``, ``--seed``,
+    ``--env-kw``, ``--set``, ``--out`` and ``--jobs``.
+
+    Args:
+        r: the ``robustness`` subparser (:class:`argparse.ArgumentParser`).
+    """
     r.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     r.add_argument(
         "--policy",
@@ -106,6 +119,13 @@ def add_robustness(r) -> None:
 
 
 def add_starts(s) -> None:
+    """Add the flags of ``starts``: ``--env``, ``--policy`` and ``--variant``
+    (repeatable), ``--episodes``, ``--seed``, ``--env-kw``, ``--set``,
+    ``--vectorization`` and ``--out``.
+
+    Args:
+        s: the ``starts`` subparser (:class:`argparse.ArgumentParser`).
+    """
     s.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     s.add_argument(
         "--policy",
@@ -136,6 +156,25 @@ def add_starts(s) -> None:
 
 
 def cmd_reproduce(experiment: str, out, seconds: float | None = None, agents=()) -> int:
+    """``reproduce``: run one experiment, write its files and ``summary.json`` into
+    the output directory and print its summary.
+
+    Args:
+        experiment: a key of :data:`EXPERIMENTS`.
+        out: the output directory (None: ``runs/reproduce-<experiment>``).
+        seconds: the simulated time per run [s], in (0, 3600]; ``arm`` (None: 60)
+            and ``crazyflie-transfer`` (None: 10) only.
+        agents: run directories of trained Crazyflie agents flown too
+            (``crazyflie-transfer`` only).
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: ``seconds`` or ``agents`` for another experiment, ``seconds``
+            out of range, an agent directory that does not exist, or an output
+            directory that cannot be written.
+    """
     if seconds is not None and experiment not in ("arm", "crazyflie-transfer"):
         raise UsageError(f"--seconds is for arm and crazyflie-transfer, not {experiment}")
     if agents and experiment != "crazyflie-transfer":
@@ -165,6 +204,24 @@ def cmd_reproduce(experiment: str, out, seconds: float | None = None, agents=())
 
 
 def cmd_robustness(args, extra_modules=()) -> int:
+    """``robustness``: every policy and group on the same seeded episodes along each
+    sweep of an env keyword; writes the curves into the output directory and
+    prints the result.
+
+    Args:
+        args: the parsed command line; reads ``env``, ``policy``, ``group``,
+            ``vary``, ``episodes``, ``seed``, ``env_kw``, ``gain``, ``out``,
+            ``jobs`` and ``gym_packages``.
+        extra_modules: not read (the evaluations import ``args.gym_packages``).
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: a bad env id, episode count, seed or ``--jobs``, a malformed or
+            repeated ``--group``, no policy at all, a ``--set`` for a policy not
+            given, or an output directory that cannot be written.
+    """
     from ..evaluation import robustness as RB
 
     env_id = check_env(args.env)
@@ -215,6 +272,22 @@ def cmd_robustness(args, extra_modules=()) -> int:
 
 
 def cmd_starts(args) -> int:
+    """``starts``: fly analytic policies from many seeded starts (per variant, if
+    any is given), print each result and, with ``--out``, write ``starts.json``.
+
+    Args:
+        args: the parsed command line; reads ``env``, ``policy``, ``episodes``,
+            ``seed``, ``variant``, ``env_kw``, ``gain``, ``vectorization`` and
+            ``out``.
+
+    Returns:
+        The exit code: 0 if every episode succeeded, else 1.
+
+    Raises:
+        UsageError: a bad env id, episode count or seed, a policy or variant the env
+            does not have, a ``--set`` for a policy not flown, env keywords the
+            native batch refuses, or an output directory that cannot be written.
+    """
     env_id = check_env(args.env)
     check_episodes(args.episodes)
     check_seed(args.seed, episodes=args.episodes)

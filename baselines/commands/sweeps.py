@@ -26,6 +26,13 @@ from .common import (
 
 
 def add_sweep(w) -> None:
+    """Add the flags of ``sweep``: ``--env`` and ``--algo`` (repeatable), ``--seeds``,
+    ``--timesteps``, ``--set``, ``--residual``, ``--name``, ``--address`` and
+    ``--resume``.
+
+    Args:
+        w: the ``sweep`` subparser (:class:`argparse.ArgumentParser`).
+    """
     w.add_argument("--env", action="append", default=None, metavar="ID", help="env id (repeatable)")
     w.add_argument(
         "--algo",
@@ -74,6 +81,12 @@ def add_sweep(w) -> None:
 
 
 def add_tune(u) -> None:
+    """Add the flags of ``tune``: ``--env``, ``--algo``, ``--trials``, ``--timesteps``,
+    ``--seed``, ``--name``, ``--address`` and ``--resume``.
+
+    Args:
+        u: the ``tune`` subparser (:class:`argparse.ArgumentParser`).
+    """
     u.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     u.add_argument(
         "--algo",
@@ -100,6 +113,12 @@ def add_tune(u) -> None:
 
 
 def add_report(r) -> None:
+    """Add the arguments of ``report``: the sweep directories, ``--episodes``,
+    ``--seed``, ``--out``, ``--reps``, ``--jobs`` and ``--no-reuse``.
+
+    Args:
+        r: the ``report`` subparser (:class:`argparse.ArgumentParser`).
+    """
     r.add_argument("sweep_dirs", nargs="+", metavar="SWEEP_DIR", help="sweep or run directories")
     r.add_argument(
         "--episodes",
@@ -127,6 +146,21 @@ def add_report(r) -> None:
 
 
 def cmd_sweep(args) -> int:
+    """``sweep``: train every (env, algo, seed) as a Ray Tune trial into
+    ``runs/sweeps/NAME``, or continue such a sweep with ``--resume``.
+
+    Args:
+        args: the parsed command line; reads ``env``, ``algo``, ``seeds``,
+            ``timesteps``, ``sets``, ``residual``, ``name``, ``address``,
+            ``resume`` and ``gym_packages``.
+
+    Returns:
+        The exit code: 0 if every trial is done, else 1.
+
+    Raises:
+        UsageError: ``--resume`` without ``--name``, or with a setting that the
+            sweep's ``sweep.json`` holds.
+    """
     from ..rl import sweep as S
 
     S.require_ray()
@@ -164,6 +198,21 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_tune(args) -> int:
+    """``tune``: the hyperparameter search (rl_zoo3's search space, Optuna TPE) on Ray
+    Tune.
+
+    Args:
+        args: the parsed command line; reads ``env``, ``algo``, ``trials``,
+            ``timesteps``, ``seed``, ``name``, ``address``, ``resume`` and
+            ``gym_packages``.
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: ``--resume`` without ``--name``, or a bad env id, learner or
+            seed.
+    """
     from ..rl import hpo
     from ..rl import sweep as S
 
@@ -192,6 +241,21 @@ def cmd_tune(args) -> int:
 
 
 def cmd_report(args) -> int:
+    """``report``: evaluate the agents of sweeps against the analytic controllers and
+    print the rliable summary (its tables and figures go to the output directory).
+
+    Args:
+        args: the parsed command line; reads ``sweep_dirs``, ``episodes``,
+            ``seed``, ``out``, ``reps``, ``jobs``, ``no_reuse`` and
+            ``gym_packages``.
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: a bad episode count or seed, ``--reps`` below 100, ``--jobs``
+            below 1, or an output directory that cannot be written.
+    """
     from ..evaluation import report as R
 
     R.require_rliable()

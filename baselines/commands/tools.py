@@ -23,6 +23,12 @@ from .common import (
 
 
 def add_bench(b) -> None:
+    """Add the arguments of ``bench``: the target (all, step, rl, vec or an env),
+    ``--steps`` and ``--env`` (repeatable, ``rl`` only).
+
+    Args:
+        b: the ``bench`` subparser (:class:`argparse.ArgumentParser`).
+    """
     b.add_argument(
         "target",
         nargs="?",
@@ -51,6 +57,12 @@ def add_bench(b) -> None:
 
 
 def add_soak(s) -> None:
+    """Add the flags of ``soak``: ``--steps``, ``--env`` (repeatable), ``--seed`` and
+    ``--render-frames``.
+
+    Args:
+        s: the ``soak`` subparser (:class:`argparse.ArgumentParser`).
+    """
     s.add_argument(
         "--steps",
         type=int,
@@ -76,6 +88,12 @@ def add_soak(s) -> None:
 
 
 def add_ship(s) -> None:
+    """Add the arguments of ``ship``: the run directory, ``--name``, ``--results``,
+    ``--episodes`` and ``--seed``.
+
+    Args:
+        s: the ``ship`` subparser (:class:`argparse.ArgumentParser`).
+    """
     s.add_argument("run_dir", help="a finished run directory")
     s.add_argument("--name", required=True, help="results/agents/NAME (lower case, digits, . _ -)")
     s.add_argument("--results", default="results", help="the results folder (default results)")
@@ -86,6 +104,20 @@ def add_ship(s) -> None:
 
 
 def cmd_ship(args) -> int:
+    """``ship``: copy a finished run's agent into ``RESULTS/agents/NAME`` with a
+    recorded evaluation; prints its size, mean return and success rate.
+
+    Args:
+        args: the parsed command line; reads ``run_dir``, ``name``, ``results``,
+            ``episodes`` and ``seed``.
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: a bad episode count or seed, or a results folder that cannot be
+            written.
+    """
     from ..rl.ship import ship
 
     check_episodes(args.episodes)
@@ -107,7 +139,20 @@ def cmd_ship(args) -> int:
 
 
 def bench_targets(target: str, extra_ids=()) -> list[str]:
-    """The env ids of ``bench TARGET``: all, an env id, or a unique part of one."""
+    """The env ids of ``bench TARGET``: all, an env id, or a unique part of one.
+
+    Args:
+        target: ``all``, a registered env id, or a part (any case) of exactly one
+            known env id.
+        extra_ids: env ids registered by ``--gym-packages``, known besides
+            ctrlgym's.
+
+    Returns:
+        The env ids to measure.
+
+    Raises:
+        UsageError: a part that matches no known env id, or several.
+    """
     known = list(dict.fromkeys([*ENV_IDS, *extra_ids]))
     if target == "all":
         return known
@@ -122,6 +167,25 @@ def bench_targets(target: str, extra_ids=()) -> list[str]:
 
 
 def cmd_bench(target: str, steps, extra_ids=(), envs=None) -> int:
+    """``bench``: measure the target's rates and print them as tables.
+
+    Args:
+        target: ``all``, ``step``, ``rl``, ``vec``, an env id or a unique part of one.
+        steps: physics steps per measurement (``rl``: env steps); None: 20000
+            (``rl``: 20480); must be >= 100, but ``step`` and ``vec`` run their own
+            defaults.
+        extra_ids: env ids registered by ``--gym-packages`` (``all`` and ``rl``
+            measure them too).
+        envs: ``rl`` only: the envs to measure, ids or unique parts (None: every
+            env).
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: ``envs`` with a target other than ``rl``, ``steps`` below 100,
+            or a target that names no single env.
+    """
     if envs and target != "rl":
         raise UsageError(f"--env is an option of bench rl, not of bench {target}")
     if steps is None:
@@ -150,6 +214,25 @@ def cmd_bench(target: str, steps, extra_ids=(), envs=None) -> int:
 
 
 def cmd_soak(steps: int, env_ids, seed: int, extra_ids=(), render_frames=None) -> int:
+    """``soak``: run :func:`ctrlgym.baselines.tools.soak.soak`, print its report and
+    every violation.
+
+    Args:
+        steps: step calls per env id (>= 100).
+        env_ids: the env ids to soak (``--env``; None or empty: ctrlgym's and
+            ``extra_ids``).
+        seed: the soak's seed, in [0, ``MAX_SEED``].
+        extra_ids: env ids registered by ``--gym-packages``.
+        render_frames: frames rendered per env (None: ``soak.RENDER_FRAMES``; 0: no
+            rendering part).
+
+    Returns:
+        The exit code: 1 if the soak found a violation, else 0.
+
+    Raises:
+        UsageError: ``steps`` below 100, a bad seed, an unknown env id or a negative
+            ``render_frames``.
+    """
     if steps < 100:
         raise UsageError(f"--steps must be >= 100, got {steps}")
     check_seed(seed)

@@ -29,6 +29,13 @@ DEFAULT_JOB = {"env": ARM_ID, "algo": "ppo", "seed": 0, "overrides": {}}
 
 
 def add_train(t) -> None:
+    """Add the flags of ``train``: ``--env``, ``--algo``, ``--timesteps``, ``--seed``,
+    ``--set``, ``--run-dir``, ``--resume``, ``--residual``, ``--device``,
+    ``--threads`` and ``--no-progress``.
+
+    Args:
+        t: the ``train`` subparser (:class:`argparse.ArgumentParser`).
+    """
     t.add_argument("--env", default=ARM_ID, help=f"env id (default {ARM_ID})")
     t.add_argument(
         "--algo",
@@ -76,6 +83,16 @@ def add_train(t) -> None:
 
 
 def cmd_list(extra_ids=()) -> int:
+    """``list``: print every env (ctrlgym's, ``extra_ids`` and any env with registered
+    policies) with its policies and their gains [units], the default marked, then
+    the RL learners.
+
+    Args:
+        extra_ids: env ids registered by ``--gym-packages``.
+
+    Returns:
+        The exit code, 0.
+    """
     env_ids = list(dict.fromkeys([*ENV_IDS, *extra_ids, *controllers.POLICIES]))
     for env_id in env_ids:
         print(env_id)
@@ -92,6 +109,23 @@ def cmd_list(extra_ids=()) -> int:
 
 
 def cmd_train(args) -> int:
+    """``train``: train an SB3 or SBX agent into a run directory, or continue a run
+    with ``--resume``; prints the run's end-of-training evaluation.
+
+    Args:
+        args: the parsed command line; reads ``env``, ``algo``, ``timesteps``,
+            ``seed``, ``sets``, ``run_dir``, ``resume``, ``residual``, ``device``,
+            ``threads`` and ``no_progress``.
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: with ``--resume``, a setting other than the defaults that the
+            run's ``config.yaml`` holds; else a bad env id, learner, seed or
+            residual controller, or a run directory that cannot be written (all
+            before any work).
+    """
     log = print
     if args.resume:
         from ..rl import train as T  # torch and SB3
@@ -166,6 +200,12 @@ def cmd_train(args) -> int:
 
 
 def print_run_eval(record) -> None:
+    """Print a run's end-of-training evaluation (header, table, files), if it has one.
+
+    Args:
+        record: the run's record from training (``env_id`` and, if evaluated,
+            ``eval``).
+    """
     result = record.get("eval")
     if result:
         print(
@@ -178,7 +218,20 @@ def print_run_eval(record) -> None:
 
 
 def cmd_default(timesteps=None, seed=None, progress: bool = True) -> int:
-    """The default job, with ``--timesteps``/``--seed`` given before any command."""
+    """The default job, with ``--timesteps``/``--seed`` given before any command.
+
+    Args:
+        timesteps: the training budget [env steps] (None: the YAML entry's
+            ``n_timesteps``).
+        seed: the training seed (None: ``DEFAULT_JOB``'s, 0).
+        progress: show the progress bar and lines.
+
+    Returns:
+        The exit code, 0.
+
+    Raises:
+        UsageError: a bad seed, or a run directory that cannot be written.
+    """
     job = DEFAULT_JOB
     seed = job["seed"] if seed is None else seed
     check_env(job["env"])

@@ -110,7 +110,15 @@ LAST_WINDOW = 10.0
 
 
 def make_env(seconds: float = 60.0, **env_kwargs) -> RedundantArmEnv:
-    """The experiment's env (``EXPERIMENT_ENV``, overridable by keyword)."""
+    """The experiment's env (``EXPERIMENT_ENV``, overridable by keyword).
+
+    Args:
+        seconds: the episode length [s] (``episode_seconds``).
+        **env_kwargs: ``RedundantArmEnv`` keywords overriding ``EXPERIMENT_ENV``.
+
+    Returns:
+        The ``RedundantArmEnv``.
+    """
     kw = dict(EXPERIMENT_ENV)
     kw.update(env_kwargs)
     kw["episode_seconds"] = seconds
@@ -122,24 +130,34 @@ def run_one(
 ) -> dict:
     """One run of the experiment with tau_null = -D q_dot; arrays per step.
 
-    Returns a dict of arrays with N = seconds / action_dt steps, sampled at
-    the N + 1 instants ``t`` (the reset state first):
+    Args:
+        D: the damping coefficient [N m s/rad].
+        seconds: the horizon [s].
+        qpos0: the initial joint angles [rad].
+        qvel0: the initial joint velocities [rad/s].
+        **env_kwargs: keywords overriding ``EXPERIMENT_ENV`` (:func:`make_env`).
 
-    - ``t`` (N+1,) [s]; ``q`` (N+1, n) [rad], unwrapped (``data.qpos``);
-    - ``x``, ``y`` (N+1,) [m]: end-effector position (site ``ee``);
-    - ``null_dot`` (N+1, n-m): n_dot = Zbar q_dot; ``null_speed`` (N+1,) ||n_dot||;
-    - ``joint_speed`` (N+1,) [rad/s]: ||q_dot||;
-    - ``null_energy``, ``kinetic_energy`` (N+1,) [J];
-    - ``t_torque`` (N,) [s] and ``torque`` (N, n) [N m]: the total joint
-      torque ``info["joint_torque"]`` of each step, computed at the state at
-      ``t_torque`` and held until the next sample;
-    - ``tau_null`` (N, n) [N m]: the applied null-space action;
-    - scalars ``D``, ``x_target``, ``tau_max``, ``max_action_fraction``
-      (max |tau_null| / tau_max), ``clipped_fraction`` (max over steps of the
-      env's), ``elapsed`` [s] (wall clock).
+    Returns:
+        A dict of arrays with N = seconds / action_dt steps, sampled at
+            the N + 1 instants ``t`` (the reset state first):
 
-    Raises ``RuntimeError`` if the env diverges or the null torque is ever
-    clipped (by the policy, which clips to the action box, or by the env).
+            - ``t`` (N+1,) [s]; ``q`` (N+1, n) [rad], unwrapped (``data.qpos``);
+            - ``x``, ``y`` (N+1,) [m]: end-effector position (site ``ee``);
+            - ``null_dot`` (N+1, n-m): n_dot = Zbar q_dot; ``null_speed`` (N+1,) ||n_dot||;
+            - ``joint_speed`` (N+1,) [rad/s]: ||q_dot||;
+            - ``null_energy``, ``kinetic_energy`` (N+1,) [J];
+            - ``t_torque`` (N,) [s] and ``torque`` (N, n) [N m]: the total joint
+              torque ``info["joint_torque"]`` of each step, computed at the state at
+              ``t_torque`` and held until the next sample;
+            - ``tau_null`` (N, n) [N m]: the applied null-space action;
+            - scalars ``D``, ``x_target``, ``tau_max``, ``max_action_fraction``
+              (max |tau_null| / tau_max), ``clipped_fraction`` (max over steps of the
+              env's), ``elapsed`` [s] (wall clock).
+
+    Raises:
+        RuntimeError: the env diverges or the null torque is ever clipped (by the
+            policy, which clips to the action box, or by the env), or the episode
+            is not truncated after its steps.
     """
     env = make_env(seconds, **env_kwargs)
     policy = make("joint-damping", env, D=float(D))
@@ -235,15 +253,28 @@ def run_experiment(
 ) -> dict:
     """Run the experiment once per damping coefficient.
 
-    ``damping``: the D values [N m s/rad] of tau_null = -D q_dot; ``seconds``:
-    the horizon [s]; ``qpos0`` [rad], ``qvel0`` [rad/s]: the initial state
-    (default: ``DEFAULT_QPOS0``, ``DEFAULT_QVEL0``, see the module
-    docstring); ``env_kwargs`` override ``EXPERIMENT_ENV`` (e.g. ``sim_dt``
-    together with ``action_dt``). The runs are independent; ``workers``
-    processes run them in parallel (default: one per D when there are
-    several CPUs -- the runs cost the same, so time-slicing all of them beats
-    rounds of #CPUs; 1: serially in this process). Returns ``{"runs": {D: run_one(...) dict}, "damping":
-    tuple, "seconds", "qpos0", "qvel0", "env_kwargs", "elapsed" [s]}``.
+    The runs are independent; ``workers`` processes run them in parallel.
+
+    Args:
+        damping: the D values [N m s/rad] of tau_null = -D q_dot (distinct, finite
+            and >= 0).
+        seconds: the horizon [s].
+        qpos0: the initial joint angles [rad] (default: ``DEFAULT_QPOS0``, see the
+            module docstring).
+        qvel0: the initial joint velocities [rad/s] (default: ``DEFAULT_QVEL0``).
+        workers: the number of processes (default: one per D when there are
+            several CPUs -- the runs cost the same, so time-slicing all of them
+            beats rounds of #CPUs; 1: serially in this process).
+        **env_kwargs: keywords overriding ``EXPERIMENT_ENV`` (e.g. ``sim_dt``
+            together with ``action_dt``).
+
+    Returns:
+        ``{"runs": {D: run_one(...) dict}, "damping": tuple, "seconds", "qpos0",
+            "qvel0", "env_kwargs", "elapsed" [s]}``.
+
+    Raises:
+        ValueError: ``damping`` is empty, repeats a value, or has a value that is
+            not finite and >= 0.
     """
     damping = tuple(float(D) for D in damping)
     if not damping:
@@ -281,6 +312,15 @@ def settling_time(t, speed, threshold: float = SETTLE_THRESHOLD):
     """First time [s] after which ``speed`` stays below ``threshold``.
 
     None if it is not below at the last sample (never settles in the run).
+
+    Args:
+        t: the sample times [s].
+        speed: the speed at those times [rad/s].
+        threshold: the speed [rad/s] below which the arm counts as at rest.
+
+    Returns:
+        The settling time [s]: ``t[0]`` if ``speed`` is below ``threshold``
+            throughout, None if it is not below at the last sample.
     """
     above = np.nonzero(np.asarray(speed) >= threshold)[0]
     if above.size == 0:
@@ -346,6 +386,14 @@ def summarize(result: dict, threshold: float = SETTLE_THRESHOLD) -> dict:
     ``torque_split_D`` (the largest D, Fig. 6) and its
     ``torque_split``, plus the run's settings. All values are plain Python
     floats (JSON-ready).
+
+    Args:
+        result: the dict of :func:`run_experiment` (``runs`` by D; its settings,
+            where present, are copied).
+        threshold: the joint speed [rad/s] below which the arm counts as at rest.
+
+    Returns:
+        The dict described above: ``per_D`` and the top-level numbers.
     """
     runs = result["runs"]
     damping = tuple(sorted(runs))
@@ -391,7 +439,15 @@ def _fmt(v, spec):
 
 
 def format_summary(summary: dict) -> str:
-    """A readable table of :func:`summarize`'s numbers."""
+    """A readable table of :func:`summarize`'s numbers.
+
+    Args:
+        summary: the dict of :func:`summarize`.
+
+    Returns:
+        The table, then the lines on the x differences, the D = 0 energy drift and
+            the torque split, as one string.
+    """
     per = summary["per_D"]
     lines = [
         f"Null-space damping experiment: 2-link arm, x_des = 1.5 m, {summary['seconds']:.0f} s at 1 kHz, "
@@ -627,7 +683,21 @@ def _fig6(r, split, path):
 
 
 def make_figures(result: dict, summary: dict, out_dir) -> list[str]:
-    """Write fig1..fig6 (PNG) of the experiment into ``out_dir``."""
+    """Write fig1..fig6 (PNG) of the experiment into ``out_dir``.
+
+    Args:
+        result: the dict of :func:`run_experiment`; it must hold the runs with
+            D = 0, 1 and 10.
+        summary: the dict of :func:`summarize` of ``result`` (its torque split is
+            Fig. 6's when ``torque_split_D`` is 10).
+        out_dir: the output directory (created if missing).
+
+    Returns:
+        The paths of the six PNG files.
+
+    Raises:
+        ValueError: the run with D = 0, 1 or 10 is missing.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -666,7 +736,16 @@ def make_figures(result: dict, summary: dict, out_dir) -> list[str]:
 def reproduce(out_dir, seconds: float = 60.0, verbose: bool = True) -> dict:
     """Run the experiment (all five D, ``seconds`` s), write Figs. 1-6 as PNG
     into ``out_dir`` and return the summary dict plus ``files`` (the paths
-    written) and ``elapsed`` [s]; prints the table if ``verbose``."""
+    written) and ``elapsed`` [s]; prints the table if ``verbose``.
+
+    Args:
+        out_dir: the output directory.
+        seconds: the simulated time per run [s].
+        verbose: print the table and the files written.
+
+    Returns:
+        The dict of :func:`summarize` with ``files`` and ``elapsed`` [s].
+    """
     t0 = time.perf_counter()
     result = run_experiment(DAMPING, seconds)
     summary = summarize(result)

@@ -56,7 +56,17 @@ def rotorpy_classes():
 
 
 def rotorpy_params(motor_tau=CRAZYFLIE["tau_m"]) -> dict:
-    """RotorPy's Crazyflie parameters with the preset's I_zz and this lag."""
+    """RotorPy's Crazyflie parameters with the preset's I_zz and this lag.
+
+    Args:
+        motor_tau: the rotor-speed lag tau_m [s] (default: the preset's, 0.072 s).
+
+    Returns:
+        A copy of RotorPy's ``quad_params`` with ``Izz`` and ``tau_m`` set.
+
+    Raises:
+        RuntimeError: RotorPy is not installed.
+    """
     _, quad_params, _ = rotorpy_classes()
     params = copy.deepcopy(quad_params)
     params["Izz"] = CRAZYFLIE["J"][2]
@@ -79,7 +89,18 @@ def _env(task, seed, seconds):
 
 
 def flat_outputs(ref, t) -> dict:
-    """The reference at t as RotorPy's flat outputs (its z-up frame)."""
+    """The reference at t as RotorPy's flat outputs (its z-up frame).
+
+    Args:
+        ref: a quadrotor reference (``ref(t) -> (p, v, a, j, s)`` and
+            ``ref.yaw(t)``, Lee's frame, e3 down).
+        t: the time [s].
+
+    Returns:
+        RotorPy's flat-output dict: ``x`` [m], ``x_dot`` [m/s], ``x_ddot`` [m/s^2],
+            ``x_dddot`` [m/s^3], ``x_ddddot`` [m/s^4] (mapped by P to z up),
+            ``yaw`` [rad] and ``yaw_dot`` [rad/s] (negated).
+    """
     p, v, a, j, s = (P @ np.asarray(x, float) for x in ref(t)[:5])
     psi, psi_dot, _ = (float(x) for x in ref.yaw(t))
     return {
@@ -94,7 +115,16 @@ def flat_outputs(ref, t) -> dict:
 
 
 def rotorpy_state(env) -> dict:
-    """RotorPy's state dict of the env's current state."""
+    """RotorPy's state dict of the env's current state.
+
+    Args:
+        env: the unwrapped Quadrotor env (its MuJoCo ``data``).
+
+    Returns:
+        The dict of ``x`` [m] and ``v`` [m/s] (MuJoCo's world frame, z up), ``q``
+            the attitude quaternion (x, y, z, w) and ``w`` the angular velocity
+            [rad/s] (``qvel[3:6]``).
+    """
     d = env.data
     w, x, y, z = d.qpos[3:7]
     return {
@@ -107,7 +137,16 @@ def rotorpy_state(env) -> dict:
 
 def observe_rotorpy_state(env, state) -> np.ndarray:
     """ctrlgym's observation of a RotorPy state (written into a scratch copy
-    of the env's data at the state's time)."""
+    of the env's data at the state's time).
+
+    Args:
+        env: the unwrapped Quadrotor env; the state is written into its ``data``
+            (the caller sets ``data.time``).
+        state: a RotorPy state dict (``x``, ``v``, ``q`` as (x, y, z, w), ``w``).
+
+    Returns:
+        The env's observation (``env.observe()``) of that state.
+    """
     d = env.data
     x, y, z, w = state["q"]
     d.qpos[:3], d.qpos[3:7] = state["x"], (w, x, y, z)
@@ -117,7 +156,21 @@ def observe_rotorpy_state(env, state) -> np.ndarray:
 
 
 def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
-    """RMS position error [m] of ``controller`` ('se3' or 'rotorpy') in ctrlgym."""
+    """RMS position error [m] of ``controller`` ('se3' or 'rotorpy') in ctrlgym.
+
+    Args:
+        controller: ``se3`` (ctrlgym's); any other name flies RotorPy's
+            ``SE3Control``.
+        task: the env's reference (``circle`` or ``minsnap``).
+        seed: the reset seed.
+        seconds: the flight time [s].
+
+    Returns:
+        The RMS position error [m] over the steps.
+
+    Raises:
+        RuntimeError: the flight crashed (terminated), or RotorPy is not installed.
+    """
     SE3Control, _, _ = rotorpy_classes()
     env = _env(task, seed, seconds)  # starts level and at rest on the reference
     env.data.act[:] = env.hover_thrust  # the rotors already at hover, as in RotorPy
@@ -145,7 +198,21 @@ def fly_ctrlgym(controller: str, task: str, seed: int, seconds: float) -> float:
 
 
 def fly_rotorpy(controller: str, task: str, seed: int, seconds: float) -> float:
-    """RMS position error [m] of ``controller`` ('se3' or 'rotorpy') in RotorPy."""
+    """RMS position error [m] of ``controller`` ('se3' or 'rotorpy') in RotorPy.
+
+    Args:
+        controller: ``se3`` (ctrlgym's); any other name flies RotorPy's
+            ``SE3Control``.
+        task: the env's reference (``circle`` or ``minsnap``).
+        seed: the reset seed (of the env that gives the reference).
+        seconds: the flight time [s].
+
+    Returns:
+        The RMS position error [m] over the steps.
+
+    Raises:
+        RuntimeError: RotorPy is not installed.
+    """
     SE3Control, _, Multirotor = rotorpy_classes()
     env = _env(task, seed, seconds)  # its reference, and its observation code
     ref = env.reference
@@ -188,6 +255,23 @@ def fly_rotorpy(controller: str, task: str, seed: int, seconds: float) -> float:
 
 
 def reproduce(out_dir, verbose: bool = False, seconds: float = 10.0, seeds=(0, 1, 2)) -> dict:
+    """Fly both controllers in both simulators on ``circle`` and ``minsnap`` from
+    each seed and write ``crazyflie.json`` into ``out_dir``.
+
+    Args:
+        out_dir: the output directory (created if missing).
+        verbose: print the mean RMS error of each (reference, controller,
+            simulator).
+        seconds: the flight time [s].
+        seeds: the reset seeds.
+
+    Returns:
+        The summary: ``seconds``, ``seeds``, ``rows`` (``task``, ``controller``,
+            ``simulator`` and ``rms`` [m] per seed), ``elapsed`` [s] and ``files``.
+
+    Raises:
+        RuntimeError: RotorPy is not installed, or a flight in ctrlgym crashed.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -209,6 +293,15 @@ def reproduce(out_dir, verbose: bool = False, seconds: float = 10.0, seeds=(0, 1
 
 
 def format_summary(summary: dict) -> str:
+    """The RMS position errors as a Markdown table: per reference and controller, in
+    ctrlgym and in RotorPy (mean; per seed in brackets).
+
+    Args:
+        summary: the dict of :func:`reproduce`.
+
+    Returns:
+        The header line and the table.
+    """
     names = {"se3": "ctrlgym se3", "rotorpy": "RotorPy SE3Control"}
     lines = [
         "The Crazyflie (72 ms motor lag), 10 s references, RMS position error [m] over "

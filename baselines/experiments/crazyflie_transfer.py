@@ -57,7 +57,14 @@ SUCCESS_RADIUS = 0.05
 
 
 def make_env(seconds: float) -> gym.Env:
-    """The Crazyflie hover env of the experiment (the ``crazyflie`` variant)."""
+    """The Crazyflie hover env of the experiment (the ``crazyflie`` variant).
+
+    Args:
+        seconds: the episode length [s].
+
+    Returns:
+        The unwrapped Quadrotor env.
+    """
     return gym.make(
         QUAD_ID,
         vehicle="crazyflie",
@@ -71,7 +78,15 @@ def start(env, seed: int) -> np.ndarray:
     """Reset ``env`` to the hover start of ``seed`` with its rotors already
     at the hover thrust (the env starts them at rest; RotorPy lags the rotor
     speed, ctrlgym the thrust, and from rest the two spin-ups differ at first
-    order, from hover at second); returns the observation."""
+    order, from hover at second); returns the observation.
+
+    Args:
+        env: an env of :func:`make_env`.
+        seed: the reset seed.
+
+    Returns:
+        The observation of the start, rotors at the hover thrust.
+    """
     obs, _ = env.reset(seed=seed)
     env.data.act[:] = env.hover_thrust
     mujoco.mj_forward(env.model, env.data)
@@ -101,7 +116,19 @@ def _act(kind, policy, obs, state, rotor_state, env, t):
 
 
 def fly_ctrlgym(name: str, seed: int, seconds: float) -> dict:
-    """One hover episode of policy ``name`` in ctrlgym."""
+    """One hover episode of policy ``name`` in ctrlgym.
+
+    Args:
+        name: ``rotorpy`` (RotorPy's ``SE3Control``), an analytic policy of the
+            Quadrotor env, or an agent (run directory or shipped agent).
+        seed: the start's seed.
+        seconds: the episode length [s].
+
+    Returns:
+        ``final_pos_error`` and ``rms_pos_error`` [m], ``success`` (the env's
+            ``is_success`` at the end) and ``crashed`` (ground contact, out of
+            the box or diverged).
+    """
     env = make_env(seconds)
     kind, policy = _policy(name, env)
     obs = start(env, seed)
@@ -125,7 +152,25 @@ def fly_ctrlgym(name: str, seed: int, seconds: float) -> dict:
 
 def fly_rotorpy(name: str, seed: int, seconds: float, aero: bool = True) -> dict:
     """One hover episode of policy ``name`` in RotorPy, from the start of
-    ctrlgym's episode ``seed``."""
+    ctrlgym's episode ``seed``.
+
+    Args:
+        name: ``rotorpy`` (RotorPy's ``SE3Control``), an analytic policy of the
+            Quadrotor env, or an agent (run directory or shipped agent).
+        seed: the start's seed.
+        seconds: the episode length [s].
+        aero: RotorPy's aerodynamics (rotor and parasitic drag) on.
+
+    Returns:
+        ``final_pos_error`` [m] (NaN if crashed), ``rms_pos_error`` [m] (over the
+            steps before a crash), ``success`` (not crashed and the final error
+            below ``SUCCESS_RADIUS``) and ``crashed`` (a non-finite position, at or
+            below the env's floor, or more than ``box`` from the reference on an
+            axis).
+
+    Raises:
+        RuntimeError: RotorPy is not installed.
+    """
     _, _, Multirotor = rotorpy_classes()
     env = make_env(seconds)
     kind, policy = _policy(name, env)
@@ -170,7 +215,21 @@ def transfer(
     policies=POLICIES, seeds=range(1000, 1020), seconds: float = 10.0, aero: bool = True
 ) -> list[dict]:
     """Per (policy, simulator): the episodes and their success rate and
-    median final error."""
+    median final error.
+
+    Args:
+        policies: the policies (as the ``name`` of :func:`fly_ctrlgym`).
+        seeds: the start seeds.
+        seconds: the episode length [s].
+        aero: RotorPy's aerodynamics on.
+
+    Returns:
+        One dict per (policy, simulator): ``policy``, ``simulator`` (``ctrlgym``,
+            ``rotorpy-aero`` or ``rotorpy``), ``episodes``, ``success`` (rate),
+            ``crashed`` (count), and ``median_final_pos_error`` and
+            ``median_rms_pos_error`` [m] over the episodes that did not crash (None
+            if all did).
+    """
     rows = []
     for name in policies:
         for sim in ("ctrlgym", "rotorpy"):
@@ -195,6 +254,19 @@ def transfer(
 
 
 def reproduce(out_dir, agents=(), seconds: float = 10.0, seeds=range(1000, 1020)) -> dict:
+    """:func:`transfer` of :data:`POLICIES` and ``agents``, written as
+    ``crazyflie_transfer.json`` into ``out_dir``.
+
+    Args:
+        out_dir: the output directory (created if missing).
+        agents: trained Crazyflie agents (run directories or shipped agents).
+        seconds: the episode length [s].
+        seeds: the start seeds.
+
+    Returns:
+        The summary: ``seconds``, ``seeds``, ``rows`` (of :func:`transfer`),
+            ``elapsed`` [s] and ``files``.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -207,6 +279,15 @@ def reproduce(out_dir, agents=(), seconds: float = 10.0, seeds=range(1000, 1020)
 
 
 def format_summary(summary: dict) -> str:
+    """The transfer table in Markdown: per policy and simulator the success rate,
+    the crashes and the median final and RMS errors [cm].
+
+    Args:
+        summary: the dict of :func:`reproduce`.
+
+    Returns:
+        The header line, the table and the elapsed time.
+    """
     seeds = summary["seeds"]
     lines = [
         f"Crazyflie hover, {len(seeds)} starts (seeds {seeds[0]}..{seeds[-1]}), "

@@ -48,7 +48,20 @@ RESPONSES = (
 
 
 def response(policy: str, task: str, seconds: float = 3.0, seed: int = 0, **env_kwargs) -> dict:
-    """One seeded episode of ``policy`` on the default arm: time series."""
+    """One seeded episode of ``policy`` on the default arm: time series.
+
+    Args:
+        policy: a registered policy of the FlexibleJointArm env.
+        task: the env's task (``regulation`` or ``tracking``).
+        seconds: the episode length [s].
+        seed: the reset seed.
+        **env_kwargs: further ``FlexibleJointArmEnv`` keywords (e.g. ``action_dt``).
+
+    Returns:
+        Every observation slice by name (N+1, k), ``t`` [s] (N+1,), ``tau_m``
+            [N m] (N+1, n; the first action also at t = 0), ``diverged``, and
+            ``rms_error`` and ``final_error`` [rad] of q - q_des.
+    """
     env = FlexibleJointArmEnv(task=task, episode_seconds=seconds, **env_kwargs)
     run = rollout(env, make(policy, env), seed=seed, record=("time", "tau_m"))
     out = {k: run.slice(k) for k in env.obs_slices}
@@ -222,7 +235,17 @@ def _fig_tracking(spk, nofast, casc, path):
 
 
 def reproduce(out_dir, verbose: bool = False) -> dict:
-    """Write the figures listed in the module docstring; return the summary."""
+    """Write the figures listed in the module docstring; return the summary.
+
+    Args:
+        out_dir: the output directory (created if missing).
+        verbose: print the summary.
+
+    Returns:
+        The summary: ``responses`` (per policy), ``link_pd_boundary``,
+            ``gravity_offset``, ``friction_shaping``, ``singular_perturbation``,
+            ``cascade``, ``files`` and ``elapsed`` [s].
+    """
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -303,6 +326,14 @@ def reproduce(out_dir, verbose: bool = False) -> dict:
 
 
 def format_summary(summary: dict) -> str:
+    """The summary of :func:`reproduce` as text.
+
+    Args:
+        summary: the dict of :func:`reproduce`.
+
+    Returns:
+        The lines of the summary, one string.
+    """
     name = FlexibleJointArmEnv.env_id.split("/")[-1]
     lines = [
         f"{name} (2 links, K = 1000 N m/rad, B = 0.1 kg m^2), seed 0, 3 s",

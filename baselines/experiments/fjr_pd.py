@@ -39,7 +39,21 @@ from ..rollout import rollout
 
 
 def run(env, policy, seconds: float, options=None, seed=None) -> dict:
-    """Run ``policy`` on ``env`` for ``seconds`` (or until the episode ends)."""
+    """Run ``policy`` on ``env`` for ``seconds`` (or until the episode ends).
+
+    Args:
+        env: a ``FlexibleJointArmEnv``.
+        policy: the policy (SB3's ``predict``).
+        seconds: the time to run [s] (at most ``seconds / env.action_dt`` steps).
+        options: the reset options (e.g. ``q``, ``q_des``).
+        seed: the reset seed.
+
+    Returns:
+        ``t`` [s], the slices ``q``, ``theta`` [rad], ``q_dot``, ``theta_dot``
+            [rad/s], ``tau_j`` [N m] and ``q_des`` [rad], each (steps + 1, n),
+            ``tau_m`` [N m] (each step's, the last held at the final sample) and
+            ``diverged``.
+    """
     tr = rollout(
         env,
         policy,
@@ -63,18 +77,52 @@ def run(env, policy, seconds: float, options=None, seed=None) -> dict:
 
 
 def link_pd_poly(B, K, M, kp, kd) -> np.ndarray:
-    """(BM/K) s^4 + (kd M/K) s^3 + (B+M) s^2 + kd s + kp (one joint, no gravity)."""
+    """(BM/K) s^4 + (kd M/K) s^3 + (B+M) s^2 + kd s + kp (one joint, no gravity).
+
+    Args:
+        B: the motor inertia [kg m^2].
+        K: the joint stiffness [N m/rad].
+        M: the link inertia [kg m^2].
+        kp: the proportional gain [N m/rad].
+        kd: the derivative gain [N m s/rad].
+
+    Returns:
+        The five coefficients, highest power first (``np.roots`` order).
+    """
     return np.array([B * M / K, kd * M / K, B + M, kd, kp])
 
 
 def routh_column(B, K, M, kp, kd) -> np.ndarray:
-    """First Routh column of :func:`link_pd_poly`: BM/K, kd M/K, M, kd(1 - kp/K), kp."""
+    """First Routh column of :func:`link_pd_poly`: BM/K, kd M/K, M, kd(1 - kp/K), kp.
+
+    Args:
+        B: the motor inertia [kg m^2].
+        K: the joint stiffness [N m/rad].
+        M: the link inertia [kg m^2].
+        kp: the proportional gain [N m/rad].
+        kd: the derivative gain [N m s/rad].
+
+    Returns:
+        The five entries; all positive iff the continuous loop is stable.
+    """
     return np.array([B * M / K, kd * M / K, M, kd * (1.0 - kp / K), kp])
 
 
 def zoh_spectral_radius(B, K, M, T, F) -> float:
     """Spectral radius of the sampled loop x+ = (Phi + Gamma F) x of one joint,
-    x = (theta, theta_dot, q, q_dot), exact ZOH of period T, tau = F x."""
+    x = (theta, theta_dot, q, q_dot), exact ZOH of period T, tau = F x.
+
+    Args:
+        B: the motor inertia [kg m^2].
+        K: the joint stiffness [N m/rad].
+        M: the link inertia [kg m^2].
+        T: the sampling period [s].
+        F: the feedback gains (4,) of tau = F x [N m/rad, N m s/rad, N m/rad,
+            N m s/rad].
+
+    Returns:
+        The spectral radius (below 1: the sampled loop is stable).
+    """
     A = np.array([[0, 1, 0, 0], [-K / B, 0, K / B, 0], [0, 0, 0, 1], [K / M, 0, -K / M, 0]])
     E = np.zeros((5, 5))
     E[:4, :4] = A
@@ -84,7 +132,16 @@ def zoh_spectral_radius(B, K, M, T, F) -> float:
 
 
 def envelope_rate(t, x, window: float) -> float:
-    """Slope [1/s] of log(max |x| per window) over the second half of the run."""
+    """Slope [1/s] of log(max |x| per window) over the second half of the run.
+
+    Args:
+        t: the sample times [s], evenly spaced.
+        x: the signal at those times.
+        window: the length [s] of the windows whose peaks are fitted.
+
+    Returns:
+        The fitted slope [1/s] (positive: the envelope grows).
+    """
     n = max(1, int(round(window / (t[1] - t[0]))))
     m = (len(t) - 1) // n
     peaks = np.array([np.abs(x[i * n : (i + 1) * n]).max() for i in range(m)])
@@ -108,10 +165,26 @@ def link_pd_boundary(
     q_des = 0, policy and physics both at ``dt`` (1 kHz: at the default 100 Hz the
     sampled loop is unstable already at 0.9 K). ``tau_max`` is 1e6 N m and
     ``max_qvel`` 1e9 rad/s so that neither clipping nor the divergence guard
-    hides the growth. Returns {ratio: dict} with the series and
-    ``rate`` (measured envelope growth [1/s] of theta - q), ``rate_zoh``
-    (ln(rho)/dt of the exact sampled loop), ``rate_continuous`` (max real part of
-    the roots), ``routh`` (first column), ``M`` (link inertia m l^2 / 3)."""
+    hides the growth.
+
+    Args:
+        kp_ratios: the ratios k_p / K run.
+        kd: the derivative gain [N m s/rad].
+        q0: the initial link angle [rad].
+        seconds: the length of each run [s].
+        B: the motor inertia [kg m^2].
+        K: the joint stiffness [N m/rad].
+        link_length: the link length l [m].
+        link_mass: the link mass m [kg].
+        dt: the policy and physics period [s].
+
+    Returns:
+        {ratio: dict} with the series (:func:`run`) and ``rate`` (measured
+            envelope growth [1/s] of theta - q), ``rate_zoh`` (ln(rho)/dt of the
+            exact sampled loop), ``rate_continuous`` (max real part of the roots),
+            ``routh`` (first column), ``M`` (link inertia m l^2 / 3), ``kp``,
+            ``kd`` and ``omega`` (the elastic mode [rad/s]).
+    """
     M = link_mass * link_length**2 / 3.0
     out = {}
     for r in kp_ratios:
@@ -156,7 +229,21 @@ def link_pd_boundary(
 def static_equilibrium(policy, q_des, theta_des, q_guess=None) -> np.ndarray:
     """q solving the rest equations of a motor-pd-type law on the policy's
     nominal model: g(q) = K (theta - q) (link) and
-    K_P (theta_des - theta) + g(q_des) = K (theta - q) (motor)."""
+    K_P (theta_des - theta) + g(q_des) = K (theta - q) (motor).
+
+    Args:
+        policy: a motor-pd-type policy (its nominal ``K``, ``gains.K_P`` and
+            ``gravity``).
+        q_des: the desired link angles [rad].
+        theta_des: the motor set point [rad].
+        q_guess: the solver's start [rad] (None: ``q_des``).
+
+    Returns:
+        The link angles q [rad] at rest.
+
+    Raises:
+        RuntimeError: the solver found no solution (residual above 1e-9 N m).
+    """
     K, KP = policy.K, policy.gains.K_P
     g_des = policy.gravity(q_des)
 
@@ -175,10 +262,22 @@ def gravity_offset(
     seeds=(0, 1, 2, 3, 4), offset_comp: bool = True, seconds: float = 6.0, env_kwargs=None, **gains
 ) -> dict:
     """motor-pd on the default 2-link arm (100 Hz) from the env's random
-    (q0, q_des) of each seed. Returns ``runs`` (one dict per seed, with
-    ``final_error`` q - q_des [rad], ``predicted`` exact static q - q_des and
-    ``first_order`` -K^-1 g(q_des)) and ``condition`` (Tomei's condition:
-    lambda_min, alpha, holds)."""
+    (q0, q_des) of each seed.
+
+    Args:
+        seeds: the reset seeds.
+        offset_comp: theta_des = q_des + K^-1 g(q_des) (False: theta_des = q_des).
+        seconds: the episode length [s].
+        env_kwargs: further ``FlexibleJointArmEnv`` keywords (None: none).
+        **gains: further motor-pd gains (e.g. ``K_P``, ``K_D``).
+
+    Returns:
+        ``runs`` (one dict per seed, the series of :func:`run` with
+            ``final_error`` q - q_des [rad], ``predicted`` exact static q - q_des,
+            ``first_order`` (theta_des - q_des) - K^-1 g(q_des), i.e.
+            -K^-1 g(q_des) without the offset, and ``seed``), ``condition``
+            (Tomei's condition: lambda_min, alpha, holds), ``K`` and ``K_P``.
+    """
     kw = dict(episode_seconds=seconds)
     kw.update(env_kwargs or {})
     env = FlexibleJointArmEnv(**kw)
@@ -215,10 +314,24 @@ def soft_joint(
 ) -> dict:
     """One link (m = 1 kg, l = 0.5 m: m g l_c = 2.45 N m/rad) on a joint of
     stiffness K, motor-pd (with offset) asked to hold it upright
-    (q_des = pi/2), starting 0.01 rad off. Returns the series, ``q_final``,
-    ``spread`` (range of q over the last second), ``roots`` (all q in
-    q_des +- 2 pi solving the static equations), ``alpha``, ``mgl`` and
-    ``lambda_min`` over ``K_P_grid``."""
+    (q_des = pi/2), starting 0.01 rad off.
+
+    Args:
+        K: the joint stiffness [N m/rad].
+        K_P: motor-pd's proportional gain [N m/rad].
+        K_D: motor-pd's derivative gain [N m s/rad].
+        q_des: the desired link angle [rad].
+        q0: the initial link angle [rad].
+        seconds: the run length [s].
+        K_P_grid: the K_P values [N m/rad] of ``lambda_min``.
+
+    Returns:
+        The series (:func:`run`), ``q_final`` [rad], ``spread`` (range of q over
+            the last second) [rad], ``roots`` (all q in q_des +- 2 pi solving the
+            static equations) [rad], ``alpha``, ``mgl`` [N m/rad] and
+            ``lambda_min`` over ``K_P_grid`` ({K_P: lambda_min(K_E)}), with ``K``,
+            ``K_P`` and ``q_des_value``.
+    """
     env = FlexibleJointArmEnv(n_links=1, K=K, episode_seconds=seconds)
     pol = make("motor-pd", env, K_P=K_P, K_D=K_D)
     res = run(env, pol, seconds, options={"q": [q0], "q_des": [q_des]})
@@ -280,7 +393,25 @@ def friction_shaping(
     ``band`` = ratio c / K_P. Below |theta_dot| < v_s the smoothed friction is
     a viscous b = ratio c / v_s, so the error creeps away with time constant
     ratio c / (v_s K_P) (12.5-50 s here, long against ``seconds``).
-    Returns {ratio: dict} with series, ``error`` |q - q_des| at the end, ``band``."""
+
+    Args:
+        ratios: the ratios B_theta / B.
+        coulomb: the motor's Coulomb friction c [N m].
+        smoothing: its smoothing speed v_s [rad/s].
+        K_P: the proportional gain [N m/rad].
+        K_D: the derivative gain [N m s/rad].
+        q0: the initial angle [rad].
+        q_des: the desired angle [rad].
+        seconds: the run length [s].
+        B: the motor inertia [kg m^2].
+        sim_dt: the physics step [s].
+        action_dt: the policy period [s].
+
+    Returns:
+        {ratio: dict} with the series (:func:`run`), ``error`` |q - q_des| at the
+            end [rad], ``band`` [rad], ``creep_time`` [s] and ``B_theta``
+            [kg m^2].
+    """
     out = {}
     for r in ratios:
         env = FlexibleJointArmEnv(
@@ -319,10 +450,27 @@ def inertia_equivalence(
     """2-link arm with gravity, no friction, policy and physics at ``dt``:
     ``shaped``: motor B under inertia-shaping (B_theta, K_P, K_D);
     ``target``: motor B_theta under motor-pd with the same K_P, K_D (same u);
-    ``plain``: motor B under that motor-pd. Returns the three runs and
-    ``dev_target`` = max |theta_shaped - theta_target|, ``dev_plain`` = max
-    |theta_shaped - theta_plain| [rad] (max over time and joints). ``tau_max``
-    is large so that no torque is clipped (clipping breaks the shaping)."""
+    ``plain``: motor B under that motor-pd. ``tau_max`` is large so that no
+    torque is clipped (clipping breaks the shaping).
+
+    Args:
+        B_theta: the shaped motor inertia, the target's motor [kg m^2].
+        dt: the policy and physics period [s].
+        seconds: the run length [s].
+        K_P: the proportional gain [N m/rad].
+        K_D: the derivative gain [N m s/rad].
+        q0: the initial link angles [rad].
+        q_des: the desired link angles [rad].
+        B: the motor inertia of ``shaped`` and ``plain`` [kg m^2].
+        tau_max: the motor torque bound [N m].
+
+    Returns:
+        The three runs (:func:`run`) and ``dev_target`` = max
+            |theta_shaped - theta_target|, ``dev_plain`` = max
+            |theta_shaped - theta_plain|, ``dev_q_target`` = max
+            |q_shaped - q_target| [rad] (max over time and joints), and
+            ``clipped``: the largest |tau_m| [N m] of the three runs.
+    """
     opts = {"q": list(q0), "q_des": list(q_des)}
     common = dict(sim_dt=dt, action_dt=dt, episode_seconds=seconds, tau_max=tau_max)
     e_b, e_t = FlexibleJointArmEnv(B=B, **common), FlexibleJointArmEnv(B=B_theta, **common)

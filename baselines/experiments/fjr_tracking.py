@@ -71,12 +71,24 @@ def run_episode(
 ) -> dict:
     """One seeded episode of ``policy`` on ``FlexibleJointArmEnv(**env_kwargs)``.
 
-    Returns arrays ``t`` [s] (after each step), ``q``, ``q_des`` (the
-    reference) [rad], ``theta`` [rad], ``tau_j``, ``tau_m`` (applied) [N m],
-    each (T, n), ``tau_d`` [N m] (the cascade's torque reference tau_des at
-    the observation the action was computed from, ``record_tau_d`` and
-    ``cascade-torque`` only, else None), and ``rms`` [rad], ``diverged``,
-    ``t_end`` [s], ``sim_dt``, ``action_dt`` [s].
+    Args:
+        policy: a policy of the FlexibleJointArm env.
+        env_kwargs: keywords over :data:`DEFAULT_ENV` (None: none).
+        gains: the policy's gains (None: its defaults).
+        seed: the reset seed.
+        perturb: {model field: scale} of the policy's nominal model (None: exact).
+        record_tau_d: record the cascade's torque reference (``cascade-torque``
+            only).
+
+    Returns:
+        Arrays ``t`` [s] (after each step), ``q``, ``q_des`` (the
+            reference) [rad], ``theta`` [rad], ``tau_j``, ``tau_m`` (applied) [N m],
+            each (T, n), ``tau_d`` [N m] (the cascade's torque reference tau_des at
+            the observation the action was computed from, ``record_tau_d`` and
+            ``cascade-torque`` only, else None; with it ``tau_j_at_tau_d``, the
+            measured tau_j there), and ``rms`` [rad], ``diverged``,
+            ``t_end`` [s], ``sim_dt``, ``action_dt`` [s], ``policy``,
+            ``env_kwargs`` and ``gains``.
     """
     kw = dict(DEFAULT_ENV)
     kw.update(env_kwargs or {})
@@ -111,8 +123,16 @@ def sp_error_vs_stiffness(
 ) -> dict:
     """``singular-perturbation`` tracking at each stiffness K [N m/rad].
 
-    Returns ``K``, ``rms`` [rad], ``sim_dt`` [s] (the env picks it: smaller
-    for large K), ``diverged`` (lists, one per K) and ``runs`` (the episodes).
+    Args:
+        Ks: the joint stiffnesses K [N m/rad].
+        seed: the reset seed.
+        env_kwargs: keywords over :data:`DEFAULT_ENV` (None: none).
+        **gains: the policy's gains.
+
+    Returns:
+        ``K``, ``rms`` [rad], ``sim_dt`` [s] (the env picks it: smaller
+            for large K), ``diverged`` (lists, one per K) and ``runs`` (the
+            episodes).
     """
     runs = [
         run_episode("singular-perturbation", {**(env_kwargs or {}), "K": float(k)}, gains, seed)
@@ -129,9 +149,19 @@ def sp_error_vs_stiffness(
 
 def sp_without_fast_term(K_f=5.0, seed: int = 0, env_kwargs=None, **gains) -> dict:
     """``singular-perturbation`` with its fast term (``K_f`` [N m s/rad]) and
-    without (K_f = 0). Returns ``with_fast``, ``without_fast`` (episodes) and
-    their ``rms`` [rad], ``diverged`` and the ratio ``rms_ratio`` (without /
-    with)."""
+    without (K_f = 0).
+
+    Args:
+        K_f: the fast-term gain [N m s/rad].
+        seed: the reset seed.
+        env_kwargs: keywords over :data:`DEFAULT_ENV` (None: none).
+        **gains: the policy's other gains.
+
+    Returns:
+        ``with_fast``, ``without_fast`` (episodes), their ``rms_with``,
+            ``rms_without`` [rad], ``diverged_with``, ``diverged_without`` and the
+            ratio ``rms_ratio`` (without / with).
+    """
     with_f = run_episode("singular-perturbation", env_kwargs, {**gains, "K_f": K_f}, seed)
     without = run_episode("singular-perturbation", env_kwargs, {**gains, "K_f": 0.0}, seed)
     return dict(
@@ -151,13 +181,23 @@ def cascade_vs_rigid(
     """``cascade-torque`` against ``rigid-computed-torque`` with the same outer
     gains (``outer_gains``: K_P, K_D; ``inner_gains``: L_P, L_D).
 
-    Returns both episodes (``cascade``, ``rigid``), their ``rms`` [rad], the
-    ratio ``rms_ratio`` (rigid / cascade), whether the rigid law
-    ``rigid_diverged``, and the joint-torque tracking of the cascade:
-    ``tau_rms`` = RMS(tau_j - tau_des) [N m] over t >= ``settle`` [s] (after
-    the inner loop's transient from the pre-loaded start), ``tau_rms_all``
-    over the whole episode, ``tau_d_rms`` = RMS(tau_des) for scale, and
-    ``rms_settled`` [rad], the link error over t >= settle.
+    Args:
+        seed: the reset seed.
+        env_kwargs: keywords over :data:`DEFAULT_ENV` (None: none).
+        settle: the time [s] from which ``tau_rms`` and ``rms_settled`` are
+            measured.
+        outer_gains: K_P, K_D of both laws (None: the defaults).
+        inner_gains: L_P, L_D of the cascade's torque loop (None: the defaults).
+
+    Returns:
+        Both episodes (``cascade``, ``rigid``), their ``rms_cascade`` and
+            ``rms_rigid`` [rad], the ratio ``rms_ratio`` (rigid / cascade),
+            ``rigid_diverged``, ``rigid_t_end`` [s], ``cascade_diverged``, and the
+            joint-torque tracking of the cascade: ``tau_rms`` = RMS(tau_j - tau_des)
+            [N m] over t >= ``settle`` [s] (after the inner loop's transient from
+            the pre-loaded start), ``tau_rms_all`` over the whole episode,
+            ``tau_d_rms`` = RMS(tau_des) for scale, and ``rms_settled`` [rad], the
+            link error over t >= settle.
     """
     outer = dict(outer_gains or {})
     casc = run_episode(
@@ -198,12 +238,23 @@ def torque_reference_check(
     = ``dt`` [s]: a constant input keeps the trajectory smooth (a zero-order
     hold of a varying law would put kinks into the fourth derivative of q),
     while the undamped elastic mode it excites makes the third derivative
-    large, so that part of the model is exercised. Returns ``t`` [s],
-    ``tau_d``, ``tau_d_dot``, ``tau_d_ddot`` (model), ``fd_dot``, ``fd_ddot``
-    (central differences of tau_des over dt, at the interior samples) and
-    relative errors ``err_dot``, ``err_ddot``: max |model - fd| / RMS(fd).
-    ``perturb`` scales the policy's nominal model (a wrong model must show
-    up as a large error: the check's negative control).
+    large, so that part of the model is exercised.
+
+    Args:
+        seed: the reset seed.
+        seconds: the trajectory's length [s].
+        dt: action_dt = sim_dt [s].
+        extra_torque: the torque [N m] added to g(q0), one per joint.
+        perturb: {model field: scale} of the policy's nominal model (None: exact;
+            a wrong model must show up as a large error: the check's negative
+            control).
+
+    Returns:
+        ``t`` [s], ``tau_d``, ``tau_d_dot``, ``tau_d_ddot`` (model) [N m, N m/s,
+            N m/s^2], ``fd_dot``, ``fd_ddot`` (central differences of tau_des over
+            dt, at the interior samples), relative errors ``err_dot``,
+            ``err_ddot``: max |model - fd| / RMS(fd), and ``h`` [s], the mean
+            sample spacing.
     """
     env = FlexibleJointArmEnv(task="tracking", action_dt=dt, sim_dt=dt, episode_seconds=seconds)
     pol = make("cascade-torque", env, perturb=perturb)

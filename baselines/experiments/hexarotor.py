@@ -45,18 +45,40 @@ ROWS = (
 def angle(R_des, R) -> np.ndarray:
     """The angle of R_des^T R [rad], arccos((tr(R_des^T R) - 1) / 2), batched;
     computed as 2 arcsin(|R - R_des|_F / sqrt(8)) (the same angle, since
-    |R - R_des|_F^2 = 2 tr(I - R_des^T R)), which resolves small angles."""
+    |R - R_des|_F^2 = 2 tr(I - R_des^T R)), which resolves small angles.
+
+    Args:
+        R_des: the desired rotation matrices (..., 3, 3).
+        R: the rotation matrices (..., 3, 3), broadcast against ``R_des``.
+
+    Returns:
+        The angles [rad], shape (...).
+    """
     d = np.sqrt(np.sum((np.asarray(R) - R_des) ** 2, axis=(-2, -1)))
     return 2.0 * np.arcsin(np.clip(d / np.sqrt(8.0), 0.0, 1.0))
 
 
 def b3_tilt(R) -> np.ndarray:
-    """The angle between b3 and e3 [rad], arccos(R[2, 2]) (as an arctan2), batched."""
+    """The angle between b3 and e3 [rad], arccos(R[2, 2]) (as an arctan2), batched.
+
+    Args:
+        R: the rotation matrices (..., 3, 3).
+
+    Returns:
+        The angles [rad], shape (...).
+    """
     return np.arctan2(np.hypot(R[..., 2, 0], R[..., 2, 1]), R[..., 2, 2])
 
 
 def euler_zyx(R) -> np.ndarray:
-    """(roll phi, pitch theta, yaw psi) [rad] of R = Rz(psi) Ry(theta) Rx(phi), batched."""
+    """(roll phi, pitch theta, yaw psi) [rad] of R = Rz(psi) Ry(theta) Rx(phi), batched.
+
+    Args:
+        R: the rotation matrices (..., 3, 3).
+
+    Returns:
+        The angles [rad], shape (..., 3).
+    """
     return np.stack(
         [
             np.arctan2(R[..., 2, 1], R[..., 2, 2]),
@@ -211,7 +233,18 @@ def _tracking_figure(runs, seed, path) -> None:
 
 def reproduce(out_dir, seeds=(0, 1, 2)) -> dict:
     """Run every case on every seed, write the figures (first seed) into
-    ``out_dir``, return the summary (``rows`` in :data:`ROWS` order)."""
+    ``out_dir``, return the summary (``rows`` in :data:`ROWS` order).
+
+    Args:
+        out_dir: the output directory (created if missing).
+        seeds: the reset seeds.
+
+    Returns:
+        ``seeds``, ``seconds`` (the episode length [s]), ``last`` [s], ``rows``
+            (per case ``key``, ``case``, ``policy`` and, per seed, ``max_ex_last``
+            [m], ``max_att_last_deg`` and ``b3_tilt_end_deg`` [deg] and
+            ``success``), ``elapsed`` [s] and ``files``.
+    """
     os.makedirs(out_dir, exist_ok=True)
     t0 = time.perf_counter()
     seeds = [int(s) for s in seeds]
@@ -246,6 +279,16 @@ def reproduce(out_dir, seeds=(0, 1, 2)) -> dict:
 
 
 def format_summary(summary) -> str:
+    """The table of :func:`reproduce` in Markdown (mean; per seed in brackets), the
+    b3 tilts at the end and the files.
+
+    Args:
+        summary: the dict of :func:`reproduce`.
+
+    Returns:
+        The text, one string.
+    """
+
     def cell(v, fmt):
         return f"{np.mean(v):{fmt}} [{', '.join(f'{x:{fmt}}' for x in v)}]"
 

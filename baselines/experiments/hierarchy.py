@@ -49,7 +49,20 @@ ARM = {"n_links": 4, "link_lengths": 1.0, "link_masses": 1.0}
 
 
 def stack(ee=(2.5, 1.0), elbow_y=1.2, kp=100.0, kd=20.0, elbow_kp=100.0, elbow_kd=20.0):
-    """The 3-task stack of this experiment as plain data."""
+    """The 3-task stack of this experiment as plain data.
+
+    Args:
+        ee: the end-effector target (x, y) [m] (task 1).
+        elbow_y: the elbow's (link 2's tip) target height y [m] (task 2).
+        kp: task 1's stiffness [1/s^2].
+        kd: task 1's damping [1/s].
+        elbow_kp: task 2's stiffness [1/s^2].
+        elbow_kd: task 2's damping [1/s].
+
+    Returns:
+        The ``task_stack``: end-effector, elbow y, posture q = 0 (kp 25 1/s^2,
+            kd 10 1/s).
+    """
     return [
         {
             "kind": "position",
@@ -87,13 +100,24 @@ def run(
 ):
     """One run with tau_null = 0 from (q0, 0): time series of the task errors.
 
-    ``feedforward`` = (task index, F, start, duration): F added to F_i of that
-    task during the window (the control-torque counterpart of ``push``).
-    ``sigma_min`` overrides the regularisation threshold (default
-    :data:`ctrlgym.envs.hierarchy.SIGMA_MIN`). Returns t [s], per-task error
-    vectors ``e<i>`` (x - x_des), their norms ``norms`` (steps x r), joint
-    torques ``tau`` and ``sigma`` (per task smallest kept eigenvalue of
-    Phi_i).
+    Args:
+        task_stack: the env's ``task_stack`` (e.g. :func:`stack`).
+        seconds: the run length [s].
+        q0: the initial joint angles [rad] (at rest).
+        push: the env's ``push`` (an external force on a link; None: none).
+        feedforward: (task index from 0, F [N or N m], start [s], duration [s]):
+            F added to F_i of that task during the window (the control-torque
+            counterpart of ``push``); None: none.
+        action_dt: the control period [s].
+        sigma_min: overrides the regularisation threshold (default
+            :data:`ctrlgym.envs.hierarchy.SIGMA_MIN`).
+        **env_kw: further ``RedundantArmEnv`` keywords.
+
+    Returns:
+        ``t`` [s], per-task error vectors ``e<i>`` (x - x_des), their norms
+            ``norms`` (steps x r), joint torques ``tau`` [N m], ``sigma`` (per task
+            smallest kept eigenvalue of Phi_i; zero at the start), ``diverged`` and
+            ``qpos`` (the joint angles [rad]).
     """
     env = RedundantArmEnv(
         **ARM,
@@ -203,7 +227,19 @@ def _fig_push(base, ext, ctl, window, path):
 
 def push_experiment(force=30.0, start=2.0, duration=0.2, seconds=4.0):
     """Undisturbed, externally pushed and control-torque runs of the
-    compatible stack; deviations of tasks 1 and 2 from the undisturbed run."""
+    compatible stack; deviations of tasks 1 and 2 from the undisturbed run.
+
+    Args:
+        force: the upward force at the elbow [N].
+        start: the start of the push [s].
+        duration: the length of the push [s].
+        seconds: the run length [s].
+
+    Returns:
+        The undisturbed, pushed and control-torque runs (:func:`run`) and
+            {"external" or "control": {"task1", "task2": the largest deviation
+            [m]}}, as one tuple.
+    """
     st = stack()
     base = run(st, seconds)
     ext = run(
@@ -227,7 +263,17 @@ EFFORT_LIMIT, EFFORT_U_MAX = 100.0, 1.0
 
 
 def effort_stack(elbow_y, u_max=None, lower=True):
-    """Tip (x, y) to (2, 1) m, elbow (link 2's end) y to ``elbow_y``, posture."""
+    """Tip (x, y) to (2, 1) m, elbow (link 2's end) y to ``elbow_y``, posture.
+
+    Args:
+        elbow_y: the elbow's target height y [m].
+        u_max: the bound on tasks 2 and 3's commanded acceleration (docs/theory.md
+            (51c); None: unbounded).
+        lower: include tasks 2 and 3 (False: the tip task alone).
+
+    Returns:
+        The ``task_stack``.
+    """
     bound = {} if u_max is None else {"u_max": u_max}
     tasks = [{"kind": "position", "body": "link4", "axes": "xy", "target": (2.0, 1.0)}]
     if lower:
@@ -240,7 +286,21 @@ def effort_stack(elbow_y, u_max=None, lower=True):
 
 def effort_run(elbow_y, seconds=3.0, limit=None, u_max=None, lower=True, mode="priority"):
     """One run of the bounded-effort scenario (1 kHz, start of seed 4,
-    tau_null = 0): t, task 1's point, task errors, joint torques and speeds."""
+    tau_null = 0): t, task 1's point, task errors, joint torques and speeds.
+
+    Args:
+        elbow_y: the elbow's target height y [m].
+        seconds: the run length [s].
+        limit: the env's ``joint_torque_limit`` [N m] (None: none).
+        u_max: the bound on tasks 2 and 3's commanded acceleration (None: none).
+        lower: include tasks 2 and 3.
+        mode: the controller's ``saturation_mode``: ``"priority"`` or ``"clip"``.
+
+    Returns:
+        ``t`` [s], ``norms`` (the task error norms), ``tau`` [N m] (zero at the
+            start), ``speed`` (max_j |q_dot_j| [rad/s]) and ``e1`` (task 1's error
+            [m]).
+    """
     env = RedundantArmEnv(
         **ARM,
         task_stack=effort_stack(elbow_y, u_max, lower),
@@ -266,7 +326,16 @@ def effort_run(elbow_y, seconds=3.0, limit=None, u_max=None, lower=True, mode="p
 
 
 def effort_experiment(seconds=3.0):
-    """The runs of ``hierarchy_effort.png`` and their numbers."""
+    """The runs of ``hierarchy_effort.png`` and their numbers.
+
+    Args:
+        seconds: the length of each run [s].
+
+    Returns:
+        The runs by name (:func:`effort_run`) and, by name, ``max_torque``
+            [N m], ``max_joint_speed`` [rad/s], ``task1_from_alone`` [m] (task
+            1's largest deviation from the tip task alone) and ``final_errors``.
+    """
     lim, um = EFFORT_LIMIT, EFFORT_U_MAX
     runs = {
         "reachable (elbow y = 0.5 m), no limit": effort_run(0.5, seconds),
@@ -331,7 +400,16 @@ LIMIT_SPEED = 10.0
 
 
 def limit_stack(elbow_y, u2=None, u3=None):
-    """:func:`effort_stack` with u_max ``u2`` on task 2 and ``u3`` on task 3."""
+    """:func:`effort_stack` with u_max ``u2`` on task 2 and ``u3`` on task 3.
+
+    Args:
+        elbow_y: the elbow's target height y [m].
+        u2: task 2's ``u_max`` (None: unbounded).
+        u3: task 3's ``u_max`` (None: unbounded).
+
+    Returns:
+        The ``task_stack``.
+    """
     st = effort_stack(elbow_y)
     for i, u in ((1, u2), (2, u3)):
         if u is not None:
@@ -345,7 +423,21 @@ def limit_run(tasks, seconds=3.0, mode="priority", dt=0.001, seed=4, **kw):
     task 1's error, q, q_dot, the torques and the one-step hold error of
     q_dot, |q_dot_k+1 - q_dot_k - dt M_k^-1 (tau_k - h_k)| (max over joints;
     what holding the torque over a step adds to the box's constant-q_ddot
-    prediction, docs/theory.md (51f))."""
+    prediction, docs/theory.md (51f)).
+
+    Args:
+        tasks: the env's ``task_stack``.
+        seconds: the run length [s].
+        mode: the controller's ``saturation_mode``: ``"priority"`` or ``"clip"``.
+        dt: action_dt = sim_dt [s].
+        seed: the reset seed.
+        **kw: further ``RedundantArmEnv`` keywords (``joint_torque_limit``,
+            ``joint_speed_limit``, ``joint_position_limits``).
+
+    Returns:
+        Arrays per step: ``t`` [s], ``e1`` [m], ``q`` [rad], ``qd`` [rad/s],
+            ``tau`` [N m] and ``hold`` [rad/s].
+    """
     env = RedundantArmEnv(
         **ARM, task_stack=tasks, action_dt=dt, sim_dt=dt, episode_seconds=seconds, **kw
     )
@@ -370,13 +462,28 @@ def limit_run(tasks, seconds=3.0, mode="priority", dt=0.001, seed=4, **kw):
 
 
 def deviation(a, b) -> float:
-    """The largest distance between task 1's errors of two runs [m]."""
+    """The largest distance between task 1's errors of two runs [m].
+
+    Args:
+        a: a run with ``e1`` (:func:`limit_run`).
+        b: another run, of the same length.
+
+    Returns:
+        max_t ||e1_a(t) - e1_b(t)|| [m].
+    """
     return float(np.linalg.norm(a["e1"] - b["e1"], axis=1).max())
 
 
 def position_limit_case(seed=4):
     """Tip to (2, 1) m and a posture target 1 rad outside position limits of
-    +-0.4 rad around the start of ``seed``: (tasks, limits)."""
+    +-0.4 rad around the start of ``seed``: (tasks, limits).
+
+    Args:
+        seed: the reset seed whose start the limits are centred on.
+
+    Returns:
+        The tip and posture tasks, and the (low, high) limits [rad] per joint.
+    """
     tip = effort_stack(0.5, lower=False)[0]
     env = RedundantArmEnv(**ARM, task_stack=[tip], action_dt=0.001)
     env.reset(seed=seed)
@@ -390,7 +497,18 @@ def limits_experiment(seconds=3.0):
     the bounded-effort rows with and without ``joint_speed_limit``, task 1
     measured against the same stack with a reachable elbow (y = 0.5 m) under
     the same limits; and the position-limit case (SNS against a plain clip
-    of the joint accelerations, task 1 against the tip task alone)."""
+    of the joint accelerations, task 1 against the tip task alone).
+
+    Args:
+        seconds: the length of each run [s].
+
+    Returns:
+        The runs, by (limit, u2, u3, "no speed limit" or "speed limit") or by
+            ("position", case), each a (reference, run) pair, and the numbers:
+            ``speed_limit`` [rad/s], ``rows`` (per :data:`LIMIT_ROWS` row),
+            ``position`` (per case: ``task1_deviation`` [m], ``max_past_limit``
+            [rad]) and ``limits``.
+    """
     rows, runs = [], {}
     for lim, u2, u3 in LIMIT_ROWS:
         row = {"limit": lim, "u_max": [u2, u3]}
@@ -463,6 +581,17 @@ def _fig_limits(runs, numbers, path):
 
 
 def reproduce(out_dir, verbose: bool = False) -> dict:
+    """Run the scenarios of the module docstring and the joint-limit runs, and write
+    their figures into ``out_dir``.
+
+    Args:
+        out_dir: the output directory (created if missing).
+        verbose: not read (nothing is printed).
+
+    Returns:
+        The summary: ``compatible``, ``conflict``, ``push``, ``effort``, ``limits``,
+            ``files`` and ``elapsed`` [s].
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -505,6 +634,15 @@ def reproduce(out_dir, verbose: bool = False) -> dict:
 
 
 def format_summary(summary: dict) -> str:
+    """The summary of :func:`reproduce` as text.
+
+    Args:
+        summary: the dict of :func:`reproduce` (``effort`` and ``limits`` are
+            optional).
+
+    Returns:
+        The lines of the summary, one string.
+    """
     lines = [
         "Prioritised control: 3-task stack on a 4-link arm (1. ee xy, 2. elbow y, 3. posture)",
         "",

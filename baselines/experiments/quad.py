@@ -96,7 +96,16 @@ def _metrics(run):
 
 
 def reproduce(out_dir) -> dict:
-    """Run the three flights, write the PNGs into ``out_dir``, return the summary."""
+    """Run the three flights, write the PNGs into ``out_dir``, return the summary.
+
+    Args:
+        out_dir: the output directory (created if missing).
+
+    Returns:
+        ``case_I``, ``case_II`` (the flights' metrics), ``case_II_no_feedforward``,
+            ``circle_rms_5_10_commanded`` and ``circle_rms_5_10_off`` [m],
+            ``minsnap`` and ``files``.
+    """
     os.makedirs(out_dir, exist_ok=True)
     summary, files = {}, []
     env = gym.make(
@@ -152,6 +161,14 @@ def reproduce(out_dir) -> dict:
 
 
 def format_summary(summary) -> str:
+    """The summary of :func:`reproduce` as text (bounds in parentheses).
+
+    Args:
+        summary: the dict of :func:`reproduce`.
+
+    Returns:
+        The lines of the summary, one string.
+    """
     c1, c2, ms = summary["case_I"], summary["case_II"], summary["minsnap"]
     lines = [
         "Quadrotor, se3 (Lee's gains, commanded Omega_d feed-forward)",

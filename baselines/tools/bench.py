@@ -71,7 +71,20 @@ def _timed_steps(
 
 def bench_variant(env_id: str, kwargs: dict, steps: int = 20000, rounds: int = 5) -> dict:
     """Physics steps per second of raw ``mj_step`` and inside ``env.step``
-    for one keyword set of ``env_id`` (see the module docstring)."""
+    for one keyword set of ``env_id`` (see the module docstring).
+
+    Args:
+        env_id: the env id (its class is built directly, unwrapped).
+        kwargs: the env's keywords (one of its ``VARIANTS``).
+        steps: physics steps per round at most (fewer for a slow variant).
+        rounds: the rounds; each rate is the best of them.
+
+    Returns:
+        ``sim_dt``, ``action_dt`` [s], ``n_substeps``, ``integrator``,
+            ``physics_steps`` (per round), ``mj_step_per_s`` and
+            ``env_physics_per_s`` [physics steps/s], ``ratio`` (env / raw),
+            ``env_step_per_s`` and ``realtime_factor``.
+    """
     env = env_class(env_id)(**kwargs)
     env.reset(seed=0)
     model, k = env.model, env.n_substeps
@@ -105,7 +118,18 @@ def bench_variant(env_id: str, kwargs: dict, steps: int = 20000, rounds: int = 5
 def bench_env(env_id: str, steps: int = 20000, rounds: int = 5, variants=None) -> dict:
     """:func:`bench_variant` for each of the env's ``VARIANTS`` (or the names
     in ``variants``); a variant that cannot be built here (e.g. no C
-    compiler for ``backend="compiled"``) is reported, not hidden."""
+    compiler for ``backend="compiled"``) is reported, not hidden.
+
+    Args:
+        env_id: the env id.
+        steps: physics steps per round at most.
+        rounds: the rounds of each variant.
+        variants: names of the env's ``VARIANTS`` (None: all of them).
+
+    Returns:
+        ``env_id``, ``steps``, ``rounds`` and ``variants`` ({name: the dict of
+            :func:`bench_variant` or {"unavailable": reason}}).
+    """
     table = env_class(env_id).VARIANTS
     out = {"env_id": env_id, "steps": steps, "rounds": rounds, "variants": {}}
     for name in variants or table:
@@ -117,6 +141,14 @@ def bench_env(env_id: str, steps: int = 20000, rounds: int = 5, variants=None) -
 
 
 def format_bench(r: dict) -> str:
+    """The result of :func:`bench_env` as a Markdown table, one row per variant.
+
+    Args:
+        r: the dict of :func:`bench_env`.
+
+    Returns:
+        The title line and the table.
+    """
     lines = [
         f"{r['env_id']}: physics steps per second, best of {r['rounds']} interleaved "
         f"rounds (up to {r['steps']} physics steps each)",
@@ -165,7 +197,19 @@ def bench_step(steps: int = 2000, rounds: int = 7, cases=STEP_CASES) -> dict:
     ``mj_step(model, data, n_substeps)``/s on a fresh ``MjData`` from the same
     states (:func:`_timed_steps`) and their ratio, for each of ``cases``; every
     round measures every case (``steps`` actions each), so the cases share
-    the machine's noise."""
+    the machine's noise.
+
+    Args:
+        steps: actions per case and round.
+        rounds: the rounds.
+        cases: (label, env id, keywords, reset options) per case (default
+            :data:`STEP_CASES`).
+
+    Returns:
+        ``steps``, ``rounds`` and ``cases`` ({label: ``n_substeps``,
+            ``env_step_per_s``, ``raw_step_per_s`` [actions/s], ``ratio`` (env /
+            raw, the median) and ``ratios`` (per round)}).
+    """
     made = []
     for label, env_id, kwargs, reset_options in cases:
         env = env_class(env_id)(**kwargs)
@@ -191,6 +235,14 @@ def bench_step(steps: int = 2000, rounds: int = 7, cases=STEP_CASES) -> dict:
 
 
 def format_bench_step(r: dict) -> str:
+    """The result of :func:`bench_step` as a Markdown table, one row per case.
+
+    Args:
+        r: the dict of :func:`bench_step`.
+
+    Returns:
+        The title line and the table.
+    """
     lines = [
         f"env.step of the unwrapped env vs raw mj_step(model, data, n_substeps) of the same "
         f"action, medians of {r['rounds']} interleaved rounds of {r['steps']} actions",

@@ -133,7 +133,21 @@ def bench_rl(
     each with its default keywords) in one process: SB3 PPO per training
     path (module docstring), then each of ``learners`` (label, algo,
     overrides) on the env's fastest path. Learners whose backend is not
-    installed are skipped with the reason."""
+    installed are skipped with the reason.
+
+    Args:
+        steps: the timed training steps per measurement [env steps].
+        env_ids: the env ids measured after ``YARDSTICK`` (an unregistered one is
+            skipped).
+        threads: torch CPU threads.
+        n_envs: the number of envs of each vectorised env.
+        learners: (label, algo, overrides of its table entry) per learner.
+
+    Returns:
+        ``steps``, ``threads``, ``n_envs`` and ``envs`` ({env id: per path of
+            :data:`PATHS` and per learner ``fps`` and ``env_fps`` [steps/s],
+            ``env_share`` and ``learner_ms`` [ms/sample], or ``skipped``}).
+    """
     # torch and SB3: only this benchmark needs them
     from ..rl.train import set_threads
     from ..rl.vec import has_native_batch
@@ -179,6 +193,15 @@ def bench_rl(
 
 
 def format_bench_rl(r: dict) -> str:
+    """The result of :func:`bench_rl` as two Markdown tables: the training paths,
+    then the learners.
+
+    Args:
+        r: the dict of :func:`bench_rl`.
+
+    Returns:
+        The titles and the tables.
+    """
     lines = [
         f"SB3 PPO training throughput, {r['steps']} steps per env and path, "
         f"{r['n_envs']} envs, torch threads {r['threads']} (env-only: the same wrapped "

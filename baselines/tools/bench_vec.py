@@ -82,7 +82,20 @@ def _batch_rate(vec, action, seconds: float) -> float:
 
 
 def bench_vec(env_ids=(), sizes=(16, 64), threads=(1, 2), rounds: int = 5, seconds=0.3) -> dict:
-    """``{"envs": {id: {"raw": rate, "batch": {(N, T): rate}}}}`` (best of ``rounds``)."""
+    """``{"envs": {id: {"raw": rate, "batch": {(N, T): rate}}}}`` (best of ``rounds``).
+
+    Args:
+        env_ids: the env ids (empty: ctrlgym's); each must register a native
+            vector env.
+        sizes: the batch sizes N.
+        threads: the thread counts T.
+        rounds: the interleaved rounds.
+        seconds: the wall-clock time of each measurement [s].
+
+    Returns:
+        ``rounds`` and ``envs``: per env id ``raw`` (one world's actions per
+            second) and ``batch`` ({(N, T): world-steps per second}).
+    """
     out = {"rounds": rounds, "envs": {}}
     for env_id in env_ids or ENV_IDS:
         vecs = {
@@ -105,6 +118,14 @@ def bench_vec(env_ids=(), sizes=(16, 64), threads=(1, 2), rounds: int = 5, secon
 
 
 def format_bench_vec(r: dict) -> str:
+    """The result of :func:`bench_vec` as a Markdown table, one row per env, N and T.
+
+    Args:
+        r: the dict of :func:`bench_vec`.
+
+    Returns:
+        The title line and the table.
+    """
     lines = [
         "native vector envs: world-steps/s of the batch (N x vec.step/s) against one "
         f"world's raw physics of one action, best of {r['rounds']} interleaved rounds",

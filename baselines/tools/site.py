@@ -24,7 +24,14 @@ from ...envs.base import COMMON_OPTIONS
 
 
 def env_slug(env_id: str) -> str:
-    """``ctrlgym/Quadrotor-v0`` -> ``quadrotor``: the page's file name."""
+    """``ctrlgym/Quadrotor-v0`` -> ``quadrotor``: the page's file name.
+
+    Args:
+        env_id: the env id.
+
+    Returns:
+        The name without namespace and version, lower case.
+    """
     return env_id.split("/")[-1].split("-v")[0].lower()
 
 
@@ -61,7 +68,14 @@ def env_page(env_id: str) -> str:
     """The Markdown page of ``env_id``: what the module docstring says first,
     success, the observation layout and action, the keywords (the env's own;
     the options every env has are on the overview page), metrics, variants
-    and the registered reference policies with their gains."""
+    and the registered reference policies with their gains.
+
+    Args:
+        env_id: the id of a registered env.
+
+    Returns:
+        The page's Markdown.
+    """
     cls = _env_class(env_id)
     module = inspect.getmodule(cls)
     layout, action = _layout_rows(env_id)
@@ -189,7 +203,15 @@ _IMAGE = re.compile(r"!\[([^\]]*)\]\(([^)\s]+\.png)\)")
 
 def gallery_page(docs_dir: Path, pages: list[str]) -> str:
     """Every figure the pages show (``![caption](file.png)``), grouped by the
-    page that shows it, linked there."""
+    page that shows it, linked there.
+
+    Args:
+        docs_dir: the documentation folder.
+        pages: the pages to scan, paths relative to ``docs_dir``.
+
+    Returns:
+        The gallery page's Markdown.
+    """
     out = [
         "# Gallery",
         "",

@@ -123,7 +123,15 @@ EXTREME_RESETS = {
 
 def configurations(env_id) -> list[tuple[str, dict]]:
     """(name, keyword arguments) of every soaked configuration of ``env_id``:
-    the env's ``VARIANTS`` and ``"diverging"`` (:data:`DIVERGING`)."""
+    the env's ``VARIANTS`` and ``"diverging"`` (:data:`DIVERGING`).
+
+    Args:
+        env_id: the env id.
+
+    Returns:
+        The configurations, ``"diverging"`` last (:data:`DIVERGING_FALLBACK`
+            when the env has none of :data:`DIVERGING`'s options).
+    """
     cls = env_class(env_id)
     out = [(name, dict(kw)) for name, kw in cls.VARIANTS.items()]
     declared = {o.name for o in cls.options()}
@@ -633,7 +641,21 @@ def soak_render(
     env_id, frames=RENDER_FRAMES, cycles=RENDER_CYCLES, width=480, height=480, seed=0, warmup=None
 ) -> dict:
     """``frames`` rgb_array frames under load (after ``warmup`` frames, None:
-    RENDER_WARMUP), then ``cycles`` make/render/close (after one more)."""
+    RENDER_WARMUP), then ``cycles`` make/render/close (after one more).
+
+    Args:
+        env_id: the env id.
+        frames: frames rendered under load (random actions between them).
+        cycles: make/render/close cycles.
+        width: the frame width [px].
+        height: the frame height [px].
+        seed: the seed of the resets and the random actions.
+        warmup: frames rendered before measuring (None: ``RENDER_WARMUP``).
+
+    Returns:
+        The frame counts and rate, RSS [MB] and open descriptors before and after
+            the frames and the cycles, and ``close_releases_renderer``.
+    """
     warmup = RENDER_WARMUP if warmup is None else int(warmup)
     env = gym.make(
         env_id, render_mode="rgb_array", width=width, height=height, disable_env_checker=True
@@ -717,12 +739,23 @@ def soak(
 ) -> dict:
     """Run the soak (module docstring); returns a JSON-serialisable report.
 
-    ``steps``: step calls per env id, shared equally by its configurations
-    (:func:`configurations`); ``env_ids``: ids to soak (None: ctrlgym's);
-    ``progress``: a
-    callable taking one message. ``render_frames`` (None: ``RENDER_FRAMES``;
-    0 skips the rendering part), ``render_cycles`` (None: ``RENDER_CYCLES``)
-    and ``render_size`` (width, height) [px] set the rendering part.
+    Args:
+        steps: step calls per env id, shared equally by its configurations
+            (:func:`configurations`).
+        env_ids: ids to soak (None: ctrlgym's).
+        seed: the seed of every random choice.
+        progress: a callable taking one message (None: silent).
+        render_frames: frames of the rendering part (None: ``RENDER_FRAMES``;
+            0 skips the rendering part).
+        render_cycles: make/render/close cycles (None: ``RENDER_CYCLES``).
+        render_size: (width, height) [px] of the rendered frames.
+
+    Returns:
+        The report: the settings, per env the counts, checks, memory and
+            rendering (``envs``), and the MuJoCo warnings.
+
+    Raises:
+        ValueError: ``steps`` below 1 or an env id not registered.
     """
     render_frames = RENDER_FRAMES if render_frames is None else int(render_frames)
     render_cycles = RENDER_CYCLES if render_cycles is None else int(render_cycles)
@@ -878,7 +911,14 @@ def _policy_steps(configs_out) -> dict:
 
 
 def violations(report) -> list[str]:
-    """One line per violated requirement of the soak (empty: passed)."""
+    """One line per violated requirement of the soak (empty: passed).
+
+    Args:
+        report: the report of :func:`soak`.
+
+    Returns:
+        The violations, one line each.
+    """
     bad = []
     lim = report.get("limits", {})
     rss_lim = lim.get("rss_growth_mb", RSS_GROWTH_LIMIT_MB)
@@ -1027,7 +1067,14 @@ def _format_env(e) -> list[str]:
 
 
 def format_soak(report) -> str:
-    """The report as text: per env the counts, rates, memory and rendering."""
+    """The report as text: per env the counts, rates, memory and rendering.
+
+    Args:
+        report: the report of :func:`soak`.
+
+    Returns:
+        The text, Markdown tables per env.
+    """
     lines = [
         f"soak: {_n(report['steps_per_env'])} steps per env, seed {report['seed']} "
         f"(MuJoCo {report['mujoco']}, Python {report['python']}); "

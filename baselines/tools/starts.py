@@ -59,7 +59,22 @@ def vector_mode(env_id: str, env_kwargs: dict, vectorization: str | None = None)
     (``vector_entry_point`` or ``sync``), checked before any env is built: a
     native batch asked for (or chosen by default) with a ``randomize``, which
     draws a plant per world while the batch steps one model, is a
-    :class:`NativeBatchRefused`."""
+    :class:`NativeBatchRefused`.
+
+    Args:
+        env_id: the env id.
+        env_kwargs: the env keywords.
+        vectorization: ``native``, ``sync`` or None (native where the env
+            registers it, else sync).
+
+    Returns:
+        ``"vector_entry_point"`` or ``"sync"``.
+
+    Raises:
+        NativeBatchRefused: a native batch with ``randomize``.
+        ValueError: an unknown ``vectorization``, or ``native`` for an env
+            without a native vector env.
+    """
     if vectorization is not None and vectorization not in VECTORIZATIONS:
         raise ValueError(f"vectorization must be one of {VECTORIZATIONS}, got {vectorization!r}")
     native = gym.spec(env_id).vector_entry_point is not None
@@ -109,11 +124,31 @@ def starts(
 ) -> dict:
     """Fly ``policy`` (an analytic policy's name or ``zero``) from the
     ``episodes`` seeded starts ``seed, seed + 1, ...`` of ``env_id`` (see the
-    module docstring). Returns ``{"env_id", "env_kwargs", "policy", "seed",
-    "episodes", "vectorization", "success" (count), "seconds", "steps"
-    (env steps in all), "returns", "failures": [{"seed", "cause", "steps",
-    "return", ERROR_SERIES key: final value}, ...]}``. ``vectorization``:
-    see :func:`vector_mode` (the same episodes either way)."""
+    module docstring).
+
+    Args:
+        env_id: the env id.
+        policy: an analytic policy of the env, or ``zero``.
+        episodes: the number of starts (a positive integer).
+        seed: the first start's seed (>= 0).
+        env_kwargs: the env keywords (None: none).
+        gains: the policy's gains (None: its defaults).
+        progress: a callable taking one message, called as episodes end (None:
+            silent).
+        vectorization: see :func:`vector_mode` (the same episodes either way).
+
+    Returns:
+        ``{"env_id", "env_kwargs", "policy", "gains", "seed", "episodes",
+            "vectorization", "success" (count), "steps" (env steps in all),
+            "seconds", "mean_return", "min_return", "returns", "failures":
+            [{"seed", "cause", "steps", "return", ERROR_SERIES key: final value},
+            ...]}``.
+
+    Raises:
+        ValueError: a bad ``episodes`` or ``seed``, an agent or ``random`` as the
+            policy, or a vectorization :func:`vector_mode` refuses.
+        NativeBatchRefused: env keywords the native batch refuses.
+    """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -194,7 +229,15 @@ def starts(
 
 def format_starts(result: dict, limit: int = 20) -> str:
     """One line per result, the failures counted by cause, then the first
-    ``limit`` failing seeds (all of them are in the result)."""
+    ``limit`` failing seeds (all of them are in the result).
+
+    Args:
+        result: the dict of :func:`starts`.
+        limit: the most failing seeds listed.
+
+    Returns:
+        The lines, one string.
+    """
     kw = ", ".join(f"{k}={v!r}" for k, v in result["env_kwargs"].items()) or "defaults"
     lines = [
         f"{result['env_id']} ({kw}), {result['policy']}: {result['success']}/"
