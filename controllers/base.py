@@ -48,6 +48,29 @@ class Policy:
     # --- the protocol -----------------------------------------------------
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's ``PolicyPredictor.predict``: the clipped action for one
+        observation or a batch (module docstring).
+
+        Args:
+            observation: one observation ``(obs_dim,)`` or a batch
+                ``(n_envs, obs_dim)``, in the env's units.
+            state: the per-env internal state, ``(state_dim,)`` or
+                ``(n_envs, state_dim)`` (copied, never modified); None: the
+                initial state. Ignored by stateless policies.
+            episode_start: one bool per observation (or None); rows where it is
+                true start from the initial state.
+            deterministic: unused (the policies are deterministic); kept for
+                SB3's signature.
+
+        Returns:
+            ``(action, state)``: the action ``(act_dim,)`` or ``(n_envs, act_dim)``
+                clipped to the action space, and the new state (None for a stateless
+                policy).
+
+        Raises:
+            ValueError: if the observation, ``state`` or ``episode_start`` has the
+                wrong shape (the message names the shapes).
+        """
         obs = np.asarray(observation, dtype=np.float64)
         dim = self.observation_space.shape[0]
         if obs.ndim not in (1, 2) or obs.shape[-1] != dim:
@@ -127,7 +150,21 @@ class ModelBasedPolicy(Policy):
 
 
 def make_gains(policy_cls, name: str, gains: dict):
-    """Build ``policy_cls.Gains(**gains)`` with errors that name the bad key."""
+    """Build ``policy_cls.Gains(**gains)`` with errors that name the bad key.
+
+    Args:
+        policy_cls: the policy class (a :class:`Policy` subclass).
+        name: the policy's name, for the error messages.
+        gains: gain name -> value (the fields of ``policy_cls.Gains``).
+
+    Returns:
+        The frozen ``Gains`` instance, or None for a gain-free policy.
+
+    Raises:
+        ValueError: if a gain is unknown (the known ones are listed with their
+            units) or fails its check (:func:`validate_gains`), or if ``gains``
+            is not empty for a gain-free policy.
+    """
     cls = policy_cls.Gains
     if cls is None:
         if gains:
@@ -148,6 +185,17 @@ def gain(default, unit: str, doc: str = "", check=None):
 
     ``check(value) -> (ok, what it must be)``: one of :func:`positive`,
     :func:`nonneg` (the default), :func:`flag`, :func:`choice` or a policy's own.
+
+    Args:
+        default: the gain's default value.
+        unit: its unit, e.g. ``"N m/rad"`` (``"-"`` when dimensionless).
+        doc: one line on what it is.
+        check: the value check ``check(value) -> (ok, what it must be)``;
+            None: :func:`nonneg`.
+
+    Returns:
+        A ``dataclasses.field`` with ``unit``, ``doc`` and ``check`` in its
+            metadata.
     """
     return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc, "check": check})
 
@@ -161,22 +209,50 @@ def _finite_number(v) -> bool:
 
 
 def positive(v):
-    """Check: a finite number > 0."""
+    """Check: a finite number > 0.
+
+    Args:
+        v: the gain's value.
+
+    Returns:
+        ``(ok, "a finite number > 0")``.
+    """
     return _finite_number(v) and v > 0, "a finite number > 0"
 
 
 def nonneg(v):
-    """Check: a finite number >= 0 (the default check)."""
+    """Check: a finite number >= 0 (the default check).
+
+    Args:
+        v: the gain's value.
+
+    Returns:
+        ``(ok, "a finite number >= 0")``.
+    """
     return _finite_number(v) and v >= 0, "a finite number >= 0"
 
 
 def flag(v):
-    """Check: True or False (numpy's too)."""
+    """Check: True or False (numpy's too).
+
+    Args:
+        v: the gain's value.
+
+    Returns:
+        ``(ok, "True or False")``.
+    """
     return isinstance(v, (bool, np.bool_)), "True or False"
 
 
 def choice(*options: str):
-    """Check: one of the strings ``options``."""
+    """Check: one of the strings ``options``.
+
+    Args:
+        *options: the allowed strings.
+
+    Returns:
+        A check ``check(v) -> (ok, the options joined by "or")``.
+    """
 
     def check(v):
         return isinstance(v, str) and v in options, " or ".join(repr(x) for x in options)
@@ -186,7 +262,16 @@ def choice(*options: str):
 
 def validate_gains(g) -> None:
     """Check every gain against its declared check (default: :func:`nonneg`);
-    a numpy scalar that passes is stored as its Python value."""
+    a numpy scalar that passes is stored as its Python value.
+
+    Args:
+        g: a frozen gains dataclass instance (modified in place: numpy
+            scalars become Python values).
+
+    Raises:
+        ValueError: naming the gain, what it must be, its unit and the bad
+            value.
+    """
     for f in dataclasses.fields(g):
         v = getattr(g, f.name)
         ok, msg = (f.metadata.get("check") or nonneg)(v)

@@ -25,13 +25,36 @@ class FJRPolicy(ModelBasedPolicy):
 
     def fields(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """An observation row ``(obs_dim,)`` or batch ``(k, obs_dim)`` split
-        into its named fields (views, ``(n,)`` or ``(k, n)`` each)."""
+        into its named fields (views, ``(n,)`` or ``(k, n)`` each).
+
+        Args:
+            obs: an observation row ``(obs_dim,)`` or batch ``(k, obs_dim)``.
+
+        Returns:
+            Field name -> view of ``obs`` (``(n,)`` or ``(k, n)``).
+        """
         return {k: obs[..., s] for k, s in self.obs_slices.items()}
 
     def link_terms(self, q, q_dot):
-        """(M(q), C(q, q_dot) q_dot + g(q)) of the nominal link side."""
+        """(M(q), C(q, q_dot) q_dot + g(q)) of the nominal link side.
+
+        Args:
+            q: link positions ``(n,)`` [rad].
+            q_dot: link velocities ``(n,)`` [rad/s].
+
+        Returns:
+            ``(M, h)``: M(q) ``(n, n)`` [kg m^2] and h = C q_dot + g ``(n,)``
+                [N m] (docs/theory.md (53)).
+        """
         return fjr_model.link_terms(self.model, self.data, q, q_dot)
 
     def gravity(self, q) -> np.ndarray:
-        """g(q) [N m] of the nominal link side."""
+        """g(q) [N m] of the nominal link side.
+
+        Args:
+            q: link positions ``(n,)`` [rad].
+
+        Returns:
+            g(q) ``(n,)`` [N m].
+        """
         return fjr_model.link_gravity(self.model, self.data, q)

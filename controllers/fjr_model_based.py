@@ -226,7 +226,16 @@ class CascadeTorque(_Tracking):
 
     def torque_reference(self, row: np.ndarray):
         """(tau_des, tau_des_dot, tau_des_ddot) [N m, N m/s, N m/s^2] at one
-        observation row, with q_ddot, q_dddot from the model (module docstring)."""
+        observation row, with q_ddot, q_dddot from the model (module docstring).
+
+        Args:
+            row: one observation ``(obs_dim,)`` (q, q_dot, theta_dot, tau_j and
+                the reference q_des .. q_ddddot_des).
+
+        Returns:
+            ``(tau_des, tau_des_dot, tau_des_ddot)``, each ``(n,)``
+                [N m, N m/s, N m/s^2].
+        """
         f = self.fields(row)
         q, q_dot, tau_j = f["q"], f["q_dot"], f["tau_j"]
         tau_j_dot = self.K * (f["theta_dot"] - q_dot)

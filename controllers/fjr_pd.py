@@ -40,14 +40,30 @@ _FD_STEP = 1e-6  # [rad] central-difference step of the gravity Jacobian (error 
 
 
 def stiffness_matrix(K, K_P) -> np.ndarray:
-    """K_E = [[K + K_P, -K], [-K, K]] of docs/theory.md (69) (K, K_P diagonal, n joints)."""
+    """K_E = [[K + K_P, -K], [-K, K]] of docs/theory.md (69) (K, K_P diagonal, n joints).
+
+    Args:
+        K: joint stiffnesses, a scalar or ``(n,)`` [N m/rad].
+        K_P: the motor-PD stiffness, a scalar [N m/rad].
+
+    Returns:
+        K_E ``(2n, 2n)`` [N m/rad].
+    """
     K = np.diag(np.atleast_1d(np.asarray(K, float)))
     K_P = np.eye(len(K)) * np.asarray(K_P, float)
     return np.block([[K + K_P, -K], [-K, K]])
 
 
 def lambda_min_KE(K, K_P) -> float:
-    """lambda_min(K_E) [N m/rad] of docs/theory.md (69); it is below min(K) for every K_P."""
+    """lambda_min(K_E) [N m/rad] of docs/theory.md (69); it is below min(K) for every K_P.
+
+    Args:
+        K: joint stiffnesses, a scalar or ``(n,)`` [N m/rad].
+        K_P: the motor-PD stiffness, a scalar [N m/rad].
+
+    Returns:
+        The smallest eigenvalue of K_E [N m/rad].
+    """
     return float(np.linalg.eigvalsh(stiffness_matrix(K, K_P))[0])
 
 
@@ -137,13 +153,29 @@ class MotorPD(FJRPolicy):
     Gains = MotorPDGains
 
     def theta_des(self, q_des) -> tuple[np.ndarray, np.ndarray]:
-        """(theta_des, g(q_des)) for one q_des."""
+        """(theta_des, g(q_des)) for one q_des.
+
+        Args:
+            q_des: the link target ``(n,)`` [rad].
+
+        Returns:
+            ``(theta_des, g(q_des))``: the motor target ``(n,)`` [rad] (q_des +
+                K^-1 g(q_des) with ``offset_comp``, q_des otherwise) and the nominal
+                gravity ``(n,)`` [N m].
+        """
         gq = self.gravity(q_des)
         th = q_des + gq / self.K if self.gains.offset_comp else np.array(q_des, float)
         return th, gq
 
     def inner(self, obs) -> np.ndarray:
-        """u = K_P (theta_des - theta) - K_D theta_dot + g(q_des), rows of obs."""
+        """u = K_P (theta_des - theta) - K_D theta_dot + g(q_des), rows of obs.
+
+        Args:
+            obs: observations ``(k, obs_dim)``.
+
+        Returns:
+            u ``(k, n)`` [N m].
+        """
         g, f = self.gains, self.fields(obs)
         out = np.empty_like(f["q"])
         for i in range(obs.shape[0]):
@@ -161,7 +193,14 @@ class MotorPD(FJRPolicy):
         A grid maximum is a lower bound of the true one; with ``points`` a
         multiple of 4 the grid holds 0, +-pi/2 and pi, where the gravity
         Jacobian of the arm peaks (links horizontal, outer joint straight), so
-        for this arm it is the maximum (1 link: m g l_c exactly)."""
+        for this arm it is the maximum (1 link: m g l_c exactly).
+
+        Args:
+            points: grid angles per joint (``points``^n grid points).
+
+        Returns:
+            alpha [N m/rad].
+        """
         grid = np.linspace(-np.pi, np.pi, points, endpoint=False)
         mesh = np.meshgrid(*([grid] * self.n), indexing="ij")
         alpha = 0.0
@@ -176,7 +215,15 @@ class MotorPD(FJRPolicy):
 
     def stability_condition(self, points: int = 24) -> dict:
         """docs/theory.md (69): {"lambda_min": lambda_min(K_E), "alpha": alpha,
-        "holds": bool}."""
+        "holds": bool}.
+
+        Args:
+            points: grid angles per joint of :meth:`gravity_lipschitz`.
+
+        Returns:
+            ``{"lambda_min": [N m/rad], "alpha": [N m/rad], "holds":
+                lambda_min > alpha}``.
+        """
         lam = lambda_min_KE(self.K, self.gains.K_P)
         alpha = self.gravity_lipschitz(points)
         return {"lambda_min": lam, "alpha": alpha, "holds": lam > alpha}
@@ -230,11 +277,31 @@ class OnlineGravityPD(MotorPD):
             )
 
     def theta_des(self, q_des) -> tuple[np.ndarray, np.ndarray]:
+        """(theta_des, g(q_des)) for one q_des: theta_des = q_des + K^-1 g(q_des)
+        always (these gains have no ``offset_comp``).
+
+        Args:
+            q_des: the link target ``(n,)`` [rad].
+
+        Returns:
+            ``(theta_des, g(q_des))``: ``(n,)`` [rad] and ``(n,)`` [N m].
+        """
         gq = self.gravity(q_des)
         return q_des + gq / self.K, gq
 
     def q_bar(self, theta) -> np.ndarray:
-        """The fixed point q = theta - K^-1 g(q) [rad] for one theta."""
+        """The fixed point q = theta - K^-1 g(q) [rad] for one theta.
+
+        Iterates q <- theta - K^-1 g(q) from q = theta until two iterates differ
+        by at most ``ONLINE_TOL`` (at most ``ONLINE_ITERATIONS`` times).
+
+        Args:
+            theta: motor positions ``(n,)`` [rad].
+
+        Returns:
+            q_bar(theta) ``(n,)`` [rad] (the last iterate if the tolerance was
+                not reached).
+        """
         q = np.array(theta, dtype=float)
         for _ in range(ONLINE_ITERATIONS):
             q_new = theta - self.gravity(q) / self.K
@@ -244,7 +311,14 @@ class OnlineGravityPD(MotorPD):
         return q
 
     def inner(self, obs) -> np.ndarray:
-        """u = K_P (theta_des - theta) - K_D theta_dot + g(q_bar(theta)), rows of obs."""
+        """u = K_P (theta_des - theta) - K_D theta_dot + g(q_bar(theta)), rows of obs.
+
+        Args:
+            obs: observations ``(k, obs_dim)``.
+
+        Returns:
+            u ``(k, n)`` [N m].
+        """
         g, f = self.gains, self.fields(obs)
         out = np.empty_like(f["q"])
         for i in range(obs.shape[0]):

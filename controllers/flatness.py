@@ -87,7 +87,14 @@ _EPS = 1e-9
 
 def hat(v) -> np.ndarray:
     """(..., 3) -> (..., 3, 3) skew matrices: hat(v) w = v x w (batched over
-    leading axes)."""
+    leading axes).
+
+    Args:
+        v: vectors ``(..., 3)``.
+
+    Returns:
+        The skew matrices ``(..., 3, 3)``.
+    """
     v = np.asarray(v, dtype=float)
     out = np.zeros(v.shape[:-1] + (3, 3))
     out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
@@ -98,7 +105,14 @@ def hat(v) -> np.ndarray:
 
 def vee(S) -> np.ndarray:
     """(..., 3, 3) -> (..., 3): the inverse of ``hat`` (of the skew-symmetric
-    part of S; vee(hat(v)) = v), batched over leading axes."""
+    part of S; vee(hat(v)) = v), batched over leading axes.
+
+    Args:
+        S: matrices ``(..., 3, 3)``.
+
+    Returns:
+        The vectors ``(..., 3)``.
+    """
     S = np.asarray(S, dtype=float)
     return 0.5 * np.stack(
         [S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0], S[..., 1, 0] - S[..., 0, 1]],
@@ -135,6 +149,26 @@ def flat_to_state(acc, jerk, snap, psi, psi_dot, psi_ddot, m, J, g: float = 9.81
     acc, jerk, snap: (3,) world-frame (e3 down) derivatives of the position;
     psi, psi_dot, psi_ddot: yaw and its derivatives (b1c = (cos psi, sin psi, 0));
     m [kg]; J: (3, 3) inertia or (3,) its diagonal [kg m^2]; g [m/s^2].
+
+    Args:
+        acc: a ``(3,)`` acceleration of the position, world frame (e3 down)
+            [m/s^2].
+        jerk: its derivative ``(3,)`` [m/s^3].
+        snap: its second derivative ``(3,)`` [m/s^4].
+        psi: the yaw [rad].
+        psi_dot: the yaw rate [rad/s].
+        psi_ddot: the yaw acceleration [rad/s^2].
+        m: the mass [kg].
+        J: the inertia ``(3, 3)`` or its diagonal ``(3,)`` [kg m^2].
+        g: the gravitational acceleration [m/s^2].
+
+    Returns:
+        The ``FlatState`` ``(f, R, Omega, Omega_dot, M)`` (units in
+            :class:`FlatState`).
+
+    Raises:
+        ValueError: in free fall (g e3 - a = 0) or with b3 parallel to b1c
+            (module docstring).
     """
     a = np.asarray(acc, dtype=float).reshape(3)
     j = np.asarray(jerk, dtype=float).reshape(3)
@@ -180,7 +214,15 @@ def flat_to_state(acc, jerk, snap, psi, psi_dot, psi_ddot, m, J, g: float = 9.81
 
 
 def thrust_allocation(d: float, c: float) -> np.ndarray:
-    """The 4x4 matrix of docs/theory.md (94): [f, M1, M2, M3] = A [f1, f2, f3, f4]."""
+    """The 4x4 matrix of docs/theory.md (94): [f, M1, M2, M3] = A [f1, f2, f3, f4].
+
+    Args:
+        d: the rotor arm length [m].
+        c: the drag-to-thrust ratio c_tau_f [m].
+
+    Returns:
+        A ``(4, 4)``.
+    """
     return np.array(
         [
             [1.0, 1.0, 1.0, 1.0],
@@ -192,7 +234,18 @@ def thrust_allocation(d: float, c: float) -> np.ndarray:
 
 
 def allocation_inverse(d: float, c: float) -> np.ndarray:
-    """Exact inverse of :func:`thrust_allocation` (d, c != 0)."""
+    """Exact inverse of :func:`thrust_allocation` (d, c != 0).
+
+    Args:
+        d: the rotor arm length [m].
+        c: the drag-to-thrust ratio c_tau_f [m].
+
+    Returns:
+        A^-1 ``(4, 4)`` of docs/theory.md (95).
+
+    Raises:
+        ValueError: if d or c is zero.
+    """
     if d == 0 or c == 0:
         raise ValueError("d and c must be non-zero")
     q, h, e = 0.25, 0.5 / d, 0.25 / c
@@ -207,13 +260,33 @@ def allocation_inverse(d: float, c: float) -> np.ndarray:
 
 
 def rotor_thrusts(f: float, M, d: float, c: float) -> np.ndarray:
-    """(f1, f2, f3, f4) [N] producing total thrust f and moments M (no saturation)."""
+    """(f1, f2, f3, f4) [N] producing total thrust f and moments M (no saturation).
+
+    Args:
+        f: the total thrust [N].
+        M: the body moments ``(3,)`` [N m].
+        d: the rotor arm length [m].
+        c: the drag-to-thrust ratio c_tau_f [m].
+
+    Returns:
+        The rotor thrusts ``(4,)`` [N].
+    """
     return allocation_inverse(d, c) @ np.concatenate(
         [[float(f)], np.asarray(M, dtype=float).reshape(3)]
     )
 
 
 def wrench_from_thrusts(thrusts, d: float, c: float):
-    """(f, M) from the four rotor thrusts, docs/theory.md (94)."""
+    """(f, M) from the four rotor thrusts, docs/theory.md (94).
+
+    Args:
+        thrusts: the four rotor thrusts [N].
+        d: the rotor arm length [m].
+        c: the drag-to-thrust ratio c_tau_f [m].
+
+    Returns:
+        ``(f, M)``: the total thrust [N] (a float) and the moments ``(3,)``
+            [N m].
+    """
     w = thrust_allocation(d, c) @ np.asarray(thrusts, dtype=float).reshape(4)
     return float(w[0]), w[1:]

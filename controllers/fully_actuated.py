@@ -57,7 +57,15 @@ ALLOCATION = ("priority", "clip")
 
 def rotations(omega: np.ndarray, t: float) -> np.ndarray:
     """exp(hat(omega) t) for rows omega (k, 3) [rad/s] and a time t [s]
-    (Rodrigues), (k, 3, 3)."""
+    (Rodrigues), (k, 3, 3).
+
+    Args:
+        omega: angular velocities ``(k, 3)`` [rad/s].
+        t: the time [s] (negative: the inverse rotation).
+
+    Returns:
+        The rotation matrices ``(k, 3, 3)``.
+    """
     theta = np.linalg.norm(omega, axis=1) * t
     with np.errstate(divide="ignore", invalid="ignore"):
         axis = np.where(theta[:, None] != 0.0, omega * t / theta[:, None], 0.0)
@@ -68,7 +76,17 @@ def rotations(omega: np.ndarray, t: float) -> np.ndarray:
 
 def box_scale(base: np.ndarray, step: np.ndarray, lo, hi) -> np.ndarray:
     """Per row, the largest s in [0, 1] with lo <= base + s step <= hi (for
-    a ``base`` inside the box), batched over rows (k, n)."""
+    a ``base`` inside the box), batched over rows (k, n).
+
+    Args:
+        base: the starting points ``(k, n)``, inside the box.
+        step: the directions ``(k, n)``.
+        lo: the box's lower bounds (scalar or ``(n,)``).
+        hi: the box's upper bounds (scalar or ``(n,)``).
+
+    Returns:
+        s ``(k,)`` in [0, 1].
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
         up = np.where(step > 0, (hi - base) / step, np.inf)
         down = np.where(step < 0, (lo - base) / step, np.inf)
@@ -136,6 +154,16 @@ class FullyActuatedSE3(ModelBasedPolicy):
             )
 
     def split(self, obs):
+        """The observation's fields, batched.
+
+        Args:
+            obs: one observation ``(d,)`` or a batch ``(k, d)``.
+
+        Returns:
+            ``(e_x, e_v, R, Omega, a_des, j_des, R_des, Omega_des,
+                Omega_des_dot)``: R and R_des ``(k, 3, 3)``, the others ``(k, 3)``
+                [m, m/s, rad/s, m/s^2, m/s^3, rad/s, rad/s^2].
+        """
         s = self.obs_slices
         obs = np.atleast_2d(np.asarray(obs, dtype=float))
         return (
@@ -155,7 +183,15 @@ class FullyActuatedSE3(ModelBasedPolicy):
         observations (k, d): (130) and (131). ``integral``: None, or
         ``(k_i e_i, attitude_term)`` of :class:`FullyActuatedSE3Integral`
         (docs/theory.md (142)-(143)): subtracted from f_des, and
-        ``attitude_term(e_R, e_Omega)`` added to M."""
+        ``attitude_term(e_R, e_Omega)`` added to M.
+
+        Args:
+            obs: observations ``(k, d)`` (or one ``(d,)``).
+            integral: None, or ``(k_i e_i (k, 3) [N], attitude_term)``.
+
+        Returns:
+            ``(F, M, e_R, e_Omega)``, each ``(k, 3)`` [N, N m, -, rad/s].
+        """
         g, m = self.gains, self.m
         ex, ev, R, W, a_des, j_des, R_des, W_des, W_des_dot = self.split(obs)
         h = self.action_dt
@@ -181,7 +217,15 @@ class FullyActuatedSE3(ModelBasedPolicy):
 
     def rotor_thrusts(self, F, M) -> np.ndarray:
         """f = W^-1 [F; M], made to fit the rotor limits in priority order
-        (moment, then force; (132)) with ``allocation="priority"``."""
+        (moment, then force; (132)) with ``allocation="priority"``.
+
+        Args:
+            F: body forces ``(k, 3)`` [N].
+            M: moments ``(k, 3)`` [N m].
+
+        Returns:
+            The rotor thrusts ``(k, n_rotors)`` [N], inside the rotor limits.
+        """
         lo, hi = self.action_space.low, self.action_space.high
         wrench = np.concatenate([F, M], axis=1)
         f = wrench @ self.W_inv.T

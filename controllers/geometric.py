@@ -178,7 +178,18 @@ def _unit_with_derivatives(x, x_dot, x_ddot):
 def desired_frame(A, A_dot, A_ddot, yaw):
     """R_des, Omega_des, Omega_des_dot from A = -f_des, its two time
     derivatives and yaw = (psi, psi_dot, psi_ddot) (all batched (k, 3)):
-    Lee's construction."""
+    Lee's construction.
+
+    Args:
+        A: the force command -f_des ``(k, 3)`` [N].
+        A_dot: its time derivative ``(k, 3)`` [N/s].
+        A_ddot: its second time derivative ``(k, 3)`` [N/s^2].
+        yaw: ``(k, 3)`` rows (psi [rad], psi_dot [rad/s], psi_ddot [rad/s^2]).
+
+    Returns:
+        ``(R_des (k, 3, 3), Omega_des (k, 3) [rad/s], Omega_des_dot (k, 3)
+            [rad/s^2])``.
+    """
     b3, b3_dot, b3_ddot = _unit_with_derivatives(A, A_dot, A_ddot)
     psi, psi_dot, psi_ddot = yaw[:, 0:1], yaw[:, 1:2], yaw[:, 2:3]
     cs = np.concatenate([np.cos(psi), np.sin(psi), np.zeros_like(psi)], -1)
@@ -212,7 +223,19 @@ def bound_force_command(A, A_dot, A_ddot, lift_min, tan_tilt_max):
     A_3 is constant, the horizontal part of a tilt-bounded A has the bound's
     length and the direction's derivatives), so the commanded feed-forward
     stays the exact derivative of the R_des actually commanded. Rows where
-    no bound is active are returned unchanged, bit for bit."""
+    no bound is active are returned unchanged, bit for bit.
+
+    Args:
+        A: the force command -f_des ``(k, 3)`` [N].
+        A_dot: its time derivative ``(k, 3)`` [N/s].
+        A_ddot: its second time derivative ``(k, 3)`` [N/s^2].
+        lift_min: the smallest upward component A_3 [N].
+        tan_tilt_max: tan of the largest tilt from e3.
+
+    Returns:
+        ``(A, A_dot, A_ddot)`` bounded (the inputs themselves when no row has
+            an active bound, new arrays otherwise).
+    """
     z, z_dot, z_ddot = A[:, 2], A_dot[:, 2], A_ddot[:, 2]
     low = z < lift_min
     zs = np.where(low, lift_min, z)
@@ -245,7 +268,15 @@ def bound_force_command(A, A_dot, A_ddot, lift_min, tan_tilt_max):
 
 def attitude_error_function(R, R_des) -> np.ndarray:
     """Psi = 1/2 tr(I - R_des^T R) (Lee 2010), batched; 0 at R = R_des, 2 at
-    180 deg."""
+    180 deg.
+
+    Args:
+        R: attitudes ``(..., 3, 3)``.
+        R_des: desired attitudes ``(..., 3, 3)``.
+
+    Returns:
+        Psi ``(...)``, in [0, 2].
+    """
     return 0.5 * (3.0 - np.einsum("...ij,...ij->...", R_des, R))
 
 
@@ -264,7 +295,20 @@ def vehicle_gains(gains, vehicle: str):
     k_x, k_v are multiplied by m / 4.34 kg and k_R, k_Omega by J / J_Lee (the
     mean roll/pitch moments): the same closed-loop poles in position, roll
     and pitch (yaw, with its larger inertia ratio, a little slower). The
-    default and lee2010 presets are Lee's vehicle: unchanged."""
+    default and lee2010 presets are Lee's vehicle: unchanged.
+
+    Args:
+        gains: the policy's gains (``LeeGains`` or a subclass; ``k_i``,
+            ``k_I`` scaled too when present).
+        vehicle: the env's vehicle preset name.
+
+    Returns:
+        ``gains`` itself for ``"default"`` and ``"lee2010"``, a scaled copy
+            otherwise.
+
+    Raises:
+        ValueError: for a preset with no gain scaling (the message names it).
+    """
     if vehicle in ("default", "lee2010"):
         return gains
     from ..envs.multirotor_model import CRAZYFLIE
@@ -376,6 +420,16 @@ class SE3(ModelBasedPolicy):
 
     # the pieces, exposed for tests and plots
     def split(self, obs):
+        """The observation's fields, batched.
+
+        Args:
+            obs: one observation ``(d,)`` or a batch ``(k, d)``.
+
+        Returns:
+            ``(e_x, e_v, R, Omega, a_des, j_des, s_des, yaw)``: R ``(k, 3, 3)``,
+                the others ``(k, 3)`` [m, m/s, rad/s, m/s^2, m/s^3, m/s^4, and yaw
+                (psi [rad], psi_dot [rad/s], psi_ddot [rad/s^2])].
+        """
         s = self.obs_slices
         obs = np.atleast_2d(np.asarray(obs, dtype=float))
         return (
@@ -397,7 +451,17 @@ class SE3(ModelBasedPolicy):
         functions of the predicted e_v_dot (docs/theory.md
         (142)-(144)): the position term is added to A = -f_des with its
         derivatives in the feed-forward, and ``attitude_term(e_R, e_Omega)``
-        returns the moment to add to M."""
+        returns the moment to add to M.
+
+        Args:
+            obs: observations ``(k, d)`` (or one ``(d,)``).
+            integral: None, or the tuple above (:class:`SE3Integral`).
+
+        Returns:
+            ``(f, M, R_des, Omega_des, Omega_des_dot)``: f ``(k,)`` [N], M
+                ``(k, 3)`` [N m], R_des ``(k, 3, 3)``, Omega_des ``(k, 3)`` [rad/s],
+                Omega_des_dot ``(k, 3)`` [rad/s^2].
+        """
         g, m = self.gains, self.m
         ex, ev, R, W, a_des, j_des, s_des, yaw = self.split(obs)
         A = g.k_x * ex + g.k_v * ev + m * self.g * E3 - m * a_des  # -f_des
@@ -448,14 +512,30 @@ class SE3(ModelBasedPolicy):
         return f, M, R_des, W_des, W_des_dot
 
     def attitude_error(self, obs) -> np.ndarray:
-        """Psi = 1/2 tr(I - R_des^T R) against this controller's R_des, per row."""
+        """Psi = 1/2 tr(I - R_des^T R) against this controller's R_des, per row.
+
+        Args:
+            obs: observations ``(k, d)`` (or one ``(d,)``).
+
+        Returns:
+            Psi ``(k,)``, in [0, 2].
+        """
         R = self.split(obs)[2]
         return attitude_error_function(R, self.commands(obs)[2])
 
     def rotor_thrusts(self, f, M):
         """f_i = A^-1 [f, M] (docs/theory.md (95)) after the ``allocation``
         gain's desaturation (:func:`~ctrlgym.envs.multirotor_model.desaturate`,
-        (109), (109a)), with the idle collective ``lift_min`` m g."""
+        (109), (109a)), with the idle collective ``lift_min`` m g.
+
+        Args:
+            f: total thrusts ``(k,)`` [N].
+            M: moments ``(k, 3)`` [N m].
+
+        Returns:
+            The rotor thrusts ``(k, n_rotors)`` [N] (not clipped: ``predict``
+                clips them to the action box).
+        """
         wrench = np.concatenate([np.asarray(f, float).reshape(-1, 1), M], axis=1)
         lo, hi = self.action_space.low, self.action_space.high
         idle = self.gains.lift_min * self.m * self.g
@@ -509,7 +589,15 @@ class IntegralStep:
         self._eI_prev, self.eI = state[:, 3:], None
 
     def attitude(self, eR, eW) -> np.ndarray:
-        """-k_I e_I [N m], e_I updated with this action's attitude errors."""
+        """-k_I e_I [N m], e_I updated with this action's attitude errors.
+
+        Args:
+            eR: the attitude errors e_R ``(k, 3)``.
+            eW: the angular-velocity errors e_Omega ``(k, 3)`` [rad/s].
+
+        Returns:
+            -k_I e_I ``(k, 3)`` [N m].
+        """
         g = self.g
         self.eI = np.clip(self._eI_prev + self.dt * (eW + g.c_2 * eR), -g.sigma_R, g.sigma_R)
         return -g.k_I * self.eI

@@ -76,7 +76,15 @@ class HierarchicalGains:
 
 
 def env_tasks(env) -> tuple:
-    """The env's own task(s), as task dataclasses (priority order)."""
+    """The env's own task(s), as task dataclasses (priority order).
+
+    Args:
+        env: a ``ctrlgym/RedundantArm-v0`` env (wrapped or not).
+
+    Returns:
+        The env's ``task_stack``, or one ``hierarchy.PositionTask`` of the end
+            effector (axes ``"x"`` or ``"xy"``, the env's target and PD gains).
+    """
     base = env.unwrapped
     if getattr(base, "task_stack", None) is not None:
         return tuple(base.task_stack)
@@ -119,7 +127,17 @@ class Hierarchical(ModelBasedPolicy):
         self.tasks = self.higher + self.lower
 
     def torques(self, q, q_dot) -> dict:
-        """The full prioritised solution at (q, q_dot) on the nominal model."""
+        """The full prioritised solution at (q, q_dot) on the nominal model.
+
+        Args:
+            q: joint positions ``(n,)`` [rad].
+            q_dot: joint velocities ``(n,)`` [rad/s].
+
+        Returns:
+            The dict of ``hierarchy.stack_torque`` (``tau``,
+                ``taus`` per task [N m], ``forces``, ...), for the env's tasks then
+                this policy's.
+        """
         dynamics.set_state(self.model, self.data, q, q_dot)
         return hierarchy.stack_torque(
             self.model, self.data, self.tasks, sigma_min=self.gains.sigma_min

@@ -167,7 +167,14 @@ class Gradient(_ArmModel):
         self.posture = np.array(env.unwrapped.posture, dtype=float)
 
     def value(self, q) -> float:
-        """V(q) of this policy on its nominal model."""
+        """V(q) of this policy on its nominal model.
+
+        Args:
+            q: joint positions ``(n,)`` [rad].
+
+        Returns:
+            V(q) [m^m for manipulability, rad^2 for posture].
+        """
         if self.gains.V == "posture":
             e = dynamics.wrap_angle(np.asarray(q) - self.posture)
             return -0.5 * float(e @ e)
@@ -176,6 +183,15 @@ class Gradient(_ArmModel):
         return dynamics.manipulability(J)
 
     def gradient(self, q) -> np.ndarray:
+        """grad V(q): central differences of :meth:`value` (manipulability) or
+        -wrap(q - q_p) in closed form (posture).
+
+        Args:
+            q: joint positions ``(n,)`` [rad].
+
+        Returns:
+            grad V(q) ``(n,)`` [units of V per rad].
+        """
         if self.gains.V == "posture":
             return -dynamics.wrap_angle(np.asarray(q) - self.posture)
         grad = np.zeros(self.model.nv)

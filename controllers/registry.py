@@ -27,7 +27,17 @@ def register(env_id: str, *policy_classes, default: str | None = None) -> None:
     each with a unique ``name``) available for ``env_id``; ``default`` names
     the env's default analytic policy. Any env registered with Gymnasium can
     get reference policies this way; the evaluation, soak and RL tools then
-    find them by the env id."""
+    find them by the env id.
+
+    Args:
+        env_id: the Gymnasium env id.
+        *policy_classes: the policy classes (a class with the name of one
+            already registered replaces it).
+        default: the name of the env's default policy, or None (unchanged).
+
+    Raises:
+        ValueError: if ``default`` is not a policy registered for ``env_id``.
+    """
     table = POLICIES.setdefault(env_id, {})
     for cls in policy_classes:
         table[cls.name] = cls
@@ -85,6 +95,17 @@ def resolve_env(env) -> gym.Env:
       vector envs, their single env (``single_env``).
 
     Anything else raises ``ValueError`` naming the type.
+
+    Args:
+        env: a Gymnasium env, an env id, an SB3 ``VecEnv`` or a Gymnasium
+            ``VectorEnv``.
+
+    Returns:
+        A single Gymnasium env.
+
+    Raises:
+        ValueError: for an unknown env id, an unsupported type, or a vector
+            env whose sub-env cannot be fetched or is not a Gymnasium env.
     """
     if isinstance(env, str):
         if env not in gym.registry:
@@ -129,13 +150,34 @@ def _env_id(env) -> str:
 
 
 def names(env_id: str) -> list[str]:
-    """Names of the policies available for ``env_id``."""
+    """Names of the policies available for ``env_id``.
+
+    Args:
+        env_id: the env id.
+
+    Returns:
+        The policy names, in registration order.
+
+    Raises:
+        ValueError: if no policy is registered for ``env_id``.
+    """
     if env_id not in POLICIES:
         raise ValueError(f"no analytic policies for env {env_id!r}; known envs: {sorted(POLICIES)}")
     return list(POLICIES[env_id])
 
 
 def default_name(env_id: str) -> str:
+    """Name of the default analytic policy of ``env_id``.
+
+    Args:
+        env_id: the env id.
+
+    Returns:
+        The policy name.
+
+    Raises:
+        ValueError: if ``env_id`` has no registered policies or no default.
+    """
     names(env_id)
     if env_id not in DEFAULT_POLICY:
         raise ValueError(f"env {env_id!r} has no default analytic policy; known: {names(env_id)}")
@@ -143,7 +185,15 @@ def default_name(env_id: str) -> str:
 
 
 def gain_table(env_id: str) -> dict[str, list[tuple[str, object, str, str]]]:
-    """policy -> [(gain, default, unit, doc)], for listings and docs."""
+    """policy -> [(gain, default, unit, doc)], for listings and docs.
+
+    Args:
+        env_id: the env id (unknown: an empty table).
+
+    Returns:
+        Policy name -> one ``(gain, default, unit, doc)`` per gain (empty for
+            a gain-free policy).
+    """
     out = {}
     for name, cls in POLICIES.get(env_id, {}).items():
         rows = []
@@ -165,6 +215,21 @@ def make(name: str, env, perturb=None, **gains):
     ``gains`` are the fields of the policy's frozen ``Gains`` dataclass
     (units in :func:`gain_table`); ``perturb`` scales fields of a model-based
     policy's nominal model, e.g. ``{"body_mass": 1.1}``.
+
+    Args:
+        name: the policy's name (:func:`names`).
+        env: the env, env id or vector env (:func:`resolve_env`).
+        perturb: None, or MjModel field name -> positive scale (model-based
+            policies only).
+        **gains: the policy's gains.
+
+    Returns:
+        The policy (a :class:`~ctrlgym.controllers.base.Policy`).
+
+    Raises:
+        ValueError: for an env without policies, an unknown policy name, an
+            unknown or invalid gain, or ``perturb`` of a policy with no model
+            or of a field that is not a float field of MjModel.
     """
     env = resolve_env(env)
     env_id = _env_id(env)

@@ -62,7 +62,18 @@ def _norm(v) -> float:
 
 
 def env_metrics(base) -> tuple:
-    """The ``Metric`` declarations of an (unwrapped) env, checked."""
+    """The ``Metric`` declarations of an (unwrapped) env, checked.
+
+    Args:
+        base: the unwrapped env.
+
+    Returns:
+        Its ``METRICS`` (empty without them).
+
+    Raises:
+        ValueError: for a metric whose reducer is not one of ``final``,
+            ``mean``, ``rms``, ``max``.
+    """
     metrics = tuple(getattr(base, "METRICS", ()))
     for m in metrics:
         if m.reducer not in _REDUCE:
@@ -75,7 +86,18 @@ def env_metrics(base) -> tuple:
 
 def metrics_for(base) -> dict[str, tuple[str, str]]:
     """name -> (unit, description) of every metric reported for the
-    (unwrapped) env ``base``, in table order."""
+    (unwrapped) env ``base``, in table order.
+
+    Args:
+        base: the unwrapped env.
+
+    Returns:
+        Metric name -> (unit, description): ``return``, ``success`` (if the
+            env has a ``SUCCESS``), the env's own, then the common ones.
+
+    Raises:
+        ValueError: as :func:`env_metrics`.
+    """
     out = {"return": COMMON_METRICS["return"]}
     if getattr(base, "SUCCESS", ""):
         out["success"] = COMMON_METRICS["success"]
@@ -95,6 +117,17 @@ class RandomPolicy:
         self.rng = np.random.default_rng(seed)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """Uniform samples of the action space, through the ``predict`` protocol.
+
+        Args:
+            observation: one observation or a batch (only its shape is read).
+            state: unused.
+            episode_start: unused.
+            deterministic: unused.
+
+        Returns:
+            ``(action(s), None)``.
+        """
         obs = np.asarray(observation)
         shape = self.space.shape if obs.ndim == 1 else (obs.shape[0],) + self.space.shape
         return self.rng.uniform(self.space.low, self.space.high, shape), None
@@ -105,7 +138,23 @@ MAX_EPISODES = 1_000_000
 
 
 def make_policy(spec: str, env, gains: dict | None = None, seed: int = 0):
-    """Build a policy from its spec (see the module docstring)."""
+    """Build a policy from its spec (see the module docstring).
+
+    Args:
+        spec: the policy spec (``NAME``, ``ctrl:NAME``, ``zero``,
+            ``sb3:RUN_DIR``, ``random``).
+        env: the env the policy is built for.
+        gains: the controller's gains, or None.
+        seed: the seed of ``random``.
+
+    Returns:
+        The policy (anything with ``predict``).
+
+    Raises:
+        ValueError: for gains given to a policy without any, an unknown
+            controller or a bad gain (:func:`ctrlgym.controllers.make`), or
+            a run directory that does not load (``ConfigError``).
+    """
     if spec == "random":
         if gains:
             raise ValueError(f"policy 'random' takes no gains, got {gains!r}")
@@ -124,7 +173,22 @@ def make_policy(spec: str, env, gains: dict | None = None, seed: int = 0):
 
 
 def run_episode(env, policy, seed: int):
-    """One episode; returns (metrics dict, trace dict of arrays, first obs)."""
+    """One episode; returns (metrics dict, trace dict of arrays, first obs).
+
+    Args:
+        env: the env.
+        policy: the policy.
+        seed: the episode's reset seed.
+
+    Returns:
+        ``(metrics, trace, first_obs)``: the metrics of :func:`metrics_for`
+            (the env's units), the trace ``{"t" [s], "action", "error"}`` and the
+            initial observation.
+
+    Raises:
+        ValueError: if the reset info lacks a series of the env's METRICS or
+            ERROR_SERIES.
+    """
     base = env.unwrapped
     metrics_decl = env_metrics(base)
     err_key = getattr(base, "ERROR_SERIES", ("", ""))[0]
@@ -165,7 +229,14 @@ def run_episode(env, policy, seed: int):
 
 
 def check_specs(policies) -> None:
-    """Refuse a spec that names nothing: ``sb3:`` without a run directory."""
+    """Refuse a spec that names nothing: ``sb3:`` without a run directory.
+
+    Args:
+        policies: the policy specs.
+
+    Raises:
+        ValueError: naming the spec.
+    """
     for spec in policies:
         if isinstance(spec, str) and spec.startswith("sb3:") and not spec[4:].strip():
             raise ValueError(f"policy {spec!r} names no run directory after sb3: (sb3:RUN_DIR)")
@@ -173,7 +244,14 @@ def check_specs(policies) -> None:
 
 def canonical_spec(spec):
     """The policy a spec names, in one spelling: ``ctrl:NAME`` is ``NAME``,
-    ``sb3:PATH`` with the path normalised (``sb3:runs/x/`` is ``sb3:runs/x``)."""
+    ``sb3:PATH`` with the path normalised (``sb3:runs/x/`` is ``sb3:runs/x``).
+
+    Args:
+        spec: a policy spec (anything else is returned as it is).
+
+    Returns:
+        The canonical spec.
+    """
     if not isinstance(spec, str):
         return spec
     if spec.startswith("ctrl:"):
@@ -184,7 +262,18 @@ def canonical_spec(spec):
 
 
 def check_episodes(episodes, flag: str = "episodes") -> int:
-    """A number of episodes: an integer in [1, :data:`MAX_EPISODES`]."""
+    """A number of episodes: an integer in [1, :data:`MAX_EPISODES`].
+
+    Args:
+        episodes: the number of episodes.
+        flag: its name in the message.
+
+    Returns:
+        ``episodes``.
+
+    Raises:
+        ValueError: naming ``flag`` and the value.
+    """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"{flag} must be a positive integer, got {episodes!r}")
     if episodes > MAX_EPISODES:
@@ -193,7 +282,14 @@ def check_episodes(episodes, flag: str = "episodes") -> int:
 
 
 def check_duplicates(policies) -> None:
-    """Refuse a policy given twice, in any spelling (``NAME`` and ``ctrl:NAME``)."""
+    """Refuse a policy given twice, in any spelling (``NAME`` and ``ctrl:NAME``).
+
+    Args:
+        policies: the policy specs.
+
+    Raises:
+        ValueError: naming the duplicates.
+    """
     seen: dict = {}
     for p in policies:
         seen.setdefault(canonical_spec(p), []).append(p)
@@ -258,6 +354,30 @@ def evaluate(
     "std": {...}}}}`` and, with ``out_dir``, writes it as ``eval.json`` plus
     ``eval_returns.png`` and ``eval_rollout.png`` (one rollout per policy
     overlaid).
+
+    Args:
+        env_id: the registered env id.
+        policies: the policy specs (module docstring).
+        episodes: the number of episodes per policy.
+        seed: the first reset seed (episode i: ``seed + i``).
+        env_kwargs: the env's keywords, or None.
+        gains: policy name (or spec) -> its gains, or None.
+        out_dir: the output directory, or None (nothing written).
+        progress: called with a message, or None.
+        video: record the first episode of each policy (needs ``out_dir``).
+        progress_every: episodes between progress messages.
+
+    Returns:
+        The result above, also with ``"same_initial_states"``,
+            ``"initial_obs_sha256"`` (spec -> one hash per episode) and, with
+            ``out_dir``, ``"files"``.
+
+    Raises:
+        ValueError: for bad arguments, a bad spec or gain (before any
+            episode runs).
+        RuntimeError: if the policies did not start from the same states.
+        OSError: if an output file cannot be written (the result is its
+            ``result`` attribute).
     """
     _check_args(policies, episodes, gains, video and out_dir is None)
     env_kwargs = dict(env_kwargs or {})

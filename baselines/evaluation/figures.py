@@ -17,7 +17,15 @@ def _plt():
 
 
 def plot_returns(result: dict, path: Path) -> str:
-    """Bar chart of the mean return (± std) per policy."""
+    """Bar chart of the mean return (± std) per policy.
+
+    Args:
+        result: an :func:`~.evaluate.evaluate` result.
+        path: the PNG file.
+
+    Returns:
+        ``str(path)``.
+    """
     plt = _plt()
     specs = list(result["policies"])
     fig, ax = plt.subplots(figsize=(1.6 + 1.2 * len(specs), 3.5))
@@ -35,7 +43,17 @@ def plot_returns(result: dict, path: Path) -> str:
 
 def plot_rollouts(result: dict, traces: dict, error_label: str, path: Path) -> str:
     """The error series (log scale) and the action norm of each policy's
-    first episode; ``traces``: spec -> {"t", "error", "action"}."""
+    first episode; ``traces``: spec -> {"t", "error", "action"}.
+
+    Args:
+        result: an :func:`~.evaluate.evaluate` result (its ``seed``).
+        traces: spec -> trace (``t`` [s], ``error``, ``action``).
+        error_label: the error's axis label (the env's ERROR_SERIES label).
+        path: the PNG file.
+
+    Returns:
+        ``str(path)``.
+    """
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for spec, tr in traces.items():
@@ -53,7 +71,17 @@ def plot_rollouts(result: dict, traces: dict, error_label: str, path: Path) -> s
 
 
 def plot_evaluation(result: dict, traces: dict, error_label: str, out: Path) -> list[str]:
-    """``eval_returns.png`` and ``eval_rollout.png`` in ``out``."""
+    """``eval_returns.png`` and ``eval_rollout.png`` in ``out``.
+
+    Args:
+        result: an :func:`~.evaluate.evaluate` result.
+        traces: spec -> trace, as for :func:`plot_rollouts`.
+        error_label: the error's axis label.
+        out: the output directory.
+
+    Returns:
+        The two file paths.
+    """
     return [
         plot_returns(result, out / "eval_returns.png"),
         plot_rollouts(result, traces, error_label, out / "eval_rollout.png"),

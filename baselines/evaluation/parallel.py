@@ -24,7 +24,19 @@ def evaluate_one(
     gains: dict | None = None,
 ) -> dict:
     """One policy's evaluation: ``{"episodes", "mean", "std",
-    "initial_obs_sha256"}`` (see :func:`.evaluate.evaluate`)."""
+    "initial_obs_sha256"}`` (see :func:`.evaluate.evaluate`).
+
+    Args:
+        env_id: the registered env id.
+        spec: the policy spec.
+        episodes: the number of episodes.
+        seed: the first reset seed.
+        env_kwargs: the env's keywords.
+        gains: the controller's gains, or None.
+
+    Returns:
+        The policy's entry of the evaluation, with its initial-state hashes.
+    """
     from .evaluate import evaluate
 
     name = spec[5:] if spec.startswith("ctrl:") else spec
@@ -53,7 +65,21 @@ def evaluate_all(work, jobs: int, gym_packages=(), progress=None, errors: bool =
     episodes, seed, env_kwargs[, gains])`` of ``work``, results in order;
     ``jobs`` processes at a time (``--gym-packages`` modules imported in
     each). ``errors=True``: an evaluation that raises gives its exception
-    as its result (the others still run); else the first one raises."""
+    as its result (the others still run); else the first one raises.
+
+    Args:
+        work: the argument tuples of :func:`evaluate_one`.
+        jobs: the number of processes (1: in this process).
+        gym_packages: modules each process imports first.
+        progress: called with a line per evaluation done, or None.
+        errors: return exceptions as results instead of raising them.
+
+    Returns:
+        One result (or exception) per tuple, in order.
+
+    Raises:
+        ValueError: if ``jobs`` is not a positive integer.
+    """
     if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     done = []
@@ -103,7 +129,16 @@ def evaluate_all(work, jobs: int, gym_packages=(), progress=None, errors: bool =
 
 def episode_interval(scores, reps: int, seed: int = 0) -> list[float]:
     """[lo, mean, hi]: the mean of ``scores`` with its 95 % percentile
-    bootstrap interval (resampling the episodes, ``reps`` times)."""
+    bootstrap interval (resampling the episodes, ``reps`` times).
+
+    Args:
+        scores: the per-episode scores.
+        reps: the number of bootstrap resamples.
+        seed: the resampling seed.
+
+    Returns:
+        ``[lo, mean, hi]``.
+    """
     x = np.asarray(scores, dtype=float)
     rng = np.random.default_rng(seed)
     means = x[rng.integers(0, x.size, (reps, x.size))].mean(axis=1)

@@ -115,7 +115,18 @@ def find_runs(sweep_dirs) -> tuple[list[dict], list[str]]:
     """(the finished runs under ``sweep_dirs``, notes on directories skipped).
 
     A run: ``{"dir", "env_id", "algo", "agent", "seed", "env_kwargs",
-    "task", "steps", "train_seconds", "n_envs"}``."""
+    "task", "steps", "train_seconds", "n_envs"}``.
+
+    Args:
+        sweep_dirs: the directories to search (each a run directory or the
+            parent of run directories).
+
+    Returns:
+        ``(runs, notes)``.
+
+    Raises:
+        ReportError: if one is not a directory, or no finished run is found.
+    """
     runs, notes = [], []
     for top in sweep_dirs:
         top = Path(top)
@@ -176,7 +187,14 @@ def zip_damage(path: Path) -> str | None:
     """Why ``path``, a model saved by SB3 (or SBX: the same format), is
     damaged: not a zip, no ``data`` member (a truncated one can still open
     as the zip of a torch file inside it), a member failing its CRC; None if
-    it reads back whole. Whether the model loads is only known on loading."""
+    it reads back whole. Whether the model loads is only known on loading.
+
+    Args:
+        path: the ``model.zip`` file.
+
+    Returns:
+        The reason, or None.
+    """
     try:
         with zipfile.ZipFile(path) as z:
             if "data" not in z.namelist():
@@ -191,7 +209,14 @@ def agent_name(record: dict) -> str:
     """The agent of a run record: the algorithm, ``-rates``/``-wrench`` for a
     multirotor action interface, ``-residual-NAME`` for a residual agent, and
     the :func:`recipe_tag` of its features and shaping in brackets (``ppo``,
-    ``ppo-rates``, ``ppo-residual-se3``, ``sbx-td3 [h8 I asym]``)."""
+    ``ppo-rates``, ``ppo-residual-se3``, ``sbx-td3 [h8 I asym]``).
+
+    Args:
+        record: the run record.
+
+    Returns:
+        The agent's name.
+    """
     interface = record["hyperparams"].get("action_interface", "direct")
     name = record["algo"] + ("" if interface == "direct" else f"-{interface}")
     name += f"-residual-{record['residual']}" if record.get("residual") else ""
@@ -207,7 +232,14 @@ def recipe_tag(record: dict) -> str:
     """The learner's features and training shaping, short: ``h<K>`` action
     history, ``o<H>`` observation history, ``I`` error integral, ``asym``
     asymmetric critic, ``cur`` reward curriculum, ``dist``/``rand`` a
-    per-episode disturbance or randomised plant in training."""
+    per-episode disturbance or randomised plant in training.
+
+    Args:
+        record: the run record.
+
+    Returns:
+        The tags joined by spaces (``""`` for a plain agent).
+    """
     cfg = record["hyperparams"]
     parts = []
     if cfg.get("action_history"):
@@ -246,7 +278,16 @@ def recipe(record: dict) -> dict:
     """How an agent was trained, from its run record: learner and backend,
     action interface, residual base, features, curriculum, the training env's
     keywords (evaluation is on the defaults), budget, network and the
-    hyperparameters that size its learning."""
+    hyperparameters that size its learning.
+
+    Args:
+        record: the run record.
+
+    Returns:
+        ``{"algo", "backend", "action_interface", "residual", "features",
+            "asymmetric_critic", "curriculum", "train_env_kwargs", "budget",
+            "net_arch", "hyperparams", "select_best"}``.
+    """
     cfg = record["hyperparams"]
     return {
         "algo": record["algo"],
@@ -277,7 +318,14 @@ def recipe(record: dict) -> dict:
 
 
 def no_improvement(record: dict) -> bool:
-    """A residual run whose model selection kept step 0: the zero correction."""
+    """A residual run whose model selection kept step 0: the zero correction.
+
+    Args:
+        record: the run record.
+
+    Returns:
+        True for such a run.
+    """
     sel = record.get("selected")
     return bool(record.get("residual")) and isinstance(sel, dict) and sel.get("step") == 0
 
@@ -294,7 +342,15 @@ def _label_budgets(runs) -> None:
 
 
 def task_name(env_id: str, env_kwargs: dict) -> str:
-    """``RedundantArm-v0`` on the defaults, ``RedundantArm-v0 {k: v}`` otherwise."""
+    """``RedundantArm-v0`` on the defaults, ``RedundantArm-v0 {k: v}`` otherwise.
+
+    Args:
+        env_id: the env id (its namespace dropped).
+        env_kwargs: the evaluation env's keywords.
+
+    Returns:
+        The task's name.
+    """
     name = env_id.split("/")[-1]
     return name if not env_kwargs else f"{name} {json.dumps(env_kwargs, sort_keys=True)}"
 
@@ -304,7 +360,19 @@ def task_name(env_id: str, env_kwargs: dict) -> str:
 
 def normalise(returns, r_zero: float, r_best: float) -> np.ndarray:
     """(R - R_zero) / (R_best - R_zero); a ``ReportError`` when the best
-    controller does not beat zero (no scale to normalise by)."""
+    controller does not beat zero (no scale to normalise by).
+
+    Args:
+        returns: the returns.
+        r_zero: zero's mean return.
+        r_best: the best controller's mean return.
+
+    Returns:
+        The normalised scores.
+
+    Raises:
+        ReportError: if ``r_best <= r_zero``.
+    """
     if not r_best > r_zero:
         raise ReportError(
             f"the best analytic controller's mean return {r_best:.6g} does not exceed "
@@ -315,7 +383,15 @@ def normalise(returns, r_zero: float, r_best: float) -> np.ndarray:
 
 def cost_ratio(mean_return: float, best_return: float) -> float | None:
     """R_best / R when both returns are costs (negative): 1 is as cheap as the
-    best controller, 0.5 twice its cost, above 1 cheaper; None otherwise."""
+    best controller, 0.5 twice its cost, above 1 cheaper; None otherwise.
+
+    Args:
+        mean_return: the policy's mean return.
+        best_return: the best controller's mean return.
+
+    Returns:
+        The ratio, or None.
+    """
     if mean_return < 0 and best_return < 0:
         return float(best_return / mean_return)
     return None
@@ -324,7 +400,19 @@ def cost_ratio(mean_return: float, best_return: float) -> float | None:
 def interval_estimates(score_dict: dict, reps: int, seed: int = 0) -> dict:
     """IQM and mean with 95 % stratified-bootstrap intervals (rliable) of each
     agent's score matrix (runs x tasks): ``{agent: {"iqm": [lo, point, hi],
-    "mean": [...], "runs": n, "tasks": t}}``."""
+    "mean": [...], "runs": n, "tasks": t}}``.
+
+    Args:
+        score_dict: agent -> scores ``(runs, tasks)``.
+        reps: the number of bootstrap resamples.
+        seed: the resampling seed.
+
+    Returns:
+        Agent -> intervals, as above.
+
+    Raises:
+        ReportError: if rliable is not installed.
+    """
     library, metrics = require_rliable()
 
     def aggregates(x):
@@ -352,7 +440,20 @@ def interval_estimates(score_dict: dict, reps: int, seed: int = 0) -> dict:
 def improvement_probabilities(x_scores: dict, y_scores: dict, reps: int, seed: int = 0) -> dict:
     """P(x > y) with 95 % intervals for every pair (rliable's probability of
     improvement; each a runs x tasks matrix on the same tasks):
-    ``{(x, y): [lo, point, hi]}``."""
+    ``{(x, y): [lo, point, hi]}``.
+
+    Args:
+        x_scores: name -> scores ``(runs, tasks)``.
+        y_scores: name -> scores ``(runs, tasks)``.
+        reps: the number of bootstrap resamples.
+        seed: the resampling seed.
+
+    Returns:
+        ``(x, y)`` -> ``[lo, P(x > y), hi]`` (empty without pairs).
+
+    Raises:
+        ReportError: if rliable is not installed.
+    """
     library, metrics = require_rliable()
     pairs = {
         f"{x}|{y}": [np.asarray(x_scores[x], float), np.asarray(y_scores[y], float)]
@@ -404,7 +505,30 @@ def report(
     ``zero`` recorded beside it score exactly as they do now, episode by
     episode and from the same initial states (so the env has not changed
     since); otherwise it is evaluated afresh. The notes say how many were
-    reused."""
+    reused.
+
+    Args:
+        sweep_dirs: the sweep (or run) directories.
+        episodes: evaluation episodes per policy; None: the first run's
+            ``eval_episodes`` of each task.
+        seed: the first reset seed (episode i: ``seed + i``).
+        out: the output directory; None: ``<first sweep dir>/report``.
+        reps: the number of bootstrap resamples.
+        progress: called with a message, or None.
+        jobs: the evaluations run at once (processes).
+        gym_packages: modules each process imports first.
+        reuse: reuse the runs' own evaluations where they still hold.
+
+    Returns:
+        The summary (:func:`summarise`, with ``"notes"`` and ``"files"``).
+
+    Raises:
+        ReportError: if rliable is not installed, no run is found or could
+            be evaluated, a task has no analytic controller, the seeds pass
+            :data:`MAX_SEED`, or no controller beats ``zero``.
+        RuntimeError: if a task's policies did not start from the same
+            states.
+    """
     require_rliable()
     runs, notes = find_runs(sweep_dirs)
     out = Path(out) if out else Path(sweep_dirs[0]) / "report"
@@ -549,7 +673,14 @@ def final_error_metric(row: dict) -> str | None:
     ``final_*`` metric of an evaluation row (the env's METRICS order: the
     quadrotor's and hexarotor's ``final_pos_error`` [m], the FJR's
     ``final_tracking_error`` [rad], the arm's ``final_task_error`` [m]), or
-    None."""
+    None.
+
+    Args:
+        row: the metrics of one evaluation episode.
+
+    Returns:
+        The metric's name, or None.
+    """
     return next((k for k in row if k.startswith("final_")), None)
 
 
@@ -558,7 +689,17 @@ def recorded_evaluation(run: dict, episodes: int, seed: int) -> dict | None:
     written by ``train.py``) if it covers ``episodes`` episodes from
     ``seed`` on the env the report uses and is newer than ``model.zip``:
     ``{"agent": entry, "others": {spec: entry}}`` (entries as
-    :func:`.parallel.evaluate_one` returns), else None."""
+    :func:`.parallel.evaluate_one` returns), else None.
+
+    Args:
+        run: a run of :func:`find_runs`.
+        episodes: the number of episodes the report uses.
+        seed: its first reset seed.
+
+    Returns:
+        The recorded evaluation, or None (also for a file that does not
+            load).
+    """
     path = Path(run["dir"]) / "eval" / "eval.json"
     try:
         d = json.loads(path.read_text(encoding="utf-8"))
@@ -585,7 +726,15 @@ def reusable(recorded: dict, now: dict) -> bool:
     """Whether a :func:`recorded_evaluation` still holds: every other policy
     recorded with it (the env's default analytic policy, ``zero``) is in
     ``now`` (spec -> :func:`.parallel.evaluate_one` entry of today's evaluation) with
-    the same episodes, metric by metric, from the same initial states."""
+    the same episodes, metric by metric, from the same initial states.
+
+    Args:
+        recorded: a :func:`recorded_evaluation` result.
+        now: spec -> today's evaluation entry.
+
+    Returns:
+        True if it holds (False when nothing was recorded beside the agent).
+    """
     others = recorded["others"]
     return bool(others) and all(
         s in now
@@ -602,7 +751,18 @@ def _same_rows(a, b) -> bool:
 
 
 def summarise(tasks: dict, reps: int) -> dict:
-    """The aggregates of evaluated tasks (see :func:`report`)."""
+    """The aggregates of evaluated tasks (see :func:`report`).
+
+    Args:
+        tasks: task name -> the evaluated task (its runs with their scores,
+            controllers, returns, success and final errors).
+        reps: the number of bootstrap resamples.
+
+    Returns:
+        ``{"normalisation", "confidence", "bootstrap_reps", "tasks",
+            "per_task", "across_tasks", "p_controller_beats_agent",
+            "compute"}``.
+    """
     per_task, probs = {}, {}
     for name, t in tasks.items():
         agents: dict[str, list] = {}
@@ -698,7 +858,15 @@ def summarise(tasks: dict, reps: int) -> dict:
 def across_tasks(tasks: dict) -> tuple[dict, dict]:
     """The score matrices (runs x tasks) of the agents trained on every task
     (more than one task), truncated to the smallest seed count (seeds in
-    ascending order); and that count per agent."""
+    ascending order); and that count per agent.
+
+    Args:
+        tasks: task name -> the evaluated task (its runs with scores).
+
+    Returns:
+        ``(agent -> scores (seeds, tasks), agent -> seeds used)``; both empty
+            with fewer than two tasks.
+    """
     if len(tasks) < 2:
         return {}, {}
     names = sorted(tasks)
@@ -748,6 +916,16 @@ def _final(fe: dict | None, kind: str, name: str) -> str:
 
 
 def markdown(summary: dict) -> str:
+    """The report's Markdown: per task the agents' and controllers' table,
+    the training recipes and P(controller > agent), then the overview and
+    the across-tasks table.
+
+    Args:
+        summary: the :func:`summarise` result.
+
+    Returns:
+        The text (``report.md``).
+    """
     lines = [
         "Normalised score: " + summary["normalisation"] + ". Cost ratio: R_best / R "
         "(returns are costs: 1 = as cheap as the best controller, 0.5 = twice its cost). "
@@ -843,7 +1021,14 @@ def markdown(summary: dict) -> str:
 
 def overview(summary: dict) -> list[str]:
     """The "All tasks" table: per task, the agent with the highest score IQM
-    beside the task's best analytic controller."""
+    beside the task's best analytic controller.
+
+    Args:
+        summary: the :func:`summarise` result.
+
+    Returns:
+        The table's lines.
+    """
     lines = [
         "### All tasks",
         "",
@@ -874,7 +1059,14 @@ def overview(summary: dict) -> list[str]:
 
 
 def recipe_text(rc: dict) -> str:
-    """One line of an agent's :func:`recipe`."""
+    """One line of an agent's :func:`recipe`.
+
+    Args:
+        rc: the :func:`recipe` of an agent.
+
+    Returns:
+        The line, its parts joined by ``"; "``.
+    """
     out = [f"{rc['algo']} ({rc['backend']})", f"{rc['budget']:,} steps"]
     if rc.get("net_arch"):
         out.append(f"net {rc['net_arch']}")
@@ -904,7 +1096,15 @@ def recipe_text(rc: dict) -> str:
 
 def write_report(summary: dict, out: Path) -> list[str]:
     """report.md, report.json and the figures; the figures first, as a
-    figure skipped adds its note to ``summary["notes"]``."""
+    figure skipped adds its note to ``summary["notes"]``.
+
+    Args:
+        summary: the :func:`summarise` result (its ``notes`` may grow).
+        out: the output directory.
+
+    Returns:
+        The paths written.
+    """
     out.mkdir(parents=True, exist_ok=True)
     figures = plot_report(summary, out)
     files = [out / "report.md", out / "report.json"]
@@ -917,7 +1117,15 @@ def plot_report(summary: dict, out: Path) -> list[Path]:
     """intervals.png, profiles.png, learning_curves.png. A task none of
     whose runs has a finished training episode gets a panel saying so; with
     none anywhere, learning_curves.png is not written and
-    ``summary["notes"]`` says why."""
+    ``summary["notes"]`` says why.
+
+    Args:
+        summary: the :func:`summarise` result.
+        out: the output directory.
+
+    Returns:
+        The paths of the figures written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1033,7 +1241,14 @@ def _save(fig, path: Path) -> Path:
 def monitor_episodes(run: dict) -> tuple[np.ndarray, np.ndarray]:
     """(env steps at each training episode's end, its return) of a run, from
     ``monitor/<i>.monitor.csv``: the n_envs worlds step in lockstep, so world
-    i's k-th episode ends at n_envs x (its cumulative length) steps."""
+    i's k-th episode ends at n_envs x (its cumulative length) steps.
+
+    Args:
+        run: a run (``dir``, ``n_envs``).
+
+    Returns:
+        ``(steps [env steps], returns)``, ordered by step.
+    """
     steps, returns = [], []
     for path in sorted((Path(run["dir"]) / "monitor").glob("*.monitor.csv")):
         with open(path) as f:
@@ -1047,7 +1262,19 @@ def monitor_episodes(run: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def learning_curves(runs, r_zero, r_best, points: int = 50):
     """(step grid, runs x points) of the normalised mean training return of
-    the episodes that ended in each grid cell (carried forward where none did)."""
+    the episodes that ended in each grid cell (carried forward where none did).
+
+    Args:
+        runs: the runs of one agent on one task.
+        r_zero: zero's mean return.
+        r_best: the best controller's mean return.
+        points: the grid's number of points.
+
+    Returns:
+        ``(grid [env steps] (points,), curves (runs, points))``, the grid up
+            to the shortest run's last episode (NaN before a run's first); or
+            ``(None, None)`` when no run has an episode.
+    """
     data = [monitor_episodes(r) for r in runs]
     data = [(s, x) for s, x in data if s.size]
     if not data:
@@ -1072,7 +1299,18 @@ def performance_profile(values, tau, reps: int = 2000, seed: int = 0):
     whose value exceeds it (Agarwal et al. 2021's performance profile of one
     task's runs) with its 95 % percentile-bootstrap band over the runs,
     seeded. The resamples are drawn at once as a (reps, runs) index array,
-    where rliable's ``create_performance_profile`` draws them one by one."""
+    where rliable's ``create_performance_profile`` draws them one by one.
+
+    Args:
+        values: the runs' values (normalised scores or cost ratios).
+        tau: the thresholds.
+        reps: the number of bootstrap resamples.
+        seed: the resampling seed.
+
+    Returns:
+        ``(lo, fraction, hi)``, each like ``tau`` (all three the fraction for
+            fewer than two runs).
+    """
     v = np.asarray(values, float)
     tau = np.asarray(tau, float)
     frac = (v[:, None] > tau).mean(axis=0)
@@ -1085,7 +1323,17 @@ def performance_profile(values, tau, reps: int = 2000, seed: int = 0):
 
 
 def curve_band(curves, reps: int = 2000, seed: int = 0):
-    """(lo, mean, hi) over seeds at each step: percentile bootstrap of the mean."""
+    """(lo, mean, hi) over seeds at each step: percentile bootstrap of the mean.
+
+    Args:
+        curves: the curves ``(seeds, points)`` (NaN: no value yet).
+        reps: the number of bootstrap resamples.
+        seed: the resampling seed.
+
+    Returns:
+        ``(lo, mean, hi)``, each ``(points,)`` (all three the mean for one
+            seed).
+    """
     rng = np.random.default_rng(seed)
     n = curves.shape[0]
     with warnings.catch_warnings():  # cells before any run's first episode are NaN: left blank
@@ -1099,7 +1347,15 @@ def curve_band(curves, reps: int = 2000, seed: int = 0):
 
 
 def format_summary(summary: dict) -> str:
-    """The Markdown tables and the files written."""
+    """The Markdown tables and the files written.
+
+    Args:
+        summary: the :func:`report` result.
+
+    Returns:
+        The text, with a ``note:`` line per note and a ``wrote`` line per
+            file.
+    """
     text = markdown(summary)
     for note in summary.get("notes", []):
         text += f"note: {note}\n"

@@ -67,7 +67,18 @@ class RobustnessError(ValueError):
 
 
 def parse_vary(text: str) -> tuple[str, list[float]]:
-    """``"PARAM=LO:HI:N"`` -> (PARAM, the N values from LO to HI)."""
+    """``"PARAM=LO:HI:N"`` -> (PARAM, the N values from LO to HI).
+
+    Args:
+        text: the ``--vary`` text.
+
+    Returns:
+        ``(PARAM, values)``: the N evenly spaced values, LO and HI included.
+
+    Raises:
+        RobustnessError: for a malformed text, LO >= HI, a non-finite bound,
+            N < 2 or N > :data:`MAX_POINTS`.
+    """
     param, eq, grid = str(text).partition("=")
     parts = grid.split(":")
     if not eq or not _PARAM.match(param) or len(parts) != 3:
@@ -96,7 +107,22 @@ def _option(env_id: str, name: str):
 
 def apply(env_id: str, env_kwargs: dict, param: str, value: float) -> dict:
     """``env_kwargs`` with PARAM set to ``value`` (see the module docstring);
-    the env checks the value when it is built."""
+    the env checks the value when it is built.
+
+    Args:
+        env_id: the registered env id.
+        env_kwargs: the env keywords (not modified).
+        param: ``NAME``, ``NAME.KEY``, ``NAME[I]`` or ``NAME.KEY[I]``.
+        value: the value (in the keyword's unit, or a scale factor).
+
+    Returns:
+        A new keyword dict.
+
+    Raises:
+        RobustnessError: for an unknown keyword, a keyword of the wrong kind
+            (not a dict, vector or number), an entry it does not have, or a
+            fractional value of an integer keyword.
+    """
     name, key, index = _PARAM.match(param).groups()
     opt = _option(env_id, name)
     kw = dict(env_kwargs)
@@ -169,7 +195,14 @@ def _with_entry(env_id, env_kwargs, param, name, key, current, index, value) -> 
 
 def iqm(x) -> float:
     """The interquartile mean: the mean of the middle half of the sorted
-    values (int(n / 4) cut from each end, as scipy's trim_mean(x, 0.25))."""
+    values (int(n / 4) cut from each end, as scipy's trim_mean(x, 0.25)).
+
+    Args:
+        x: the values (any shape, flattened).
+
+    Returns:
+        The IQM.
+    """
     x = np.sort(np.asarray(x, dtype=float).ravel())
     k = int(0.25 * x.size)
     return float(x[k : x.size - k].mean())
@@ -179,7 +212,19 @@ def group_interval(runs, reps: int = REPS, seed: int = 0) -> list[float]:
     """[lo, IQM, hi] of the scores of several runs (rows: runs, columns:
     episodes): the IQM of all scores pooled, with the 95 % percentile
     interval of a stratified bootstrap (runs resampled with replacement,
-    then the episodes within each resampled run)."""
+    then the episodes within each resampled run).
+
+    Args:
+        runs: the scores ``(runs, episodes)``.
+        reps: the number of bootstrap resamples.
+        seed: the resampling seed.
+
+    Returns:
+        ``[lo, IQM, hi]``.
+
+    Raises:
+        ValueError: if ``runs`` is not a non-empty 2-D array.
+    """
     R = np.asarray(runs, dtype=float)
     if R.ndim != 2 or R.size == 0:
         raise ValueError(f"group_interval: runs must be (runs, episodes), got shape {R.shape}")
@@ -195,7 +240,19 @@ def group_interval(runs, reps: int = REPS, seed: int = 0) -> list[float]:
 
 
 def check_groups(groups: dict, policies) -> dict:
-    """``{name: [spec, ...]}`` with names unlike the policies' and each other's."""
+    """``{name: [spec, ...]}`` with names unlike the policies' and each other's.
+
+    Args:
+        groups: ``{name: [spec, ...]}``, or None.
+        policies: the ``--policy`` specs.
+
+    Returns:
+        The groups, each member list a list.
+
+    Raises:
+        RobustnessError: for an empty name, a name that is also a policy, or
+            a group without members.
+    """
     out = {}
     for name, specs in (groups or {}).items():
         if not isinstance(name, str) or not name.strip():
@@ -226,7 +283,32 @@ def robustness(
     Returns ``{"env_id", "env_kwargs", "episodes", "seed", "confidence",
     "metrics": {name: unit}, "sweeps": [{"param", "values", "points":
     [{"value", "env_kwargs", "policies": {spec: {metric: [lo, mean, hi]}},
-    "episodes": {spec: [metrics per episode]}}]}]}``."""
+    "episodes": {spec: [metrics per episode]}}]}]}``.
+
+    Args:
+        env_id: the registered env id.
+        policies: the policy specs.
+        varies: one ``(PARAM, values)`` per sweep (:func:`parse_vary`).
+        episodes: the number of episodes per policy and point.
+        seed: the first reset seed (episode i: ``seed + i``).
+        env_kwargs: the other env keywords, or None.
+        gains: policy name (or spec) -> its gains, or None.
+        jobs: the evaluations run at once (processes).
+        gym_packages: modules each process imports first.
+        progress: called with a line per evaluation done, or None.
+        groups: ``{name: [spec, ...]}`` drawn as one IQM curve each, or None.
+
+    Returns:
+        The result above; also ``"policies"`` (the requested specs),
+            ``"groups"``, each sweep's ``"unit"`` and each point's ``"groups":
+            {name: {metric: [lo, IQM, hi]}}``.
+
+    Raises:
+        RobustnessError: for bad arguments, a bad grid point, or gains for no
+            policy.
+        RuntimeError: if the policies of a point did not start from the same
+            states.
+    """
     policies = list(policies)
     groups = check_groups(groups, policies)
     members = [m for specs in groups.values() for m in specs]
@@ -338,13 +420,30 @@ def _label(name: str, unit: str) -> str:
 
 
 def axis_labels(sweep: dict, metric: str, metric_unit: str) -> tuple[str, str]:
-    """(x label: the varied keyword and its unit, y label: the metric and its unit)."""
+    """(x label: the varied keyword and its unit, y label: the metric and its unit).
+
+    Args:
+        sweep: a sweep of a :func:`robustness` result.
+        metric: the metric's name.
+        metric_unit: its unit.
+
+    Returns:
+        The two labels (``name [unit]``, or the name alone without a unit).
+    """
     return _label(sweep["param"], sweep.get("unit", "")), _label(metric, metric_unit)
 
 
 def write(result: dict, out: Path) -> list[str]:
     """``robustness.json`` and one PNG per (sweep, metric) in ``out``:
-    each policy's mean with its 95 % band against the varied value."""
+    each policy's mean with its 95 % band against the varied value.
+
+    Args:
+        result: a :func:`robustness` result.
+        out: the output directory (created).
+
+    Returns:
+        The paths written (the JSON file first).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -392,7 +491,14 @@ def write(result: dict, out: Path) -> list[str]:
 
 def format_result(result: dict) -> str:
     """Per sweep, one line per (point, policy or group): return and
-    success, each mean (a group: IQM) [95 % CI]."""
+    success, each mean (a group: IQM) [95 % CI].
+
+    Args:
+        result: a :func:`robustness` result.
+
+    Returns:
+        The text.
+    """
     shown = [m for m in ("return", "success") if m in result["metrics"]]
     lines = []
     for sweep in result["sweeps"]:

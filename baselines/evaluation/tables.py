@@ -4,7 +4,14 @@ from __future__ import annotations
 
 
 def format_table(result: dict) -> str:
-    """Markdown table: mean ± std per policy of every metric."""
+    """Markdown table: mean ± std per policy of every metric.
+
+    Args:
+        result: an :func:`~.evaluate.evaluate` result.
+
+    Returns:
+        The table, one row per policy.
+    """
     keys = list(result["metrics"])
     units = result["metrics"]
     head = "| policy | " + " | ".join(f"{k} [{units[k]}]" for k in keys) + " |"

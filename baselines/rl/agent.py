@@ -157,7 +157,16 @@ class ActionMap:
 
     def learner_action(self, u) -> np.ndarray:
         """The plain learner action (unclipped) whose env action is ``u`` (at
-        rest for ``rates``): the inverse of the map, for ``initial_action``."""
+        rest for ``rates``): the inverse of the map, for ``initial_action``.
+
+        Args:
+            u: env action(s) ``(n,)`` or ``(k, n)`` in the env's units (``[N m]``
+                or rotor thrusts ``[N]``).
+
+        Returns:
+            The learner action(s), ``(n_actions,)`` or ``(k, n_actions)``, not
+                clipped to [-1, 1].
+        """
         if self.multirotor is not None:
             return self.multirotor.learner_action(u)
         return (np.asarray(u, dtype=float) - self.center) / self.half
@@ -212,11 +221,27 @@ class LearnerAction(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._start = True
 
     def reset(self, **kwargs):
+        """Reset the env and the residual controller's state.
+
+        Args:
+            **kwargs: ``seed``, ``options``: passed to the env's ``reset``.
+
+        Returns:
+            ``(obs, info)`` of the env.
+        """
         obs, info = self.env.reset(**kwargs)
         self._obs, self._ctrl_state, self._start = obs, None, True
         return obs, info
 
     def step(self, action):
+        """One env step with the learner's action mapped to the env's.
+
+        Args:
+            action: the learner's action in [-1, 1]^k (clipped there).
+
+        Returns:
+            ``(obs, reward, terminated, truncated, info)`` of the env.
+        """
         u, self._ctrl_state = self.map(self._obs, action, self._ctrl_state, np.array([self._start]))
         self._start = False
         obs, reward, terminated, truncated, info = self.env.step(u)
@@ -257,6 +282,23 @@ class AgentPolicy:
         self.env = None  # load_agent: the env it was built for
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """ctrlgym's ``predict`` protocol for the trained agent (class docstring).
+
+        Args:
+            observation: one observation ``(obs_dim,)`` or a batch
+                ``(n_envs, obs_dim)``, in env units.
+            state: None (episode start), or the state this method returned: the
+                residual controller's state, or with features the tuple
+                (controller state, feature memories, last learner action). The
+                feature memories are advanced in place.
+            episode_start: one bool per observation; None: all true when ``state``
+                is None, else all false.
+            deterministic: passed to ``model.predict``.
+
+        Returns:
+            ``(action, state)``: the env action(s), clipped to the evaluation
+                env's Box, and the new state.
+        """
         obs = np.asarray(observation, dtype=float)
         n = 1 if obs.ndim == 1 else obs.shape[0]
         if episode_start is None:
@@ -292,7 +334,20 @@ def learner_env(
 ):
     """One env as the learner sees it: ``LearnerAction`` (the action map), then
     ``LearnerFeatures`` when ``features`` (:class:`~.features.FeatureSpec`
-    keywords) turns any on."""
+    keywords) turns any on.
+
+    Args:
+        env: the Gymnasium env.
+        residual: None, or the analytic controller the agent corrects.
+        residual_scale: the residual's scale s (fraction of the action
+            half-range).
+        residual_gains: the residual controller's gains, or None.
+        interface: the action interface (:data:`~.interfaces.INTERFACES`).
+        features: :class:`~.features.FeatureSpec` keywords, or None (none).
+
+    Returns:
+        The wrapped env.
+    """
     env = LearnerAction(env, residual, residual_scale, residual_gains, interface)
     spec = FeatureSpec(**(features or {}))
     return LearnerFeatures(env, **spec.kwargs()) if spec.any else env
@@ -314,6 +369,22 @@ def train_env_spec(
     The training envs' ``Monitor`` (logging only; it rounds episode returns
     to 1e-6) and the ``VecNormalize`` around them (``vecnormalize.pkl``) are
     not part of it. Raises ``ValueError`` if a keyword is not JSON-serialisable.
+
+    Args:
+        env_id: the registered env id.
+        env_kwargs: the training env's keywords.
+        residual: None, or the residual controller's name.
+        residual_scale: the residual's scale s.
+        residual_gains: the residual controller's gains, or None.
+        interface: the action interface.
+        features: :class:`~.features.FeatureSpec` keywords, or None.
+
+    Returns:
+        The ``EnvSpec`` (entry point as a ``module:qualname`` string).
+
+    Raises:
+        ValueError: if a keyword is not JSON-serialisable, or the env is
+            registered with a callable that has no importable name.
     """
     env = learner_env(
         gym.make(env_id, **env_kwargs),
@@ -373,6 +444,13 @@ def check_env_spec(spec: EnvSpec, path: str | Path = ENV_SPEC) -> None:
     Keywords are not checked here: they go to these constructors, which
     validate their own; ``max_episode_steps``, ``order_enforce`` and
     ``disable_env_checker`` name no code.
+
+    Args:
+        spec: the ``EnvSpec`` read from a run directory.
+        path: the file it was read from, for the message.
+
+    Raises:
+        UntrustedEnvSpec: naming every refused field and its entry point.
     """
     refused = []
     why = _untrusted_env_id(spec.id)
@@ -409,6 +487,17 @@ def read_env_spec(run_dir: str | Path, trust: bool = False) -> EnvSpec | None:
     raises ``UntrustedEnvSpec`` naming the file, the field and the entry
     point. Raises ``ConfigError`` naming the file if it is not an ``EnvSpec``
     (also: not UTF-8, a directory).
+
+    Args:
+        run_dir: the run directory.
+        trust: skip the entry-point check (a run directory one trusts).
+
+    Returns:
+        The ``EnvSpec``, or None without ``env_spec.json``.
+
+    Raises:
+        UntrustedEnvSpec: for an entry point ctrlgym does not vouch for.
+        ConfigError: if the file is not an ``EnvSpec``.
     """
     path = run_path(run_dir) / ENV_SPEC
     if not path.exists():
@@ -484,7 +573,15 @@ def check_agent_record(path: Path, record: dict) -> None:
     ``env_kwargs`` and the features' keys (:class:`~.features.FeatureSpec`);
     ``action_bounds``, if present, two equally long lists of finite numbers
     [low, high] with low <= high (their length is checked against the env's
-    action shape by :func:`load_agent`)."""
+    action shape by :func:`load_agent`).
+
+    Args:
+        path: the record's file (``config.yaml``), for the messages.
+        record: the run record.
+
+    Raises:
+        ConfigError: naming ``path`` and the first bad field.
+    """
     if record["algo"] not in C.ALGOS:
         raise _field(path, "algo", f"one of {sorted(C.ALGOS)}", record["algo"])
     if "hyperparams" not in record:
@@ -577,6 +674,22 @@ def load_agent(
     UTF-8 or no ``EnvSpec``; a directory in the place of a file; a model or
     statistics file that does not load. ``run_dir`` that is no path is a
     ``TypeError`` naming it.
+
+    Args:
+        run_dir: the run directory (or a shipped agent's directory).
+        env: the env to act on (wrapped or not); None: built from the run.
+        device: the torch device of the model (``"cpu"``, ``"cuda"``, ...).
+        trust: accept any entry point of ``env_spec.json``.
+
+    Returns:
+        The ``AgentPolicy`` (its ``env``: the env it was built for).
+
+    Raises:
+        ConfigError: for a damaged run directory (above).
+        UntrustedEnvSpec: for an entry point ctrlgym does not vouch for.
+        ValueError: if the env is not the one the run trained on, or its
+            observation or action shape does not fit the agent.
+        TypeError: if ``run_dir`` is no path.
     """
     run_dir = run_path(run_dir)
     record = read_record(run_dir)

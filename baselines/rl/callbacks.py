@@ -40,7 +40,16 @@ def step_budget(model, total: int) -> tuple[int, str]:
     ``n_envs x n_steps`` (on-policy) or ``n_envs x train_freq`` steps
     (off-policy) until ``num_timesteps >= total``, so it ends at the next
     multiple past the start; episode-unit ``train_freq`` cannot be predicted
-    (counted as n_envs)."""
+    (counted as n_envs).
+
+    Args:
+        model: the SB3 or SBX model (its ``num_timesteps`` is the start).
+        total: the requested budget [env steps].
+
+    Returns:
+        ``(rounded step count [env steps], a phrase saying how it is
+            collected)``.
+    """
     start, n_envs = int(model.num_timesteps), model.n_envs
     if isinstance(model, OnPolicyAlgorithm):
         chunk, how = n_envs * model.n_steps, f"whole rollouts of {n_envs} x {model.n_steps}"
@@ -61,7 +70,22 @@ def save_checkpoint(
 ) -> dict:
     """Write checkpoint files for the current step, then point latest.json at
     them; ``train_seconds``: the run's training time up to this step [s],
-    kept in the entry so that a resume after a hard kill counts it."""
+    kept in the entry so that a resume after a hard kill counts it.
+
+    Keeps the newest ``keep`` checkpoints up to this step and deletes the
+    older ones.
+
+    Args:
+        model: the SB3 or SBX model.
+        run_dir: the run directory.
+        off_policy: also save the replay buffer.
+        keep: how many checkpoints to keep.
+        train_seconds: the run's training time up to this step [s], or None.
+
+    Returns:
+        The ``latest.json`` entry written (``step``, ``model``, ``time`` and,
+            as saved, ``vecnormalize``, ``replay_buffer``, ``train_seconds``).
+    """
     ck = run_dir / "checkpoints"
     ck.mkdir(parents=True, exist_ok=True)
     n = int(model.num_timesteps)
@@ -87,7 +111,12 @@ def save_checkpoint(
 
 
 def save_final(model, run_dir: Path) -> None:
-    """``model.zip`` and ``vecnormalize.pkl`` of the run."""
+    """``model.zip`` and ``vecnormalize.pkl`` of the run.
+
+    Args:
+        model: the SB3 or SBX model.
+        run_dir: the run directory.
+    """
     atomic_save(model.save, run_dir / "model.zip")
     venv = model.get_vec_normalize_env()
     if venv is not None:
@@ -201,7 +230,19 @@ def callbacks(
     seconds_before: float = 0.0,
 ) -> list:
     """The callbacks of a training run (``total``: the rounded step budget;
-    ``seconds_before``: its training time before this session [s])."""
+    ``seconds_before``: its training time before this session [s]).
+
+    Args:
+        run_dir: the run directory.
+        total: the rounded step budget [env steps].
+        every: env steps between checkpoints.
+        off_policy: the checkpoints include the replay buffer.
+        progress: add the :class:`Progress` display.
+        seconds_before: training time of earlier sessions [s].
+
+    Returns:
+        ``[Checkpointer]``, plus ``Progress`` with ``progress``.
+    """
     cbs = [Checkpointer(run_dir, every, off_policy, seconds_before)]
     if progress:
         cbs.append(Progress(total))

@@ -68,18 +68,42 @@ ON_POLICY = ("ppo", "sbx-ppo")
 
 
 def is_off_policy(algo: str) -> bool:
-    """Whether ``algo`` learns from a replay buffer (saved with each checkpoint)."""
+    """Whether ``algo`` learns from a replay buffer (saved with each checkpoint).
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+
+    Returns:
+        False for the on-policy algorithms (:data:`ON_POLICY`), True otherwise.
+    """
     return algo not in ON_POLICY
 
 
 def backend(algo: str) -> str:
-    """``"sb3"`` (torch) or ``"sbx"`` (JAX) for a name of :data:`ALGOS`."""
+    """``"sb3"`` (torch) or ``"sbx"`` (JAX) for a name of :data:`ALGOS`.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+
+    Returns:
+        ``"sb3"`` or ``"sbx"``.
+
+    Raises:
+        KeyError: for a name not in :data:`ALGOS`.
+    """
     return "sbx" if ALGOS[algo][0] == "sbx" else "sb3"
 
 
 def base_algo(algo: str) -> str:
     """The algorithm without its backend prefix (``sbx-td3`` -> ``td3``): the
-    name rl_zoo3 knows it by."""
+    name rl_zoo3 knows it by.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+
+    Returns:
+        The name without the ``sbx-`` prefix.
+    """
     return algo.removeprefix("sbx-")
 
 
@@ -206,14 +230,34 @@ def rounded_budget(total: int, chunk: int, start: int = 0) -> int:
     """The step count SB3's ``learn`` ends at when asked for ``total`` steps
     in all from ``start``: it collects whole chunks (on-policy rollouts of
     n_envs x n_steps, off-policy rounds of n_envs x train_freq) until
-    ``num_timesteps >= total``."""
+    ``num_timesteps >= total``.
+
+    Args:
+        total: the requested total [env steps].
+        chunk: the steps of one collection chunk [env steps].
+        start: the step count before ``learn`` [env steps].
+
+    Returns:
+        The step count at the end [env steps] (``start`` if ``total <= start``).
+    """
     if total <= start:
         return start
     return start + math.ceil((total - start) / chunk) * chunk
 
 
 def algo_class(algo: str):
-    """The learner class of ``algo`` (imports its backend: torch or JAX)."""
+    """The learner class of ``algo`` (imports its backend: torch or JAX).
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+
+    Returns:
+        The SB3 or SBX class (``PPO``, ``SAC``, ...).
+
+    Raises:
+        ConfigError: for an unknown algorithm, or an SBX one without SBX
+            installed.
+    """
     if algo not in ALGOS:
         raise ConfigError(f"unknown algo {algo!r}; known: {sorted(ALGOS)}")
     module, name = ALGOS[algo]
@@ -232,7 +276,18 @@ def algo_class(algo: str):
 
 
 def algo_keys(algo: str) -> set[str]:
-    """Constructor arguments of ``algo`` that a config may set."""
+    """Constructor arguments of ``algo`` that a config may set.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+
+    Returns:
+        The constructor's parameter names, without those the package sets
+            itself (``env``, ``seed``, ``device``, ...).
+
+    Raises:
+        ConfigError: as :func:`algo_class`.
+    """
     params = inspect.signature(algo_class(algo).__init__).parameters
     return set(params) - _NOT_CONFIGURABLE
 
@@ -251,7 +306,20 @@ def _read_yaml(path: Path) -> dict:
 
 
 def load_table(algo: str, path: str | Path | None = None) -> dict:
-    """The zoo table of ``algo`` (env id -> complete mapping, with ``default``)."""
+    """The zoo table of ``algo`` (env id -> complete mapping, with ``default``).
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        path: the YAML file; None: ``hyperparams/<algo>.yml``.
+
+    Returns:
+        The table.
+
+    Raises:
+        ConfigError: for an unknown algorithm, invalid YAML, no ``default``
+            entry, an entry that is no mapping, a ctrlgym-only key in an
+            entry, or an ``activation_fn`` written as a plain string.
+    """
     algo_class(algo)
     path = Path(path) if path else HYPERPARAMS_DIR / f"{algo}.yml"
     table = _read_yaml(path)
@@ -273,7 +341,19 @@ def load_table(algo: str, path: str | Path | None = None) -> dict:
 
 
 def load_ctrlgym_table(path: str | Path | None = None) -> dict:
-    """ctrlgym's own settings (``CTRLGYM_KEYS``): ``default`` and env id entries."""
+    """ctrlgym's own settings (``CTRLGYM_KEYS``): ``default`` and env id entries.
+
+    Args:
+        path: the YAML file; None: ``hyperparams/ctrlgym.yml``.
+
+    Returns:
+        The table (``default``, env ids; an env entry may hold per-algorithm
+            mappings).
+
+    Raises:
+        ConfigError: for invalid YAML, no ``default`` entry, or a key that is
+            not in ``CTRLGYM_KEYS``.
+    """
     path = Path(path) if path else CTRLGYM_TABLE
     table = _read_yaml(path)
     for key, entry in table.items():
@@ -292,7 +372,19 @@ def load_ctrlgym_table(path: str | Path | None = None) -> dict:
 
 
 def zoo_entry(algo: str, env_id: str, table: dict | None = None) -> dict:
-    """The env's entry of the zoo table, alone (``default`` without one), as rl_zoo3 reads it."""
+    """The env's entry of the zoo table, alone (``default`` without one), as rl_zoo3 reads it.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        env_id: the env id.
+        table: the zoo table; None: :func:`load_table`'s.
+
+    Returns:
+        A deep copy of the entry.
+
+    Raises:
+        ConfigError: if the entry lacks ``policy`` or ``n_timesteps``.
+    """
     table = table if table is not None else load_table(algo)
     entry = copy.deepcopy(table.get(env_id, table["default"]))
     missing = [k for k in ("policy", "n_timesteps") if k not in entry]
@@ -306,7 +398,16 @@ def zoo_entry(algo: str, env_id: str, table: dict | None = None) -> dict:
 
 
 def ctrlgym_settings(algo: str, env_id: str, table: dict | None = None) -> dict:
-    """``CTRLGYM_KEYS`` of ``algo`` on ``env_id``: default, env entry, its algo entry."""
+    """``CTRLGYM_KEYS`` of ``algo`` on ``env_id``: default, env entry, its algo entry.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        env_id: the env id.
+        table: ctrlgym's table; None: :func:`load_ctrlgym_table`'s.
+
+    Returns:
+        Key -> value (deep copies; later entries override earlier ones).
+    """
     table = table if table is not None else load_ctrlgym_table()
     out = {k: copy.deepcopy(v) for k, v in table["default"].items()}
     entry = table.get(env_id, {})
@@ -316,7 +417,18 @@ def ctrlgym_settings(algo: str, env_id: str, table: dict | None = None) -> dict:
 
 
 def parse_overrides(items) -> dict:
-    """``key=value`` strings -> {key: value}, values by ``yaml.safe_load``."""
+    """``key=value`` strings -> {key: value}, values by ``yaml.safe_load``.
+
+    Args:
+        items: the ``key=value`` strings, or None.
+
+    Returns:
+        Key -> value (strings that parse as floats become floats).
+
+    Raises:
+        ConfigError: for an item without ``=`` or a key, or a value that is
+            not YAML.
+    """
     out = {}
     for item in items or []:
         key, sep, text = item.partition("=")
@@ -349,7 +461,23 @@ def resolve(
     algo: str, env_id: str, overrides: dict | None = None, table: dict | None = None
 ) -> dict:
     """The env's zoo entry (``default`` without one) with ctrlgym's settings
-    and the overrides, validated."""
+    and the overrides, validated.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        env_id: the env id.
+        overrides: key -> value (dotted keys reach into ``policy_kwargs``,
+            ``env_kwargs``, ``normalize``, ``residual_gains``,
+            ``eval_env_kwargs``), or None.
+        table: the zoo table; None: :func:`load_table`'s (ctrlgym's settings
+            always come from ``hyperparams/ctrlgym.yml``).
+
+    Returns:
+        The resolved config (:func:`validate`-d).
+
+    Raises:
+        ConfigError: for a bad table, key or value.
+    """
     cfg = copy.deepcopy(META_DEFAULTS)
     cfg.update(ctrlgym_settings(algo, env_id))
     cfg.update(zoo_entry(algo, env_id, table))
@@ -373,7 +501,19 @@ def resolve(
 
 def positive_int(key, v, hi=None):
     """A positive integer (at most ``hi``): Python or numpy, or a whole float
-    (the zoo's ``!!float 1e6``); bools, strings and fractions are refused."""
+    (the zoo's ``!!float 1e6``); bools, strings and fractions are refused.
+
+    Args:
+        key: the key's name, for the message.
+        v: the value.
+        hi: the largest value allowed, or None.
+
+    Returns:
+        ``v`` as an ``int``.
+
+    Raises:
+        ConfigError: naming ``key``, the bound and the value.
+    """
     if isinstance(v, float) and v.is_integer():
         v = int(v)
     bound = "" if hi is None else f" <= {_n(hi)}"
@@ -492,7 +632,21 @@ def _parse_python_mapping(key: str, text: str) -> dict:
 
 
 def validate(algo: str, cfg: dict) -> dict:
-    """Check every key and the values that SB3 would reject obscurely (in place)."""
+    """Check every key and the values that SB3 would reject obscurely (in place).
+
+    Integers, reals, schedules and the zoo's string mappings are stored
+    back in their checked form.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        cfg: the config (modified in place).
+
+    Returns:
+        ``cfg``.
+
+    Raises:
+        ConfigError: for an unknown key or a bad value (naming both).
+    """
     allowed = algo_keys(algo) | set(META_KEYS)
     unknown = sorted(set(cfg) - allowed)
     if unknown:
@@ -858,7 +1012,19 @@ INTEGRAL_LIMIT_RANGE = (1e-6, 1e6)
 
 
 def nonneg_int(key, v, hi=None):
-    """An integer >= 0 (and <= ``hi``): Python or numpy, or a whole float."""
+    """An integer >= 0 (and <= ``hi``): Python or numpy, or a whole float.
+
+    Args:
+        key: the key's name, for the message.
+        v: the value.
+        hi: the largest value allowed, or None.
+
+    Returns:
+        ``v`` as an ``int``.
+
+    Raises:
+        ConfigError: naming ``key``, the bound and the value.
+    """
     if isinstance(v, float) and v.is_integer():
         v = int(v)
     bound = ">= 0" if hi is None else f">= 0 and <= {hi}"
@@ -874,7 +1040,18 @@ def nonneg_int(key, v, hi=None):
 
 def activation(algo: str, name: str):
     """The activation function ``name`` (:data:`ACTIVATIONS`) of ``algo``'s
-    backend: a ``torch.nn`` class for SB3, a ``flax.linen`` function for SBX."""
+    backend: a ``torch.nn`` class for SB3, a ``flax.linen`` function for SBX.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        name: one of :data:`ACTIVATIONS`.
+
+    Returns:
+        The ``torch.nn`` class or ``flax.linen`` function.
+
+    Raises:
+        KeyError: for a name not in :data:`ACTIVATIONS`.
+    """
     if backend(algo) == "sbx":
         import flax.linen as fnn
 
@@ -887,7 +1064,21 @@ def activation(algo: str, name: str):
 
 
 def algo_kwargs(algo: str, cfg: dict, n_actions: int) -> dict:
-    """The constructor arguments of the algorithm, with objects built from names."""
+    """The constructor arguments of the algorithm, with objects built from names.
+
+    The ``lin_<x>`` schedules become SB3 ``LinearSchedule`` objects, the
+    activation name its class or function, ``noise_type``/``noise_std`` an
+    action noise object.
+
+    Args:
+        algo: a name of :data:`ALGOS`.
+        cfg: a resolved config.
+        n_actions: the learner's action size (of the action noise).
+
+    Returns:
+        Keyword arguments for the algorithm's constructor (without
+            ``policy``, ``env``, ``seed``, ``device``).
+    """
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
     from stable_baselines3.common.utils import LinearSchedule
 
@@ -909,7 +1100,16 @@ def algo_kwargs(algo: str, cfg: dict, n_actions: int) -> dict:
 
 
 def normalize_kwargs(cfg: dict) -> dict | None:
-    """VecNormalize keyword arguments, or None without normalisation."""
+    """VecNormalize keyword arguments, or None without normalisation.
+
+    Args:
+        cfg: a resolved config (``normalize``, and ``gamma`` if set).
+
+    Returns:
+        ``{"norm_obs", "norm_reward", ...}`` (both true unless ``normalize``
+            says otherwise; ``gamma`` from the config), or None when
+            ``normalize`` is false.
+    """
     norm = cfg["normalize"]
     if norm is False:
         return None

@@ -53,7 +53,18 @@ MAX_MULTIPLIER = 1e6
 def parse_schedule(value) -> list[tuple[int, dict[str, float]]]:
     """``[[step, {term: multiplier}], ...]`` -> sorted (step, {term: float})
     stages; the first must start at step 0, steps strictly increase,
-    multipliers are finite and >= 0. ``ValueError`` names what is wrong."""
+    multipliers are finite and >= 0. ``ValueError`` names what is wrong.
+
+    Args:
+        value: the schedule, a list of ``[step, {term: multiplier}]``.
+
+    Returns:
+        The stages ``[(step, {term: multiplier}), ...]`` in the given
+            (increasing) order.
+
+    Raises:
+        ValueError: naming the bad stage, step or multiplier.
+    """
     what = "curriculum must be a list of [step, {term: multiplier}] stages from step 0"
     if not isinstance(value, (list, tuple)) or not value:
         raise ValueError(f"{what}, got {value!r}")
@@ -89,7 +100,15 @@ def parse_schedule(value) -> list[tuple[int, dict[str, float]]]:
 
 
 def stage_index(stages, step: int) -> int:
-    """The stage in force at training step ``step``."""
+    """The stage in force at training step ``step``.
+
+    Args:
+        stages: the stages of :func:`parse_schedule`.
+        step: the training step [env steps].
+
+    Returns:
+        The index of the last stage starting at or before ``step``.
+    """
     i = 0
     for j, (start, _) in enumerate(stages):
         if step >= start:
@@ -98,7 +117,16 @@ def stage_index(stages, step: int) -> int:
 
 
 def check_terms(stages, terms) -> None:
-    """Every term a schedule names must be one of the env's ``terms`` (or ``bonus``)."""
+    """Every term a schedule names must be one of the env's ``terms`` (or ``bonus``).
+
+    Args:
+        stages: the stages of :func:`parse_schedule`.
+        terms: the env's reward term names.
+
+    Raises:
+        ValueError: for a term the env does not have, or an env with a term
+            named ``bonus``.
+    """
     if BONUS in terms:
         raise ValueError(f"curriculum: the env has a reward term named {BONUS!r}")
     named = sorted({t for _, m in stages for t in m if t != BONUS})
@@ -108,7 +136,17 @@ def check_terms(stages, terms) -> None:
 
 
 def multipliers(stages, index: int, terms) -> np.ndarray:
-    """(c_1 .. c_K, b) of stage ``index``: the terms' multipliers, then the bonus."""
+    """(c_1 .. c_K, b) of stage ``index``: the terms' multipliers, then the bonus.
+
+    Args:
+        stages: the stages of :func:`parse_schedule`.
+        index: the stage index.
+        terms: the env's reward term names, in its order.
+
+    Returns:
+        ``(K + 1,)``: each term's multiplier (1 if the stage does not name
+            it), then the bonus b (0 if not named).
+    """
     m = stages[index][1]
     return np.array([m.get(t, 1.0) for t in terms] + [m.get(BONUS, 0.0)])
 
@@ -134,7 +172,15 @@ class RewardCurriculum(VecEnvWrapper):
         self.set_stage(0)
 
     def set_stage(self, index: int) -> bool:
-        """Enter stage ``index``; True if the multipliers changed."""
+        """Enter stage ``index``; True if the multipliers changed.
+
+        Args:
+            index: the stage index.
+
+        Returns:
+            Whether the multipliers changed (False when ``index`` is the current
+                stage).
+        """
         if index == self.stage:
             return False
         self.stage = index
@@ -181,6 +227,17 @@ class TermReplayBuffer(ReplayBuffer):
         self.c = None  # None: the rewards as given (until the first relabel)
 
     def add(self, obs, next_obs, action, reward, done, infos) -> None:
+        """SB3's ``add``, also storing the transitions' term vectors; once
+        :meth:`relabel` has set ``c``, the reward stored is float32(terms . c).
+
+        Args:
+            obs: the observations, one row per env.
+            next_obs: the next observations.
+            action: the actions.
+            reward: the rewards (used as given until the first relabel).
+            done: the dones.
+            infos: one info dict per env, each with ``"reward_terms"``.
+        """
         terms = np.array([info["reward_terms"] for info in infos], dtype=np.float32)
         self.terms[self.pos] = terms
         if self.c is not None:
@@ -189,7 +246,11 @@ class TermReplayBuffer(ReplayBuffer):
 
     def relabel(self, c: np.ndarray) -> None:
         """From now on value transitions by ``c``: every stored reward
-        becomes terms . c, and so does every one added later."""
+        becomes terms . c, and so does every one added later.
+
+        Args:
+            c: the multipliers ``(K + 1,)`` of :func:`multipliers`.
+        """
         self.c = np.asarray(c, dtype=np.float64)
         n = self.buffer_size if self.full else self.pos
         self.rewards[:n] = (self.terms[:n].astype(np.float64) @ self.c).astype(np.float32)

@@ -53,7 +53,17 @@ FEATURE_KEYS = ("action_history", "obs_history", "error_integral", "integral_lim
 
 def error_slices(env) -> tuple[tuple[slice, slice | None], ...]:
     """The tracking error of ``env`` as (slice, minus slice or None) pairs of
-    its observation: its ``ERROR_SLICES`` (names of ``obs_slices``)."""
+    its observation: its ``ERROR_SLICES`` (names of ``obs_slices``).
+
+    Args:
+        env: the env (wrapped or not).
+
+    Returns:
+        One ``(slice, slice or None)`` per entry of ``ERROR_SLICES``.
+
+    Raises:
+        ValueError: if the env declares no ``ERROR_SLICES``.
+    """
     base = env.unwrapped
     names = getattr(base, "ERROR_SLICES", None)
     if not names:
@@ -77,6 +87,14 @@ class FeatureSpec:
 
     @classmethod
     def from_config(cls, cfg: dict) -> FeatureSpec:
+        """The features of a run's config (``asymmetric_critic`` is ``privileged``).
+
+        Args:
+            cfg: a resolved config or a run's ``hyperparams`` (missing keys: off).
+
+        Returns:
+            The feature spec.
+        """
         return cls(
             action_history=int(cfg.get("action_history", 0)),
             obs_history=int(cfg.get("obs_history", 0)),
@@ -153,7 +171,14 @@ class FeatureMap:
 
     def observation_space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         """The augmented observation's Box, of ``space``'s dtype: the env's
-        bounds, [-1, 1] for actions, ±L for the integral, unbounded else."""
+        bounds, [-1, 1] for actions, ±L for the integral, unbounded else.
+
+        Args:
+            space: the env's observation Box.
+
+        Returns:
+            The Box ``(dim,)`` of the augmented observation.
+        """
         low = np.full(self.dim, -np.inf)
         high = np.full(self.dim, np.inf)
         o, s = self.slices["obs"], self.slices
@@ -167,6 +192,15 @@ class FeatureMap:
         return gym.spaces.Box(low.astype(space.dtype), high.astype(space.dtype), dtype=space.dtype)
 
     def initial_state(self, n: int) -> FeatureState:
+        """The memories of ``n`` envs before any observation (all zero, no row
+        started).
+
+        Args:
+            n: the number of envs (rows).
+
+        Returns:
+            A new :class:`FeatureState`.
+        """
         return FeatureState(
             obs=np.zeros((n, self.spec.obs_history, self.n_obs)),
             actions=np.zeros((n, self.spec.action_history, self.n_actions)),
@@ -176,7 +210,14 @@ class FeatureMap:
         )
 
     def error(self, obs: np.ndarray) -> np.ndarray:
-        """e(o) of rows ``obs`` (N, n_obs) -> (N, n_e)."""
+        """e(o) of rows ``obs`` (N, n_obs) -> (N, n_e).
+
+        Args:
+            obs: observations ``(N, n_obs)``.
+
+        Returns:
+            The tracking errors ``(N, n_e)`` (``(N, 0)`` without error slices).
+        """
         parts = [obs[:, a] if b is None else obs[:, a] - obs[:, b] for a, b in self.errors]
         return np.concatenate(parts, axis=1) if parts else np.zeros((obs.shape[0], 0))
 
@@ -193,7 +234,20 @@ class FeatureMap:
         (zero memories, I_0 = 0); the others push their last observation and
         ``previous_action`` (N, k; the action taken since) into the histories
         and integrate the error of ``obs``. ``privileged`` (N, n_p): the
-        env's privileged state, zeros when None."""
+        env's privileged state, zeros when None.
+
+        Args:
+            state: the memories (modified in place).
+            obs: the observations ``(N, n_obs)``.
+            episode_start: ``(N,)`` bools; true rows start afresh (also rows not
+                started yet).
+            previous_action: the learner actions ``(N, k)`` taken since the last
+                call (may be None when every row starts).
+            privileged: the privileged states ``(N, n_p)``, or None (zeros).
+
+        Returns:
+            The augmented observations ``(N, dim)``, float64.
+        """
         obs = np.asarray(obs, dtype=np.float64)
         start = np.asarray(episode_start, dtype=bool) | ~state.started
         go = ~start
@@ -279,9 +333,25 @@ class LearnerFeatures(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return x[0].astype(self._dtype, copy=False)
 
     def reset(self, **kwargs):
+        """Reset the env and the memories.
+
+        Args:
+            **kwargs: ``seed``, ``options``: passed to the env's ``reset``.
+
+        Returns:
+            ``(augmented obs, info)``.
+        """
         obs, info = self.env.reset(**kwargs)
         return self._augment(obs, True, None), info
 
     def step(self, action):
+        """One env step; the action enters the action history.
+
+        Args:
+            action: the learner's action in [-1, 1]^k.
+
+        Returns:
+            ``(augmented obs, reward, terminated, truncated, info)``.
+        """
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self._augment(obs, False, action), reward, terminated, truncated, info

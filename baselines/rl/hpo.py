@@ -60,7 +60,17 @@ def require_optuna():
 
 def sampler(algo: str):
     """rl_zoo3's sampler of ``algo``: (optuna trial, n_actions, n_envs, args) -> kwargs
-    (an SBX learner takes its algorithm's space: ``sbx-tqc`` rl_zoo3's ``tqc``)."""
+    (an SBX learner takes its algorithm's space: ``sbx-tqc`` rl_zoo3's ``tqc``).
+
+    Args:
+        algo: a name of :data:`~.config.ALGOS`.
+
+    Returns:
+        The sampler function.
+
+    Raises:
+        SweepError: if rl_zoo3 has no search space for the algorithm.
+    """
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
     algo = C.base_algo(algo)
@@ -71,7 +81,21 @@ def sampler(algo: str):
 
 def sample_overrides(algo: str, params: dict, n_actions: int, n_envs: int, n_steps=None) -> dict:
     """The table overrides of the zoo sampler's output at ``params`` (the
-    Optuna parameters of one trial), replayed through ``optuna.trial.FixedTrial``."""
+    Optuna parameters of one trial), replayed through ``optuna.trial.FixedTrial``.
+
+    Args:
+        algo: a name of :data:`~.config.ALGOS`.
+        params: the trial's Optuna parameters.
+        n_actions: the env's action size.
+        n_envs: the training envs per run.
+        n_steps: the table's ``n_steps`` (on-policy: the rollout length, if
+            the sampler does not set it), or None.
+
+    Returns:
+        Table key -> value (``activation_fn`` as a name, action noise as
+            ``noise_type``/``noise_std``; on-policy ``batch_size`` capped at
+            ``n_steps x n_envs``).
+    """
     import optuna
 
     kwargs = sampler(algo)(
@@ -100,7 +124,17 @@ def sample_overrides(algo: str, params: dict, n_actions: int, n_envs: int, n_ste
 def table_entry(algo: str, env_id: str, overrides: dict, timesteps: int | None) -> dict:
     """One complete table entry: the env's current entry with the sampled
     keys in place of its own (``policy_kwargs`` replaced whole, in the zoo's
-    ``dict(...)`` string form)."""
+    ``dict(...)`` string form).
+
+    Args:
+        algo: a name of :data:`~.config.ALGOS`.
+        env_id: the env id.
+        overrides: the sampled keys (:func:`sample_overrides`).
+        timesteps: ``n_timesteps`` of the entry, or None (the table's).
+
+    Returns:
+        The entry.
+    """
     entry = dict(C.zoo_entry(algo, env_id))
     entry.update({k: v for k, v in overrides.items() if k != "policy_kwargs"})
     if "policy_kwargs" in overrides:
@@ -113,7 +147,15 @@ def table_entry(algo: str, env_id: str, overrides: dict, timesteps: int | None) 
 def python_mapping(d: dict) -> str:
     """``{"net_arch": {"pi": [64]}, "activation_fn": "tanh"}`` ->
     ``dict(net_arch=dict(pi=[64]), activation_fn=nn.Tanh)`` (the zoo's form,
-    read back by the tables without ``eval``)."""
+    read back by the tables without ``eval``).
+
+    Args:
+        d: the mapping (``activation_fn`` a name of
+            :data:`~.config.ACTIVATIONS`).
+
+    Returns:
+        The ``dict(...)`` string.
+    """
     names = {v: k for k, v in C.NN_NAMES.items()}
 
     def text(v):
@@ -265,7 +307,32 @@ def tune_hyperparams(
     out=print,
 ) -> dict:
     """Run (or resume) the search; returns ``{"best": {...}, "trials": [...]}``
-    and writes ``best.yml`` and ``trials.json`` (module docstring)."""
+    and writes ``best.yml`` and ``trials.json`` (module docstring).
+
+    Args:
+        env_id: the registered env id.
+        algo: a name of :data:`~.config.ALGOS`.
+        trials: the number of trials.
+        timesteps: each trial's budget [env steps]; None: the table's.
+        name: the search's name (its directory under ``root``); None: from
+            the algorithm, the env and the time.
+        address: a Ray cluster's address; None: a local Ray instance.
+        resume: continue the search of ``name``.
+        seed: the seed of the trainings and of the TPE sampler.
+        gym_packages: modules to import in the trials (a plugin's envs).
+        root: the parent of the search directories; None: ``runs/tune``.
+        out: the function that prints the progress lines.
+
+    Returns:
+        ``{"best": the best trial's row, "entry": its table entry, "trials":
+            every trial's row, "dir": the search directory}``.
+
+    Raises:
+        SweepError: for an unknown algorithm, a missing dependency, a search
+            that exists (without ``resume``) or does not (with it), or no
+            trial with a score.
+        ConfigError: for an unknown env id or bad ``trials``/``timesteps``.
+    """
     require_ray()
     require_optuna()
     from ray import tune

@@ -107,6 +107,17 @@ def _apply(M, x) -> np.ndarray:
 
 
 def check_interface(name) -> str:
+    """The interface ``name``, if it is one of :data:`INTERFACES`.
+
+    Args:
+        name: the interface name.
+
+    Returns:
+        ``name``.
+
+    Raises:
+        ValueError: naming the known interfaces.
+    """
     if name not in INTERFACES:
         raise ValueError(f"action_interface must be one of {INTERFACES}, got {name!r}")
     return name
@@ -115,13 +126,34 @@ def check_interface(name) -> str:
 def hover_moment_margin(B, hover, low, high) -> np.ndarray:
     """h_M [N m], (3,): per body axis j, the largest |M_j| with which the
     thrusts ``hover`` + M_j B[:, 1 + j] stay inside [low, high] (the other
-    moments zero, the collective unchanged)."""
+    moments zero, the collective unchanged).
+
+    Args:
+        B: the allocation inverse ``(n, 4)`` (thrusts of [f, M1, M2, M3]).
+        hover: the hover thrusts ``(n,)`` [N].
+        low: the lower thrust limits ``(n,)`` [N].
+        high: the upper thrust limits ``(n,)`` [N].
+
+    Returns:
+        h_M ``(3,)`` [N m].
+    """
     return column_margins(B[:, 1:], hover, low, high)
 
 
 def column_margins(B, hover, low, high) -> np.ndarray:
     """Per column j of B (n x k), the largest |x| with which the thrusts
-    ``hover`` + x B[:, j] stay inside [low, high] (the other entries zero)."""
+    ``hover`` + x B[:, j] stay inside [low, high] (the other entries zero).
+
+    Args:
+        B: the matrix ``(n, k)`` mapping a demand to thrusts.
+        hover: the hover thrusts ``(n,)`` [N].
+        low: the lower thrust limits ``(n,)`` [N].
+        high: the upper thrust limits ``(n,)`` [N].
+
+    Returns:
+        The margins ``(k,)`` in the units of the demand's entries (inf for a
+            zero column).
+    """
     margin = np.empty(B.shape[1])
     for j in range(B.shape[1]):
         col = B[:, j]
@@ -205,7 +237,15 @@ class MultirotorInterface:
 
     def wrench(self, obs, a) -> np.ndarray:
         """[f, M1, M2, M3] (``wrench6``, ``rates6``: [F1, F2, F3, M1, M2, M3])
-        (rows) of learner action(s) ``a`` in [-1, 1]."""
+        (rows) of learner action(s) ``a`` in [-1, 1].
+
+        Args:
+            obs: the observation(s) (``omega`` read by the rate loop).
+            a: the learner action(s) ``(4,)`` or ``(6,)``, or rows of them.
+
+        Returns:
+            The wrench demand(s) [N, N m].
+        """
         w = self.center + self.half * a
         if self.kind in ("rates", "rates6"):
             k = self.n_actions - 3  # where the moments start
@@ -227,7 +267,15 @@ class MultirotorInterface:
         return w
 
     def thrusts(self, obs, a) -> np.ndarray:
-        """The env's rotor thrusts [N] of learner action(s) ``a`` in [-1, 1]."""
+        """The env's rotor thrusts [N] of learner action(s) ``a`` in [-1, 1].
+
+        Args:
+            obs: the observation(s).
+            a: the learner action(s), or rows of them.
+
+        Returns:
+            The thrusts ``(n,)`` or ``(N, n)`` [N], inside [low, high].
+        """
         w = self.wrench(obs, a)
         u = _apply(self.B, w)
         if self.allocation == "priority":  # desaturate the demands that do not fit
@@ -241,7 +289,14 @@ class MultirotorInterface:
     def learner_action(self, u) -> np.ndarray:
         """The learner action of thrusts ``u`` at rest (Ω = 0): the inverse
         of :meth:`thrusts` where no limit is active (``rates``: the moment's
-        part maps to Ω_cmd = 0 when M = 0, the hover)."""
+        part maps to Ω_cmd = 0 when M = 0, the hover).
+
+        Args:
+            u: the rotor thrusts ``(n,)`` or rows of them [N].
+
+        Returns:
+            The learner action(s), not clipped to [-1, 1].
+        """
         w = _apply(self.A, np.asarray(u, float))
         a = (w - self.center) / self.half
         if self.kind in ("rates", "rates6"):

@@ -168,7 +168,16 @@ def sbx_policy(algo: str):
     """The asymmetric subclass of SBX's ``MlpPolicy`` of ``algo`` (TD3, SAC,
     TQC, PPO): after SBX builds its networks, the actor module is
     wrapped in a masking module and the actor's train state is built anew
-    on it (same initialisation scheme, same optimizer)."""
+    on it (same initialisation scheme, same optimizer).
+
+    Args:
+        algo: the SBX class name: ``"TD3"``, ``"SAC"``, ``"TQC"`` or
+            ``"PPO"`` (not a name of :data:`~.config.ALGOS`).
+
+    Returns:
+        The new policy class (``AsymmetricSBX<algo>Policy``; its constructor
+            takes ``actor_dim``, the entries the actor reads).
+    """
     import jax
     import sbx
     from flax.training.train_state import TrainState
@@ -208,7 +217,18 @@ def sbx_policy(algo: str):
 
 
 def policy_class(algo: str):
-    """The asymmetric policy class of ``algo`` (a name of config.ALGOS)."""
+    """The asymmetric policy class of ``algo`` (a name of config.ALGOS).
+
+    Args:
+        algo: a name of :data:`~.config.ALGOS`.
+
+    Returns:
+        The policy class (built on first use).
+
+    Raises:
+        ConfigError: for an SBX algorithm without an asymmetric policy
+            (``sbx-crossq``).
+    """
     from .config import ALGOS, ConfigError, backend
 
     _, cls = ALGOS[algo]

@@ -55,25 +55,55 @@ class TrainingInterrupted(Exception):
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (a ``.tmp`` file beside it, then
+    renamed).
+
+    Args:
+        path: the file.
+        text: its content.
+    """
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
 
 
 def atomic_save(save, path: Path) -> None:
-    """``save(tmp_path)`` then rename onto ``path``."""
+    """``save(tmp_path)`` then rename onto ``path``.
+
+    Args:
+        save: a function writing the file at the path it is given (e.g.
+            ``model.save``).
+        path: the final file.
+    """
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)
     save(tmp)
     os.replace(tmp, path)
 
 
 def default_run_dir(env_id: str, algo: str, seed: int) -> Path:
+    """The run directory of a run without ``--run-dir``:
+    ``runs/<algo>-<env>-s<seed>-<date>-<time>``.
+
+    Args:
+        env_id: the env id (``ctrlgym/Quadrotor-v0`` gives ``quadrotor``).
+        algo: the algorithm.
+        seed: the run's seed.
+
+    Returns:
+        The relative path.
+    """
     short = env_id.split("/")[-1].split("-v")[0].lower()
     return Path("runs") / f"{algo}-{short}-s{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 def write_record(run_dir: Path, record: dict) -> None:
-    """Write the run record as ``config.yaml`` (atomically)."""
+    """Write the run record as ``config.yaml`` (atomically).
+
+    Args:
+        run_dir: the run directory.
+        record: the run record (numpy scalars and tuples are written as plain
+            YAML).
+    """
     atomic_write_text(
         run_dir / "config.yaml",
         yaml.safe_dump(_plain(record), sort_keys=False, default_flow_style=None),
@@ -94,7 +124,17 @@ def _plain(x):
 
 def run_path(run_dir) -> Path:
     """``run_dir`` as a ``Path``; anything but a ``str`` or ``os.PathLike`` is a
-    ``TypeError`` naming the argument and the value."""
+    ``TypeError`` naming the argument and the value.
+
+    Args:
+        run_dir: the run directory.
+
+    Returns:
+        ``Path(run_dir)``.
+
+    Raises:
+        TypeError: if ``run_dir`` is not a path.
+    """
     try:
         return Path(run_dir)
     except TypeError:
@@ -106,7 +146,17 @@ def run_path(run_dir) -> Path:
 
 def read_text(path: Path) -> str:
     """The text of a run directory's file ``path``; a directory in its place,
-    an unreadable file or one that is not UTF-8 is a ``ConfigError`` naming it."""
+    an unreadable file or one that is not UTF-8 is a ``ConfigError`` naming it.
+
+    Args:
+        path: the file.
+
+    Returns:
+        Its text.
+
+    Raises:
+        ConfigError: naming ``path``.
+    """
     if path.is_dir():
         raise ConfigError(f"{path} is a directory, not a file")
     try:
@@ -135,7 +185,18 @@ def read_record(run_dir: str | Path) -> dict:
     string fields ``algo`` and ``env_id`` (and, if present, the mapping
     ``hyperparams``). A file that is not such a record is a ``ConfigError``
     naming it and the field; ``yaml.safe_load`` reads it, so a Python tag
-    (``!!python/object``) is refused, never constructed."""
+    (``!!python/object``) is refused, never constructed.
+
+    Args:
+        run_dir: the run directory.
+
+    Returns:
+        The record.
+
+    Raises:
+        ConfigError: naming the file and the field.
+        TypeError: if ``run_dir`` is not a path.
+    """
     run_dir = run_path(run_dir)
     path = run_dir / "config.yaml"
     if not path.exists():
@@ -164,7 +225,19 @@ def read_record(run_dir: str | Path) -> dict:
 
 def latest_checkpoint(run_dir: str | Path) -> dict | None:
     """The entry of ``checkpoints/latest.json`` (None if there is no checkpoint);
-    a damaged file is a ``ConfigError`` naming it."""
+    a damaged file is a ``ConfigError`` naming it.
+
+    Args:
+        run_dir: the run directory.
+
+    Returns:
+        The entry (``step``, ``model`` and, if saved, ``vecnormalize``,
+            ``replay_buffer``, ``time``, ``train_seconds``), or None.
+
+    Raises:
+        ConfigError: if ``latest.json`` is not JSON, lacks an int ``step`` or
+            a str ``model``, or names a file outside its directory.
+    """
     latest = run_path(run_dir) / "checkpoints" / "latest.json"
     if not latest.exists():
         return None
@@ -201,7 +274,18 @@ def checkpoints(
     every file (``vecnormalize``, ``replay_buffer``: whether the run writes
     them). If ``latest.json`` is damaged, ``warn(message)`` is told and all
     complete checkpoints on disk are listed. Nothing here checks the files'
-    contents (loading does)."""
+    contents (loading does).
+
+    Args:
+        run_dir: the run directory.
+        vecnormalize: the run saves normalisation statistics.
+        replay_buffer: the run saves a replay buffer (off-policy).
+        warn: called with a message when ``latest.json`` is damaged, or None.
+
+    Returns:
+        The entries, newest first (step files newer than ``latest.json``'s
+            are left out).
+    """
     ck = Path(run_dir) / "checkpoints"
     try:
         latest = latest_checkpoint(run_dir)
@@ -238,7 +322,19 @@ def model_files(run_dir: str | Path) -> tuple[Path, Path]:
     finished (the statistics path may not exist: no normalisation). A
     directory in the place of either, or a file that ``latest.json`` names
     but that is missing, is a ``ConfigError`` naming it; the contents are
-    checked by loading them."""
+    checked by loading them.
+
+    Args:
+        run_dir: the run directory.
+
+    Returns:
+        ``(model path, statistics path)``.
+
+    Raises:
+        ValueError: if the run has neither ``model.zip`` nor a checkpoint.
+        ConfigError: for a damaged ``latest.json``, a file it names that is
+            missing, or a directory in a file's place.
+    """
     run_dir = run_path(run_dir)
     model_path, norm_path = run_dir / "model.zip", run_dir / "vecnormalize.pkl"
     if not model_path.exists():
@@ -259,7 +355,14 @@ def model_files(run_dir: str | Path) -> tuple[Path, Path]:
 
 def missing_dirs(path) -> list[Path]:
     """``path`` and those of its parents that do not exist yet (outermost
-    first): what creating ``path`` makes, for :func:`remove_empty`."""
+    first): what creating ``path`` makes, for :func:`remove_empty`.
+
+    Args:
+        path: a directory about to be created.
+
+    Returns:
+        The directories that do not exist yet, outermost first.
+    """
     missing, p = [], Path(path)
     while not p.exists() and not p.is_symlink() and p != p.parent:
         missing.insert(0, p)
@@ -269,7 +372,11 @@ def missing_dirs(path) -> list[Path]:
 
 def remove_empty(dirs) -> None:
     """Remove those of ``dirs`` (from :func:`missing_dirs`) that are still
-    empty, innermost first; stop at the first that is not."""
+    empty, innermost first; stop at the first that is not.
+
+    Args:
+        dirs: the directories of :func:`missing_dirs`.
+    """
     for d in reversed(list(dirs)):
         try:
             d.rmdir()

@@ -45,7 +45,17 @@ def validation_env(env_id: str, cfg: dict, residual: str | None):
     reward, whatever shaping the training env has) with the agent's action
     map, residual controller and features. If that env's action Box is not
     the training env's (a training keyword that changes the action bounds),
-    the training env is used instead, so that the map is the one trained."""
+    the training env is used instead, so that the map is the one trained.
+
+    Args:
+        env_id: the env id.
+        cfg: the run's resolved config (``env_kwargs``, ``eval_env_kwargs``,
+            the action map's and the features' keys).
+        residual: None, or the residual controller's name.
+
+    Returns:
+        The env, wrapped as the learner sees it (:func:`~.agent.learner_env`).
+    """
     train_env = gym.make(env_id, **cfg["env_kwargs"])
     env = gym.make(env_id, **(cfg.get("eval_env_kwargs") or {}))
     if env.unwrapped.action_space != train_env.unwrapped.action_space:
@@ -66,7 +76,16 @@ def validation_env(env_id: str, cfg: dict, residual: str | None):
 def validation_returns(model, env, seeds) -> list[float]:
     """Undiscounted returns [env reward units] of ``model``'s deterministic
     policy on the episodes ``env.reset(seed=s)``, observations normalised
-    with the training statistics as they are now (not updated)."""
+    with the training statistics as they are now (not updated).
+
+    Args:
+        model: the SB3 or SBX model.
+        env: the learner's env (:func:`validation_env`).
+        seeds: the episodes' reset seeds.
+
+    Returns:
+        One return per seed.
+    """
     norm = model.get_vec_normalize_env()
     out = []
     for s in seeds:
@@ -126,13 +145,31 @@ class BestOnValidation(BaseCallback):
 
 
 def read_best(run_dir) -> dict | None:
+    """The validation record of a run, ``best/best.json``.
+
+    Args:
+        run_dir: the run directory.
+
+    Returns:
+        ``{"best": {"step", "mean_return", "returns"} or None, "history":
+            [{"step", "mean_return"}, ...]}``, or None without the file.
+    """
     path = Path(run_dir) / BEST_DIR / "best.json"
     return json.loads(path.read_text()) if path.exists() else None
 
 
 def install_best(run_dir: Path) -> dict | None:
     """Make the best policy the run's ``model.zip``/``vecnormalize.pkl``;
-    returns what ``config.yaml`` records (``selected``), None without a record."""
+    returns what ``config.yaml`` records (``selected``), None without a record.
+
+    Args:
+        run_dir: the run directory.
+
+    Returns:
+        ``{"step", "validation_return", "final_step",
+            "final_validation_return", "validation_episodes",
+            "validation_seed"}``, or None.
+    """
     record = read_best(run_dir)
     if record is None or record["best"] is None:
         return None

@@ -60,7 +60,18 @@ def evaluate_shipped(agent_dir: Path, episodes: int, seed: int) -> dict:
     evaluation task (the env's defaults, or the run's ``eval_env_kwargs``
     where it names a task, e.g. the hexarotor's tilted attitude reference; as
     train.py's own evaluation): per-episode return, success and final error
-    (the env's ``ERROR_SERIES`` key)."""
+    (the env's ``ERROR_SERIES`` key).
+
+    Args:
+        agent_dir: the shipped agent's directory (a run directory's layout).
+        episodes: the number of episodes.
+        seed: the first reset seed (episode i: ``seed + i``).
+
+    Returns:
+        ``{"env_id", "env_kwargs", "error_key", "episodes": [{"seed",
+            "return", "success", "final_error"}, ...], "mean_return",
+            "success"}``.
+    """
     import gymnasium as gym
 
     from .agent import load_agent
@@ -104,7 +115,24 @@ def ship(run_dir, name: str, results: str | Path = "results", episodes: int = 5,
     ``ConfigError`` names what is wrong (bad name, a run that is not done, no
     or a damaged model, an untrusted ``env_spec.json``, too large), raised
     before anything is written; on any failure nothing is left behind (not
-    even an empty ``results/agents``)."""
+    even an empty ``results/agents``).
+
+    Args:
+        run_dir: the run directory (status ``done``).
+        name: the shipped agent's name (lower-case letters, digits, ``.``,
+            ``_``, ``-``; at most :data:`MAX_NAME` characters).
+        results: the results folder (the agent goes to ``agents/<name>``).
+        episodes: the episodes of the recorded evaluation.
+        seed: their first reset seed.
+
+    Returns:
+        The shipped directory (an existing one of that name is replaced).
+
+    Raises:
+        ConfigError: naming what is wrong.
+        UntrustedEnvSpec: for an ``env_spec.json`` naming an entry point
+            ctrlgym does not vouch for.
+    """
     from .agent import read_env_spec
     from .train import versions
 
@@ -187,6 +215,14 @@ def _save_for_inference(model, dst: Path) -> None:
 
 
 def shipped_agents(results: str | Path = "results") -> list[Path]:
-    """The shipped agent directories under ``results/agents``, sorted."""
+    """The shipped agent directories under ``results/agents``, sorted.
+
+    Args:
+        results: the results folder.
+
+    Returns:
+        The directories under ``results/agents`` holding ``evaluation.json``
+            (empty without the folder).
+    """
     root = Path(results) / "agents"
     return sorted(p for p in root.iterdir() if (p / RECORD).exists()) if root.is_dir() else []

@@ -76,7 +76,19 @@ def start_ray(address: str | None, modules=()) -> str:
     ``address`` is None, else the cluster at ``address``, to whose workers
     the (already imported) ``--gym-packages`` ``modules`` are shipped
     (Ray's ``runtime_env`` ``py_modules``: a node need not have them; local
-    workers import them as the command does). Returns a line saying which."""
+    workers import them as the command does). Returns a line saying which.
+
+    Args:
+        address: None (a local instance), or a Ray cluster's address
+            (``auto``, ``ray://HOST:10001``, ``HOST:6379``).
+        modules: the ``--gym-packages`` module names.
+
+    Returns:
+        The line (``ray: ...``).
+
+    Raises:
+        SweepError: if Ray is not installed or the cluster cannot be joined.
+    """
     ray = require_ray()
     if ray.is_initialized():
         return "ray: already initialised in this process"
@@ -120,7 +132,17 @@ def parse_seeds(text) -> list[int]:
     """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,3,7"``; ``"2"``; mixtures ``"0-2,9"``
     (each seed once, in order). Seeds outside [0, 2**32) and more than
     :data:`MAX_SEEDS` seeds are refused before any list is built; the rest
-    costs time linear in the number of seeds."""
+    costs time linear in the number of seeds.
+
+    Args:
+        text: the ``--seeds`` text (an int is taken as its digits).
+
+    Returns:
+        The seeds, each once, in order of appearance.
+
+    Raises:
+        SweepError: for a malformed text, a bad range or too many seeds.
+    """
     if isinstance(text, int) and not isinstance(text, bool):
         text = str(text)
     if not isinstance(text, str) or not text.strip():
@@ -165,7 +187,17 @@ def _distinct_count(spans) -> int:
 def trial_name(env_id: str, algo: str, seed: int, residual: str | None) -> str:
     """The run directory name of a trial, e.g. ``RedundantArm-v0__ppo__seed0``
     (``ppo-residual-motor-pd`` for a residual agent; a plugin's namespace kept
-    as ``ns-Env-v0``)."""
+    as ``ns-Env-v0``).
+
+    Args:
+        env_id: the env id.
+        algo: the algorithm.
+        seed: the seed.
+        residual: None, or the residual controller's name.
+
+    Returns:
+        The name.
+    """
     ns, _, name = env_id.rpartition("/")
     env = name if ns in ("", "ctrlgym") else f"{ns}-{name}"
     a = f"{algo}-residual-{residual}" if residual else algo
@@ -184,7 +216,27 @@ def plan(
 ) -> dict:
     """The sweep's description (``sweep.json``), every input checked first:
     env ids, algorithms, seeds, the residual controller and the resolved
-    hyperparameters of each (env, algo)."""
+    hyperparameters of each (env, algo).
+
+    Args:
+        envs: the env ids (duplicates dropped).
+        algos: the algorithms (duplicates dropped).
+        seeds: the seeds, integers in [0, 2**32).
+        timesteps: each trial's budget [env steps]; None: the tables'.
+        residual: None, or the residual controller of every trial.
+        overrides: hyperparameter overrides for every trial, or None.
+        gym_packages: modules to import (a plugin's envs), recorded.
+
+    Returns:
+        ``{"envs", "algos", "seeds", "timesteps", "residual", "overrides",
+            "gym_packages", "trials": [{"name", "env", "algo", "seed"}, ...]}``.
+
+    Raises:
+        SweepError: for no env, algo or seed, an unknown algo, a bad seed or
+            a residual that is not a controller of an env.
+        ConfigError: for an unknown env id, a bad ``timesteps`` or a config
+            that :func:`.train.check_run` refuses.
+    """
     from ... import controllers
     from .train import check_env_id
 
@@ -249,7 +301,15 @@ def trial_state(run_dir: Path) -> str:
     """What a trial's run directory holds: ``new`` (nothing), ``done``
     (trained and evaluated), ``trained`` (trained, evaluation missing),
     ``checkpointed`` (stopped with a checkpoint: resumable) or ``stale``
-    (started, no checkpoint: start again)."""
+    (started, no checkpoint: start again).
+
+    Args:
+        run_dir: the trial's run directory.
+
+    Returns:
+        ``"new"``, ``"done"``, ``"trained"``, ``"checkpointed"`` or ``"stale"``
+            (also for a record that does not load).
+    """
     if not (run_dir / "config.yaml").exists():
         return "new"
     try:
@@ -268,7 +328,20 @@ def trial_state(run_dir: Path) -> str:
 def run_trial(spec: dict, sweep: dict, run_dir: Path, report=None) -> dict:
     """Train (or finish) one trial into ``run_dir``; ``report(metrics)`` is
     called every ~2 % of the budget and at the end. Returns the run record.
-    Runs in a Ray worker (it is also callable without Ray)."""
+    Runs in a Ray worker (it is also callable without Ray).
+
+    A ``stale`` run directory is removed first.
+
+    Args:
+        spec: the trial (``name``, ``env``, ``algo``, ``seed``).
+        sweep: the sweep's description (:func:`plan`).
+        run_dir: the trial's run directory.
+        report: called with a metrics dict (``timesteps``, ``steps_per_s``,
+            ``status``, ...), or None.
+
+    Returns:
+        The run record.
+    """
     from ...envs.registration import import_gym_packages
     from . import train as T
 
@@ -385,7 +458,15 @@ def progress_callback(out, name_of=None):
     every 15 s, the totals: trials done/running/failed/pending, the summed
     steps/s of the running trials (and the best score so far, for a search
     whose trials report one). ``name_of(trial)``: a trial's name (default:
-    the sweep trial's run directory name)."""
+    the sweep trial's run directory name).
+
+    Args:
+        out: the function that prints a line.
+        name_of: ``name_of(trial)`` -> the trial's name, or None.
+
+    Returns:
+        The Ray Tune ``Callback``.
+    """
     from ray.tune import Callback
 
     class SweepProgress(Callback):
@@ -454,6 +535,18 @@ def _error_line(trial) -> str:
 
 
 def sweep_dir_for(name: str, root: Path | None = None) -> Path:
+    """The directory of the sweep ``name``.
+
+    Args:
+        name: a plain directory name.
+        root: the parent directory; None: ``runs/sweeps``.
+
+    Returns:
+        ``root / name``.
+
+    Raises:
+        SweepError: for an empty name, one with ``/``, ``.`` or ``..``.
+    """
     if not name or "/" in name or name in (".", ".."):
         raise SweepError(f"--name must be a plain directory name, got {name!r}")
     return Path(root or SWEEPS_DIR) / name
@@ -472,7 +565,17 @@ SWEEP_FIELDS = {
 def read_sweep(spec_file: Path) -> dict:
     """The sweep description of ``spec_file`` (``sweep.json``); a file that is
     none (not UTF-8 JSON, not a mapping, trials that are no list of
-    mappings with name, env, algo and seed) is a ``SweepError`` naming it."""
+    mappings with name, env, algo and seed) is a ``SweepError`` naming it.
+
+    Args:
+        spec_file: the ``sweep.json`` file.
+
+    Returns:
+        The description.
+
+    Raises:
+        SweepError: naming the file and what is wrong.
+    """
     try:
         sweep = json.loads(Path(spec_file).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -523,7 +626,23 @@ def run_sweep(
     content: ``{"trials": {name: {...}}, "done": n, "failed": n, "seconds": s}``.
 
     ``sweep``: :func:`plan`'s description (ignored on ``resume``, which reads
-    ``sweep.json``)."""
+    ``sweep.json``).
+
+    Args:
+        sweep: the description (:func:`plan`); ignored with ``resume``.
+        sweep_dir: the sweep directory.
+        resume: continue the sweep of ``sweep_dir``.
+        address: a Ray cluster's address; None: a local Ray instance.
+        out: the function that prints the progress lines.
+
+    Returns:
+        The status (also ``"finished"``, the end time).
+
+    Raises:
+        SweepError: for a missing or damaged ``sweep.json`` (``resume``), a
+            sweep directory that already holds one (without it), an
+            unwritable ``sweep.json`` or Ray's absence.
+    """
     ray = require_ray()
     sweep_dir = Path(sweep_dir).resolve()
     spec_file = sweep_dir / "sweep.json"

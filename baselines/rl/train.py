@@ -81,7 +81,14 @@ def set_threads(threads: int) -> None:
     imported yet: XLA reads its flags once) one thread for its CPU backend's
     operations when ``threads`` is 1 (by default XLA spreads each operation
     over every core, and two trainings on a 2-core machine then slow each
-    other down); an ``XLA_FLAGS`` set by the user is kept."""
+    other down); an ``XLA_FLAGS`` set by the user is kept.
+
+    Args:
+        threads: the number of threads, in [1, :func:`max_threads`].
+
+    Raises:
+        ConfigError: as :func:`check_threads`.
+    """
     check_threads(threads)
     torch.set_num_threads(threads)
     if threads == 1 and "jax" not in sys.modules and "XLA_FLAGS" not in os.environ:
@@ -95,7 +102,17 @@ def max_threads() -> int:
 
 def check_threads(threads) -> int:
     """``threads`` for :func:`set_threads`: an integer in [1, the machine's
-    CPUs] (torch crashes on, say, 100000 threads), refused before any work."""
+    CPUs] (torch crashes on, say, 100000 threads), refused before any work.
+
+    Args:
+        threads: the requested number of threads.
+
+    Returns:
+        ``threads``.
+
+    Raises:
+        ConfigError: for a non-integer, one below 1 or above the CPUs.
+    """
     hi = max_threads()
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise C.ConfigError(f"--threads must be a positive integer, got {threads!r}")
@@ -111,6 +128,18 @@ XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_thread
 
 
 def check_device(device: str) -> str:
+    """The torch device ``device``, checked.
+
+    Args:
+        device: ``"cpu"``, ``"cuda"``, ``"cuda:0"``, ...
+
+    Returns:
+        ``device``.
+
+    Raises:
+        ConfigError: if it is not a torch device, or CUDA is not available
+            for a ``cuda`` one.
+    """
     try:
         dev = torch.device(device)
     except (RuntimeError, TypeError):
@@ -123,6 +152,14 @@ def check_device(device: str) -> str:
 
 
 def check_env_id(env_id: str) -> None:
+    """Refuse an env id that is not registered with Gymnasium.
+
+    Args:
+        env_id: the env id.
+
+    Raises:
+        ConfigError: naming it.
+    """
     if env_id not in gym.registry:
         raise C.ConfigError(
             f"unknown env {env_id!r} (not registered with Gymnasium; a plugin's "
@@ -156,6 +193,23 @@ def make_train_env(
     features (:mod:`.features`) wrap the action map on either path
     (``LearnerFeatures`` per env, ``BatchLearnerFeatures`` on the batch), and
     a ``curriculum`` puts :class:`~.curriculum.RewardCurriculum` outermost.
+
+    Args:
+        env_id: the registered env id.
+        cfg: the resolved config.
+        seed: the seed of env 0.
+        run_dir: the run directory (its ``monitor/`` is created).
+        residual: None, or the residual controller's name.
+        append_monitor: append to existing monitor files (a resume).
+        native: use the native batch (True), the per-env path (False), or
+            None (decide as above).
+
+    Returns:
+        The SB3 ``VecEnv``.
+
+    Raises:
+        ConfigError: for an unknown env id, ``native=True`` for an env
+            without a native batch, or env keywords the batch refuses.
     """
     check_env_id(env_id)
     mon = run_dir / "monitor"
@@ -210,7 +264,15 @@ def make_train_env(
 
 def reward_terms(env_id: str, env_kwargs: dict) -> tuple[str, ...]:
     """The names of the env's reward terms, in its order (the keys
-    ``info["reward_<term>"]`` of one step at the neutral action)."""
+    ``info["reward_<term>"]`` of one step at the neutral action).
+
+    Args:
+        env_id: the registered env id.
+        env_kwargs: the env's keywords.
+
+    Returns:
+        The term names.
+    """
     env = gym.make(env_id, **env_kwargs)
     try:
         env.reset(seed=0)
@@ -221,7 +283,15 @@ def reward_terms(env_id: str, env_kwargs: dict) -> tuple[str, ...]:
 
 
 def find_wrapper(venv, cls):
-    """The first ``cls`` in a VecEnv's wrapper chain (None if there is none)."""
+    """The first ``cls`` in a VecEnv's wrapper chain (None if there is none).
+
+    Args:
+        venv: the outermost VecEnv.
+        cls: the wrapper class.
+
+    Returns:
+        The wrapper, or None.
+    """
     while venv is not None:
         if isinstance(venv, cls):
             return venv
@@ -230,7 +300,17 @@ def find_wrapper(venv, cls):
 
 
 def write_env_spec(run_dir: Path, env_id: str, cfg: dict, residual) -> None:
-    """``env_spec.json``: one training env (without Monitor) as a Gymnasium ``EnvSpec``."""
+    """``env_spec.json``: one training env (without Monitor) as a Gymnasium ``EnvSpec``.
+
+    A spec that cannot be written (:func:`~.agent.train_env_spec` refuses
+    it) is warned about on stderr, and nothing is written.
+
+    Args:
+        run_dir: the run directory.
+        env_id: the env id.
+        cfg: the resolved config.
+        residual: None, or the residual controller's name.
+    """
     try:
         spec = train_env_spec(
             env_id,
@@ -257,7 +337,17 @@ def check_run(env_id: str, algo: str, cfg: dict, residual: str | None = None) ->
     env built and reset), the action map, features and curriculum
     (:func:`_check_env_kwargs`) and the ``policy_kwargs`` keys
     (:func:`check_policy_kwargs`). A refusal is a ``ConfigError`` naming the
-    value."""
+    value.
+
+    Args:
+        env_id: the registered env id.
+        algo: a name of :data:`~.config.ALGOS`.
+        cfg: the resolved config.
+        residual: None, or the residual controller's name.
+
+    Raises:
+        ConfigError: naming the refused value.
+    """
     check_policy_kwargs(algo, cfg)
     if cfg["residual_gains"] and residual is None:
         raise C.ConfigError(
@@ -300,7 +390,16 @@ def _check_eval_env(env_id: str, cfg: dict, train_spaces) -> None:
 def check_policy_kwargs(algo: str, cfg: dict) -> None:
     """Refuse ``policy_kwargs`` keys that the policy class of ``algo`` does not
     take (SB3 and SBX would refuse them only on building the model, after the
-    training env is made), naming them and the keys it takes."""
+    training env is made), naming them and the keys it takes.
+
+    Args:
+        algo: a name of :data:`~.config.ALGOS`.
+        cfg: the resolved config (``policy_kwargs``, ``policy``,
+            ``asymmetric_critic``).
+
+    Raises:
+        ConfigError: naming the unknown keys and the known ones.
+    """
     if cfg["asymmetric_critic"]:
         from .policies import policy_class
 
@@ -391,7 +490,26 @@ def build_model(
     residual: str | None = None,
     device: str = "cpu",
 ):
-    """A fresh SB3 model on the training env of ``cfg`` (monitor logs in ``run_dir``)."""
+    """A fresh SB3 model on the training env of ``cfg`` (monitor logs in ``run_dir``).
+
+    With ``initial_action: neutral`` the untrained policy starts at the env's
+    neutral action (:func:`start_policy_at`).
+
+    Args:
+        env_id: the registered env id.
+        algo: a name of :data:`~.config.ALGOS`.
+        cfg: the resolved config.
+        seed: the seed of the model and of env 0.
+        run_dir: the run directory.
+        residual: None, or the residual controller's name.
+        device: the torch device.
+
+    Returns:
+        The model (on its training env).
+
+    Raises:
+        ConfigError: if the algorithm rejects the hyperparameters.
+    """
     venv = make_train_env(env_id, cfg, seed, run_dir, residual)
     nk = C.normalize_kwargs(cfg)
     if nk is not None:
@@ -425,7 +543,16 @@ def build_model(
 
 def learner_action(env_id: str, env_kwargs: dict, interface: str = "direct") -> np.ndarray:
     """The env's ``neutral_action()`` as the learner's action in [-1, 1]
-    (the inverse of the map of :class:`~.agent.ActionMap`)."""
+    (the inverse of the map of :class:`~.agent.ActionMap`).
+
+    Args:
+        env_id: the registered env id.
+        env_kwargs: the env's keywords.
+        interface: the action interface.
+
+    Returns:
+        The learner action, not clipped.
+    """
     env = gym.make(env_id, **env_kwargs)
     try:
         return ActionMap(env, interface=interface).learner_action(env.unwrapped.neutral_action())
@@ -438,7 +565,15 @@ def start_policy_at(model, a0: np.ndarray) -> None:
     [-1, 1], whatever the observation, by setting the bias of the layer
     that outputs it and zeroing that layer's weights: PPO's Gaussian mean
     directly; SAC and TD3 squash with tanh, so their bias is atanh(a0).
-    The hidden layers keep their initialisation, so the gradients flow."""
+    The hidden layers keep their initialisation, so the gradients flow.
+
+    Args:
+        model: a fresh SB3 or SBX model.
+        a0: the learner action(s) in [-1, 1] (clipped to +-0.999).
+
+    Raises:
+        ConfigError: for an SBX policy without the expected output layer.
+    """
     a0 = np.clip(np.asarray(a0, dtype=np.float64), -0.999, 0.999)
     policy = model.policy
     if C.backend(_algo_name(model)) == "sbx":
@@ -536,7 +671,34 @@ def train(
     progress display (the sweeps report to Ray Tune through one).
     ``say_budget=False``: no ``log`` line on the rounded step budget (the
     caller has stated it). A failure after the run's record is written is
-    recorded in it (:func:`_learn`)."""
+    recorded in it (:func:`_learn`).
+
+    Args:
+        env_id: the registered env id.
+        algo: a name of :data:`~.config.ALGOS`.
+        timesteps: the budget [env steps]; None: the table's.
+        seed: the seed, an integer >= 0.
+        overrides: hyperparameter overrides (:func:`.config.resolve`), or None.
+        run_dir: the run directory (must not hold a run); None:
+            :func:`~.rundir.default_run_dir`.
+        residual: None, or the analytic controller a residual agent corrects.
+        device: the torch device.
+        threads: the learner's CPU threads.
+        progress: show the progress display.
+        evaluate_at_end: evaluate against the analytic policies at the end.
+        log: the function that prints the log lines.
+        extra_callbacks: more SB3 callbacks.
+        say_budget: log the rounded step budget.
+
+    Returns:
+        The run record (with the evaluation under ``"eval"`` when there was
+            one).
+
+    Raises:
+        ConfigError: for a bad argument or config, or a run directory that
+            holds a run.
+        TrainingInterrupted: after Ctrl-C or SIGTERM (the run saved).
+    """
     check_env_id(env_id)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise C.ConfigError(f"--seed must be a non-negative integer, got {seed!r}")
@@ -618,7 +780,28 @@ def resume(
     or evaluating) only those steps are done again; without any checkpoint
     it starts again from step 0 with its recorded configuration, saying so.
     A finished run (done, trained) continues only from a checkpoint below a
-    larger ``timesteps``."""
+    larger ``timesteps``.
+
+    Args:
+        run_dir: the run directory.
+        timesteps: a new budget [env steps]; None: the recorded one.
+        device: the torch device; None: the recorded one.
+        threads: the learner's CPU threads; None: the recorded number.
+        progress: show the progress display.
+        evaluate_at_end: evaluate against the analytic policies at the end.
+        log: the function that prints the log lines.
+        warn: called with a message for each damaged checkpoint skipped.
+        extra_callbacks: more SB3 callbacks.
+
+    Returns:
+        The run record, as :func:`train` returns it.
+
+    Raises:
+        ConfigError: for a record that cannot be continued, a finished run
+            without a checkpoint or already at its budget, or no intact
+            checkpoint.
+        TrainingInterrupted: after Ctrl-C or SIGTERM (the run saved).
+    """
     run_dir = Path(run_dir)
     record = read_record(run_dir)
     check_resume_record(run_dir, record, device=device, threads=threads)
@@ -689,7 +872,17 @@ def check_resume_record(run_dir: Path, record: dict, device=None, threads=None) 
     given), and ``hyperparams`` a resolved config that :func:`.config.validate`
     takes. ``hyperparams`` gets the defaults of the keys it lacks (a run
     recorded before a key existed) and the validated values (in place); the
-    rest is :func:`.agent.check_agent_record`'s check."""
+    rest is :func:`.agent.check_agent_record`'s check.
+
+    Args:
+        run_dir: the run directory.
+        record: its run record (``hyperparams`` modified in place).
+        device: the device the resume is given, or None.
+        threads: the threads the resume is given, or None.
+
+    Raises:
+        ConfigError: naming ``config.yaml`` and the field.
+    """
     from .agent import check_agent_record
 
     path = run_dir / "config.yaml"
@@ -973,7 +1166,22 @@ def evaluate_run(
 ) -> dict:
     """Evaluate the agent, the env's default analytic policy and zero on the
     same seeds (``progress(message)`` every ``progress_every`` episodes of
-    each policy and at its last)."""
+    each policy and at its last).
+
+    Writes the evaluation to ``run_dir/eval`` (:func:`.evaluation.evaluate.evaluate`;
+    a residual agent's controller is evaluated too).
+
+    Args:
+        run_dir: the run directory.
+        episodes: the number of episodes per policy.
+        seed: the first reset seed (episode i: ``seed + i``).
+        env_kwargs: the evaluation env's keywords, or None (the defaults).
+        progress: called with a message, or None.
+        progress_every: episodes between progress messages.
+
+    Returns:
+        The result of :func:`~ctrlgym.baselines.evaluation.evaluate.evaluate`.
+    """
     record = read_record(run_dir)
     env_id = record["env_id"]
     specs = [f"sb3:{run_dir}", f"ctrl:{controllers.default_name(env_id)}", "zero"]
@@ -993,7 +1201,14 @@ def evaluate_run(
 
 def versions(algo: str | None = None) -> dict:
     """Versions of Python and the libraries a run depends on (with SBX and
-    JAX for an SBX ``algo``)."""
+    JAX for an SBX ``algo``).
+
+    Args:
+        algo: a name of :data:`~.config.ALGOS`, or None.
+
+    Returns:
+        Library name -> version string.
+    """
     out = {
         "python": platform.python_version(),
         "numpy": np.__version__,

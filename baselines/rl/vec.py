@@ -84,7 +84,14 @@ REFUSED_METHODS = ("reset", "step")
 
 
 def has_native_batch(env_id: str) -> bool:
-    """Whether ``env_id``'s vector entry point is a ctrlgym native batch."""
+    """Whether ``env_id``'s vector entry point is a ctrlgym native batch.
+
+    Args:
+        env_id: a registered env id.
+
+    Returns:
+        True if it is (False also when the entry point does not load).
+    """
     spec = gym.spec(env_id)
     entry = spec.vector_entry_point
     if entry is None:
@@ -105,7 +112,19 @@ def make_native_vec_env(
     info_keys: Sequence[str] = (),
 ) -> NativeVecEnv:
     """``NativeVecEnv`` of ``n_envs`` worlds of ``env_id`` with ``env_kwargs``;
-    ``seed``: as ``make_vec_env``'s (``seed(seed)``, applied by the first reset)."""
+    ``seed``: as ``make_vec_env``'s (``seed(seed)``, applied by the first reset).
+
+    Args:
+        env_id: the registered env id.
+        n_envs: the number of worlds.
+        seed: world i's first reset seed is ``seed + i``; None: unseeded.
+        env_kwargs: the env's keywords, or None.
+        num_threads: the batch's physics threads.
+        info_keys: step info keys given for every world (module docstring).
+
+    Returns:
+        The ``NativeVecEnv``.
+    """
     vec = gym.make_vec(
         env_id,
         n_envs,
@@ -202,6 +221,11 @@ class NativeVecEnv(VecEnv):
         return np.asarray(obs, dtype=self._obs_dtype)
 
     def step_async(self, actions: np.ndarray) -> None:
+        """Store the actions of the next :meth:`step_wait`.
+
+        Args:
+            actions: one action per world ``(N, act_dim)``.
+        """
         self._actions = actions
 
     def step_wait(self):
@@ -267,6 +291,14 @@ class NativeVecEnv(VecEnv):
         return list(self.batch.render())
 
     def render(self, mode: str | None = None):
+        """SB3's ``VecEnv.render`` (the worlds' frames tiled).
+
+        Args:
+            mode: the render mode, or None (the env's).
+
+        Returns:
+            The tiled image for ``"rgb_array"``, else what SB3 returns.
+        """
         return super().render(mode=mode)
 
     # --- per-world attributes ------------------------------------------------
@@ -276,10 +308,28 @@ class NativeVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         """``attr_name`` of the template single env pointed at each world (its
-        ``data`` is world i's; see the module docstring)."""
+        ``data`` is world i's; see the module docstring).
+
+        Args:
+            attr_name: the attribute's name (also a wrapper attribute's).
+            indices: the worlds, or None (all).
+
+        Returns:
+            One value per world.
+        """
         return [self._world_env(i).get_wrapper_attr(attr_name) for i in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        """Refused: the worlds share one model and one template env.
+
+        Args:
+            attr_name: the attribute's name.
+            value: the value.
+            indices: the worlds.
+
+        Raises:
+            AttributeError: always.
+        """
         raise AttributeError(
             f"NativeVecEnv: cannot set {attr_name!r} per world: the worlds of a native batch "
             "share one model and one template env; build the batch again with the env "
@@ -288,7 +338,20 @@ class NativeVecEnv(VecEnv):
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
         """``method_name`` of the template single env pointed at each world;
-        ``reset`` and ``step`` are refused (use the VecEnv's own)."""
+        ``reset`` and ``step`` are refused (use the VecEnv's own).
+
+        Args:
+            method_name: the method's name.
+            *method_args: its positional arguments.
+            indices: the worlds, or None (all).
+            **method_kwargs: its keyword arguments.
+
+        Returns:
+            One result per world.
+
+        Raises:
+            AttributeError: for ``reset`` and ``step``.
+        """
         if method_name in REFUSED_METHODS:
             raise AttributeError(
                 f"NativeVecEnv: env_method({method_name!r}) would change a world behind the "
@@ -300,7 +363,15 @@ class NativeVecEnv(VecEnv):
         ]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        """False for every index: the worlds are bare envs, with no Gymnasium wrapper."""
+        """False for every index: the worlds are bare envs, with no Gymnasium wrapper.
+
+        Args:
+            wrapper_class: the wrapper class.
+            indices: the worlds, or None (all).
+
+        Returns:
+            ``[False, ...]``, one per world.
+        """
         return [False for _ in self._get_indices(indices)]
 
 
@@ -432,6 +503,14 @@ class BatchLearnerAction(VecEnvWrapper):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
+        """Map the learner's actions to env actions and pass them on.
+
+        Args:
+            actions: the learner's actions ``(N, k)`` in [-1, 1].
+
+        Raises:
+            RuntimeError: before the first :meth:`reset`.
+        """
         if self._obs is None:
             raise RuntimeError("BatchLearnerAction: reset() before step()")
         u, self._ctrl_state = self.map(self._obs, actions, self._ctrl_state, self._start)
@@ -445,11 +524,31 @@ class BatchLearnerAction(VecEnvWrapper):
         return obs, rewards, dones, infos
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        """``map`` and ``action_space`` from this wrapper, the rest from the
+        wrapped VecEnv.
+
+        Args:
+            attr_name: the attribute's name.
+            indices: the worlds, or None (all).
+
+        Returns:
+            One value per world.
+        """
         if attr_name in self.OWN_ATTRS:
             return [getattr(self, attr_name) for _ in self._get_indices(indices)]
         return self.venv.get_attr(attr_name, indices)
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        """True for :class:`~.agent.LearnerAction` (and its bases), else the
+        wrapped VecEnv's answer.
+
+        Args:
+            wrapper_class: the wrapper class.
+            indices: the worlds, or None (all).
+
+        Returns:
+            One bool per world.
+        """
         if issubclass(LearnerAction, wrapper_class):
             return [True for _ in self._get_indices(indices)]
         return self.venv.env_is_wrapped(wrapper_class, indices)
@@ -486,6 +585,11 @@ class BatchLearnerFeatures(VecEnvWrapper):
         return x.astype(self._dtype, copy=False)
 
     def step_async(self, actions: np.ndarray) -> None:
+        """Keep the learner's actions for the action history and pass them on.
+
+        Args:
+            actions: the learner's actions ``(N, k)``.
+        """
         self._actions = np.array(actions, dtype=np.float64).reshape(self.num_envs, -1)
         self.venv.step_async(actions)
 
@@ -520,11 +624,31 @@ class BatchLearnerFeatures(VecEnvWrapper):
         return x.astype(self._dtype, copy=False), rewards, dones, infos
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        """``features`` (the :class:`~.features.FeatureMap`) from this wrapper,
+        the rest from the wrapped VecEnv.
+
+        Args:
+            attr_name: the attribute's name.
+            indices: the worlds, or None (all).
+
+        Returns:
+            One value per world.
+        """
         if attr_name == "features":
             return [self.features for _ in self._get_indices(indices)]
         return self.venv.get_attr(attr_name, indices)
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        """True for :class:`~.features.LearnerFeatures` (and its bases), else the
+        wrapped VecEnv's answer.
+
+        Args:
+            wrapper_class: the wrapper class.
+            indices: the worlds, or None (all).
+
+        Returns:
+            One bool per world.
+        """
         if issubclass(LearnerFeatures, wrapper_class):
             return [True for _ in self._get_indices(indices)]
         return self.venv.env_is_wrapped(wrapper_class, indices)
