@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..envs import fjr_model
+from ..envs.fjr import model as fjr_model
 from .base import ModelBasedPolicy
 
 

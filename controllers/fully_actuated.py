@@ -3,7 +3,7 @@ actuated multirotor (``ctrlgym/Hexarotor-v0``; docs/theory.md §4.9,
 (130)-(132)).
 
 With an invertible 6 x 6 wrench matrix W ([F; M] = W f, F the body force
-[N], M the moment [N m], Lee's body frame; ``multirotor_model.wrench_matrix`` of the
+[N], M the moment [N m], Lee's body frame; ``multirotor.model.wrench_matrix`` of the
 policy's own nominal model) the force need not lie along -b3, so the two
 loops are independent (Rajappa, Ryll, Buelthoff & Franchi 2015 use the same
 split):
@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.multirotor_model import G, vehicle_parameters, wrench_matrix, wrench_rank
+from ..envs.multirotor.model import G, vehicle_parameters, wrench_matrix, wrench_rank
 from .base import ModelBasedPolicy, choice, flag, gain
 from .flatness import E3, hat, vee
 from .geometric import IntegralGains, IntegralStep, LeeGains

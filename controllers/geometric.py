@@ -3,7 +3,7 @@ McClamroch 2010; docs/theory.md §4.5, (98)-(109)).
 
 Everything is in Lee's frame (docs/theory.md §4.2): world e3 down, body b3
 down, thrust along -b3, m v_dot = m g e3 - f R e3. The env exposes exactly
-this frame (see ``ctrlgym.envs.quadrotor``), so the equations below are the
+this frame (see ``ctrlgym.envs.multirotor.quadrotor``), so the equations below are the
 paper's as written. Both policies are stateless: the reference's derivatives
 (acc_des, jerk_des, snap_des, psi, psi_dot, psi_ddot) come from the
 observation; m, J, d, c come from the policy's own nominal model
@@ -108,7 +108,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.multirotor_model import (
+from ..envs.multirotor.model import (
     ALLOCATIONS,
     G,
     allocation_inverse_matrix,
@@ -116,7 +116,7 @@ from ..envs.multirotor_model import (
     desaturate,
     vehicle_parameters,
 )
-from ..envs.multirotor_model import matvec as _mv
+from ..envs.multirotor.model import matvec as _mv
 from .base import ModelBasedPolicy, choice, gain, positive, validate_gains
 from .flatness import E3, allocation_inverse, hat, thrust_allocation, vee
 
@@ -267,7 +267,7 @@ def vehicle_gains(gains, vehicle: str):
     default and lee2010 presets are Lee's vehicle: unchanged."""
     if vehicle in ("default", "lee2010"):
         return gains
-    from ..envs.multirotor_model import CRAZYFLIE
+    from ..envs.multirotor.model import CRAZYFLIE
 
     presets = {"crazyflie": CRAZYFLIE}
     if vehicle not in presets:
@@ -454,7 +454,7 @@ class SE3(ModelBasedPolicy):
 
     def rotor_thrusts(self, f, M):
         """f_i = A^-1 [f, M] (docs/theory.md (95)) after the ``allocation``
-        gain's desaturation (:func:`~ctrlgym.envs.multirotor_model.desaturate`,
+        gain's desaturation (:func:`~ctrlgym.envs.multirotor.model.desaturate`,
         (109), (109a)), with the idle collective ``lift_min`` m g."""
         wrench = np.concatenate([np.asarray(f, float).reshape(-1, 1), M], axis=1)
         lo, hi = self.action_space.low, self.action_space.high

@@ -6,7 +6,7 @@ own task(s) as tasks 1..p (the single built-in task of the plain env, i.e.
 the end-effector x or xy with the env's target and PD gains; or the env's
 whole ``task_stack``) and this policy's tasks appended as p+1..r, the
 policy computes, from the observation and its own nominal model, the
-prioritised inverse dynamics of :mod:`ctrlgym.envs.hierarchy`
+prioritised inverse dynamics of :mod:`ctrlgym.envs.arm.hierarchy`
 (docs/theory.md (43)-(44))
 
     tau_i = J_{i|p}^T F_i = N_{i-1}^T J_i^T F_i,
@@ -30,13 +30,13 @@ Conflicts and algorithmic singularities: where a lower task asks for motion
 the higher tasks fix, Phi_i = J_{i|p} M^-1 J_{i|p}^T loses rank; its
 eigenvalues below ``sigma_min`` are damped ((48): g(s) = s / sigma_min^2, so the
 force stays below |rhs| / sigma_min and vanishes with s) and those below the
-rank tolerance dropped (see :mod:`ctrlgym.envs.hierarchy`): the lower task
+rank tolerance dropped (see :mod:`ctrlgym.envs.arm.hierarchy`): the lower task
 settles with a bounded error at the nearest compatible configuration and
 nothing blows up.
 
 Gains: ``task_stack`` None means one posture task (J = I) towards the env's
 ``posture`` with ``kp``, ``kd``; otherwise a sequence of task dicts in the
-format of :func:`ctrlgym.envs.hierarchy.parse_stack` (``kp``/``kd`` are then
+format of :func:`ctrlgym.envs.arm.hierarchy.parse_stack` (``kp``/``kd`` are then
 only the defaults of entries without them).
 """
 
@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs import dynamics, hierarchy
+from ..envs.arm import dynamics, hierarchy
 from .base import ModelBasedPolicy, gain, positive, validate_gains
 
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs import dynamics
+from ..envs.arm import dynamics
 from .base import ModelBasedPolicy, Policy, choice, gain, positive, validate_gains
 
 _FD_STEP = 1e-6  # [rad] joint displacement of the central differences

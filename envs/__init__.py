@@ -15,19 +15,19 @@ if __name__ != "ctrlgym.envs":
 def __getattr__(name: str):
     # Lazy: ``import ctrlgym`` registers the envs without importing MuJoCo.
     if name == "RedundantArmEnv":
-        from .redundant_arm import RedundantArmEnv
+        from .arm.redundant_arm import RedundantArmEnv
 
         return RedundantArmEnv
     if name == "FlexibleJointArmEnv":
-        from .flexible_joint import FlexibleJointArmEnv
+        from .fjr.flexible_joint import FlexibleJointArmEnv
 
         return FlexibleJointArmEnv
     if name == "QuadrotorEnv":
-        from .quadrotor import QuadrotorEnv
+        from .multirotor.quadrotor import QuadrotorEnv
 
         return QuadrotorEnv
     if name == "HexarotorEnv":
-        from .hexarotor import HexarotorEnv
+        from .multirotor.hexarotor import HexarotorEnv
 
         return HexarotorEnv
     raise AttributeError(f"module 'ctrlgym.envs' has no attribute {name!r}")

@@ -1,11 +1,12 @@
 """The compiled parts of ctrlgym, in one shared library.
 
 - ``csrc/arm_loop.c`` runs the physics step of
-  :func:`ctrlgym.envs.task_space.physics_step` for all substeps of an action
+  :func:`ctrlgym.envs.arm.task_space.physics_step` for all substeps of an action
   (``RedundantArmEnv(backend="compiled")``);
 - ``csrc/batch.c`` steps N worlds of one model per call, with the undo on
   divergence and the gathering of what the observation needs
-  (:mod:`ctrlgym.envs.vector`, Gymnasium's ``vector_entry_point``).
+  (:mod:`ctrlgym.envs.vector.base`, under each env's native batch, Gymnasium's
+  ``vector_entry_point``).
 
 Both use MuJoCo's public C API on the model and data that the Python
 bindings own. The library is compiled on first use with the system C
@@ -15,7 +16,7 @@ headers and library shipped in the installed ``mujoco`` wheel, and cached in
 the sources and the MuJoCo version. There is no silent fallback: without a
 compiler, asking for either is a clear ``RuntimeError`` (the arm's default
 ``backend="auto"`` is the C loop wherever it runs the configured law:
-:func:`ctrlgym.envs.redundant_arm.resolve_backend`).
+:func:`ctrlgym.envs.arm.redundant_arm.resolve_backend`).
 """
 
 from __future__ import annotations

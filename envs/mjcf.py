@@ -1,6 +1,7 @@
-"""Helpers shared by the MJCF builders of the envs (``arm_model``,
-``fjr_model``, ``quadrotor``): the assets are templates that the builders
-parse, set and extend, then serialise; the resulting string is the model.
+"""Helpers shared by the MJCF builders of the envs (``arm.model``,
+``fjr.model``, ``multirotor.quadrotor``): the assets (each plant's
+``assets/`` folder) are templates that the builders parse, set and extend,
+then serialise; the resulting string is the model.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ def fmt(x: float) -> str:
     return repr(float(x))
 
 
-def load_asset(name: str, sim_dt: float, gravity: str | None = None) -> ET.Element:
-    """The root of ``assets/<name>``, with option/timestep = ``sim_dt`` [s]
-    and, if given, option/gravity = ``gravity`` (the attribute's text)."""
-    root = ET.fromstring(resources.files(__package__).joinpath(f"assets/{name}").read_text())
+def load_asset(package: str, name: str, sim_dt: float, gravity: str | None = None) -> ET.Element:
+    """The root of ``assets/<name>`` of the plant's ``package`` (e.g.
+    ``ctrlgym.envs.arm``), with option/timestep = ``sim_dt`` [s] and, if
+    given, option/gravity = ``gravity`` (the attribute's text)."""
+    root = ET.fromstring(resources.files(package).joinpath(f"assets/{name}").read_text())
     option = root.find("option")
     option.set("timestep", fmt(sim_dt))
     if gravity is not None:

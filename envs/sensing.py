@@ -3,7 +3,7 @@ the agent and the plant (the keywords ``obs_noise`` and ``action_delay``).
 
 Each is a small object the env owns (``env.noise``, ``env.delay``; ``None``
 when off) with its episode state in public attributes, so that the native
-vector envs (:mod:`ctrlgym.envs.vector`) batch exactly what a single env
+vector envs (on :mod:`ctrlgym.envs.vector.base`) batch exactly what a single env
 does.
 
 - :class:`ObservationNoise`: at every reset a table of Gaussian noise,

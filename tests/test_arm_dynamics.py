@@ -2,7 +2,7 @@
 
 1. MuJoCo's M(q), C(q, qd) qd, g(q), end-effector x, J and J_dot of the planar
    2-link arm equal independent closed forms (tests/closed_form_arm.py).
-2. The null-space identities of ``ctrlgym.envs.dynamics`` (docs/theory.md (7)-(25)).
+2. The null-space identities of ``ctrlgym.envs.arm.dynamics`` (docs/theory.md (7)-(25)).
 3. The built-in task-space controller gives x_dd = u exactly; the in-loop
    controller equals the dense reference, also where the singularity damping
    is active, and the regularised Lambda stays bounded.
@@ -36,9 +36,9 @@ import numpy as np
 import pytest
 
 import ctrlgym  # noqa: F401  (registers the envs)
-from ctrlgym.envs import dynamics
-from ctrlgym.envs.arm_model import build_arm_xml
-from ctrlgym.envs.task_space import (
+from ctrlgym.envs.arm import dynamics
+from ctrlgym.envs.arm.model import build_arm_xml
+from ctrlgym.envs.arm.task_space import (
     TaskGains,
     TaskSpaceController,
     physics_step,

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
 
 ID = "ctrlgym/RedundantArm-v0"
 

@@ -20,7 +20,7 @@ import pytest
 import ctrlgym  # noqa: F401  (registers the env)
 from ctrlgym.baselines.experiments import arm as ra
 from ctrlgym.controllers import make
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
 
 SECONDS = 60.0
 X_D = 1.5

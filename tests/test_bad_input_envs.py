@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import ctrlgym.envs.redundant_arm as redundant_arm
-from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+import ctrlgym.envs.arm.redundant_arm as redundant_arm
+from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
 from ctrlgym.envs.registration import ARM_ID, ENV_IDS, FJR_ID, HEXA_ID, QUAD_ID
 
 

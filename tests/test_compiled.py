@@ -10,9 +10,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from ctrlgym.envs import dynamics
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
-from ctrlgym.envs.task_space import physics_step
+from ctrlgym.envs.arm import dynamics
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm.task_space import physics_step
 
 pytestmark = pytest.mark.skipif(
     not (shutil.which("cc") or shutil.which("gcc")), reason="backend='compiled' needs a C compiler"

@@ -2,7 +2,7 @@
 and the rotor allocation read from the compiled model.
 
 The allocation A of [f, M1, M2, M3] = A f_i is computed from the model's
-rotor sites and gears (:func:`ctrlgym.envs.multirotor_model.allocation_matrix`);
+rotor sites and gears (:func:`ctrlgym.envs.multirotor.model.allocation_matrix`);
 it is checked against MuJoCo's own actuator forces (the generalised force
 of unit thrusts, mapped to Lee's body frame), for the "+" vehicle of Lee
 2010 (where it is docs/theory.md (94)) and the "X" of the Crazyflie.
@@ -18,7 +18,7 @@ import pytest
 from ctrlgym import controllers
 from ctrlgym.controllers.flatness import thrust_allocation
 from ctrlgym.controllers.geometric import LEE_J_ROLL_PITCH, LEE_MASS, SE3Gains
-from ctrlgym.envs.multirotor_model import (
+from ctrlgym.envs.multirotor.model import (
     CRAZYFLIE,
     P,
     allocation_matrix,

@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from ctrlgym.envs import registration
-from ctrlgym.envs.multirotor_model import rotation, vehicle_parameters
+from ctrlgym.envs.multirotor.model import rotation, vehicle_parameters
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID
 
 MULTIROTORS = [QUAD_ID, HEXA_ID]

@@ -15,11 +15,11 @@ from conftest import REPO
 from ctrlgym import controllers
 from ctrlgym.baselines.tools import site
 from ctrlgym.envs import options, plant
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
 from ctrlgym.envs.base import COMMON_OPTIONS
-from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
-from ctrlgym.envs.hexarotor import HexarotorEnv
-from ctrlgym.envs.quadrotor import QuadrotorEnv
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
+from ctrlgym.envs.multirotor.hexarotor import HexarotorEnv
+from ctrlgym.envs.multirotor.quadrotor import QuadrotorEnv
 
 README = (REPO / "README.md").read_text()
 #: the site's pages generated from the code at build time (docs/hooks.py)

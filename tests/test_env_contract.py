@@ -44,7 +44,8 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ctrlgym
-from ctrlgym.envs import options, redundant_arm, registration
+from ctrlgym.envs import options, registration
+from ctrlgym.envs.arm import redundant_arm
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID, env_class
 
 ENV_IDS = list(ctrlgym.ENV_IDS)

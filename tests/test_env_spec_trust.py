@@ -2,7 +2,9 @@
 and calls its entry points. ``load_agent`` and ``read_env_spec`` accept by
 default only a registered env's own entry points and ctrlgym's
 agent wrappers, checked before anything is imported; ``trust=True`` lifts it
-(issue #30).
+(issue #30). The entry points the envs had before they moved into one folder
+per plant (``MOVED_ENTRY_POINTS``: the shipped agents record them) are accepted
+for their env and loaded as the present ones.
 
 The refusals are checked on a copy of a shipped agent whose ``env_spec.json``
 is edited: they happen before its model is loaded. The tests that load a
@@ -11,6 +13,8 @@ model share one warm-up of its backend (``loaded``, module scope).
 
 from __future__ import annotations
 
+import dataclasses
+import importlib.util
 import json
 import shutil
 import sys
@@ -35,6 +39,7 @@ from ctrlgym.baselines.rl.agent import (
 from ctrlgym.baselines.rl.features import LearnerFeatures
 from ctrlgym.baselines.rl.rundir import read_record
 from ctrlgym.baselines.rl.ship import shipped_agents
+from ctrlgym.envs.registration import ENV_IDS, MOVED_ENTRY_POINTS, VECTOR_ENTRY_POINTS
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 AGENTS = shipped_agents(RESULTS)
@@ -127,7 +132,7 @@ def test_an_os_system_env_entry_point_is_refused_and_its_command_never_runs(run,
     assert isinstance(info.value, ValueError)
     assert str(run / "env_spec.json") in msg
     assert "entry_point 'os:system'" in msg
-    assert "registered with 'ctrlgym.envs.redundant_arm:RedundantArmEnv'" in msg
+    assert f"registered with {ENV_IDS[ARM]!r}" in msg
     assert "trust=True" in msg
     assert info.value.refused[0][:2] == ("entry_point", "os:system")
     with pytest.raises(UntrustedEnvSpec, match="os:system"):
@@ -183,8 +188,104 @@ def test_a_registered_env_is_trusted_and_an_unregistered_id_refused(run, evil):
 
 def test_a_ctrlgym_id_with_another_ctrlgym_entry_point_is_refused(run):
     """Equal to the registered one, not just somewhere in ctrlgym."""
-    _edit(run, entry_point="ctrlgym.envs.quadrotor:QuadrotorEnv")
-    with pytest.raises(UntrustedEnvSpec, match="entry_point 'ctrlgym.envs.quadrotor:QuadrotorEnv'"):
+    quad = ENV_IDS["ctrlgym/Quadrotor-v0"]
+    _edit(run, entry_point=quad)
+    with pytest.raises(UntrustedEnvSpec, match=f"entry_point '{quad}'"):
+        load_agent(run)
+
+
+# --------------------------------------------------------------------------- moved
+
+
+#: the entry points of the four envs before they moved into one folder per plant
+OLD_ENTRY_POINTS = {
+    "ctrlgym.envs.redundant_arm:RedundantArmEnv": ARM,
+    "ctrlgym.envs.flexible_joint:FlexibleJointArmEnv": "ctrlgym/FlexibleJointArm-v0",
+    "ctrlgym.envs.quadrotor:QuadrotorEnv": "ctrlgym/Quadrotor-v0",
+    "ctrlgym.envs.hexarotor:HexarotorEnv": "ctrlgym/Hexarotor-v0",
+}
+OLD_VECTOR_ENTRY_POINTS = {
+    "ctrlgym.envs.vector.redundant_arm:RedundantArmVectorEnv": ARM,
+    "ctrlgym.envs.vector.flexible_joint:FlexibleJointArmVectorEnv": "ctrlgym/FlexibleJointArm-v0",
+    "ctrlgym.envs.vector.quadrotor:QuadrotorVectorEnv": "ctrlgym/Quadrotor-v0",
+    "ctrlgym.envs.vector.hexarotor:HexarotorVectorEnv": "ctrlgym/Hexarotor-v0",
+}
+
+
+def test_moved_entry_points_map_exactly_the_old_ones_to_the_registered_ones():
+    assert MOVED_ENTRY_POINTS == {
+        **{old: ENV_IDS[i] for old, i in OLD_ENTRY_POINTS.items()},
+        **{old: VECTOR_ENTRY_POINTS[i] for old, i in OLD_VECTOR_ENTRY_POINTS.items()},
+    }
+    for old in MOVED_ENTRY_POINTS:  # no module is left at an old path
+        assert importlib.util.find_spec(old.partition(":")[0]) is None, old
+
+
+def test_an_old_entry_point_is_accepted_and_builds_the_same_env(run):
+    """The shipped agent's ``env_spec.json`` records the old entry points: they
+    pass the check, ``read_env_spec`` returns the registered ones, and the env
+    built from it is the one built from the present entry points, step for step."""
+    old = json.loads((run / "env_spec.json").read_text())
+    assert MOVED_ENTRY_POINTS[old["entry_point"]] == ENV_IDS[ARM]
+    assert MOVED_ENTRY_POINTS[old["vector_entry_point"]] == VECTOR_ENTRY_POINTS[ARM]
+    check_env_spec(gym.envs.registration.EnvSpec.from_json(json.dumps(old)))
+    spec = read_env_spec(run)
+    assert (spec.entry_point, spec.vector_entry_point) == (ENV_IDS[ARM], VECTOR_ENTRY_POINTS[ARM])
+    _edit(run, entry_point=ENV_IDS[ARM], vector_entry_point=VECTOR_ENTRY_POINTS[ARM])
+    assert read_env_spec(run) == spec
+    moved, new = gym.make(spec), gym.make(read_env_spec(run))
+    assert type(moved.unwrapped) is type(new.unwrapped) is ctrlgym.envs.RedundantArmEnv
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(moved.reset(seed=5)[0], new.reset(seed=5)[0])
+    for _ in range(20):
+        a = rng.uniform(-1.0, 1.0, moved.action_space.shape)
+        for x, y in zip(moved.step(a), new.step(a)):
+            if isinstance(x, dict):
+                assert x.keys() == y.keys()
+                for k in x:
+                    np.testing.assert_array_equal(x[k], y[k], err_msg=k)
+            else:
+                np.testing.assert_array_equal(x, y)
+    # and the trusted path maps them too (the old modules no longer exist)
+    (run / "env_spec.json").write_text(json.dumps(old))
+    assert read_env_spec(run, trust=True) == spec
+
+
+def test_every_old_entry_point_is_accepted_for_its_own_env_only():
+    """An old entry point stands for its own env id's present one, not any
+    ctrlgym env's: on another id it is refused like any foreign one."""
+    shipped = gym.envs.registration.EnvSpec.from_json((AGENT / "env_spec.json").read_text())
+    owners = {**OLD_ENTRY_POINTS, **OLD_VECTOR_ENTRY_POINTS}
+    for env_id in ENV_IDS:
+        own = {"entry_point": ENV_IDS[env_id], "vector_entry_point": VECTOR_ENTRY_POINTS[env_id]}
+        for old, owner in owners.items():
+            field = "vector_entry_point" if old in OLD_VECTOR_ENTRY_POINTS else "entry_point"
+            spec = dataclasses.replace(shipped, id=env_id, kwargs={}, **{**own, field: old})
+            if owner == env_id:
+                check_env_spec(spec)
+            else:
+                with pytest.raises(UntrustedEnvSpec) as info:
+                    check_env_spec(spec)
+                assert [f for f, *_ in info.value.refused] == [field]
+                assert f"{field} '{old}'" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "field, entry",
+    [
+        ("entry_point", "ctrlgym.envs.pendulum:PendulumEnv"),
+        ("entry_point", "ctrlgym.envs.redundant_arm:Other"),
+        ("vector_entry_point", "ctrlgym.envs.vector.base:BatchedEnv"),
+        ("vector_entry_point", "ctrlgym.envs.vector.redundant_arm:Other"),
+    ],
+)
+def test_an_unknown_entry_point_is_still_refused(run, field, entry):
+    """Not in the table (nor the registered one): refused before any import."""
+    assert entry not in MOVED_ENTRY_POINTS
+    _edit(run, **{field: entry})
+    with pytest.raises(UntrustedEnvSpec, match=f"{field} '{entry}'"):
+        read_env_spec(run)
+    with pytest.raises(UntrustedEnvSpec, match=f"{field} '{entry}'"):
         load_agent(run)
 
 

@@ -31,8 +31,8 @@ import pytest
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 import ctrlgym  # noqa: F401  (registers the envs)
-from ctrlgym.envs.fjr_model import ROTOR_TOKEN_MASS, build_fjr_xml
-from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
+from ctrlgym.envs.fjr.model import ROTOR_TOKEN_MASS, build_fjr_xml
 
 ID = "ctrlgym/FlexibleJointArm-v0"
 G = 9.81

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
 
 ID = "ctrlgym/FlexibleJointArm-v0"
 

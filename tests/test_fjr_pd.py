@@ -263,7 +263,7 @@ def test_online_gravity_has_no_spurious_equilibrium_where_motor_pd_does():
     = m g l_c = 2.45 N m/rad) with K_P = 1: Tomei's condition (69) fails
     (lambda_min(K_E) = 0.46 < alpha) and motor-pd rests at a spurious root;
     with g(q_bar(theta)) the only equilibrium is q_des, whatever K_P."""
-    from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+    from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
 
     q_des, final = math.pi / 2, {}
     for name in ("motor-pd", "online-gravity-pd"):
@@ -290,7 +290,7 @@ def test_online_gravity_fixed_point_is_the_static_link_balance():
 
 
 def test_online_gravity_refuses_joints_softer_than_gravity():
-    from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
+    from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
 
     with pytest.raises(ValueError, match="stiffer than gravity"):
         make("online-gravity-pd", FlexibleJointArmEnv(n_links=1, K=2.0))

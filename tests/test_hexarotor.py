@@ -19,9 +19,9 @@ import pytest
 from ctrlgym import controllers
 from ctrlgym.controllers.flatness import vee
 from ctrlgym.controllers.fully_actuated import FullyActuatedSE3
-from ctrlgym.envs import attitude_reference as att
-from ctrlgym.envs import hexarotor
-from ctrlgym.envs.multirotor_model import (
+from ctrlgym.envs.multirotor import attitude_reference as att
+from ctrlgym.envs.multirotor import hexarotor
+from ctrlgym.envs.multirotor.model import (
     P,
     set_state_from_lee_frame,
     state_in_lee_frame,

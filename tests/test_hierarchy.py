@@ -37,9 +37,9 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from ctrlgym import controllers
 from ctrlgym.baselines.experiments.hierarchy import ARM, push_experiment, run, stack
-from ctrlgym.envs import dynamics, hierarchy
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
-from ctrlgym.envs.task_space import physics_step
+from ctrlgym.envs.arm import dynamics, hierarchy
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm.task_space import physics_step
 
 ID = "ctrlgym/RedundantArm-v0"
 EPS = np.finfo(float).eps
@@ -491,7 +491,7 @@ def test_train_eval_with_task_stack(tmp_path, capsys):
 @pytest.mark.parametrize("name", ["nullspace-pi", "gradient"])
 def test_single_task_policies_refuse_a_stack_env(name):
     from ctrlgym import controllers
-    from ctrlgym.envs.redundant_arm import RedundantArmEnv
+    from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
 
     env = RedundantArmEnv(
         n_links=4,

@@ -18,7 +18,7 @@ from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
 from ctrlgym.baselines.rl.agent import ActionMap, LearnerAction, load_agent
 from ctrlgym.baselines.rl.interfaces import RATE_MAX, RATE_TAU
-from ctrlgym.envs.multirotor_model import allocation_matrix, wrench_matrix
+from ctrlgym.envs.multirotor.model import allocation_matrix, wrench_matrix
 
 ARM, FJR, QUAD, HEXA = list(ENV_IDS)[:4]
 MULTIROTORS = [QUAD, HEXA]

@@ -21,8 +21,8 @@ from ctrlgym.baselines.experiments.hierarchy import (
     limit_stack,
     position_limit_case,
 )
-from ctrlgym.envs import joint_limits as JL
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm import joint_limits as JL
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
 
 DT = 0.001
 
@@ -252,7 +252,7 @@ def test_compiled_loop_agrees_with_numpy(kw):
 
 @pytest.mark.parametrize("kw", LIMIT_CASES[1::2])
 def test_native_batch_equals_the_compiled_loop_bit_for_bit(kw):
-    from ctrlgym.envs.vector.redundant_arm import RedundantArmVectorEnv
+    from ctrlgym.envs.arm.redundant_arm_batch import RedundantArmVectorEnv
 
     vec = RedundantArmVectorEnv(num_envs=2, **kw)
     assert vec.native

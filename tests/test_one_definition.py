@@ -7,7 +7,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ctrlgym.envs import flexible_joint, hexarotor, quadrotor, redundant_arm
+from ctrlgym.envs.arm import redundant_arm
+from ctrlgym.envs.fjr import flexible_joint
+from ctrlgym.envs.multirotor import hexarotor, quadrotor
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID
 
 # env id -> (module whose reward_terms it calls, module whose is_success it calls)

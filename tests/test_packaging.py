@@ -41,8 +41,8 @@ def test_bare_folder_import_fails_clearly(folder):
 
 def test_bare_submodule_import_fails_before_loading_anything():
     code = (
-        "import sys\ntry:\n    import envs.redundant_arm\nexcept ImportError as e:\n"
-        "    print('refused', 'envs.redundant_arm' in sys.modules, 'mujoco' in sys.modules)"
+        "import sys\ntry:\n    import envs.arm.redundant_arm\nexcept ImportError as e:\n"
+        "    print('refused', 'envs.arm.redundant_arm' in sys.modules, 'mujoco' in sys.modules)"
     )
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
     assert r.stdout.split() == ["refused", "False", "False"]
@@ -90,8 +90,10 @@ def test_wheel_contains_only_ctrlgym(wheel):
     assert {t for t in top if not t.endswith(".dist-info")} == {"ctrlgym"}
     for required in (
         "ctrlgym/__init__.py",
-        "ctrlgym/envs/redundant_arm.py",
-        "ctrlgym/envs/assets/planar_arm.xml",
+        "ctrlgym/envs/arm/redundant_arm.py",
+        "ctrlgym/envs/arm/assets/planar_arm.xml",
+        "ctrlgym/envs/fjr/assets/flexible_joint_arm.xml",
+        "ctrlgym/envs/multirotor/assets/quadrotor.xml",
         "ctrlgym/controllers/nullspace.py",
         "ctrlgym/baselines/cli.py",
         "ctrlgym/baselines/commands/training.py",

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from ctrlgym import controllers
-from ctrlgym.envs import fjr_model
+from ctrlgym.envs.fjr import model as fjr_model
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, QUAD_ID
 
 PLANTS = {
@@ -86,7 +86,7 @@ def test_a_plant_changes_the_simulation_and_not_the_policies_model(env_id):
 
 
 def test_quadrotor_plant_values_are_the_compiled_vehicle():
-    from ctrlgym.envs.multirotor_model import vehicle_parameters
+    from ctrlgym.envs.multirotor.model import vehicle_parameters
 
     env = gym.make(QUAD_ID, plant={"mass": 1.2, "J": (1.1, 1.2, 1.3), "arm_length": 0.8})
     p = vehicle_parameters(env.unwrapped.model)
@@ -338,7 +338,7 @@ def _task_velocity_change(controller_model, h=0.001):
     J^T Lambda_hat J M_hat^-1 from its model, and the plant's task
     acceleration is J M^-1 (tau - h) + J_dot q_dot, so tau_null moves the
     task by J M^-1 N_hat^T tau_null (zero for M_hat = M)."""
-    from ctrlgym.envs import dynamics
+    from ctrlgym.envs.arm import dynamics
 
     kw = dict(n_links=3, link_lengths=1.0, x_target=1.5, action_dt=h, sim_dt=h)
     env = gym.make(ARM_ID, controller_model=controller_model, **kw).unwrapped

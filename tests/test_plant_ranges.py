@@ -23,10 +23,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ctrlgym.envs import plant
-from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv, stiffness_frequency
-from ctrlgym.envs.hexarotor import HexarotorEnv
-from ctrlgym.envs.quadrotor import QuadrotorEnv
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv, stiffness_frequency
+from ctrlgym.envs.multirotor.hexarotor import HexarotorEnv
+from ctrlgym.envs.multirotor.quadrotor import QuadrotorEnv
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID
 
 SETTINGS = dict(

@@ -22,7 +22,7 @@ from ctrlgym.controllers.geometric import (
     attitude_error_function,
     desired_frame,
 )
-from ctrlgym.envs.multirotor_model import rotation
+from ctrlgym.envs.multirotor.model import rotation
 
 ID = "ctrlgym/Quadrotor-v0"
 # Lee's case I needs about +-195 N per rotor after the first second (measured

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ctrlgym.envs.quadrotor import TASKS, QuadrotorEnv
+from ctrlgym.envs.multirotor.quadrotor import TASKS, QuadrotorEnv
 
 ID = "ctrlgym/Quadrotor-v0"
 G = 9.81
@@ -26,10 +26,10 @@ HOVER = MASS * G / 4
 PM = np.diag([1.0, -1.0, -1.0])
 REST = {"p": np.zeros(3), "v": np.zeros(3), "R": np.eye(3), "omega": np.zeros(3)}
 
-# "minsnap" needs ctrlgym/envs/minsnap.py (written separately)
-HAVE_MINSNAP = importlib.util.find_spec("ctrlgym.envs.minsnap") is not None
+# "minsnap" needs ctrlgym/envs/multirotor/minsnap.py (written separately)
+HAVE_MINSNAP = importlib.util.find_spec("ctrlgym.envs.multirotor.minsnap") is not None
 needs_minsnap = pytest.mark.skipif(
-    not HAVE_MINSNAP, reason="ctrlgym.envs.minsnap not available yet"
+    not HAVE_MINSNAP, reason="ctrlgym.envs.multirotor.minsnap not available yet"
 )
 
 

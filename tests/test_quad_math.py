@@ -1,4 +1,4 @@
-"""Quadrotor math without MuJoCo: minimum-snap trajectories (envs/minsnap.py)
+"""Quadrotor math without MuJoCo: minimum-snap trajectories (envs/multirotor/minsnap.py)
 and differential flatness / rotor allocation (controllers/flatness.py).
 
 Frame: Lee 2010's, world e3 down, gravity +g e3, thrust along -b3.
@@ -37,7 +37,7 @@ from ctrlgym.controllers.flatness import (
     vee,
     wrench_from_thrusts,
 )
-from ctrlgym.envs.minsnap import (
+from ctrlgym.envs.multirotor.minsnap import (
     MinSnapTrajectory,
     PiecewisePolynomial,
     allocate_times,
@@ -419,7 +419,7 @@ def test_flatness_feedforward_flies_the_mujoco_vehicle_open_loop(task):
     drifts by orders of magnitude more."""
     import gymnasium as gym
 
-    from ctrlgym.envs.multirotor_model import vehicle_parameters
+    from ctrlgym.envs.multirotor.model import vehicle_parameters
 
     def fly(sign, dt):
         env = gym.make(

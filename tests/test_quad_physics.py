@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ctrlgym.envs.multirotor_model import (
+from ctrlgym.envs.multirotor.model import (
     set_state_from_lee_frame,
     state_in_lee_frame,
     vehicle_parameters,
 )
-from ctrlgym.envs.quadrotor import QuadrotorEnv
+from ctrlgym.envs.multirotor.quadrotor import QuadrotorEnv
 
 ID = "ctrlgym/Quadrotor-v0"
 

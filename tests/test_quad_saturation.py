@@ -21,7 +21,7 @@ from ctrlgym.controllers.geometric import (
     SE3Simple,
     bound_force_command,
 )
-from ctrlgym.envs.multirotor_model import prioritised_roll_pitch_thrust
+from ctrlgym.envs.multirotor.model import prioritised_roll_pitch_thrust
 
 ID = "ctrlgym/Quadrotor-v0"
 ALLOCATIONS = ("priority", "yaw-last", "clip")

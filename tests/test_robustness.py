@@ -23,9 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ctrlgym import controllers
-from ctrlgym.envs.flexible_joint import FlexibleJointArmEnv
-from ctrlgym.envs.quadrotor import QuadrotorEnv
-from ctrlgym.envs.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
+from ctrlgym.envs.fjr.flexible_joint import FlexibleJointArmEnv
+from ctrlgym.envs.multirotor.quadrotor import QuadrotorEnv
 
 ARM, FJR, QUAD = "ctrlgym/RedundantArm-v0", "ctrlgym/FlexibleJointArm-v0", "ctrlgym/Quadrotor-v0"
 SETTINGS = dict(
@@ -776,7 +776,7 @@ def test_se3_from_upside_down_in_closed_loop(vehicle, angle, rate, recovers):
     equilibrium: with reversible rotors the vehicle holds its position upside
     down (Lee's stability is almost global, this is the excluded set). Any
     rate leaves it. Actions stay finite and clipped throughout."""
-    from ctrlgym.envs.multirotor_model import rotation
+    from ctrlgym.envs.multirotor.model import rotation
 
     env = gym.make(QUAD, task="recovery", vehicle=vehicle).unwrapped
     obs, _ = env.reset(

@@ -35,7 +35,7 @@ from rotorpy.vehicles.multirotor import Multirotor
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from ctrlgym.envs.multirotor_model import CRAZYFLIE
+from ctrlgym.envs.multirotor.model import CRAZYFLIE
 from ctrlgym.envs.registration import QUAD_ID
 
 HOLD = 0.01  # [s] each rotor-speed command is held this long (the env's action_dt)
@@ -131,7 +131,7 @@ def test_open_loop_rotor_speeds_fly_the_same_in_rotorpy_and_in_ctrlgym(kind):
 def test_the_preset_is_rotorpys_vehicle():
     """Mass, inertia (but I_zz), rotor positions, directions and the
     allocation of RotorPy's Crazyflie are the preset's."""
-    from ctrlgym.envs.multirotor_model import vehicle_parameters
+    from ctrlgym.envs.multirotor.model import vehicle_parameters
 
     env = gym.make(QUAD_ID, vehicle="crazyflie").unwrapped
     rp = _rotorpy_vehicle()

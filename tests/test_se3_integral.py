@@ -16,7 +16,7 @@ import pytest
 import ctrlgym  # noqa: F401  (registers the envs)
 from ctrlgym.controllers import make
 from ctrlgym.controllers.geometric import SE3IntegralGains
-from ctrlgym.envs.multirotor_model import G
+from ctrlgym.envs.multirotor.model import G
 
 QUAD_ID = "ctrlgym/Quadrotor-v0"
 TOL = 0.5 * np.exp(-0.65 * 15.0)

@@ -16,7 +16,6 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.envs.registration import EnvSpec
 
 from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl.rundir import read_record
@@ -60,13 +59,15 @@ def test_a_shipped_agent_reproduces_its_recorded_evaluation(agent_dir):
 @pytest.mark.slow
 def test_a_shipped_agent_acts_the_same_through_its_learners_own_loader():
     """SB3's (SBX's) own ``load`` + ``VecNormalize.load`` on
-    ``gym.make(EnvSpec.from_json(env_spec.json))``: the first plain shipped
+    ``gym.make(read_env_spec(dir))`` (``EnvSpec.from_json`` of env_spec.json,
+    checked, with the entry points recorded before the envs moved into one
+    folder per plant mapped to the present ones): the first plain shipped
     agent's first recorded episode, on its training env (the env_spec's keywords)
     but reset like the evaluation; the actions match load_agent's bit for
     bit."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from ctrlgym.baselines.rl.agent import load_agent
+    from ctrlgym.baselines.rl.agent import load_agent, read_env_spec
 
     plain = [p for p in AGENTS if not read_record(p).get("residual")]
     if not plain:
@@ -74,7 +75,7 @@ def test_a_shipped_agent_acts_the_same_through_its_learners_own_loader():
     agent_dir = plain[0]
     _needs_backend(agent_dir)
     record = read_record(agent_dir)
-    spec = EnvSpec.from_json((agent_dir / "env_spec.json").read_text())
+    spec = read_env_spec(agent_dir)
     venv = DummyVecEnv([lambda: gym.make(spec)])
     if (agent_dir / "vecnormalize.pkl").exists():
         venv = VecNormalize.load(str(agent_dir / "vecnormalize.pkl"), venv)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from ctrlgym.baselines.experiments import hierarchy as H
-from ctrlgym.envs import dynamics, hierarchy, saturation
+from ctrlgym.envs.arm import dynamics, hierarchy, saturation
 from ctrlgym.envs.registration import ARM_ID
 
 # the scenario of the issue: 4 links of 1 m at 1 kHz, tip xy to (2, 1), the

@@ -1,4 +1,5 @@
-"""The native vector envs (``ctrlgym.envs.vector``) against the single envs.
+"""The native vector envs (the ``*_batch`` modules beside the envs, on
+``ctrlgym.envs.vector.base``) against the single envs.
 
 World i of ``gym.make_vec(ID, N, vectorization_mode="vector_entry_point",
 **kw)`` after ``reset(seed=s)`` must be the single env ``gym.make(ID, **kw)``

@@ -75,7 +75,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from ...controllers import make
-from ...envs.redundant_arm import RedundantArmEnv
+from ...envs.arm.redundant_arm import RedundantArmEnv
 from ..rollout import rollout
 
 #: the experiment's damping coefficients [N m s/rad]: Figs. 3-5 and Fig. 6 (D = 10)

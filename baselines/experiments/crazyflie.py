@@ -5,7 +5,7 @@ flown in each simulator, on the same references.
 
 - The vehicle: ``vehicle="crazyflie"`` with its 72 ms motor lag (the
   ``crazyflie`` variant); in RotorPy its ``Multirotor`` with the same
-  parameters (I_zz 2.86e-5 kg m^2, see :data:`ctrlgym.envs.multirotor_model.CRAZYFLIE`),
+  parameters (I_zz 2.86e-5 kg m^2, see :data:`ctrlgym.envs.multirotor.model.CRAZYFLIE`),
   aerodynamics off, its rotor-speed lag tau_m = 0.072 s, stepped with its own
   ``step`` (SciPy's RK45, here at rtol 1e-9, atol 1e-12, since RotorPy's
   default rtol 1e-3 would add errors of the size measured).
@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from ... import controllers
-from ...envs.multirotor_model import CRAZYFLIE, P
+from ...envs.multirotor.model import CRAZYFLIE, P
 from ...envs.registration import QUAD_ID
 
 HOLD = 0.01  # [s] the controllers' period in both simulators

@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 
 from ... import controllers
-from ...envs.multirotor_model import CRAZYFLIE, P
+from ...envs.multirotor.model import CRAZYFLIE, P
 from ...envs.registration import QUAD_ID
 from .crazyflie import (
     HOLD,

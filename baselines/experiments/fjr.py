@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ...controllers import make
-from ...envs.flexible_joint import FlexibleJointArmEnv
+from ...envs.fjr.flexible_joint import FlexibleJointArmEnv
 from ..rollout import rollout
 from . import fjr_pd as pd
 from . import fjr_tracking as tr

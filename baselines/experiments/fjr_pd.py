@@ -34,7 +34,7 @@ from scipy.optimize import brentq, fsolve
 
 from ...controllers import make
 from ...controllers.fjr_pd import lambda_min_KE
-from ...envs.flexible_joint import FlexibleJointArmEnv
+from ...envs.fjr.flexible_joint import FlexibleJointArmEnv
 from ..rollout import rollout
 
 

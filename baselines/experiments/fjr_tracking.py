@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...controllers import make
-from ...envs.flexible_joint import FlexibleJointArmEnv
+from ...envs.fjr.flexible_joint import FlexibleJointArmEnv
 from ..rollout import Constant, rollout
 
 #: default scenario settings: the env defaults (2 links, gravity, B = 0.1

@@ -6,7 +6,7 @@ horizontal plane) with a 3-task stack, as figures and a printed summary.
 
 Stack: 1. end-effector (x, y); 2. height y of the elbow (the tip of link 2);
 3. joint posture q = 0. The agent's tau_null is zero; the built-in
-prioritised controller of :mod:`ctrlgym.envs.hierarchy` does everything.
+prioritised controller of :mod:`ctrlgym.envs.arm.hierarchy` does everything.
 
 Figures (PNG, in ``out_dir``):
 
@@ -42,7 +42,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ...envs.redundant_arm import RedundantArmEnv
+from ...envs.arm.redundant_arm import RedundantArmEnv
 from ..rollout import Constant, rollout
 
 ARM = {"n_links": 4, "link_lengths": 1.0, "link_masses": 1.0}
@@ -90,7 +90,7 @@ def run(
     ``feedforward`` = (task index, F, start, duration): F added to F_i of that
     task during the window (the control-torque counterpart of ``push``).
     ``sigma_min`` overrides the regularisation threshold (default
-    :data:`ctrlgym.envs.hierarchy.SIGMA_MIN`). Returns t [s], per-task error
+    :data:`ctrlgym.envs.arm.hierarchy.SIGMA_MIN`). Returns t [s], per-task error
     vectors ``e<i>`` (x - x_des), their norms ``norms`` (steps x r), joint
     torques ``tau`` and ``sigma`` (per task smallest kept eigenvalue of
     Phi_i).

@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from ...controllers.geometric import SE3, SE3Gains
-from ...envs.multirotor_model import rotation
+from ...envs.multirotor.model import rotation
 from ...envs.registration import QUAD_ID
 from ..rollout import rollout
 

@@ -56,6 +56,7 @@ import numpy as np
 from gymnasium.envs.registration import EnvSpec
 
 from ... import controllers
+from ...envs.registration import MOVED_ENTRY_POINTS
 from . import config as C
 from .features import FeatureMap, FeatureSpec, LearnerFeatures
 from .interfaces import INTERFACES, MultirotorInterface, check_interface
@@ -365,8 +366,11 @@ def check_env_spec(spec: EnvSpec, path: str | Path = ENV_SPEC) -> None:
     - ``entry_point``: exactly the entry point that ``spec.id``, an env id
       registered with Gymnasium in this process, is registered with (a
       callable one by its
-      ``module:qualname``);
-    - ``vector_entry_point``: None, or exactly that id's registered one;
+      ``module:qualname``), or the one it had before the envs moved into one
+      folder per plant (``MOVED_ENTRY_POINTS`` of
+      :mod:`ctrlgym.envs.registration` maps it to the registered one);
+    - ``vector_entry_point``: None, or exactly that id's registered one (or
+      its old one, likewise);
     - ``additional_wrappers[i].entry_point``: one of ``TRUSTED_WRAPPERS``
       (``LearnerAction``, ``LearnerFeatures``: the wrappers a run records).
 
@@ -384,7 +388,7 @@ def check_env_spec(spec: EnvSpec, path: str | Path = ENV_SPEC) -> None:
             refused.append((field, value, why))
             continue
         own = _entry_name(getattr(gym.registry[spec.id], field))
-        if value != own:
+        if MOVED_ENTRY_POINTS.get(value, value) != own:
             refused.append((field, value, f"{spec.id} is registered with {own!r}"))
     for i, w in enumerate(spec.additional_wrappers):
         if w.entry_point not in TRUSTED_WRAPPERS:
@@ -409,6 +413,10 @@ def read_env_spec(run_dir: str | Path, trust: bool = False) -> EnvSpec | None:
     raises ``UntrustedEnvSpec`` naming the file, the field and the entry
     point. Raises ``ConfigError`` naming the file if it is not an ``EnvSpec``
     (also: not UTF-8, a directory).
+
+    An entry point recorded before the envs moved into one folder per plant
+    (a key of ``MOVED_ENTRY_POINTS``) is returned as its present one, so that
+    ``gym.make`` of the spec builds the same env.
     """
     path = run_path(run_dir) / ENV_SPEC
     if not path.exists():
@@ -427,7 +435,18 @@ def read_env_spec(run_dir: str | Path, trust: bool = False) -> EnvSpec | None:
         raise C.ConfigError(f"{path} is not a Gymnasium EnvSpec ({exc})") from None
     if not trust:
         check_env_spec(spec, path)
-    return spec
+    return _moved(spec)
+
+
+def _moved(spec: EnvSpec) -> EnvSpec:
+    """``spec`` with an old entry point or vector entry point (a key of
+    ``MOVED_ENTRY_POINTS``) replaced by its present one."""
+    moved = {
+        field: MOVED_ENTRY_POINTS[value]
+        for field in ("entry_point", "vector_entry_point")
+        if isinstance(value := getattr(spec, field), str) and value in MOVED_ENTRY_POINTS
+    }
+    return dataclasses.replace(spec, **moved) if moved else spec
 
 
 def _plain_env(run_dir: Path, record: dict, trust: bool = False):

@@ -17,7 +17,7 @@ run directory records the interface), not of the env:
     first row of the allocation, theory (94)/(128)); M_j = h_Mj a_j, with
     h_Mj the largest moment about body axis j the rotors can add to hover
     thrust without leaving their limits; u = clip(B [f; M], low, high) with
-    B = :func:`~ctrlgym.envs.quadrotor.allocation_inverse_matrix` (the
+    B = :func:`~ctrlgym.envs.multirotor.model.allocation_inverse_matrix` (the
     inverse (95) for four rotors).
 
 ``wrench6`` (a fully actuated multirotor's whole body wrench)
@@ -44,7 +44,7 @@ run directory records the interface), not of the env:
 ``wrench-priority``, ``rates-priority``
     ``wrench`` and ``rates`` with the thrusts allocated as ``se3``'s own
     default: a demand [f, M] whose thrusts leave the limits is desaturated
-    before the inverse (:func:`~ctrlgym.envs.multirotor_model.desaturate`,
+    before the inverse (:func:`~ctrlgym.envs.multirotor.model.desaturate`,
     ``"priority"``, docs/theory.md (109), (109a), with no idle collective):
     roll and pitch first, then the collective (only lowered), the yaw moment
     last. Plain ``wrench`` and ``rates`` clip each moment to its hover
@@ -69,7 +69,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ...envs.multirotor_model import (
+from ...envs.multirotor.model import (
     allocation_inverse_matrix,
     allocation_matrix,
     check_symmetric_collective,

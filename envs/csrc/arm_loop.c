@@ -1,6 +1,6 @@
 /* Compiled inner loop of ctrlgym/RedundantArm-v0 (backend="compiled").
  *
- * The same physics step as ctrlgym.envs.task_space.physics_step, repeated
+ * The same physics step as ctrlgym.envs.arm.task_space.physics_step, repeated
  * nsteps times without returning to Python: MuJoCo's position and velocity
  * stages, the task-space inverse-dynamics law (Khatib 1987; docs/theory.md
  * (14) with the damped Lambda of (17))
@@ -9,7 +9,7 @@
  *     A = M^-1 J^T,  Lambda = (J A + lambda^2 I)^-1,
  *
  * then, with joint position/speed limits, saturation in the null space
- * (SNS; ctrlgym.envs.joint_limits, docs/theory.md (51d)-(51h)) when the
+ * (SNS; ctrlgym.envs.arm.joint_limits, docs/theory.md (51d)-(51h)) when the
  * accelerations leave the box, the acceleration stage with that torque,
  * and MuJoCo's RK4. With a push
  * (params[6] != 0) the external force of ctrlgym.envs.disturbances.Push is
@@ -52,7 +52,7 @@ static void apply_push(const mjModel* m, mjData* d, const double* push) {
 }
 
 /* The largest a in [0, 1] with |rest_i + a t_i| <= lim_i for every i, for
- * a rest that fits (ctrlgym.envs.saturation.level_scale). */
+ * a rest that fits (ctrlgym.envs.arm.saturation.level_scale). */
 static double level_scale(int n, const double* L0, const double* L1, const double* t,
                           const double* lim) {
   double a = 1.0;
@@ -75,7 +75,7 @@ static double clip(double x, double l) {
 }
 
 /* Prioritised saturation of the three levels hold (L0), acceleration (L1)
- * and null (L2) against lim (ctrlgym.envs.saturation.saturate): tau_null's
+ * and null (L2) against lim (ctrlgym.envs.arm.saturation.saturate): tau_null's
  * level is scaled first, then the task acceleration; the hold torque is
  * clipped only if it alone exceeds the limit. rec: [min acceleration
  * factor, min null factor, clipped] of the action so far. */
@@ -111,7 +111,7 @@ static int exceeds(int n, const double* tau, const double* lim) {
   return 0;
 }
 
-/* ---- joint position and speed limits: SNS (ctrlgym.envs.joint_limits) ----
+/* ---- joint position and speed limits: SNS (ctrlgym.envs.arm.joint_limits) ----
  * The same algorithm as joint_limits.sns_torque for the single task (r = 1):
  * levels hold (with the joint tasks above task 1), acceleration, null (with
  * the joint tasks above it); docs/theory.md (51d)-(51h). Tested against the

@@ -1,4 +1,4 @@
-/* One action of N MuJoCo worlds of one model, in one call (ctrlgym.envs.vector).
+/* One action of N MuJoCo worlds of one model, in one call (ctrlgym.envs.vector.base).
  *
  * For every world i (an mjData of the same mjModel) this does what one
  * ctrlgym env.step does around its physics, without returning to Python:

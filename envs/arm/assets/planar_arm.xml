@@ -2,7 +2,7 @@
   Planar serial arm for ctrlgym/RedundantArm-v0.  Units: m, kg, s, rad, N.
 
   This file holds everything about the arm except the kinematic chain, which
-  ctrlgym.envs.arm_model.build_arm_xml() appends to the body "base" from the
+  ctrlgym.envs.arm.model.build_arm_xml() appends to the body "base" from the
   env's keyword arguments (number of links, link lengths and masses). Each
   link i is a body "link{i}" rotating about the world z axis on hinge "q{i}",
   a uniform rod of length l_i and mass m_i along its local x axis with an

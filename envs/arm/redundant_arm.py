@@ -3,7 +3,7 @@
 The plant is a planar serial arm of ``n_links`` revolute joints (uniform-rod
 links, RK4 at ``sim_dt``); its end-effector task x (task ``"x"``, m = 1) or
 (x, y) (task ``"xy"``, m = 2) is held at the target by the built-in task-space
-inverse-dynamics controller of :mod:`ctrlgym.envs.task_space`, recomputed at
+inverse-dynamics controller of :mod:`ctrlgym.envs.arm.task_space`, recomputed at
 every physics step. The agent's action is the null-space torque tau_null [N m],
 held over ``action_dt`` and added through the dynamically consistent
 projector N^T, so it can shape the self-motion but never the task
@@ -19,14 +19,14 @@ slice           size    meaning [unit]
 ``task_error``  m       x - x_des [m]
 ``task_dot``    m       end-effector velocity x_dot [m/s]
 ``null_dot``    n - m   null-space velocity n_dot = Z_bar q_dot (Z of
-                        :func:`ctrlgym.envs.dynamics.nullspace_basis`)
+                        :func:`ctrlgym.envs.arm.dynamics.nullspace_basis`)
 ==============  ======  =====================================================
 
 With ``joint_position_limits`` the observation adds ``q_limit`` (n,
 2 (q - q_min) / (q_max - q_min) - 1: -1 and 1 at the limits) and with
 ``joint_speed_limit`` ``q_dot_limit`` (n, q_dot / v_max); the built-in
 controller keeps both by saturation in the null space (SNS;
-:mod:`ctrlgym.envs.joint_limits`, docs/theory.md (51d)-(51h)) and ``info``
+:mod:`ctrlgym.envs.arm.joint_limits`, docs/theory.md (51d)-(51h)) and ``info``
 adds ``saturated_joints``, ``limit_level``, ``limit_scales`` and
 ``limit_violated`` (over the action).
 
@@ -77,18 +77,10 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import (
-    compiled,
-    disturbances,
-    dynamics,
-    hierarchy,
-    joint_limits,
-    options,
-    plant,
-    registration,
-)
-from .arm_model import build_arm_xml
-from .base import Metric, MujocoControlEnv, dot
+from .. import compiled, disturbances, options, plant, registration
+from ..base import Metric, MujocoControlEnv, dot
+from . import dynamics, hierarchy, joint_limits
+from .model import build_arm_xml
 from .task_space import TaskGains, TaskSpaceController
 
 TASK_DIMS = {"x": 1, "xy": 2}
@@ -104,7 +96,7 @@ SUCCESS_TASK_ERROR = 1e-3
 
 
 # --- the per-step math, written once: the single env calls these on Python
-# floats, the native batch (envs/vector/redundant_arm.py) on arrays ---
+# floats, the native batch (envs/arm/redundant_arm_batch.py) on arrays ---
 
 
 def reward_terms(
@@ -370,11 +362,11 @@ class RedundantArmEnv(MujocoControlEnv):
     """Planar redundant arm; see the module docstring for spaces and reward.
 
     With ``task_stack`` (a sequence of dicts parsed by
-    :func:`ctrlgym.envs.hierarchy.parse_stack`, e.g. ``[{"kind": "position",
+    :func:`ctrlgym.envs.arm.hierarchy.parse_stack`, e.g. ``[{"kind": "position",
     "body": "link4", "axes": "xy", "target": (2.5, 1.0)}, {"kind":
     "position", "body": "link2", "axes": "y", "target": (1.2,)}, {"kind":
     "posture"}]``) the built-in controller is the prioritised inverse
-    dynamics of :mod:`ctrlgym.envs.hierarchy` (numpy, slower than the
+    dynamics of :mod:`ctrlgym.envs.arm.hierarchy` (numpy, slower than the
     single-task loop; ``task``, ``x_target``, ``y_target``, ``task_kp``,
     ``task_kd`` are then unused) and tau_null enters through the projector
     N_r^T of the whole stack. The observation's ``task_error`` and
@@ -383,14 +375,14 @@ class RedundantArmEnv(MujocoControlEnv):
     null coordinates of the whole stack; ``info`` adds ``task_errors`` (norm
     per task, priority order), ``stack_sigma_min`` (smallest eigenvalue of
     each Phi_i above the rank tolerance: the distance to an algorithmic
-    singularity, damped below :data:`ctrlgym.envs.hierarchy.SIGMA_MIN`) and
+    singularity, damped below :data:`ctrlgym.envs.arm.hierarchy.SIGMA_MIN`) and
     ``stack_rank`` (the numerical rank of each Phi_i), both of the last
     physics step; ``info["task_error"]`` is task 1's. Reset: task 1 (if a
     position task) is put within ``init_task_error`` of its target, with a
     random velocity in the null space of task 1. Strict priority holds to
     the integration error of the torque held over a step
     (tests/test_hierarchy.py). ``env.stack_controller`` is that controller
-    (:class:`ctrlgym.envs.hierarchy.StackController`; ``None`` without a
+    (:class:`ctrlgym.envs.arm.hierarchy.StackController`; ``None`` without a
     stack); its ``sigma_min``, ``feedforward`` and ``saturation_mode`` may be
     set between steps.
 
@@ -820,9 +812,9 @@ class RedundantArmEnv(MujocoControlEnv):
         floats, with the same bits: each matrix product there is, at these
         sizes, numpy's sum in order from 0.0 of at most two products (checked
         with random and signed-zero entries), written out here. Z = (J_2,
-        -J_1) (:func:`ctrlgym.envs.dynamics.nullspace_basis`), Lambda_n = Z M
+        -J_1) (:func:`ctrlgym.envs.arm.dynamics.nullspace_basis`), Lambda_n = Z M
         Z^T, Z_bar = Lambda_n^-1 Z M, 0 where Lambda_n is 0
-        (:func:`ctrlgym.envs.dynamics.null_coordinates`)."""
+        (:func:`ctrlgym.envs.arm.dynamics.null_coordinates`)."""
         d = self.data
         mujoco.mj_fullM(self.model, d, self._M)
         mujoco.mj_jacSite(self.model, d, self._J, None, self.site_id)
@@ -997,7 +989,7 @@ class RedundantArmEnv(MujocoControlEnv):
 
     def _run_python(self, k: int) -> None:
         """k physics steps with the stack controller and/or the push (the
-        loop of :func:`ctrlgym.envs.task_space.physics_step`)."""
+        loop of :func:`ctrlgym.envs.arm.task_space.physics_step`)."""
         model, data = self.model, self.data
         ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
         for _ in range(k):
@@ -1019,7 +1011,7 @@ class RedundantArmEnv(MujocoControlEnv):
         if self.stack_controller is not None:
             self.stack_controller.bind(self.data)
         if self.backend == "compiled":
-            from .compiled import load_arm_loop
+            from ..compiled import load_arm_loop
 
             self._loop = load_arm_loop()
             self._model_ptr, self._data_ptr = self.model._address, self.data._address

@@ -1,10 +1,10 @@
-"""``ctrlgym/FlexibleJointArm-v0`` as a native vector env (:mod:`.base`).
+"""``ctrlgym/FlexibleJointArm-v0`` as a native vector env (:mod:`ctrlgym.envs.vector.base`).
 
 The substeps of every world run in C: ``mj_step`` with the motor torque held
 (and, with Coulomb friction, the smoothed friction torque
 -c tanh(theta_dot / v_s) set before each physics step, as the single env does
 in Python). The observation, ``info`` and reward are the single env's
-(:class:`ctrlgym.envs.flexible_joint.FlexibleJointArmEnv`) computed over the
+(:class:`ctrlgym.envs.fjr.flexible_joint.FlexibleJointArmEnv`) computed over the
 batch with the same elementwise expressions; the squared norms are summed per
 row (the single env uses dot products of 1-2 entries, which round the same).
 Every entry is bit-identical to the single env's (tests/test_vector_envs.py).
@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import flexible_joint as F
-from ..flexible_joint import FlexibleJointArmEnv
-from .base import KIND_COULOMB, KIND_PLAIN, BatchedEnv
+from ..vector.base import KIND_COULOMB, KIND_PLAIN, BatchedEnv
+from . import flexible_joint as F
+from .flexible_joint import FlexibleJointArmEnv
 
 
 class FlexibleJointArmVectorEnv(BatchedEnv):
     """N flexible-joint arms of one model; keywords as the single env, plus
-    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`ctrlgym.envs.vector.base`)."""
 
     SINGLE = FlexibleJointArmEnv
 

@@ -7,7 +7,7 @@
   per newton of thrust). These numbers are stated here only; the env and the
   controllers read them from the compiled model.
 
-  Frames (see ctrlgym.envs.quadrotor): this file is in MuJoCo's z-up world
+  Frames (see ctrlgym.envs.multirotor.quadrotor): this file is in MuJoCo's z-up world
   and a body frame x forward, y left, z up. Lee's frame (the env's) has e3
   down and a body frame b1 forward, b2 right, b3 down; both are related by
   P = diag(1, -1, -1) (docs/theory.md (93)). Rotor i (i = 1..4) sits on +b1,

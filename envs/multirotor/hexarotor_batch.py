@@ -1,6 +1,6 @@
-"""``ctrlgym/Hexarotor-v0`` as a native vector env (:mod:`.base`).
+"""``ctrlgym/Hexarotor-v0`` as a native vector env (:mod:`ctrlgym.envs.vector.base`).
 
-The quadrotor's batch (:mod:`.quadrotor`) with six rotors, plus the
+The quadrotor's batch (:mod:`.quadrotor_batch`) with six rotors, plus the
 attitude reference: R_des, Omega_des, Omega_des_dot are evaluated per world
 by the single env's own function on that world's time and yaw, and the
 attitude term of the reward (the quadrotor's reward function with Psi in
@@ -15,15 +15,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import attitude_reference as att
-from .. import hexarotor as H
-from ..hexarotor import HexarotorEnv
-from .quadrotor import QuadrotorVectorEnv
+from . import attitude_reference as att
+from . import hexarotor as H
+from .hexarotor import HexarotorEnv
+from .quadrotor_batch import QuadrotorVectorEnv
 
 
 class HexarotorVectorEnv(QuadrotorVectorEnv):
     """N hexarotors of one model; keywords as the single env, plus
-    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`ctrlgym.envs.vector.base`)."""
 
     SINGLE = HexarotorEnv
 

@@ -1,4 +1,4 @@
-"""``ctrlgym/RedundantArm-v0`` as a native vector env (:mod:`.base`).
+"""``ctrlgym/RedundantArm-v0`` as a native vector env (:mod:`ctrlgym.envs.vector.base`).
 
 The built-in task-space controller runs inside the substep loop of every
 world in C (``csrc/arm_loop.c``, the loop of ``backend="compiled"``; docs/
@@ -7,7 +7,7 @@ bit-identical to the single env with ``backend="compiled"`` except for the
 reductions named below, and agrees with the numpy backend (the reference
 implementation) to the rounding of the control law, as the two single-env
 backends do (tests/test_vector_envs.py). The null-space coordinates of the
-observation are :func:`ctrlgym.envs.dynamics.null_coordinates_batch` over
+observation are :func:`ctrlgym.envs.arm.dynamics.null_coordinates_batch` over
 the worlds; the norms, energies, x_dot, n_dot and the reward's squared
 norms are computed as stacked products (another summation order than the
 single env's dot products: at most 1e-12 relative).
@@ -26,15 +26,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import compiled, dynamics
-from .. import redundant_arm as A
-from ..redundant_arm import RedundantArmEnv
-from .base import KIND_ARM, BatchedEnv, _put_info, _with_masks
+from .. import compiled
+from ..vector.base import KIND_ARM, BatchedEnv, _put_info, _with_masks
+from . import dynamics
+from . import redundant_arm as A
+from .redundant_arm import RedundantArmEnv
 
 
 class RedundantArmVectorEnv(BatchedEnv):
     """N redundant arms of one model; keywords as the single env, plus
-    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`ctrlgym.envs.vector.base`)."""
 
     SINGLE = RedundantArmEnv
     KIND = KIND_ARM

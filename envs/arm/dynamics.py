@@ -1,4 +1,4 @@
-"""Rigid-body helpers shared by the envs and the model-based controllers.
+"""Rigid-body helpers shared by the arm env and its model-based controllers.
 
 Two kinds of function live here, both free of hidden state:
 

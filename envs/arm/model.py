@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-from .mjcf import add_uniform_rod, fmt, load_asset, raise_camera
+from ..mjcf import add_uniform_rod, fmt, load_asset, raise_camera
 
 #: Gravity of the vertical-plane variant [m/s^2], along world -y (the arm's
 #: plane is then vertical with y up).
@@ -42,7 +42,9 @@ def build_arm_xml(
             (``model.jnt_range``) for viewers and tools, without a hard stop
             (the env's controller keeps the limits).
     """
-    root = load_asset("planar_arm.xml", sim_dt, f"0 {fmt(-GRAVITY) if gravity else '0'} 0")
+    root = load_asset(
+        __package__, "planar_arm.xml", sim_dt, f"0 {fmt(-GRAVITY) if gravity else '0'} 0"
+    )
     world = root.find("worldbody")
     line = world.find("geom[@name='target_line']")
     line.set("pos", f"{fmt(target[0])} 0 -0.15")

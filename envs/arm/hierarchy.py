@@ -84,8 +84,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ..options import field_number, field_numbers
 from . import dynamics, saturation
-from .options import field_number, field_numbers
 
 #: Default regularisation threshold sigma_min on the eigenvalues of Phi_i.
 SIGMA_MIN = 0.1

@@ -2,7 +2,7 @@
 
 A fully actuated multirotor can follow an attitude of its own, apart from
 the position reference. The references here are Euler angles in Lee's frame
-(world e3 down, body b1 forward, b2 right, b3 down; ``ctrlgym.envs.quadrotor``),
+(world e3 down, body b1 forward, b2 right, b3 down; ``ctrlgym.envs.multirotor.quadrotor``),
 composed Z-Y-X as in aerospace practice,
 
     R_des = Rz(psi) Ry(theta) Rx(phi)        (roll phi, pitch theta, yaw psi)

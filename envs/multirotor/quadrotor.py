@@ -20,10 +20,10 @@ frame, so the controllers are the paper's equations verbatim. Its origin is
 spin so that the allocation holds as written:
 [f, M1, M2, M3] = [[1,1,1,1],[0,-d,0,d],[d,0,-d,0],[-c,c,-c,c]] f_i
 (docs/theory.md (94)). ``vehicle="crazyflie"`` is the Crazyflie 2.x of
-RotorPy's parameters (:data:`ctrlgym.envs.multirotor_model.CRAZYFLIE`),
+RotorPy's parameters (:data:`ctrlgym.envs.multirotor.model.CRAZYFLIE`),
 rotors on the diagonals; the controllers read the allocation of either
 layout from the compiled model
-(:func:`ctrlgym.envs.multirotor_model.allocation_matrix`).
+(:func:`ctrlgym.envs.multirotor.model.allocation_matrix`).
 
 Observation (float64, ``env.obs_slices``): ``pos_error`` p - p_des [m],
 ``vel_error`` v - v_des [m/s], ``R`` (rotation body -> world, 9 entries row
@@ -91,11 +91,11 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import disturbances, options, plant, registration
+from .. import disturbances, options, plant, registration
+from ..base import Metric, MujocoControlEnv, dot
+from ..mjcf import load_asset
 from . import quad_reference as refs
-from .base import Metric, MujocoControlEnv, dot
-from .mjcf import load_asset
-from .multirotor_model import (
+from .model import (
     ARM_LENGTH_RANGE,
     C_TF_RANGE,
     CRAZYFLIE,
@@ -127,7 +127,7 @@ SUCCESS_RADIUS = 0.05
 
 
 # --- the per-step math, written once: the single env calls these on Python
-# floats, the native batch (envs/vector/quadrotor.py) on arrays of worlds ---
+# floats, the native batch (envs/multirotor/quadrotor_batch.py) on arrays of worlds ---
 
 
 def crashed(ground_contact, out_of_box, floor_ends_episode: bool):
@@ -495,7 +495,7 @@ class QuadrotorEnv(MujocoControlEnv):
     def _xml(self, sim_dt, values=None) -> str:
         """The MJCF: the asset's vehicle, or one with the plant ``values``
         (mass, J, arm_length, c_tf, motor_tau; :attr:`PLANT`)."""
-        root = load_asset("quadrotor.xml", sim_dt)
+        root = load_asset(__package__, "quadrotor.xml", sim_dt)
         world = root.find("worldbody")
         world.find("geom[@name='floor']").set("pos", f"0 0 {-self.floor_depth!r}")
         self._set_airframe(root, values)

@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .mjcf import add_uniform_rod, fmt, load_asset, raise_camera
+from ..mjcf import add_uniform_rod, fmt, load_asset, raise_camera
 
 #: mass [kg] and inertia [kg m^2] of the (ideally massless) rotor bodies
 ROTOR_TOKEN_MASS = 1e-9
@@ -30,7 +30,7 @@ def build_fjr_xml(
         viscous [N m s/rad]: motor viscous friction (``damping`` of theta).
         gravity [m/s^2]: along world -y (the arm's plane is vertical).
     """
-    root = load_asset("flexible_joint_arm.xml", sim_dt, f"0 {fmt(-gravity)} 0")
+    root = load_asset(__package__, "flexible_joint_arm.xml", sim_dt, f"0 {fmt(-gravity)} 0")
     world = root.find("worldbody")
     raise_camera(root, "front", sum(link_lengths))
     parent, offset = world.find("body[@name='base']"), 0.0

@@ -3,7 +3,7 @@
   Spong 1987; docs/theory.md (52)-(56)). Units: m, kg, s, rad, N.
 
   This file holds everything but the chain, which
-  ctrlgym.envs.fjr_model.build_fjr_xml() appends to the body "base" from the
+  ctrlgym.envs.fjr.model.build_fjr_xml() appends to the body "base" from the
   env's keyword arguments. Per joint i:
 
     body "rotor{i}"  hinge "theta{i}" (motor angle after the gear), armature = B_i

@@ -67,16 +67,16 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from . import options, plant, registration
-from .base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
-from .fjr_model import build_fjr_xml, link_gravity, theta_phi_dofs
+from .. import options, plant, registration
+from ..base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
+from .model import build_fjr_xml, link_gravity, theta_phi_dofs
 
 #: success: the tracking error ||q - q_des|| below this at the end [rad]
 SUCCESS_ERROR = 0.01
 
 
 # --- the per-step math, written once: the single env calls these on Python
-# floats, the native batch (envs/vector/flexible_joint.py) on arrays ---
+# floats, the native batch (envs/fjr/flexible_joint_batch.py) on arrays ---
 
 
 def capped_error_sq(err_sq, err, cap_sq):
@@ -382,7 +382,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self.reference_params = None  # (q_c, A, omega, phase) of the reference
         self._ref_cache = (None,)  # of _reference_flat
         # the observation reads qpos, qvel as Python floats (n <= 2 joints):
-        # theta and phi are every other dof (fjr_model.theta_phi_dofs)
+        # theta and phi are every other dof (fjr.model.theta_phi_dofs)
         if (
             not (self.theta_dofs == np.arange(0, 2 * n, 2)).all()
             or not (self.phi_dofs == self.theta_dofs + 1).all()

@@ -1,9 +1,9 @@
-"""``ctrlgym/Quadrotor-v0`` as a native vector env (:mod:`.base`).
+"""``ctrlgym/Quadrotor-v0`` as a native vector env (:mod:`ctrlgym.envs.vector.base`).
 
 The rotor thrusts are held over ``mj_step`` in C for every world, with the
 wind (constant plus gust) written into the body's ``xfrc_applied`` row for
 the action, as the single env does. The observation, ``info`` and reward are
-the single env's (:class:`ctrlgym.envs.quadrotor.QuadrotorEnv`) over the
+the single env's (:class:`ctrlgym.envs.multirotor.quadrotor.QuadrotorEnv`) over the
 batch; the frame change to Lee's frame (P = diag(1, -1, -1)) is a sign flip
 per entry, and R comes from ``mju_quat2Mat`` of the free joint's quaternion
 as in the single env. The norms (``pos_error``, ``vel_error``,
@@ -32,10 +32,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .. import quad_reference as refs
-from .. import quadrotor as Q
-from ..quadrotor import QuadrotorEnv
-from .base import KIND_PLAIN, BatchedEnv
+from ..vector.base import KIND_PLAIN, BatchedEnv
+from . import quad_reference as refs
+from . import quadrotor as Q
+from .quadrotor import QuadrotorEnv
 
 _S = np.array([1.0, -1.0, -1.0])  # P = diag(_S): MuJoCo (z up) <-> Lee's frame (e3 down)
 _S9 = np.outer(_S, _S).ravel()  # P R P entrywise
@@ -43,7 +43,7 @@ _S9 = np.outer(_S, _S).ravel()  # P R P entrywise
 
 class QuadrotorVectorEnv(BatchedEnv):
     """N quadrotors of one model; keywords as the single env, plus
-    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`.base`)."""
+    ``num_envs``, ``autoreset_mode``, ``num_threads`` (:mod:`ctrlgym.envs.vector.base`)."""
 
     SINGLE = QuadrotorEnv
     KIND = KIND_PLAIN
@@ -211,7 +211,7 @@ def _time_yaw(ref, t: np.ndarray) -> np.ndarray:
 
 
 def _time_reference(ref, t: np.ndarray):
-    """The closed-form references of :mod:`ctrlgym.envs.quad_reference` on an
+    """The closed-form references of :mod:`ctrlgym.envs.multirotor.quad_reference` on an
     array of times: (p, v, a, j, s), each (len(t), 3)."""
     N = len(t)
     zero = np.zeros(N)

@@ -8,7 +8,7 @@ quadrotor's force is always along -b3, so it can hover only level). This is
 the fully actuated multirotor of Rajappa, Ryll, Buelthoff & Franchi (2015);
 docs/theory.md §4.9 has its equations.
 
-Everything else is :class:`ctrlgym.envs.quadrotor.QuadrotorEnv`'s: Lee's
+Everything else is :class:`ctrlgym.envs.multirotor.quadrotor.QuadrotorEnv`'s: Lee's
 frame (e3 down, b3 down), the tasks, the termination, the keyword options
 (but ``vehicle``), the reset options and the reward terms. Added:
 
@@ -22,11 +22,11 @@ frame (e3 down, b3 down), the tasks, the termination, the keyword options
 - the action: six rotor thrusts [N] within ``thrust_limits`` (default
   (0, 2.5 m g / 6): the quadrotor's 2.5 x its level share of m g);
 - the wrench matrix ``env.wrench`` (6 x 6, [F; M] in Lee's body frame per
-  newton, read from the compiled model: ``multirotor_model.wrench_matrix``),
+  newton, read from the compiled model: ``multirotor.model.wrench_matrix``),
   ``env.allocation_rank`` and ``env.fully_actuated`` (False at ``tilt`` =
   0, where the rank is 4 and the env warns: it is then an under-actuated
   vehicle like a quadrotor);
-- an attitude reference (``attitude``; :mod:`ctrlgym.envs.attitude_reference`):
+- an attitude reference (``attitude``; :mod:`ctrlgym.envs.multirotor.attitude_reference`):
   ``"level"`` (the position reference's yaw, roll = pitch = 0), ``"tilted"``
   (constant ``attitude_roll``, ``attitude_pitch``), ``"sway"`` (a roll and a
   yaw offset of ``sway_amplitude`` moving with ``sway_period``);
@@ -50,11 +50,12 @@ import xml.etree.ElementTree as ET
 import gymnasium as gym
 import numpy as np
 
+from .. import options, registration
+from ..base import Metric
+from ..mjcf import fmt
 from . import attitude_reference as att
-from . import options, quadrotor, registration
-from .base import Metric
-from .mjcf import fmt
-from .multirotor_model import G, wrench_matrix, wrench_rank
+from . import quadrotor
+from .model import G, wrench_matrix, wrench_rank
 from .quadrotor import OBS_LAYOUT, QUAD_OPTIONS, QuadrotorEnv
 
 N_ROTORS = 6
@@ -65,7 +66,7 @@ ATT_SUCCESS = math.radians(5.0)
 
 
 def is_success(pos_error, ground_contact, out_of_box, att_error):
-    """The quadrotor's success (:func:`ctrlgym.envs.quadrotor.is_success`)
+    """The quadrotor's success (:func:`ctrlgym.envs.multirotor.quadrotor.is_success`)
     with the attitude within :data:`ATT_SUCCESS` of R_des (floats or arrays
     of worlds)."""
     return np.logical_and(
@@ -214,7 +215,7 @@ HEXA_OPTIONS = O.merge(
 
 class HexarotorEnv(QuadrotorEnv):
     """Fully actuated hexarotor; see the module docstring (and
-    :class:`~ctrlgym.envs.quadrotor.QuadrotorEnv` for what it shares)."""
+    :class:`~ctrlgym.envs.multirotor.quadrotor.QuadrotorEnv` for what it shares)."""
 
     env_id = registration.HEXA_ID
     OPTIONS = HEXA_OPTIONS
