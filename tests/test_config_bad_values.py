@@ -333,3 +333,12 @@ def test_resume_of_an_incomplete_record_names_the_file_and_field(tmp_path, capsy
     assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 2
     one_error(capsys, str(run / "config.yaml"), field)
     assert sorted(p.name for p in run.iterdir()) == before
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32, True, 1.0])
+def test_train_refuses_a_seed_that_seeding_would_refuse(seed, tmp_path):
+    """The library's ``train`` takes the seeds its resume check and the sweeps
+    take, [0, 2**32), and refuses others by value before any work."""
+    with pytest.raises(C.ConfigError, match=r"--seed must be an integer in \[0, 2\*\*32\)"):
+        T.train("ctrlgym/RedundantArm-v0", "ppo", seed=seed, run_dir=tmp_path / "run")
+    assert not (tmp_path / "run").exists()

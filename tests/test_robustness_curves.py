@@ -255,3 +255,22 @@ def test_bad_groups_are_refused_before_any_episode(argv, match, capsys, tmp_path
     assert main(base + argv + ["--out", str(tmp_path / "x")]) == 2
     assert match in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_gains_keyed_by_the_full_spec_reach_every_evaluation():
+    """``--set ctrl:NAME.gain=...`` is the same as ``--set NAME.gain=...``:
+    the gains the policy is checked with are the ones it is evaluated with
+    (a ``ctrl:`` key once fell back to the default gains in the episodes)."""
+    FJR = "ctrlgym/FlexibleJointArm-v0"
+    vary = [RB.parse_vary("plant.K=0.8:1.2:2")]
+
+    def returns(policy, gains):
+        kw = {"episode_seconds": 0.5}
+        r = RB.robustness(FJR, [policy], vary, episodes=1, gains=gains, env_kwargs=kw)
+        return [pt["episodes"][policy][0]["return"] for pt in r["sweeps"][0]["points"]]
+
+    default = returns("ctrl:motor-pd", None)
+    by_name = returns("ctrl:motor-pd", {"motor-pd": {"K_P": 40.0}})
+    by_spec = returns("ctrl:motor-pd", {"ctrl:motor-pd": {"K_P": 40.0}})
+    assert by_spec == by_name
+    assert all(abs(a - b) > 1e-6 for a, b in zip(by_name, default))

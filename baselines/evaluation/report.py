@@ -798,10 +798,8 @@ def summarise(tasks: dict, reps: int) -> dict:
                 }
                 for c, v in t["controllers"].items()
             },
-            "agent_success": {
-                a: float(np.mean([r["success"] for r in t["runs"] if r["agent"] == a]))
-                for a in agents
-            },
+            # the mean over the seeds, for agents whose env declares a success
+            "agent_success": {a: float(v.mean()) for a, v in success.items()},
             # each seed's success fraction as an IQM with its interval, like the scores
             "success": interval_estimates(success, reps) if success else {},
             "success_per_seed": {a: v[:, 0].tolist() for a, v in success.items()},

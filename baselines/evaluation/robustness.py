@@ -348,9 +348,9 @@ def robustness(
                 gym.make(env_id, **kw).close()
             except (ValueError, TypeError) as exc:
                 raise RobustnessError(f"--vary {param}={value!r}: {exc}") from None
-            for spec in policies:
-                name = spec[5:] if spec.startswith("ctrl:") else spec
-                work.append((env_id, spec, episodes, seed, kw, gains.get(name)))
+            for spec, name in zip(policies, names):
+                # the gains the policy was built and checked with above
+                work.append((env_id, spec, episodes, seed, kw, gains.get(name, gains.get(spec))))
                 where.append((s, p))
     results = evaluate_all(work, jobs, gym_packages, progress)
     probe = env_class(env_id)(**env_kwargs)

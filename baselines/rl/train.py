@@ -677,7 +677,7 @@ def train(
         env_id: the registered env id.
         algo: a name of :data:`~.config.ALGOS`.
         timesteps: the budget [env steps]; None: the table's.
-        seed: the seed, an integer >= 0.
+        seed: the seed, an integer in [0, 2**32).
         overrides: hyperparameter overrides (:func:`.config.resolve`), or None.
         run_dir: the run directory (must not hold a run); None:
             :func:`~.rundir.default_run_dir`.
@@ -700,8 +700,8 @@ def train(
         TrainingInterrupted: after Ctrl-C or SIGTERM (the run saved).
     """
     check_env_id(env_id)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise C.ConfigError(f"--seed must be a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise C.ConfigError(f"--seed must be an integer in [0, 2**32), got {seed!r}")
     overrides = dict(overrides or {})
     if timesteps is not None:
         overrides["n_timesteps"] = timesteps
