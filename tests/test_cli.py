@@ -72,6 +72,8 @@ BAD_INPUT = [
     (["eval", "--policy", "zero", "--episodes", "0"], "episodes must be a positive integer"),
     (["bench", "--steps", "3"], "--steps must be >= 100"),
     (["bench", "step", "--env", "Quadrotor"], "--env is an option of bench rl"),
+    (["bench", "step", "--steps", "500"], "--steps is not an option of bench step"),
+    (["bench", "vec", "--steps", "500"], "--steps is not an option of bench vec"),
     (["bench", "rl", "--env", "Nope"], "bench 'Nope' matches no env"),
     (["reproduce", "arm", "--seconds", "-1"], "--seconds must be in (0, 3600]"),
     # a would-be expression is just a string: refused as a bad value, not run

@@ -172,8 +172,8 @@ def cmd_bench(target: str, steps, extra_ids=(), envs=None) -> int:
     Args:
         target: ``all``, ``step``, ``rl``, ``vec``, an env id or a unique part of one.
         steps: physics steps per measurement (``rl``: env steps); None: 20000
-            (``rl``: 20480); must be >= 100, but ``step`` and ``vec`` run their own
-            defaults.
+            (``rl``: 20480); must be >= 100; refused for ``step`` and ``vec``,
+            which time their own rounds.
         extra_ids: env ids registered by ``--gym-packages`` (``all`` and ``rl``
             measure them too).
         envs: ``rl`` only: the envs to measure, ids or unique parts (None: every
@@ -183,11 +183,16 @@ def cmd_bench(target: str, steps, extra_ids=(), envs=None) -> int:
         The exit code, 0.
 
     Raises:
-        UsageError: ``envs`` with a target other than ``rl``, ``steps`` below 100,
-            or a target that names no single env.
+        UsageError: ``envs`` with a target other than ``rl``, ``steps`` below 100
+            or with ``step``/``vec``, or a target that names no single env.
     """
     if envs and target != "rl":
         raise UsageError(f"--env is an option of bench rl, not of bench {target}")
+    if steps is not None and target in ("step", "vec"):
+        raise UsageError(
+            f"--steps is not an option of bench {target}: it times its own rounds "
+            "(bench step: 2000 actions per case and round; bench vec: 0.3 s per batch)"
+        )
     if steps is None:
         steps = 20480 if target == "rl" else 20000
     if steps < 100:

@@ -19,7 +19,7 @@ which filters out the other core's noise without hiding a systematic cost;
 a slow variant is measured over fewer steps (about ``MAX_SECONDS`` per
 round).
 
-``bench_step()`` (``python -m ctrlgym.baselines.tools.bench step``) is the
+``bench_step()`` (``python train.py bench step``) is the
 per-step overhead check of issue #13: the ratio env.step / raw physics of
 one action for :data:`STEP_CASES`, in one process, the cases interleaved
 and the ratio's median over several rounds reported (robust to a busy

@@ -48,7 +48,7 @@ def _env_class(env_id: str) -> type:
         env.close()
 
 
-def _layout_rows(env_id: str) -> list[str]:
+def _layout_rows(env_id: str) -> tuple[list[str], str]:
     env = gym.make(env_id)
     try:
         base = env.unwrapped
