@@ -1,5 +1,6 @@
 # The documentation site: pip install -e ".[docs]" (install.sh does), then
-# mkdocs serve, or mkdocs build --strict (.ci/run). Nothing is fetched from a
+# python -m mkdocs serve, or python -m mkdocs build --strict (.ci/run; not the
+# mkdocs console script: docs/contributing.md). Nothing is fetched from a
 # CDN: the theme's fonts are the system's, the search runs in the page, and
 # the equations are Unicode text.
 site_name: ctrlgym
