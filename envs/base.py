@@ -131,8 +131,20 @@ MAX_EPISODE_STEPS = 10_000_000
 
 
 def substeps(sim_dt: float, action_dt: float, env_name: str) -> int:
-    """Number of physics steps per action; raises if not an integer in
-    [1, MAX_SUBSTEPS]."""
+    """Number of physics steps per action.
+
+    Args:
+        sim_dt: the physics step [s].
+        action_dt: the time an action is held [s].
+        env_name: the env id the error messages start with.
+
+    Returns:
+        action_dt / sim_dt, an integer in [1, :data:`MAX_SUBSTEPS`].
+
+    Raises:
+        ValueError: for a time step that is not a positive number, or a ratio
+            that is not an integer in [1, MAX_SUBSTEPS].
+    """
     for name, value in (("sim_dt", sim_dt), ("action_dt", action_dt)):
         if not (options.is_real(value) and value > 0):
             raise ValueError(
@@ -329,8 +341,19 @@ COMMON_OPTIONS = (
 
 def check_seed(env_id: str, seed):
     """``seed`` as ``reset`` takes it: None, or an integer in [0, 2**64) as a
-    Python int (numpy integers too); anything else is a ``ValueError``
-    naming it (Gymnasium's seeding refuses numpy integers and names no env)."""
+    Python int (numpy integers too; Gymnasium's seeding refuses them and
+    names no env).
+
+    Args:
+        env_id: the env id the error message starts with.
+        seed: the seed given to ``reset``.
+
+    Returns:
+        None, or the seed as a Python int.
+
+    Raises:
+        ValueError: naming it, for anything else.
+    """
     if seed is None:
         return None
     if not options.is_int(seed) or not 0 <= int(seed) < 2**64:
@@ -344,7 +367,15 @@ def dot(x, y) -> float:
     the sizes of these envs (numpy adds BLAS's ddot to 0.0; OpenBLAS's ddot
     below 32 entries adds the products in order, without FMA: checked on
     random vectors of 1 to 12 entries). An explicit loop, not ``sum()``,
-    which compensates its rounding from Python 3.12 on."""
+    which compensates its rounding from Python 3.12 on.
+
+    Args:
+        x: a sequence of Python floats.
+        y: another, of the same length.
+
+    Returns:
+        The dot product, a float.
+    """
     s = 0.0
     for a, b in zip(x, y):
         s += a * b
@@ -352,10 +383,21 @@ def dot(x, y) -> float:
 
 
 def real_array(value, name: str) -> np.ndarray:
-    """``value`` as a float64 array, or a ``ValueError`` naming it (``name``)
-    if it is not an array of real numbers: strings, complex, booleans,
-    objects are refused; a Python int beyond int64 is a real number. The
-    check of the single envs' actions and of the vector envs' action batches."""
+    """``value`` as a float64 array, if it is an array of real numbers: strings,
+    complex, booleans, objects are refused; a Python int beyond int64 is a
+    real number. The check of the single envs' actions and of the vector
+    envs' action batches.
+
+    Args:
+        value: an array-like of numbers.
+        name: what the error message calls it.
+
+    Returns:
+        A float64 array of ``value``'s shape.
+
+    Raises:
+        ValueError: naming it (``name``) if it is not an array of real numbers.
+    """
     try:
         raw = np.asarray(value)
         kind = raw.dtype.kind
@@ -686,6 +728,11 @@ class MujocoControlEnv(gym.Env):
 
     @steps.setter
     def steps(self, value: int) -> None:
+        """Set the steps taken in the current episode (the native vector envs do).
+
+        Args:
+            value: the number of steps, an integer.
+        """
         self._steps = int(value)
 
     @property
@@ -697,6 +744,14 @@ class MujocoControlEnv(gym.Env):
 
     @generator.setter
     def generator(self, rng) -> None:
+        """Set the env's random generator (the native vector envs do, per world).
+
+        Args:
+            rng: a numpy ``Generator``, or None.
+
+        Raises:
+            TypeError: for anything else.
+        """
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise TypeError(f"{self.env_id}: generator must be a numpy Generator or None")
         self._np_random = rng
@@ -714,7 +769,11 @@ class MujocoControlEnv(gym.Env):
 
     def bind_data(self, data: mujoco.MjData) -> None:
         """Simulate on ``data``, another ``MjData`` of this env's model (the
-        native vector envs point their template env at each world's)."""
+        native vector envs point their template env at each world's).
+
+        Args:
+            data: an ``MjData`` of ``env.model``.
+        """
         self.data = data
         self._bind()
 
@@ -741,6 +800,27 @@ class MujocoControlEnv(gym.Env):
     # --- the Gymnasium API ----------------------------------------------------
 
     def reset(self, *, seed=None, options=None):
+        """Start an episode (Gymnasium's ``reset``): a new plant if ``randomize``,
+        the env's initial state, new noise if ``obs_noise``, an empty delay
+        queue if ``action_delay``.
+
+        Args:
+            seed: None (continue the env's generator; one from entropy at the
+                first reset), or an integer in [0, 2**64) that reseeds it
+                (:func:`check_seed`).
+            options: None, or a dict of the env's ``RESET_OPTIONS`` (e.g. the
+                arm's ``{"q": q0, "q_dot": q_dot0}``).
+
+        Returns:
+            ``(obs, info)``: the first observation and its ``info`` (with
+                ``clipped_fraction`` 0, ``diverged`` False and, with ``plant`` or
+                ``randomize``, the ``plant_<name>`` values).
+
+        Raises:
+            ValueError: for a bad seed, an unknown reset option or a bad value of
+                one.
+            TypeError: for options that are not a dict.
+        """
         super().reset(seed=check_seed(self.env_id, seed))
         if options is not None and not isinstance(options, dict):
             raise TypeError(
@@ -781,6 +861,25 @@ class MujocoControlEnv(gym.Env):
         return obs, info
 
     def step(self, action):
+        """One agent step (Gymnasium's ``step``): the action checked and clipped to
+        the action Box, held over ``n_substeps`` physics steps; a diverged step is
+        undone and terminates the episode (the module docstring).
+
+        Args:
+            action: the action, an array of the action space's shape in its units
+                (``ACTION_UNIT``).
+
+        Returns:
+            ``(obs, reward, terminated, truncated, info)``; ``info`` holds the
+                env's physical keys, ``reward_<term>`` per reward term,
+                ``clipped_fraction``, ``diverged`` and, on the last step of an
+                episode, ``is_success``.
+
+        Raises:
+            gymnasium.error.ResetNeeded: before the first ``reset``.
+            ValueError: for an action of the wrong shape, a non-real dtype or a
+                NaN or inf entry.
+        """
         if not self._has_episode:  # as Gymnasium's order check, for the unwrapped env too
             raise gym.error.ResetNeeded(f"{self.env_id}: step() before reset(); call reset() first")
         action, clipped = self._check_action(action)
@@ -811,9 +910,22 @@ class MujocoControlEnv(gym.Env):
     def vector_option(
         self, key, value, n: int, what: str = "numbers", limit: float = math.inf
     ) -> np.ndarray:
-        """A reset option of ``n`` finite numbers with ``|x| <= limit``, or a
-        ``ValueError`` naming it (the check of vector keywords,
-        :func:`ctrlgym.envs.options.vector`)."""
+        """A reset option of ``n`` finite numbers with ``|x| <= limit`` (the check
+        of vector keywords, :func:`ctrlgym.envs.options.vector`).
+
+        Args:
+            key: the option's name (in the error message).
+            value: the value given.
+            n: the number of entries it must have.
+            what: what the entries are (in the error message).
+            limit: the largest ``|x|`` allowed.
+
+        Returns:
+            The ``(n,)`` float array.
+
+        Raises:
+            ValueError: naming the option and the value.
+        """
         return options.vector(n, what, limit)(self.env_id, f"reset option {key}", value, n)
 
     # --- actions --------------------------------------------------------

@@ -102,13 +102,30 @@ ARM_LIMIT_RECORD = 4
 
 
 def arm_work_size(nv: int) -> int:
-    """Doubles of the arm loop's ``work`` buffer (``csrc/arm_loop.c``)."""
+    """Doubles of the arm loop's ``work`` buffer (``csrc/arm_loop.c``).
+
+    Args:
+        nv: the arm's degrees of freedom.
+
+    Returns:
+        8 nv of scratch + :data:`ARM_RECORD` + :data:`ARM_LIMIT_RECORD` + nv.
+    """
     return 8 * nv + ARM_RECORD + ARM_LIMIT_RECORD + nv
 
 
 def arm_records(work, nv: int):
     """Views of the (torque, joint-limit) records in an arm ``work`` buffer
-    (one row, or rows of a batch)."""
+    (one row, or rows of a batch).
+
+    Args:
+        work: the ``work`` buffer, ``(arm_work_size(nv),)`` or ``(N,
+            arm_work_size(nv))``.
+        nv: the arm's degrees of freedom.
+
+    Returns:
+        ``(torque record, joint-limit record)``: views of the last axis'
+            :data:`ARM_RECORD` and :data:`ARM_LIMIT_RECORD` + nv doubles.
+    """
     t = 8 * nv
     return work[..., t : t + ARM_RECORD], work[..., t + ARM_RECORD :]
 

@@ -53,10 +53,24 @@ class Push:
         self.duration = field_number(name, "duration", spec.get("duration", 0.1), True)
 
     def active(self, t: float) -> bool:
+        """Whether the push acts at time ``t``: start <= t < start + duration.
+
+        Args:
+            t: the episode time [s].
+
+        Returns:
+            True inside the window.
+        """
         return self.start <= t < self.start + self.duration
 
     def apply(self, model, data) -> None:
-        """Set (or clear) xfrc_applied for the physics step starting now."""
+        """Set (or clear) xfrc_applied for the physics step starting now.
+
+        Args:
+            model: the arm's MuJoCo model.
+            data: its data, with the position stage current (``data.time`` the
+                start of the step); its ``xfrc_applied`` row of the body is written.
+        """
         b = model.body(self.body).id
         data.xfrc_applied[b] = 0.0
         if self.active(float(data.time)):
@@ -97,7 +111,12 @@ class Wind:
 
     def reset(self, offset=None) -> None:
         """A new episode: the gust back to 0; ``offset`` [N] (env's world
-        frame, or None) added to the force until the next reset."""
+        frame, or None) added to the force until the next reset.
+
+        Args:
+            offset: the episode's constant extra force ``(3,)`` [N] (the env's world
+                frame), or None.
+        """
         self.value[:] = 0.0
         self.offset = None if offset is None else np.array(offset, dtype=float)
         self._steady = self._to_mujoco @ self.total()
@@ -110,7 +129,13 @@ class Wind:
 
     def apply(self, data, body_id: int, rng) -> None:
         """Advance the gust by one action (draws from ``rng`` only if
-        ``gust`` > 0) and write the total force for the coming substeps."""
+        ``gust`` > 0) and write the total force for the coming substeps.
+
+        Args:
+            data: the MuJoCo data; its ``xfrc_applied[body_id, :3]`` is written.
+            body_id: the id of the body the force acts on.
+            rng: the numpy ``Generator`` of the gust.
+        """
         if self.gust > 0.0:
             a = self.decay
             self.value = a * self.value + self.gust * math.sqrt(1 - a * a) * rng.normal(size=3)
@@ -158,7 +183,14 @@ class RandomWrench:
         self._R = np.zeros(9)
 
     def draw(self, rng: np.random.Generator) -> np.ndarray:
-        """The episode's (F, tau): 6 standard normals of ``rng``, scaled."""
+        """The episode's (F, tau): 6 standard normals of ``rng``, scaled.
+
+        Args:
+            rng: the numpy ``Generator`` to draw from (the env's child).
+
+        Returns:
+            The wrench ``(6,)``: F [N], then tau [N m] (also kept as ``wrench``).
+        """
         z = rng.standard_normal(6)
         w = np.concatenate([self.force_std * z[:3], self.torque_std * z[3:]]) + 0.0  # no -0.0
         self.wrench = w
@@ -174,7 +206,13 @@ class RandomWrench:
         ``xfrc_applied[3:]``, R_mj of the attitude quaternion ``quat`` (the
         free joint's qpos[3:7]) now. Row by row on Python floats, the
         products added in order (:func:`ctrlgym.envs.base.dot`; the native
-        batch adds the same products in the same order)."""
+        batch adds the same products in the same order).
+
+        Args:
+            data: the MuJoCo data; its ``xfrc_applied[body_id, 3:]`` is written.
+            body_id: the id of the body the torque acts on.
+            quat: the body's attitude quaternion ``(4,)`` (w, x, y, z; MuJoCo's).
+        """
         mujoco.mju_quat2Mat(self._R, quat)
         r, t = self._R.tolist(), self._torque_mj
         data.xfrc_applied[body_id, 3:] = (dot(r[0:3], t), dot(r[3:6], t), dot(r[6:9], t))

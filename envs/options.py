@@ -48,14 +48,33 @@ MAX_NOISE_STD = 1e6
 
 
 def is_real(v) -> bool:
-    """A finite real scalar, Python or numpy, and not a boolean."""
+    """A finite real scalar, Python or numpy, and not a boolean.
+
+    Args:
+        v: any value.
+
+    Returns:
+        Whether it is one.
+    """
     return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) and math.isfinite(v)
 
 
 def field_number(where, key, v, positive=False) -> float:
     """The entry ``key`` of a keyword's mapping (a task of ``task_stack``, a
-    ``push``) as a float: a finite real (> 0 with ``positive``), else a
-    ``ValueError`` naming ``where``, the key and the value."""
+    ``push``) as a float: a finite real (> 0 with ``positive``).
+
+    Args:
+        where: the keyword (or its entry) the error message names.
+        key: the entry's key.
+        v: its value.
+        positive: whether it must be > 0.
+
+    Returns:
+        ``float(v)``.
+
+    Raises:
+        ValueError: naming ``where``, the key and the value, otherwise.
+    """
     if not is_real(v) or (positive and v <= 0):
         raise ValueError(
             f"{where}: {key} must be a finite number{' > 0' if positive else ''}, got {v!r}"
@@ -64,7 +83,20 @@ def field_number(where, key, v, positive=False) -> float:
 
 
 def field_numbers(where, key, v, size) -> tuple[float, ...]:
-    """The entry ``key`` as ``size`` finite reals (:func:`field_number`)."""
+    """The entry ``key`` as ``size`` finite reals (:func:`field_number`).
+
+    Args:
+        where: the keyword (or its entry) the error message names.
+        key: the entry's key.
+        v: its value, an iterable.
+        size: the number of entries it must have.
+
+    Returns:
+        A tuple of ``size`` floats.
+
+    Raises:
+        ValueError: naming ``where``, the key and the value, for anything else.
+    """
     try:
         vals = tuple(v)
     except TypeError:
@@ -75,7 +107,14 @@ def field_numbers(where, key, v, size) -> tuple[float, ...]:
 
 
 def is_int(v) -> bool:
-    """An integer scalar, Python or numpy, and not a boolean."""
+    """An integer scalar, Python or numpy, and not a boolean.
+
+    Args:
+        v: any value.
+
+    Returns:
+        Whether it is one.
+    """
     return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
 
 
@@ -110,8 +149,18 @@ def _inside(v, lo, hi, lo_open, hi_open) -> bool:
 
 
 def real(lo=None, hi=None, *, lo_open=False, hi_open=False, what: str | None = None) -> Check:
-    """A finite real number in the given bounds -> float. ``what`` is the
-    phrase of the error message (default: from the bounds)."""
+    """A finite real number in the given bounds -> float.
+
+    Args:
+        lo: the lower bound (None: none).
+        hi: the upper bound (None: none).
+        lo_open: whether ``lo`` itself is excluded.
+        hi_open: whether ``hi`` itself is excluded.
+        what: the phrase of the error message (default: from the bounds).
+
+    Returns:
+        The check (its text the bounds, e.g. ``">= 0"``).
+    """
     text = _bounds_text(lo, hi, lo_open, hi_open)
     if what is None:
         what = "a finite number" if text == "finite" else f"a number {text}"
@@ -125,19 +174,41 @@ def real(lo=None, hi=None, *, lo_open=False, hi_open=False, what: str | None = N
 
 
 def positive(hi=None) -> Check:
-    """A finite number > 0 (and <= ``hi``) -> float."""
+    """A finite number > 0 (and <= ``hi``) -> float.
+
+    Args:
+        hi: the upper bound (None: none).
+
+    Returns:
+        The check.
+    """
     return real(
         0.0, hi, lo_open=True, what="a positive number" + ("" if hi is None else f" <= {hi:g}")
     )
 
 
 def nonneg(hi=None) -> Check:
-    """A finite number >= 0 (and <= ``hi``) -> float."""
+    """A finite number >= 0 (and <= ``hi``) -> float.
+
+    Args:
+        hi: the upper bound (None: none).
+
+    Returns:
+        The check.
+    """
     return real(0.0, hi, what="a number >= 0" + ("" if hi is None else f" and <= {hi:g}"))
 
 
 def integer(lo: int, hi: int) -> Check:
-    """An integer in [lo, hi] -> int."""
+    """An integer in [lo, hi] -> int.
+
+    Args:
+        lo: the smallest value.
+        hi: the largest value.
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         if not (is_int(v) and lo <= v <= hi):
@@ -148,7 +219,14 @@ def integer(lo: int, hi: int) -> Check:
 
 
 def choice(*values) -> Check:
-    """One of ``values`` (compared by equality, type-strict for strings)."""
+    """One of ``values`` (compared by equality, type-strict for strings).
+
+    Args:
+        *values: the allowed values.
+
+    Returns:
+        The check (its text the values, ``" | "``-separated).
+    """
 
     def fn(env, name, v, n=None):
         if not any(type(v) is type(c) and v == c for c in values):
@@ -168,7 +246,14 @@ def boolean() -> Check:
 
 
 def optional(check: Check) -> Check:
-    """``None`` or a value passing ``check``."""
+    """``None`` or a value passing ``check``.
+
+    Args:
+        check: the check of a value that is not None.
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         return None if v is None else check.fn(env, name, v, n)
@@ -181,7 +266,15 @@ def slice_table(what: str, hi: float = math.inf) -> Check:
     in [0, hi] or a sequence of them (one per entry of the slice) -> dict of
     floats or tuples. The slice names and lengths are checked against the
     env's ``obs_slices`` once the env is built
-    (:meth:`ctrlgym.envs.base.MujocoControlEnv._noise_vector`)."""
+    (:meth:`ctrlgym.envs.base.MujocoControlEnv._noise_vector`).
+
+    Args:
+        what: what each value is (in the messages, e.g. "standard deviation").
+        hi: the largest value allowed.
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         if not isinstance(v, dict) or not v:
@@ -261,7 +354,17 @@ def range_table() -> Check:
 
 def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) -> Check:
     """A finite (low, high) pair with low <= high inside [lo_limit, hi_limit]
-    (and low >= ``min_low``) -> tuple of two floats."""
+    (and low >= ``min_low``) -> tuple of two floats.
+
+    Args:
+        lo_limit: the smallest low allowed.
+        hi_limit: the largest high allowed.
+        unit: the unit named in the error message.
+        min_low: a further lower bound of low (None: none).
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         vals = list(v) if isinstance(v, (list, tuple, np.ndarray)) else None
@@ -289,7 +392,16 @@ def pair(lo_limit=-math.inf, hi_limit=math.inf, unit: str = "", min_low=None) ->
 def nonneg_tuple(names: tuple[str, ...], unit: str = "", hi=math.inf) -> Check:
     """One finite number in [0, ``hi``] per entry of ``names`` (e.g.
     ``("force_std", "torque_std")``; ``hi`` one bound or one per entry),
-    Python or numpy scalars, never booleans -> tuple of floats."""
+    Python or numpy scalars, never booleans -> tuple of floats.
+
+    Args:
+        names: the entries' names (in the messages).
+        unit: the unit named in the error message.
+        hi: the upper bound, one for all or a tuple of one per entry.
+
+    Returns:
+        The check.
+    """
     n = len(names)
     his = tuple(hi) if isinstance(hi, tuple) else (hi,) * n
     shape = "(" + ", ".join(names) + ")"
@@ -319,7 +431,17 @@ def per_item(item: str, lo=None, hi=None, *, allow_zero: bool = False) -> Check:
     """A scalar or one value per ``item`` (the count comes from the option
     ``n_links`` resolved before it), each > 0 (>= 0 with ``allow_zero``) and
     inside [lo, hi] -> tuple of floats. Resolved by :func:`resolve` with the
-    count; alone it returns the raw value checked entry by entry."""
+    count; alone it returns the raw value checked entry by entry.
+
+    Args:
+        item: what an entry is per (in the messages, e.g. "joint").
+        lo: the smallest value allowed (with ``hi``; None: none).
+        hi: the largest value allowed (with ``lo``; None: none).
+        allow_zero: whether 0 is allowed.
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         if isinstance(v, (numbers.Real, np.bool_)):  # a scalar for every item (bools fail below)
@@ -350,7 +472,16 @@ def per_item(item: str, lo=None, hi=None, *, allow_zero: bool = False) -> Check:
 def pair_per_item(item: str, unit: str, limit: float) -> Check:
     """One (low, high) pair for every ``item`` or one pair per item (the count
     from the option resolved before, as :func:`per_item`), each finite,
-    low < high, inside [-limit, limit] -> tuple of (low, high) float pairs."""
+    low < high, inside [-limit, limit] -> tuple of (low, high) float pairs.
+
+    Args:
+        item: what a pair is per (in the messages, e.g. "joint").
+        unit: the unit named in the error message.
+        limit: the largest ``|low|``, ``|high|`` allowed.
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         def one(p):
@@ -386,7 +517,17 @@ def pair_per_item(item: str, unit: str, limit: float) -> Check:
 def vector(n_from: str | int, what: str, limit: float = math.inf) -> Check:
     """``n`` finite numbers (``n`` an int, or the name of an int option
     resolved before), each a real number (no bools, no strings) with
-    ``|x| <= limit`` -> float array."""
+    ``|x| <= limit`` -> float array.
+
+    Args:
+        n_from: the number of entries (the count the option is resolved with),
+            or the name of the int option giving it (for the check's text).
+        what: what the entries are (in the messages, e.g. "angles [rad]").
+        limit: the largest ``|x|`` allowed.
+
+    Returns:
+        The check.
+    """
 
     def fn(env, name, v, n=None):
         vals = list(v) if isinstance(v, (list, tuple, np.ndarray)) else None
@@ -421,6 +562,22 @@ class Option:
     count: str | int | None = None
 
     def parse(self, env: str, value, resolved: dict):
+        """The value checked and in canonical form (:attr:`check`, with the count
+        of :attr:`count` resolved).
+
+        Args:
+            env: the env id the error message starts with.
+            value: the value given.
+            resolved: the options resolved before this one (where a ``count``
+                option's value is read).
+
+        Returns:
+            The canonical value.
+
+        Raises:
+            ValueError: naming the env, the option and the value, if it fails the
+                check.
+        """
         n = (
             self.count
             if self.count is None or isinstance(self.count, int)
@@ -432,7 +589,14 @@ class Option:
 def merge(*groups) -> tuple[Option, ...]:
     """Options of several groups; a later group's option replaces an earlier
     one of the same name in place (e.g. an env's own default for
-    ``episode_seconds``)."""
+    ``episode_seconds``).
+
+    Args:
+        *groups: sequences of options, in order.
+
+    Returns:
+        The merged options, in first-appearance order.
+    """
     out: dict[str, Option] = {}
     for group in groups:
         for opt in group:
@@ -443,7 +607,15 @@ def merge(*groups) -> tuple[Option, ...]:
 def link_options(length: float, count: str = "n_links") -> tuple[Option, Option]:
     """``link_lengths`` [m] and ``link_masses`` [kg] of a planar arm of
     uniform rods (default length ``length``, mass 1 kg), sized by the int
-    option ``count``, inside :data:`LINK_LENGTH_RANGE` / :data:`LINK_MASS_RANGE`."""
+    option ``count``, inside :data:`LINK_LENGTH_RANGE` / :data:`LINK_MASS_RANGE`.
+
+    Args:
+        length: the default link length [m].
+        count: the name of the int option that sizes them.
+
+    Returns:
+        The two options.
+    """
     return (
         Option(
             "link_lengths",
@@ -465,8 +637,21 @@ class UnknownOption(ValueError, TypeError):
 
 
 def resolve(env: str, declared: tuple[Option, ...], kwargs: dict) -> dict:
-    """Validate ``kwargs`` against ``declared``; returns every option's value
-    in canonical form (defaults filled in, in declaration order)."""
+    """Validate ``kwargs`` against ``declared``.
+
+    Args:
+        env: the env id the error messages start with.
+        declared: the env's options, in declaration order.
+        kwargs: the keywords given.
+
+    Returns:
+        Every option's value in canonical form (defaults filled in, in
+            declaration order).
+
+    Raises:
+        UnknownOption: naming keywords the env does not have.
+        ValueError: naming the keyword and the value that fails its check.
+    """
     names = {o.name for o in declared}
     unknown = sorted(set(kwargs) - names)
     if unknown:
@@ -482,7 +667,14 @@ def resolve(env: str, declared: tuple[Option, ...], kwargs: dict) -> dict:
 
 
 def signature(declared: tuple[Option, ...]) -> inspect.Signature:
-    """The keyword-only signature ``(*, name=default, ...)``."""
+    """The keyword-only signature ``(*, name=default, ...)``.
+
+    Args:
+        declared: the options.
+
+    Returns:
+        The signature.
+    """
     return inspect.Signature(
         [
             inspect.Parameter(o.name, inspect.Parameter.KEYWORD_ONLY, default=o.default)
@@ -496,7 +688,14 @@ def _fmt_default(v) -> str:
 
 
 def docstring_table(declared: tuple[Option, ...]) -> str:
-    """The options as an indented reST list for the class docstring."""
+    """The options as an indented reST list for the class docstring.
+
+    Args:
+        declared: the options.
+
+    Returns:
+        The list, one line per option, after an introductory line.
+    """
     lines = [
         "Keyword options (``gym.make(id, **options)``; every one also in "
         "``env.unwrapped.config``):",
@@ -512,7 +711,14 @@ def docstring_table(declared: tuple[Option, ...]) -> str:
 
 def markdown_table(declared: tuple[Option, ...]) -> str:
     """The documentation's table (docs/envs.md) of the options: keyword,
-    default, unit, range, meaning."""
+    default, unit, range, meaning.
+
+    Args:
+        declared: the options.
+
+    Returns:
+        The Markdown table.
+    """
     rows = ["| keyword | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for o in declared:
         text = o.check.text.replace("|", "or")

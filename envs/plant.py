@@ -80,9 +80,20 @@ def _fmt(v) -> str:
 
 
 def check_ranges(env_id: str, params: dict, values: dict, source: dict) -> None:
-    """Every entry of ``values`` inside its :class:`Parameter`'s range; the
-    ``ValueError`` names the keyword text ``source[name]`` (e.g.
-    ``"plant['mass']=1e+300"``), the value it gives and the range."""
+    """Every entry of ``values`` inside its :class:`Parameter`'s range.
+
+    Args:
+        env_id: the env id the error message starts with.
+        params: the env's ``PLANT`` (name -> :class:`Parameter`).
+        values: the plant's values (name -> float or array, in the units of
+            ``PLANT``).
+        source: name -> the keyword text that set it (e.g.
+            ``"plant['mass']=1e+300"``); the names it lacks are not checked.
+
+    Raises:
+        ValueError: naming the keyword text ``source[name]``, the value it
+            gives and the range.
+    """
     for name, v in values.items():
         if name not in source:
             continue
@@ -98,8 +109,21 @@ def check_ranges(env_id: str, params: dict, values: dict, source: dict) -> None:
 def worst_corners(env_id: str, ranges: dict, nominal: dict, constraints) -> list[dict]:
     """The corners of the ``randomize`` box to check: every factor at its
     low end, every factor at its high end (the compiler's and the ranges'
-    extremes), and each :class:`Constraint`'s worst corner. A factor in
-    which a constraint is not monotone (direction 0) is refused."""
+    extremes), and each :class:`Constraint`'s worst corner.
+
+    Args:
+        env_id: the env id the error message starts with.
+        ranges: the resolved ``randomize`` table (name -> (low, high)).
+        nominal: the nominal values (for the number of entries).
+        constraints: the env's :class:`Constraint` s.
+
+    Returns:
+        The distinct corners, each name -> factors (one per entry).
+
+    Raises:
+        ValueError: for a factor in which a constraint is not monotone
+            (direction 0), unless its range is a single value.
+    """
 
     def corner(pick) -> dict:
         return {n: np.full(np.size(nominal[n]), r[pick(n)]) for n, r in ranges.items()}
@@ -123,10 +147,24 @@ def worst_corners(env_id: str, ranges: dict, nominal: dict, constraints) -> list
 
 
 def resolve(env_id: str, what: str, table: dict | None, nominal: dict) -> dict:
-    """``{name: scale factors}`` (float arrays shaped like the nominal
-    values) of the checked ``table`` of the keyword ``what``; a ``ValueError``
-    names an unknown parameter or a wrong number of entries. Ranges (the
-    ``randomize`` table) keep their (low, high) pair per parameter."""
+    """``{name: scale factors}`` of the checked ``table`` of the keyword
+    ``what``. Ranges (the ``randomize`` table) keep their (low, high) pair
+    per parameter.
+
+    Args:
+        env_id: the env id the error messages start with.
+        what: the keyword, ``"plant"``, ``"randomize"`` (or another scale
+            table, e.g. ``"controller_model"``).
+        table: the keyword's checked value (None: empty).
+        nominal: the nominal values (name -> float or array).
+
+    Returns:
+        name -> float arrays shaped like the nominal values (read-only), or
+            (low, high) pairs for ``"randomize"``.
+
+    Raises:
+        ValueError: naming an unknown parameter or a wrong number of entries.
+    """
     out = {}
     for name, value in (table or {}).items():
         if name not in nominal:
@@ -151,7 +189,16 @@ def resolve(env_id: str, what: str, table: dict | None, nominal: dict) -> dict:
 def scaled(nominal: dict, *scale_sets: dict) -> dict:
     """The plant's values: every nominal value times its factors in each of
     ``scale_sets`` (a missing name: factor 1); float arrays, or floats where
-    the nominal value is a float."""
+    the nominal value is a float.
+
+    Args:
+        nominal: the nominal values (name -> float or array).
+        *scale_sets: scale tables (name -> factors) of :func:`resolve` or
+            :func:`draw`, applied in order.
+
+    Returns:
+        name -> the scaled value.
+    """
     out = {}
     for name, value in nominal.items():
         v = np.array(value, dtype=float).reshape(-1)
@@ -167,7 +214,17 @@ def draw(rng: np.random.Generator, ranges: dict, nominal: dict, shared=()) -> di
     """Factors uniform in each parameter's (low, high), in the order of
     ``ranges``: one per entry, or one for all entries of a parameter in
     ``shared`` (e.g. the quadrotor's inertia, scaled as a whole so that it
-    stays a rigid body's)."""
+    stays a rigid body's).
+
+    Args:
+        rng: the numpy ``Generator`` to draw from.
+        ranges: name -> (low, high).
+        nominal: the nominal values (for the number of entries).
+        shared: the names drawn with one factor for all entries.
+
+    Returns:
+        name -> the factors, one per entry.
+    """
     out = {}
     for name, (lo, hi) in ranges.items():
         size = np.size(nominal[name])
@@ -181,7 +238,15 @@ def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
     """Write every float64 array of ``src`` into ``dst`` in place (two
     compiled models of the same topology: masses, inertias, positions,
     stiffnesses, gears and the quantities MuJoCo derives from them, such as
-    ``body_subtreemass`` and ``dof_invweight0``)."""
+    ``body_subtreemass`` and ``dof_invweight0``).
+
+    Args:
+        dst: the model written in place (e.g. ``env.model``).
+        src: the model of the new plant.
+
+    Raises:
+        RuntimeError: if a field's shape differs (another structure).
+    """
     if not _FLOAT_FIELDS:
         for name in dir(src):
             if name.startswith("_"):
@@ -203,13 +268,27 @@ def copy_parameters(dst: mujoco.MjModel, src: mujoco.MjModel) -> None:
 
 
 def info_items(values: dict) -> dict:
-    """The plant's values as ``info`` entries ``plant_<name>`` (copies)."""
+    """The plant's values as ``info`` entries ``plant_<name>`` (copies).
+
+    Args:
+        values: the plant's values (name -> float or array).
+
+    Returns:
+        ``{"plant_<name>": value}``.
+    """
     return {f"plant_{k}": (np.array(v) if np.ndim(v) else float(v)) for k, v in values.items()}
 
 
 def markdown_table(params: dict) -> str:
     """The documentation's table (docs/envs.md) of an env's plant parameters: name, unit, the
-    range of the simulated value, what it is."""
+    range of the simulated value, what it is.
+
+    Args:
+        params: name -> :class:`Parameter` (an env's ``PLANT``).
+
+    Returns:
+        The Markdown table.
+    """
     rows = ["| parameter | unit | range | what |", "|---|---|---|---|"]
     for name, p in params.items():
         rows.append(f"| `{name}` | {p.unit} | [{p.low:g}, {p.high:g}] | {p.what} |")

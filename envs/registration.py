@@ -71,7 +71,17 @@ def register_envs() -> None:
 
 def env_class(env_id: str):
     """The env class registered under ``env_id`` (ctrlgym's or any other
-    registered env built on :class:`ctrlgym.envs.base.MujocoControlEnv`)."""
+    registered env built on :class:`ctrlgym.envs.base.MujocoControlEnv`).
+
+    Args:
+        env_id: a registered env id.
+
+    Returns:
+        The class (or the callable entry point).
+
+    Raises:
+        ValueError: for an id that is not registered.
+    """
     if env_id not in gymnasium.registry:
         raise ValueError(f"unknown env {env_id!r}; registered ctrlgym envs: {list(ENV_IDS)}")
     entry = gymnasium.registry[env_id].entry_point
@@ -85,8 +95,17 @@ def env_class(env_id: str):
 
 def import_gym_packages(modules) -> list[str]:
     """Import ``modules`` (the commands' ``--gym-packages``: modules that
-    register envs of their own on import); returns the env ids they
-    registered. ``ValueError`` names a module that cannot be imported."""
+    register envs of their own on import).
+
+    Args:
+        modules: module names (None: none).
+
+    Returns:
+        The env ids they registered, in registration order.
+
+    Raises:
+        ValueError: naming a module that cannot be imported.
+    """
     before = set(gymnasium.registry)
     for name in modules or []:
         try:

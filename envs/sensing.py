@@ -62,12 +62,25 @@ class ObservationNoise:
         self.table: np.ndarray | None = None
 
     def new_episode(self, rng: np.random.Generator) -> None:
-        """Draw the episode's table from ``rng`` (the env's child generator)."""
+        """Draw the episode's table from ``rng`` (the env's child generator).
+
+        Args:
+            rng: the numpy ``Generator`` to draw from.
+        """
         self.table = rng.standard_normal((self.rows, self.sigma.size))
         self.table *= self.sigma
 
     def apply(self, obs: np.ndarray, step: int, space) -> np.ndarray:
-        """``obs`` plus row ``step`` of the table, clipped to ``space``."""
+        """``obs`` plus row ``step`` of the table, clipped to ``space``.
+
+        Args:
+            obs: the true observation ``(obs_dim,)``.
+            step: the env's step count (row ``step`` of the table).
+            space: the observation space (a ``Box``).
+
+        Returns:
+            The noisy observation, a new array.
+        """
         noisy = obs + self.table[step % self.rows]
         return np.minimum(np.maximum(noisy, space.low), space.high)
 
@@ -82,11 +95,25 @@ class ActionDelay:
         self.new_episode(neutral)
 
     def new_episode(self, neutral: np.ndarray) -> None:
+        """Fill the queue with the neutral action (the start of an episode).
+
+        Args:
+            neutral: the env's neutral action
+                (:meth:`ctrlgym.envs.base.MujocoControlEnv.neutral_action`).
+        """
         self.buffer = np.tile(neutral, (self.k, 1))
 
     def push(self, action: np.ndarray, step: int) -> np.ndarray:
         """Queue ``action`` (received at ``step``); return the action
-        received k steps earlier."""
+        received k steps earlier.
+
+        Args:
+            action: the action received ``(n,)``.
+            step: the env's step count (the queue's slot is ``step % k``).
+
+        Returns:
+            The action to apply, a copy.
+        """
         slot = step % self.k
         applied = self.buffer[slot].copy()
         self.buffer[slot] = action

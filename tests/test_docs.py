@@ -213,3 +213,52 @@ def test_the_generated_pages_show_the_declarations():
     for cls in ENV_CLASSES:
         for name in controllers.names(cls.env_id):
             assert f"| `{name}`" in ctrl
+
+
+#: the package's modules whose public functions the API reference renders
+#: (not tests/, docs/ or runs/)
+DOCUMENTED_DIRS = ("envs", "controllers", "baselines")
+DOCUMENTED_FILES = ("__init__.py", "train.py")
+
+
+def _parameters(fn, method: bool) -> list[str]:
+    """``fn``'s parameter names, without the ``self``/``cls`` of a method."""
+    a = fn.args
+    names = [p.arg for p in a.posonlyargs + a.args]
+    static = any(isinstance(d, ast.Name) and d.id == "staticmethod" for d in fn.decorator_list)
+    if method and not static and names and names[0] in ("self", "cls"):
+        names = names[1:]
+    names += [p.arg for p in a.kwonlyargs]
+    names += [p.arg for p in (a.vararg, a.kwarg) if p is not None]
+    return names
+
+
+def _public_functions(tree):
+    """(name, node, is a method) of the public module-level functions and the
+    public methods of the public classes of a module's AST."""
+    functions = (ast.FunctionDef, ast.AsyncFunctionDef)
+    for node in tree.body:
+        if isinstance(node, functions) and not node.name.startswith("_"):
+            yield node.name, node, False
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            for item in node.body:
+                if isinstance(item, functions) and not item.name.startswith("_"):
+                    yield f"{node.name}.{item.name}", item, True
+
+
+def test_every_public_function_with_parameters_documents_them():
+    """Every public function and public method of the package (envs/,
+    controllers/, baselines/, the root ``__init__.py`` and ``train.py``)
+    that takes parameters has a Google-style docstring with an ``Args:``
+    section, which the API reference (mkdocstrings) renders."""
+    files = [REPO / f for f in DOCUMENTED_FILES]
+    for d in DOCUMENTED_DIRS:
+        files += sorted((REPO / d).rglob("*.py"))
+    assert len(files) > len(DOCUMENTED_FILES), "no modules found"
+    missing = []
+    for path in files:
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for name, node, method in _public_functions(tree):
+            if _parameters(node, method) and "Args:" not in (ast.get_docstring(node) or ""):
+                missing.append(f"{path.relative_to(REPO).as_posix()}:{name}")
+    assert not missing, "public functions without an Args: section:\n" + "\n".join(missing)

@@ -30,6 +30,12 @@ def set_state(model: mujoco.MjModel, data: mujoco.MjData, qpos, qvel) -> None:
     Runs MuJoCo's position and velocity stages (kinematics, mass matrix and its
     factorisation, bias forces, body velocities), which is what every reader
     below needs. No acceleration is computed and no time passes.
+
+    Args:
+        model: the arm's MuJoCo model.
+        data: its data, written in place.
+        qpos: the joint positions q ``(nq,)`` [rad].
+        qvel: the joint velocities q_dot ``(nv,)`` [rad/s].
     """
     data.qpos[:] = qpos
     data.qvel[:] = qvel
@@ -38,7 +44,16 @@ def set_state(model: mujoco.MjModel, data: mujoco.MjData, qpos, qvel) -> None:
 
 
 def mass_matrix(model: mujoco.MjModel, data: mujoco.MjData, out=None) -> np.ndarray:
-    """Dense joint-space inertia M(q) [kg m^2], shape (nv, nv)."""
+    """Dense joint-space inertia M(q) [kg m^2], shape (nv, nv).
+
+    Args:
+        model: the MuJoCo model.
+        data: its data, after :func:`set_state` (or a forward pass).
+        out: an ``(nv, nv)`` array to write M into; default a new one.
+
+    Returns:
+        M(q) ``(nv, nv)`` [kg m^2] (``out`` when given).
+    """
     if out is None:
         out = np.empty((model.nv, model.nv))
     mujoco.mj_fullM(model, data, out)
@@ -46,12 +61,29 @@ def mass_matrix(model: mujoco.MjModel, data: mujoco.MjData, out=None) -> np.ndar
 
 
 def bias_forces(data: mujoco.MjData) -> np.ndarray:
-    """h(q, q_dot) = C(q, q_dot) q_dot + g(q) [N m] (a copy of ``qfrc_bias``)."""
+    """h(q, q_dot) = C(q, q_dot) q_dot + g(q) [N m] (a copy of ``qfrc_bias``).
+
+    Args:
+        data: the MuJoCo data, after :func:`set_state` (or a forward pass).
+
+    Returns:
+        h ``(nv,)`` [N m], a copy.
+    """
     return data.qfrc_bias.copy()
 
 
 def site_jacobian(model, data, site_id: int, out=None) -> np.ndarray:
-    """Translational Jacobian of a site, d(site_xpos)/dq [m/rad], shape (3, nv)."""
+    """Translational Jacobian of a site, d(site_xpos)/dq [m/rad], shape (3, nv).
+
+    Args:
+        model: the MuJoCo model.
+        data: its data, after :func:`set_state` (or a forward pass).
+        site_id: the site's id in ``model``.
+        out: a ``(3, nv)`` array to write J into; default a new one.
+
+    Returns:
+        J ``(3, nv)`` [m/rad] (``out`` when given).
+    """
     if out is None:
         out = np.empty((3, model.nv))
     mujoco.mj_jacSite(model, data, out, None, site_id)
@@ -62,6 +94,15 @@ def site_jacobian_dot(model, data, site_id: int, out=None) -> np.ndarray:
     """Time derivative of the site's translational Jacobian [m/(rad s)], (3, nv).
 
     ``J_dot @ q_dot`` is the velocity-product (drift) acceleration of the site.
+
+    Args:
+        model: the MuJoCo model.
+        data: its data, after :func:`set_state` (positions and velocities).
+        site_id: the site's id in ``model``.
+        out: a ``(3, nv)`` array to write J_dot into; default a new one.
+
+    Returns:
+        J_dot ``(3, nv)`` [m/(rad s)] (``out`` when given).
     """
     if out is None:
         out = np.empty((3, model.nv))
@@ -75,7 +116,14 @@ def site_jacobian_dot(model, data, site_id: int, out=None) -> np.ndarray:
 
 
 def manipulability(J: np.ndarray) -> float:
-    """Yoshikawa's manipulability sqrt(det(J J^T)) [m^m for a position task]."""
+    """Yoshikawa's manipulability sqrt(det(J J^T)) [m^m for a position task].
+
+    Args:
+        J: a task Jacobian ``(m, n)`` (a position task: [m/rad]).
+
+    Returns:
+        sqrt(det(J J^T)) >= 0 (0 where J has lost rank).
+    """
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
@@ -84,19 +132,43 @@ def task_inertia(J: np.ndarray, M: np.ndarray, damping: float = 0.0) -> np.ndarr
 
     ``damping`` (1/kg) is zero away from singularities (docs/theory.md
     (7) and (15)-(17)).
+
+    Args:
+        J: the task Jacobian ``(m, n)`` [m/rad].
+        M: the joint-space inertia ``(n, n)`` [kg m^2].
+        damping: added to J M^-1 J^T before the inverse [1/kg].
+
+    Returns:
+        Lambda ``(m, m)`` [kg].
     """
     JMinvJT = J @ np.linalg.solve(M, J.T)
     return np.linalg.inv(JMinvJT + damping * np.eye(J.shape[0]))
 
 
 def dynamically_consistent_inverse(J: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """J_bar = M^-1 J^T Lambda, docs/theory.md (8) (Khatib 1987), shape (n, m)."""
+    """J_bar = M^-1 J^T Lambda, docs/theory.md (8) (Khatib 1987), shape (n, m).
+
+    Args:
+        J: the task Jacobian ``(m, n)`` [m/rad].
+        M: the joint-space inertia ``(n, n)`` [kg m^2].
+
+    Returns:
+        J_bar ``(n, m)`` [rad/m].
+    """
     return np.linalg.solve(M, J.T) @ task_inertia(J, M)
 
 
 def nullspace_projector_T(J: np.ndarray, M: np.ndarray) -> np.ndarray:
     """N^T = I - J^T J_bar^T (docs/theory.md (11)): maps any tau_null to
-    torques that do not accelerate the task (J M^-1 N^T = 0, (12)). Shape (n, n)."""
+    torques that do not accelerate the task (J M^-1 N^T = 0, (12)). Shape (n, n).
+
+    Args:
+        J: the task Jacobian ``(m, n)`` [m/rad].
+        M: the joint-space inertia ``(n, n)`` [kg m^2].
+
+    Returns:
+        N^T ``(n, n)`` (dimensionless).
+    """
     n = J.shape[1]
     return np.eye(n) - J.T @ dynamically_consistent_inverse(J, M).T
 
@@ -129,6 +201,12 @@ def nullspace_basis(J: np.ndarray) -> np.ndarray:
     which the env rewards, does not depend on the choice of Z. Where J has
     lost rank (no invertible J_a) Z is the SVD basis of n - m vectors of
     ker J instead, so it stays finite.
+
+    Args:
+        J: the task Jacobian ``(m, n)`` [m/rad].
+
+    Returns:
+        Z ``(n - m, n)`` (``(0, n)`` when n <= m).
     """
     m, n = J.shape
     if n <= m:
@@ -171,6 +249,13 @@ def null_coordinates(J: np.ndarray, M: np.ndarray):
     Lambda_n = 0: then Z_bar = 0 (the pseudo-inverse), so n_dot = 0 rather
     than NaN. Near it n_dot grows like 1/|Z| (the coordinate is singular
     there) but stays finite.
+
+    Args:
+        J: the task Jacobian ``(m, n)`` [m/rad].
+        M: the joint-space inertia ``(n, n)`` [kg m^2].
+
+    Returns:
+        ``(Z (n - m, n), Z_bar (n - m, n), Lambda_n (n - m, n - m))``.
     """
     Z = nullspace_basis(J)
     ZM = Z @ M
@@ -196,7 +281,14 @@ def nullspace_basis_batch(J: np.ndarray) -> np.ndarray:
     world by world the same choice (cofactors, the partition of largest
     |det|, the SVD basis where J has lost rank), without a Python loop over
     the stack (only over the distinct partitions chosen, and over worlds at an
-    exact rank loss)."""
+    exact rank loss).
+
+    Args:
+        J: the stack of task Jacobians ``(N, m, n)`` [m/rad].
+
+    Returns:
+        Z ``(N, n - m, n)`` (``(N, 0, n)`` when n <= m).
+    """
     N, m, n = J.shape
     if n <= m:
         return np.zeros((N, 0, n))
@@ -231,7 +323,17 @@ def nullspace_basis_batch(J: np.ndarray) -> np.ndarray:
 
 
 def null_coordinates_batch(J: np.ndarray, M: np.ndarray):
-    """:func:`null_coordinates` of stacks J (N, m, n), M (N, n, n)."""
+    """:func:`null_coordinates` of stacks J (N, m, n), M (N, n, n).
+
+    Args:
+        J: the stack of task Jacobians ``(N, m, n)`` [m/rad].
+        M: the stack of joint-space inertias ``(N, n, n)`` [kg m^2].
+
+    Returns:
+        ``(Z (N, n - m, n), Z_bar (N, n - m, n), Lambda_n (N, n - m, n - m))``;
+            Z_bar is zero in the worlds where a 1-D Lambda_n is not positive and
+            finite.
+    """
     Z = nullspace_basis_batch(J)
     ZM = Z @ M
     Lambda_n = ZM @ np.swapaxes(Z, 1, 2)
@@ -248,5 +350,12 @@ def null_coordinates_batch(J: np.ndarray, M: np.ndarray):
 
 
 def wrap_angle(q):
-    """Wrap angles [rad] to [-pi, pi)."""
+    """Wrap angles [rad] to [-pi, pi).
+
+    Args:
+        q: angles [rad], a float or an array of any shape.
+
+    Returns:
+        the wrapped angles, an array of ``q``'s shape [rad].
+    """
     return (np.asarray(q) + np.pi) % (2.0 * np.pi) - np.pi

@@ -142,7 +142,26 @@ def _u_max(where, item):
 
 def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_stack"):
     """Plain data -> tuple of task dataclasses, validated for an arm with
-    ``link_lengths``. Raises ValueError naming the bad entry."""
+    ``link_lengths``.
+
+    Args:
+        spec: a non-empty sequence of task dicts (the module docstring's keys) or
+            task dataclasses (taken as :func:`task_to_dict` of them).
+        link_lengths: the arm's n link lengths [m] (the default ``offset`` of a
+            position task, the reach its target must lie in).
+        posture: the target of a posture task that gives none, n angles [rad]
+            (None: zeros).
+        name: what the error messages call the stack.
+
+    Returns:
+        A tuple of :class:`PositionTask` and :class:`PostureTask`, in priority
+            order.
+
+    Raises:
+        ValueError: naming the bad entry (not a sequence of dicts, an unknown
+            kind or key, a bad body, axes or number, a 2-D target outside the
+            point's reach).
+    """
     n = len(link_lengths)
     if isinstance(spec, (str, bytes, dict)) or not hasattr(spec, "__iter__"):
         raise ValueError(f"{name} must be a sequence of task dicts, got {spec!r}")
@@ -221,7 +240,14 @@ def parse_stack(spec, link_lengths, posture=None, name="RedundantArm-v0: task_st
 
 
 def task_to_dict(task) -> dict:
-    """A task dataclass back to plain data (JSON-serialisable)."""
+    """A task dataclass back to plain data (JSON-serialisable).
+
+    Args:
+        task: a :class:`PositionTask` or :class:`PostureTask`.
+
+    Returns:
+        The dict :func:`parse_stack` takes back (``u_max`` only when set).
+    """
     if isinstance(task, PositionTask):
         out = {
             "kind": "position",
@@ -243,7 +269,16 @@ def task_to_dict(task) -> dict:
 
 
 def task_point(model, data, task: PositionTask) -> np.ndarray:
-    """World position [m] of a position task's point (position stage current)."""
+    """World position [m] of a position task's point (position stage current).
+
+    Args:
+        model: the arm's MuJoCo model.
+        data: its data, with the position stage current.
+        task: the position task.
+
+    Returns:
+        The point's world position ``(3,)`` [m].
+    """
     b = model.body(task.body).id
     return data.xpos[b] + data.xmat[b].reshape(3, 3)[:, 0] * task.offset
 
@@ -251,9 +286,20 @@ def task_point(model, data, task: PositionTask) -> np.ndarray:
 def task_terms(model, data, task, jac_buf=None):
     """(x, J, J_dot q_dot) of one task at the current state of ``data``.
 
-    x: the task coordinates (position [m] or joint angles [rad]); J (m x n);
-    J_dot q_dot the drift [m/s^2] (``mj_jacDot`` at the point; zero for posture).
     Needs the position and velocity stages of ``data`` to be current.
+
+    Args:
+        model: the arm's MuJoCo model.
+        data: its data.
+        task: a :class:`PositionTask` or :class:`PostureTask`.
+        jac_buf: a ``(6, nv)`` scratch array for the point's Jacobian and its
+            derivative (None: a new one).
+
+    Returns:
+        ``(x, J, drift)``: x the task coordinates ``(m,)`` (position [m] or joint
+            angles [rad]); J ``(m, nv)`` [m/rad] (the identity for posture); drift
+            J_dot q_dot ``(m,)`` [m/s^2] (``mj_jacDot`` at the point; zero for
+            posture). New arrays.
     """
     nv = model.nv
     if task.kind == "posture":
@@ -268,14 +314,32 @@ def task_terms(model, data, task, jac_buf=None):
 
 
 def task_error(task, x) -> np.ndarray:
-    """x - x_des (angles wrapped to [-pi, pi) for posture)."""
+    """x - x_des (angles wrapped to [-pi, pi) for posture).
+
+    Args:
+        task: a :class:`PositionTask` or :class:`PostureTask`.
+        x: the task coordinates ``(m,)`` [m or rad].
+
+    Returns:
+        x - x_des ``(m,)`` [m or rad].
+    """
     e = np.asarray(x, float) - np.asarray(task.target, float)
     return dynamics.wrap_angle(e) if task.kind == "posture" else e
 
 
 def pd_law(task, x, x_dot) -> np.ndarray:
     """u_i = -kp (x - x_des) - kd x_dot, the task's commanded acceleration,
-    scaled to the norm ``task.u_max`` if it is larger (docs/theory.md §2.8)."""
+    scaled to the norm ``task.u_max`` if it is larger (docs/theory.md §2.8).
+
+    Args:
+        task: a :class:`PositionTask` or :class:`PostureTask` (its ``kp``
+            [1/s^2], ``kd`` [1/s], ``u_max``).
+        x: the task coordinates ``(m,)`` [m or rad].
+        x_dot: their velocity ``(m,)`` [m/s or rad/s].
+
+    Returns:
+        u_i ``(m,)`` [m/s^2 or rad/s^2].
+    """
     u = -task.kp * task_error(task, x) - task.kd * np.asarray(x_dot, float)
     if task.u_max is not None:
         norm = float(np.sqrt(u @ u))
@@ -290,9 +354,18 @@ def pd_law(task, x, x_dot) -> np.ndarray:
 def regularised_inverse(Phi, sigma_min=SIGMA_MIN, rank_atol=0.0):
     """The regularised inverse of a symmetric PSD Phi (module docstring).
 
-    Returns ``(Lambda, Phi_pinv, s)``: the damped inverse (for the task
-    force), the rank-truncated pseudo-inverse (for the projector) and the
-    eigenvalues s of Phi (ascending).
+    Args:
+        Phi: the symmetric PSD matrix ``(m, m)`` [1/kg for position tasks,
+            1/(kg m^2) for posture].
+        sigma_min: the threshold of the damped band of (48), in Phi's units
+            (<= 0: no damped band, the rank-truncated inverse).
+        rank_atol: an absolute floor of the rank tolerance (0: the relative
+            :data:`RANK_RTOL` only).
+
+    Returns:
+        ``(Lambda, Phi_pinv, s)``: the damped inverse (for the task force), the
+            rank-truncated pseudo-inverse (for the projector) and the eigenvalues
+            s of Phi (ascending).
     """
     s, V = np.linalg.eigh(Phi)
     smax = float(s[-1]) if s.size else 0.0
@@ -311,20 +384,26 @@ def prioritized_torque(
     """Prioritised inverse dynamics (module docstring).
 
     Args:
-        M (n x n), h (n): inertia and bias of M q_ddot + h = tau.
-        Js, drifts, us: per task (priority order) J_i (m_i x n), J_dot,i q_dot
-            (m_i) and u_i (m_i).
-        tau_null: torque added through N_r^T (None: zero).
+        M: the inertia ``(n, n)`` of M q_ddot + h = tau [kg m^2].
+        h: the bias ``(n,)`` [N m].
+        Js: per task (priority order) J_i ``(m_i, n)`` [m/rad, or 1 for posture].
+        drifts: per task J_dot,i q_dot ``(m_i,)`` [m/s^2 or rad/s^2].
+        us: per task the commanded acceleration u_i ``(m_i,)`` [m/s^2 or
+            rad/s^2].
+        tau_null: torque ``(n,)`` added through N_r^T [N m] (None: zero).
         sigma_min: the threshold of (48), one value or one per task.
-        rank_atol: an absolute floor of the rank tolerance of (48) (0: the
-            relative one only), so that a task left with no freedom at all
-            (Phi_i numerically zero) gets no force.
         feedforward: optional {task index: F} extra task force [N or N m]
             added to F_i (a control torque J_{i|p}^T F through task i's own
             projector; used to contrast it with an external wrench).
-    Returns a dict with ``tau`` (n), ``taus`` (per task), ``forces`` (F_i), ``NT`` (N_r^T),
-    ``Lambdas``, ``J_restricted`` (J_{i|p}), ``N`` (N_0..N_r, q_dot-space
-    projectors) and ``sigmas`` (eigenvalues of each Phi_i).
+        rank_atol: an absolute floor of the rank tolerance of (48) (0: the
+            relative one only), so that a task left with no freedom at all
+            (Phi_i numerically zero) gets no force.
+
+    Returns:
+        A dict with ``tau`` (n) [N m], ``taus`` (per task), ``forces`` (F_i),
+            ``NT`` (N_r^T), ``Lambdas``, ``J_restricted`` (J_{i|p}), ``N``
+            (N_0..N_r, q_dot-space projectors) and ``sigmas`` (eigenvalues of
+            each Phi_i).
     """
     n = M.shape[0]
     Minv = np.linalg.inv(M)
@@ -366,7 +445,17 @@ def prioritized_torque(
 
 
 def stack_terms(model, data, tasks):
-    """Per-task (x, J, J_dot q_dot, x_dot, u) at the current state of ``data``."""
+    """Per-task (x, J, J_dot q_dot, x_dot, u) at the current state of ``data``.
+
+    Args:
+        model: the arm's MuJoCo model.
+        data: its data, with the position and velocity stages current.
+        tasks: the parsed tasks (:func:`parse_stack`).
+
+    Returns:
+        A list, per task, of ``(x, J, drift, x_dot, u)``: :func:`task_terms`,
+            the task velocity J q_dot and :func:`pd_law`.
+    """
     buf = np.zeros((6, model.nv))
     out = []
     for t in tasks:
@@ -378,7 +467,20 @@ def stack_terms(model, data, tasks):
 
 def stack_solution(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None):
     """(:func:`prioritized_torque` at the current state of ``data``, the
-    per-task terms of :func:`stack_terms` it was computed from)."""
+    per-task terms of :func:`stack_terms` it was computed from).
+
+    Args:
+        model: the arm's MuJoCo model.
+        data: its data, with the position and velocity stages current.
+        tasks: the parsed tasks (:func:`parse_stack`).
+        tau_null: as :func:`prioritized_torque` [N m].
+        sigma_min: as :func:`prioritized_torque`.
+        feedforward: as :func:`prioritized_torque`.
+
+    Returns:
+        ``(solution, terms)``: the dict of :func:`prioritized_torque` and the
+            list of :func:`stack_terms`.
+    """
     M = dynamics.mass_matrix(model, data)
     terms = stack_terms(model, data, tasks)
     r = prioritized_torque(
@@ -395,7 +497,19 @@ def stack_solution(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedf
 
 
 def stack_torque(model, data, tasks, tau_null=None, sigma_min=SIGMA_MIN, feedforward=None):
-    """:func:`prioritized_torque` at the current state of ``data``."""
+    """:func:`prioritized_torque` at the current state of ``data``.
+
+    Args:
+        model: the arm's MuJoCo model.
+        data: its data, with the position and velocity stages current.
+        tasks: the parsed tasks (:func:`parse_stack`).
+        tau_null: as :func:`prioritized_torque` [N m].
+        sigma_min: as :func:`prioritized_torque`.
+        feedforward: as :func:`prioritized_torque`.
+
+    Returns:
+        The dict of :func:`prioritized_torque` (the torque: its ``"tau"``).
+    """
     return stack_solution(model, data, tasks, tau_null, sigma_min, feedforward)[0]
 
 
@@ -445,6 +559,12 @@ class StackController:
             self.guard.reset()
 
     def bind(self, data) -> None:
+        """Control ``data`` from now on (the env's ``_bind``, after its data is
+        replaced).
+
+        Args:
+            data: an ``MjData`` of the controller's model.
+        """
         self.data = data
 
     def _kept(self, s):
@@ -460,6 +580,18 @@ class StackController:
         return np.array([len(self._kept(s)) for s in self.sigmas])
 
     def apply(self, tau_null) -> None:
+        """The stack's torque at the current state of ``data`` (position and
+        velocity stages current), written into ``data.qfrc_applied``: saturated
+        by priority (or clipped, ``saturation_mode``) to ``torque_limit`` and
+        limited by the joint-limit guard if the controller has them; zero where
+        q or q_dot is not finite. Updates ``sigmas``, ``scales`` and ``clipped``.
+
+        Args:
+            tau_null: the null-space torque ``(n,)`` [N m].
+
+        Raises:
+            ValueError: with a ``feedforward`` and joint limits together.
+        """
         d = self.data
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             d.qfrc_applied[:] = 0.0  # diverged: the env detects it after the step

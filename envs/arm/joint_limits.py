@@ -64,7 +64,16 @@ def braking_acceleration(M, h, torque_limit) -> float:
     """A [rad/s^2]: the largest a such that every joint acceleration with
     |q_ddot_i| <= a is reachable within the torque limit at this state,
     min_j (tau_max,j - |h_j|)_+ / max_j sum_i |M_ji| (docs/theory.md (51d));
-    inf without a torque limit."""
+    inf without a torque limit.
+
+    Args:
+        M: the joint-space inertia ``(n, n)`` [kg m^2].
+        h: the bias forces ``(n,)`` [N m].
+        torque_limit: tau_max per joint ``(n,)`` [N m] (None: none).
+
+    Returns:
+        A [rad/s^2] (>= 0; ``math.inf`` without a torque limit).
+    """
     if torque_limit is None:
         return math.inf
     slack = float(np.min(np.maximum(np.asarray(torque_limit) - np.abs(h), 0.0)))
@@ -82,6 +91,18 @@ def acceleration_box(q, q_dot, dt, limits: JointLimits, a_brake=math.inf):
     |q_dot + q_ddot dt| <= v_max. Where the bounds cross (a state already
     past a limit), the box collapses to the bound of the position (else the
     speed) limit that is violated: (lo + hi) / 2.
+
+    Args:
+        q: the joint positions ``(n,)`` [rad].
+        q_dot: the joint velocities ``(n,)`` [rad/s].
+        dt: the control step [s].
+        limits: the position and speed limits.
+        a_brake: the braking acceleration A [rad/s^2]
+            (:func:`braking_acceleration`; inf: no braking speed bound).
+
+    Returns:
+        ``(lo, hi)``, two ``(n,)`` arrays [rad/s^2] (infinite where a joint has
+            no limit).
     """
     q = np.asarray(q, float)
     q_dot = np.asarray(q_dot, float)
@@ -123,7 +144,17 @@ BOX_RTOL = 1e-9
 def box_scale(rest, level, lo, hi) -> float:
     """The largest alpha in [0, 1] with lo <= rest + alpha level <= hi for
     every joint, for a ``rest`` inside the box (-1 if it is not), the box
-    widened by :data:`BOX_RTOL` (1 + |bound|)."""
+    widened by :data:`BOX_RTOL` (1 + |bound|).
+
+    Args:
+        rest: the accelerations of the levels above ``(n,)`` [rad/s^2].
+        level: the level's own accelerations ``(n,)`` [rad/s^2].
+        lo: the box's lower bounds ``(n,)`` [rad/s^2].
+        hi: its upper bounds ``(n,)`` [rad/s^2].
+
+    Returns:
+        alpha in [0, 1], or -1.0 for a ``rest`` outside the box.
+    """
     lo = lo - BOX_RTOL * (1.0 + np.abs(lo))
     hi = hi + BOX_RTOL * (1.0 + np.abs(hi))
     if not (np.all(rest >= lo) and np.all(rest <= hi)):
@@ -138,6 +169,16 @@ def box_scale(rest, level, lo, hi) -> float:
 
 
 def inside(a, lo, hi) -> bool:
+    """Whether lo <= a <= hi for every joint.
+
+    Args:
+        a: the joint accelerations ``(n,)`` [rad/s^2].
+        lo: the box's lower bounds ``(n,)`` [rad/s^2].
+        hi: its upper bounds ``(n,)`` [rad/s^2].
+
+    Returns:
+        True when every entry of ``a`` is inside.
+    """
     return bool(np.all(a >= lo) and np.all(a <= hi))
 
 
@@ -212,7 +253,16 @@ def torque_scale(rest, level, limit) -> float:
     """The largest alpha in [0, 1] with |rest + alpha level| <= limit for
     every joint: the torque limit's own factor (51b), taken with the box's
     in (51h). 1 for a ``rest`` already past the limit (task 1's hold alone:
-    nothing below can help; the torque saturation clips it afterwards)."""
+    nothing below can help; the torque saturation clips it afterwards).
+
+    Args:
+        rest: the summed torque of the levels above ``(n,)`` [N m].
+        level: the level's own torque ``(n,)`` [N m].
+        limit: tau_max per joint ``(n,)`` [N m].
+
+    Returns:
+        alpha in [0, 1].
+    """
     if not np.all(np.abs(rest) <= limit * (1.0 + BOX_RTOL)):
         return 1.0
     return saturation.level_scale(rest, level, limit)
@@ -222,13 +272,19 @@ def sns_torque(M, h, tasks, tau_null, lo, hi, torque_limit=None) -> SNSResult:
     """SNS of the module docstring (docs/theory.md (51g)-(51h)).
 
     Args:
-        M (n x n), h (n): inertia and bias of M q_ddot + h = tau.
+        M: the inertia ``(n, n)`` of M q_ddot + h = tau [kg m^2].
+        h: the bias ``(n,)`` [N m].
         tasks: per task, in priority order, (J_i, J_dot,i q_dot, u_i, sigma_i)
             (sigma_i: the regularisation threshold of (48) for task i).
         tau_null: the null-space torque [N m] (None: zero).
-        lo, hi: the acceleration box [rad/s^2] (:func:`acceleration_box`).
+        lo: the lower bounds of the acceleration box [rad/s^2]
+            (:func:`acceleration_box`).
+        hi: its upper bounds [rad/s^2].
         torque_limit: tau_max per joint [N m] (None: none); a level's factor
             then also keeps the summed torque inside it.
+
+    Returns:
+        The levels, factors and saturated joints chosen.
     """
     n, r = M.shape[0], len(tasks)
     Minv = np.linalg.inv(M)
@@ -323,10 +379,41 @@ class LimitGuard:
         self.violated = False
 
     def box(self, q, q_dot, M, h):
+        """The joint-acceleration box of this state: :func:`acceleration_box` over
+        the guard's ``dt`` with the :func:`braking_acceleration` of its torque
+        limit.
+
+        Args:
+            q: the joint positions ``(n,)`` [rad].
+            q_dot: the joint velocities ``(n,)`` [rad/s].
+            M: the joint-space inertia ``(n, n)`` [kg m^2].
+            h: the bias forces ``(n,)`` [N m].
+
+        Returns:
+            ``(lo, hi)``, two ``(n,)`` arrays [rad/s^2].
+        """
         a_brake = braking_acceleration(M, h, self.torque_limit)
         return acceleration_box(q, q_dot, self.dt, self.limits, a_brake)
 
     def enforce(self, q, q_dot, M, h, tau, tasks, tau_null):
+        """The controller's torque kept inside the box: None when its
+        accelerations M^-1 (tau - h) fit the box (and tau the torque limit),
+        else :func:`sns_torque`'s levels with their factors applied; updates the
+        record.
+
+        Args:
+            q: the joint positions ``(n,)`` [rad].
+            q_dot: the joint velocities ``(n,)`` [rad/s].
+            M: the joint-space inertia ``(n, n)`` [kg m^2].
+            h: the bias forces ``(n,)`` [N m].
+            tau: the controller's unconstrained torque ``(n,)`` [N m].
+            tasks: per task, as :func:`sns_torque`.
+            tau_null: the null-space torque ``(n,)`` [N m] (None: zero).
+
+        Returns:
+            None, or the list of levels [N m] (task 1's hold first), for the
+                controller's torque saturation to sum.
+        """
         lo, hi = self.box(q, q_dot, M, h)
         lim = self.torque_limit
         if inside(np.linalg.solve(M, tau - h), lo, hi) and (
@@ -345,7 +432,12 @@ class LimitGuard:
 
     def load_record(self, rec) -> None:
         """Take the record of the C loop (``compiled.ARM_LIMIT_RECORD`` + n
-        doubles: level, violated, two factors, saturated flags)."""
+        doubles: level, violated, two factors, saturated flags).
+
+        Args:
+            rec: the ``4 + n`` doubles of the record (e.g. the second view of
+                :func:`ctrlgym.envs.compiled.arm_records`).
+        """
         r = np.asarray(rec, float)
         self.scaled_level = int(r[0])
         self.violated = bool(r[1] != 0.0)

@@ -31,9 +31,9 @@ def build_arm_xml(
     Args:
         link_lengths: l_i [m], one per link.
         link_masses: m_i [kg], one per link.
-        sim_dt: physics time step [s] (the MJCF's option/timestep).
         gravity: False: horizontal plane (no joint-space gravity); True:
             gravity (0, -GRAVITY, 0) m/s^2, the arm in a vertical plane.
+        sim_dt: physics time step [s] (the MJCF's option/timestep).
         target: end-effector target (x, y) [m]; the red target line is
             drawn at x, the target point (task "xy") at (x, y).
         show_target_point: draw the target point (task "xy").
@@ -41,6 +41,9 @@ def build_arm_xml(
             ``range`` with ``limited="false"``: recorded in the model
             (``model.jnt_range``) for viewers and tools, without a hard stop
             (the env's controller keeps the limits).
+
+    Returns:
+        The MJCF document, a string.
     """
     root = load_asset(
         __package__, "planar_arm.xml", sim_dt, f"0 {fmt(-GRAVITY) if gravity else '0'} 0"

@@ -115,6 +115,9 @@ def reward_terms(
         manipulability: w = sqrt(det(J J^T)) [m^m].
         w_torque: the torque weight [1/(N m)^2].
         torque_sq: ||tau_null||^2 [(N m)^2].
+
+    Returns:
+        The two reward terms by name (floats, or arrays of the inputs' shape).
     """
     if objective == "null_energy":
         value = -null_energy
@@ -128,7 +131,15 @@ def reward_terms(
 def is_success(joint_speed, task_error):
     """The null motion stopped and the task held (floats or arrays):
     ||q_dot|| < :data:`SUCCESS_JOINT_SPEED` and |x - x_des| <
-    :data:`SUCCESS_TASK_ERROR`."""
+    :data:`SUCCESS_TASK_ERROR`.
+
+    Args:
+        joint_speed: ||q_dot|| [rad/s], a float or an array of worlds.
+        task_error: |x - x_des| [m], of the same shape.
+
+    Returns:
+        A numpy bool (an array of bools for arrays).
+    """
     return np.logical_and(joint_speed < SUCCESS_JOINT_SPEED, task_error < SUCCESS_TASK_ERROR)
 
 
@@ -147,8 +158,17 @@ def check_sampled_pd(env: str, kp: float, kd: float, h: float) -> None:
     with the torque held over each step h = sim_dt. Its sampled
     characteristic polynomial z^2 + (K_D h + K_P h^2/2 - 2) z + (1 - K_D h +
     K_P h^2/2) has both roots inside the unit circle (Jury's test) if and
-    only if K_D h < 2 and K_P h < 2 K_D (docs/theory.md (14a)). A ``ValueError``
-    names the gains otherwise."""
+    only if K_D h < 2 and K_P h < 2 K_D (docs/theory.md (14a)).
+
+    Args:
+        env: the env id (or the task's name) the error message starts with.
+        kp: the stiffness K_P [1/s^2].
+        kd: the damping K_D [1/s].
+        h: the physics step sim_dt [s].
+
+    Raises:
+        ValueError: naming the gains, when the sampled loop is not stable.
+    """
     if not (kd * h < 2.0 and kp * h < 2.0 * kd):
         raise ValueError(
             f"{env}: the gains kp={kp!r} 1/s^2 and kd={kd!r} 1/s are unstable at sim_dt={h!r} s: "
@@ -170,7 +190,16 @@ def _controller_model(env, name, value, n=None):
 
 
 def obs_layout(n_links: int, task: str) -> dict[str, slice]:
-    """Observation slices of an arm with ``n_links`` joints and ``task``."""
+    """Observation slices of an arm with ``n_links`` joints and ``task``.
+
+    Args:
+        n_links: the number of joints n.
+        task: ``"x"`` or ``"xy"`` (:data:`TASK_DIMS`).
+
+    Returns:
+        ``{name: slice}`` of ``q``, ``q_dot``, ``task_error``, ``task_dot``,
+            ``null_dot``, consecutive.
+    """
     n, m = n_links, TASK_DIMS[task]
     return _consecutive(
         (("q", n), ("q_dot", n), ("task_error", m), ("task_dot", m), ("null_dot", n - m))
@@ -185,6 +214,15 @@ def stack_obs_layout(n_links: int, dims, null_dim: int) -> dict[str, slice]:
     ``task<i>_dot`` (i = 1..r) are the per-task sub-slices of them;
     ``null_dot`` has the ``null_dim`` = max(0, n - sum(dims)) null
     coordinates of the whole stack.
+
+    Args:
+        n_links: the number of joints n.
+        dims: the task dimensions m_1..m_r, in priority order.
+        null_dim: the number of null coordinates of the whole stack.
+
+    Returns:
+        ``{name: slice}``: the five slices of :func:`obs_layout`, then the
+            per-task ``task<i>_error`` and ``task<i>_dot``.
     """
     n, S = n_links, int(sum(dims))
     out = _consecutive(
@@ -350,7 +388,15 @@ def resolve_backend(cfg) -> str:
     ``"compiled"`` where the C loop runs the same law (the single built-in
     task, ``controller_model="exact"``), ``"numpy"`` otherwise. An explicit
     ``"numpy"`` or ``"compiled"`` is returned as given (a ``"compiled"`` the C
-    loop cannot run is refused by the env)."""
+    loop cannot run is refused by the env).
+
+    Args:
+        cfg: the env's keywords (with ``backend``, ``task_stack`` and
+            ``controller_model``).
+
+    Returns:
+        ``"numpy"`` or ``"compiled"``.
+    """
     if cfg["backend"] != "auto":
         return cfg["backend"]
     if cfg["task_stack"] is not None or cfg["controller_model"] != "exact":

@@ -63,6 +63,23 @@ class RedundantArmVectorEnv(BatchedEnv):
         return self._tau_null, None
 
     def step(self, actions):
+        """One step of every world: in the C loop (:meth:`BatchedEnv.step`), or,
+        with a ``task_stack`` or a ``controller_model`` other than ``"exact"``,
+        world by world through the single env's numpy path.
+
+        Args:
+            actions: the null-space torques ``(num_envs, n)`` [N m].
+
+        Returns:
+            ``(obs, reward, terminated, truncated, info)``, as
+                :meth:`BatchedEnv.step`.
+
+        Raises:
+            gymnasium.error.ResetNeeded: if a world has had no ``reset()``.
+            ValueError: for an action batch the single env would refuse.
+            RuntimeError: with ``autoreset_mode="Disabled"`` and a world whose
+                episode ended.
+        """
         if self.native:
             return super().step(actions)
         self._require_reset()

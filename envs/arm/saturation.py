@@ -30,7 +30,16 @@ import numpy as np
 
 def level_scale(rest: np.ndarray, level: np.ndarray, limit: np.ndarray) -> float:
     """The largest alpha in [0, 1] with |rest + alpha level| <= limit for
-    every joint, for a ``rest`` that fits (|rest| <= limit)."""
+    every joint, for a ``rest`` that fits (|rest| <= limit).
+
+    Args:
+        rest: the summed torque of the levels above ``(n,)`` [N m].
+        level: the level's own torque ``(n,)`` [N m].
+        limit: tau_max per joint ``(n,)`` [N m].
+
+    Returns:
+        alpha in [0, 1].
+    """
     alpha = 1.0
     for r, t, lim in zip(rest.tolist(), level.tolist(), limit.tolist()):
         if t > 0.0:
@@ -47,9 +56,11 @@ def saturate(levels, limit: np.ndarray) -> tuple[np.ndarray, list[float], bool]:
         levels: the torque levels tau_0..tau_L [N m] in priority order
             (n-vectors); tau_0 is never scaled.
         limit: tau_max per joint [N m] (> 0).
-    Returns (tau, the factors alpha_1..alpha_L, clipped): ``clipped`` is
-    True when tau_0 alone exceeds the limit (then tau is tau_0 clipped and
-    every other level dropped).
+
+    Returns:
+        ``(tau, the factors alpha_1..alpha_L, clipped)``: ``clipped`` is True
+            when tau_0 alone exceeds the limit (then tau is tau_0 clipped and
+            every other level dropped).
     """
     levels = [np.asarray(t, dtype=float) for t in levels]
     partial = [levels[0]]  # partial[k] = tau_0 + ... + tau_k

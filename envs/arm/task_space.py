@@ -55,7 +55,16 @@ class TaskGains:
 
 
 def singular_damping(w: float, threshold: float, damping_max: float) -> float:
-    """lambda^2 of the regularisation schedule above [1/kg]."""
+    """lambda^2 of the regularisation schedule above [1/kg].
+
+    Args:
+        w: the manipulability sqrt(det(J J^T)) [m^m].
+        threshold: w_0, below which the damping starts [m^m].
+        damping_max: the damping at w = 0 [1/kg].
+
+    Returns:
+        lambda^2 >= 0 [1/kg] (0 for w >= w_0).
+    """
     if w >= threshold:
         return 0.0
     return damping_max * (1.0 - (w / threshold) ** 2)
@@ -64,8 +73,19 @@ def singular_damping(w: float, threshold: float, damping_max: float) -> float:
 def task_space_torque(M, h, J, Jdot_qdot, u, tau_null, damping=0.0):
     """Reference (dense) implementation of the control law above.
 
-    All arguments are arrays in joint/task coordinates; returns tau [N m].
     Used to check the preallocated in-loop version and by analyses.
+
+    Args:
+        M: the joint inertia ``(n, n)`` [kg m^2].
+        h: the bias forces ``(n,)`` [N m].
+        J: the task Jacobian ``(m, n)`` [m/rad].
+        Jdot_qdot: the drift J_dot q_dot ``(m,)`` [m/s^2].
+        u: the commanded task acceleration ``(m,)`` [m/s^2].
+        tau_null: the null-space torque ``(n,)`` [N m].
+        damping: lambda^2 added to J M^-1 J^T [1/kg] (:func:`singular_damping`).
+
+    Returns:
+        tau ``(n,)`` [N m].
     """
     A = np.linalg.solve(M, J.T)
     Lam = np.linalg.inv(J @ A + damping * np.eye(J.shape[0]))
@@ -137,6 +157,14 @@ class TaskSpaceController:
 
         Views do not survive pickling (they come back as copies), so this is
         called again after unpickling.
+
+        Args:
+            data: the plant's ``MjData`` (the torque is written into its
+                ``qfrc_applied``; with a ``ctrl_model`` the law reads the private
+                data that :meth:`sync` fills from it).
+
+        Raises:
+            ValueError: if ``ctrl_model`` and the plant differ in structure.
         """
         B, m = self._B, self.m
         self._jacp, self._jdot, self._AT = B[0:3], B[3:6], B[6:]
@@ -184,7 +212,11 @@ class TaskSpaceController:
         self.clipped = self.clipped or clipped
 
     def apply(self, tau_null) -> None:
-        """Compute tau for the current state and write it to qfrc_applied."""
+        """Compute tau for the current state and write it to qfrc_applied.
+
+        Args:
+            tau_null: the null-space torque ``(n,)`` [N m], a numpy array.
+        """
         self.sync()
         if self.m == 1:
             self._core_1d(tau_null.tolist())
@@ -302,7 +334,12 @@ class TaskSpaceController:
     def run(self, n: int, tau_null) -> None:
         """``n`` physics steps with tau_null held: the loop of
         :func:`physics_step` with everything bound to locals (the env's
-        substep loop)."""
+        substep loop).
+
+        Args:
+            n: the number of physics steps.
+            tau_null: the null-space torque ``(nv,)`` [N m], a numpy array.
+        """
         model, data = self.plant_model, self.plant_data
         fwd_pos, fwd_vel = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
         fwd_skip, rk = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta
@@ -329,6 +366,12 @@ def physics_step(model, data, controller: TaskSpaceController, tau_null) -> None
     law, the acceleration stage with that torque, then MuJoCo's RK4. The same
     MuJoCo work as one ``mj_step``, and bit-identical to setting
     ``qfrc_applied`` first and calling ``mj_step`` (tested).
+
+    Args:
+        model: the plant's MuJoCo model.
+        data: its data, advanced by sim_dt in place.
+        controller: the controller bound to ``data``.
+        tau_null: the null-space torque ``(n,)`` [N m], a numpy array.
     """
     mujoco.mj_fwdPosition(model, data)
     mujoco.mj_fwdVelocity(model, data)

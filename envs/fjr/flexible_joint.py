@@ -85,9 +85,12 @@ def capped_error_sq(err_sq, err, cap_sq):
     reaches the cap.
 
     Args:
-        err_sq: sum_i e_i^2, a float or one per world (N,).
+        err_sq: sum_i e_i^2 [rad^2], a float or one per world (N,).
         err: the errors e_i [rad], a sequence of floats or (N, n).
-        cap_sq: error_cap^2 (inf: no cap).
+        cap_sq: error_cap^2 [rad^2] (inf: no cap).
+
+    Returns:
+        The capped sum [rad^2]: a float, or an ``(N,)`` array.
     """
     if np.ndim(err_sq) == 0:
         if err_sq <= cap_sq:
@@ -98,12 +101,29 @@ def capped_error_sq(err_sq, err, cap_sq):
 
 def reward_terms(w_error, w_torque, capped_err_sq, torque_sq) -> dict:
     """``{"error": -w_error sum_i min(e_i^2, cap^2), "torque": -w_torque
-    ||tau_m||^2}``, on floats or arrays of worlds (the same bits)."""
+    ||tau_m||^2}``, on floats or arrays of worlds (the same bits).
+
+    Args:
+        w_error: the error weight [1/rad^2].
+        w_torque: the torque weight [1/(N m)^2].
+        capped_err_sq: sum_i min(e_i^2, cap^2) [rad^2] (:func:`capped_error_sq`).
+        torque_sq: ||tau_m||^2 [(N m)^2].
+
+    Returns:
+        The two reward terms by name (floats, or arrays of the inputs' shape).
+    """
     return {"error": -w_error * capped_err_sq, "torque": -w_torque * torque_sq}
 
 
 def is_success(tracking_error):
-    """||q - q_des|| < :data:`SUCCESS_ERROR` (floats or arrays)."""
+    """||q - q_des|| < :data:`SUCCESS_ERROR` (floats or arrays).
+
+    Args:
+        tracking_error: ||q - q_des|| [rad], a float or an array of worlds.
+
+    Returns:
+        A numpy bool (an array of bools for arrays).
+    """
     return tracking_error < SUCCESS_ERROR
 
 
@@ -140,6 +160,15 @@ def _suggest(action_dt: float, rate: float) -> int:
 
 
 def obs_layout(n_links: int) -> dict[str, slice]:
+    """Observation slices of an arm with ``n_links`` joints: the n entries of
+    each key of :data:`OBS_KEYS`, in that order.
+
+    Args:
+        n_links: the number of joints n.
+
+    Returns:
+        ``{name: slice}``.
+    """
     return {k: slice(i * n_links, (i + 1) * n_links) for i, k in enumerate(OBS_KEYS)}
 
 
@@ -148,7 +177,16 @@ def friction_rate(B, viscous, coulomb, smoothing: float) -> float:
     must resolve, sim_dt * rate < 2 (docs/theory.md (60)): the viscous b / B
     (RK4 integrates MuJoCo's joint damping explicitly) and the slope of the
     smoothed Coulomb term, c / (B v_s) (applied as a torque held over a step).
-    B [kg m^2], b [N m s/rad], c [N m], v_s [rad/s], one per joint."""
+
+    Args:
+        B: the motor inertias, one per joint [kg m^2].
+        viscous: the viscous friction b, one per joint [N m s/rad].
+        coulomb: the Coulomb friction c, one per joint [N m].
+        smoothing: the Coulomb smoothing speed v_s [rad/s].
+
+    Returns:
+        max over the joints of b / B and c / (B v_s) [1/s].
+    """
     B = np.asarray(B, dtype=float)
     rates = np.concatenate(
         [np.asarray(viscous, dtype=float) / B, np.asarray(coulomb, dtype=float) / (B * smoothing)]
@@ -164,6 +202,14 @@ def stiffness_frequency(model: mujoco.MjModel, K) -> float:
     grid of the outer joint's angle (M depends on q_2 only). For one joint it
     is exactly sqrt(K (1/B + 1/M)); for two, the coupled mode is up to ~1.8x
     faster than that formula with the diagonal M_ii.
+
+    Args:
+        model: the compiled flexible-joint arm (its M; the stiffness is
+            ``K``).
+        K: the joint stiffnesses, one per joint [N m/rad].
+
+    Returns:
+        omega [rad/s].
     """
     n = len(K)
     data = mujoco.MjData(model)
@@ -514,11 +560,27 @@ class FlexibleJointArmEnv(MujocoControlEnv):
 
     def link_gravity(self, q) -> np.ndarray:
         """g(q) [N m] of the link side (from MuJoCo, at rest, theta = q; on a
-        scratch ``MjData``, the env's state is untouched)."""
+        scratch ``MjData``, the env's state is untouched).
+
+        Args:
+            q: the link angles ``(n,)`` [rad].
+
+        Returns:
+            g(q) ``(n,)`` [N m].
+        """
         return link_gravity(self.model, mujoco.MjData(self.model), q)
 
     def reference(self, t: float) -> np.ndarray:
-        """q_des and its first four time derivatives at time t, shape (5, n)."""
+        """q_des and its first four time derivatives at time t, shape (5, n).
+
+        Args:
+            t: the episode time [s].
+
+        Returns:
+            The rows q_des [rad], q_dot_des [rad/s], q_ddot_des [rad/s^2],
+                q_dddot_des [rad/s^3], q_ddddot_des [rad/s^4], a new ``(5, n)``
+                array.
+        """
         return np.array(self._reference_flat(t)).reshape(5, self.n)
 
     def _reference_flat(self, t: float) -> list[float]:

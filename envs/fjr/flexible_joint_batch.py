@@ -48,7 +48,16 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
         return actions, None
 
     def reference(self, t: np.ndarray) -> np.ndarray:
-        """q_des and its first four time derivatives per world, shape (5, N, n)."""
+        """q_des and its first four time derivatives per world, shape (5, N, n).
+
+        Args:
+            t: each world's episode time ``(N,)`` [s].
+
+        Returns:
+            The rows q_des [rad], q_dot_des [rad/s], q_ddot_des [rad/s^2],
+                q_dddot_des [rad/s^3], q_ddddot_des [rad/s^4], a ``(5, N, n)``
+                array.
+        """
         q_c, A, w, ph = self._ref
         arg = w * t[:, None] + ph
         s, c = np.sin(arg), np.cos(arg)

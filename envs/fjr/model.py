@@ -23,12 +23,19 @@ def build_fjr_xml(
     """MJCF string of an n-link flexible-joint arm (n = len(link_lengths)).
 
     Args:
-        link_lengths [m], link_masses [kg]: uniform rods.
-        B [kg m^2]: motor inertias (reflected through the gear): ``armature``.
-        K [N m/rad]: joint stiffnesses: ``stiffness`` of the deflection hinge.
-        sim_dt [s]: physics step.
-        viscous [N m s/rad]: motor viscous friction (``damping`` of theta).
-        gravity [m/s^2]: along world -y (the arm's plane is vertical).
+        link_lengths: the uniform rods' lengths, one per link [m].
+        link_masses: their masses, one per link [kg].
+        B: motor inertias (reflected through the gear): ``armature`` of the
+            theta hinges, one per joint [kg m^2].
+        K: joint stiffnesses: ``stiffness`` of the deflection hinges, one per
+            joint [N m/rad].
+        sim_dt: physics step [s].
+        viscous: motor viscous friction (``damping`` of theta), one per joint
+            [N m s/rad].
+        gravity: along world -y (the arm's plane is vertical) [m/s^2].
+
+    Returns:
+        The MJCF document, a string.
     """
     root = load_asset(__package__, "flexible_joint_arm.xml", sim_dt, f"0 {fmt(-gravity)} 0")
     world = root.find("worldbody")
@@ -68,18 +75,40 @@ def build_fjr_xml(
 
 
 def theta_phi_dofs(n: int):
-    """Dof indices of the motor hinges theta_i and deflection hinges phi_i."""
+    """Dof indices of the motor hinges theta_i and deflection hinges phi_i.
+
+    Args:
+        n: the number of joints.
+
+    Returns:
+        ``(theta dofs, phi dofs)``: two lists of n indices (0, 2, ... and 1,
+            3, ...).
+    """
     return list(range(0, 2 * n, 2)), list(range(1, 2 * n, 2))
 
 
 def motor_inertia(model) -> np.ndarray:
-    """B [kg m^2] per joint, read from the compiled model (theta armature)."""
+    """B [kg m^2] per joint, read from the compiled model (theta armature).
+
+    Args:
+        model: the compiled flexible-joint arm.
+
+    Returns:
+        B ``(n,)`` [kg m^2], a copy.
+    """
     th, _ = theta_phi_dofs(model.nv // 2)
     return model.dof_armature[th].copy()
 
 
 def joint_stiffness(model) -> np.ndarray:
-    """K [N m/rad] per joint, read from the compiled model (phi stiffness)."""
+    """K [N m/rad] per joint, read from the compiled model (phi stiffness).
+
+    Args:
+        model: the compiled flexible-joint arm.
+
+    Returns:
+        K ``(n,)`` [N m/rad], a copy.
+    """
     _, ph = theta_phi_dofs(model.nv // 2)
     return model.jnt_stiffness[[model.dof_jntid[i] for i in ph]].copy()
 
@@ -92,6 +121,15 @@ def link_terms(model, data, q, q_dot):
     are read. In (theta, q) coordinates (phi = q - theta) the
     inertia is blockdiag(B, M(q)) and the bias has no theta part, because the
     rotors are massless (tested).
+
+    Args:
+        model: the compiled flexible-joint arm.
+        data: a scratch ``MjData`` of it (its state is overwritten).
+        q: the link angles ``(n,)`` [rad].
+        q_dot: the link velocities ``(n,)`` [rad/s].
+
+    Returns:
+        ``(M (n, n) [kg m^2], h (n,) [N m])``.
     """
     import mujoco
 
@@ -109,5 +147,14 @@ def link_terms(model, data, q, q_dot):
 
 
 def link_gravity(model, data, q) -> np.ndarray:
-    """g(q) [N m] of the link side: :func:`link_terms` at rest."""
+    """g(q) [N m] of the link side: :func:`link_terms` at rest.
+
+    Args:
+        model: the compiled flexible-joint arm.
+        data: a scratch ``MjData`` of it (its state is overwritten).
+        q: the link angles ``(n,)`` [rad].
+
+    Returns:
+        g(q) ``(n,)`` [N m].
+    """
     return link_terms(model, data, q, np.zeros(model.nv // 2))[1]

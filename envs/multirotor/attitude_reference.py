@@ -33,10 +33,8 @@ import numpy as np
 
 def euler_zyx_flat(angles, rates, accels) -> list[float]:
     """R = Rz(psi) Ry(theta) Rx(phi) (9 entries, row by row), its body rate
-    Omega and Omega_dot: 15 floats, for ``angles`` = (phi, theta, psi)
-    [rad], ``rates`` their time derivatives [rad/s], ``accels`` their second
-    derivatives [rad/s^2] (docs/theory.md (129); on Python floats: the env
-    calls it every step).
+    Omega and Omega_dot: 15 floats (docs/theory.md (129); on Python floats:
+    the env calls it every step).
 
     (129) for the product R = Q_1 Q_2 Q_3 of rotations about fixed axes e_k
     by a_k(t), S_k = Q_{k+1} ... Q_3, Omega_{S_k} the body rate of S_k:
@@ -48,7 +46,16 @@ def euler_zyx_flat(angles, rates, accels) -> list[float]:
 
         Omega = (phi' - s_th psi',  c_ph th' + s_ph c_th psi',  -s_ph th' + c_ph c_th psi')
 
-    and its time derivative (below, term by term)."""
+    and its time derivative (below, term by term).
+
+    Args:
+        angles: (phi, theta, psi) [rad].
+        rates: their time derivatives [rad/s].
+        accels: their second time derivatives [rad/s^2].
+
+    Returns:
+        15 floats: R row by row, Omega [rad/s], Omega_dot [rad/s^2].
+    """
     ph, th, ps = (float(a) for a in angles)
     dph, dth, dps = (float(a) for a in rates)
     aph, ath, aps = (float(a) for a in accels)
@@ -76,7 +83,16 @@ def euler_zyx_flat(angles, rates, accels) -> list[float]:
 
 
 def euler_zyx(angles, rates, accels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`euler_zyx_flat` as (R (3, 3), Omega, Omega_dot) arrays."""
+    """:func:`euler_zyx_flat` as (R (3, 3), Omega, Omega_dot) arrays.
+
+    Args:
+        angles: (phi, theta, psi) [rad].
+        rates: their time derivatives [rad/s].
+        accels: their second time derivatives [rad/s^2].
+
+    Returns:
+        ``(R (3, 3), Omega (3,) [rad/s], Omega_dot (3,) [rad/s^2])``.
+    """
     x = euler_zyx_flat(angles, rates, accels)
     return np.array(x[:9]).reshape(3, 3), np.array(x[9:12]), np.array(x[12:])
 
@@ -85,6 +101,17 @@ class Level:
     """phi = theta = 0: the attitude is the position reference's yaw alone."""
 
     def angles(self, t: float, yaw) -> tuple[tuple, tuple, tuple]:
+        """The angles of the attitude reference and their first two derivatives.
+
+        Args:
+            t: the time [s] (unused: the reference is level at every t).
+            yaw: the position reference's (psi [rad], psi_dot [rad/s], psi_ddot
+                [rad/s^2]).
+
+        Returns:
+            ``((phi, theta, psi) [rad], their rates [rad/s], their accelerations
+                [rad/s^2])``, tuples of floats.
+        """
         return (0.0, 0.0, float(yaw[0])), (0.0, 0.0, float(yaw[1])), (0.0, 0.0, float(yaw[2]))
 
 
@@ -95,6 +122,17 @@ class Tilted:
         self.phi, self.theta = float(phi), float(theta)
 
     def angles(self, t: float, yaw) -> tuple[tuple, tuple, tuple]:
+        """The angles of the attitude reference and their first two derivatives.
+
+        Args:
+            t: the time [s] (unused: the tilt is constant).
+            yaw: the position reference's (psi [rad], psi_dot [rad/s], psi_ddot
+                [rad/s^2]).
+
+        Returns:
+            ``((phi, theta, psi) [rad], their rates [rad/s], their accelerations
+                [rad/s^2])``, tuples of floats.
+        """
         return (
             (self.phi, self.theta, float(yaw[0])),
             (0.0, 0.0, float(yaw[1])),
@@ -110,6 +148,17 @@ class Sway:
         self.a, self.w = float(amplitude), 2.0 * math.pi / float(period)
 
     def angles(self, t: float, yaw) -> tuple[tuple, tuple, tuple]:
+        """The angles of the attitude reference and their first two derivatives.
+
+        Args:
+            t: the time [s].
+            yaw: the position reference's (psi [rad], psi_dot [rad/s], psi_ddot
+                [rad/s^2]), to which the yaw offset is added.
+
+        Returns:
+            ``((phi, theta, psi) [rad], their rates [rad/s], their accelerations
+                [rad/s^2])``, tuples of floats.
+        """
         a, w = self.a, self.w
         s1, c1 = math.sin(w * t), math.cos(w * t)
         s2, c2 = math.sin(0.5 * w * t), math.cos(0.5 * w * t)
@@ -122,22 +171,49 @@ class Sway:
 
 def attitude_des(ref, t: float, yaw) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(R_des, Omega_des, Omega_des_dot) of the attitude reference ``ref``
-    at time t [s] with the position reference's yaw (psi, psi_dot, psi_ddot)."""
+    at time t with the position reference's yaw.
+
+    Args:
+        ref: the attitude reference (:class:`Level`, :class:`Tilted`,
+            :class:`Sway`: anything with ``angles(t, yaw)``).
+        t: the time [s].
+        yaw: (psi [rad], psi_dot [rad/s], psi_ddot [rad/s^2]).
+
+    Returns:
+        The tuple of :func:`euler_zyx`.
+    """
     return euler_zyx(*ref.angles(t, yaw))
 
 
 def attitude_des_flat(ref, t: float, yaw) -> list[float]:
     """:func:`attitude_des` as 15 floats (R_des row by row, Omega_des,
-    Omega_des_dot)."""
+    Omega_des_dot).
+
+    Args:
+        ref: the attitude reference (anything with ``angles(t, yaw)``).
+        t: the time [s].
+        yaw: (psi [rad], psi_dot [rad/s], psi_ddot [rad/s^2]).
+
+    Returns:
+        The 15 floats of :func:`euler_zyx_flat`.
+    """
     return euler_zyx_flat(*ref.angles(t, yaw))
 
 
 def attitude_error_psi(R, R_des):
-    """Psi = 1/2 tr(I - R_des^T R) = 1 - cos(angle of R_des^T R), in [0, 2],
-    for rotations given by their 9 entries (row by row): floats, or for a
-    batch arrays of the entry over the worlds (a (9, k) array, i.e. the
-    transposed (k, 9) rows). The entries are summed one by one in a fixed
-    order, so that a batch and a single call give the same bits."""
+    """Psi = 1/2 tr(I - R_des^T R) = 1 - cos(angle of R_des^T R), in [0, 2]. The
+    entries are summed one by one in a fixed order, so that a batch and a
+    single call give the same bits.
+
+    Args:
+        R: the attitude's 9 entries (row by row): floats, or for a batch
+            arrays of the entry over the worlds (a (9, k) array, i.e. the
+            transposed (k, 9) rows).
+        R_des: the desired attitude's, in the same form.
+
+    Returns:
+        Psi, a float or an array over the worlds.
+    """
     s = R_des[0] * R[0]
     for k in range(1, 9):
         s = s + R_des[k] * R[k]

@@ -68,7 +68,17 @@ ATT_SUCCESS = math.radians(5.0)
 def is_success(pos_error, ground_contact, out_of_box, att_error):
     """The quadrotor's success (:func:`ctrlgym.envs.multirotor.quadrotor.is_success`)
     with the attitude within :data:`ATT_SUCCESS` of R_des (floats or arrays
-    of worlds)."""
+    of worlds).
+
+    Args:
+        pos_error: |p - p_des| [m], a float or an array of worlds.
+        ground_contact: floor contact (a bool, or a bool array).
+        out_of_box: outside the box (a bool, or a bool array).
+        att_error: the angle of R_des^T R [rad] (floats or an array).
+
+    Returns:
+        A numpy bool (an array of bools for arrays).
+    """
     return np.logical_and(
         quadrotor.is_success(pos_error, ground_contact, out_of_box), att_error < ATT_SUCCESS
     )
@@ -80,9 +90,15 @@ ATT_LAYOUT = (("R_des", 9), ("omega_des", 3), ("omega_dot_des", 3))
 
 def build_hexarotor(root: ET.Element, tilt: float, values: dict | None = None) -> None:
     """Replace the quadrotor of the parsed ``assets/quadrotor.xml`` by the
-    hexarotor of the module docstring, rotors tilted by ``tilt`` [rad];
-    ``values`` (mass, J, arm_length, c_tf) replace the airframe's (the
-    plant keyword)."""
+    hexarotor of the module docstring (in place).
+
+    Args:
+        root: the parsed asset's root element.
+        tilt: each rotor's tilt about its arm [rad].
+        values: the plant values ``mass`` [kg], ``J`` (3 principal moments)
+            [kg m^2], ``arm_length`` [m], ``c_tf`` [m] that replace the
+            airframe's (the plant keyword); None: Lee 2010's.
+    """
     body = root.find("worldbody").find("body[@name='quad']")
     inertial = body.find("inertial")
     d, c = 0.315, 8.004e-4  # Lee 2010's arm length [m] and c_tf [m]
@@ -284,7 +300,15 @@ class HexarotorEnv(QuadrotorEnv):
         self._att_psi = 0.0
 
     def attitude_des(self, t: float | None = None):
-        """(R_des, Omega_des, Omega_des_dot) at time t [s] (default: now)."""
+        """(R_des, Omega_des, Omega_des_dot) at time t [s] (default: now).
+
+        Args:
+            t: the time [s] (None: ``data.time``).
+
+        Returns:
+            ``(R_des (3, 3), Omega_des (3,) [rad/s], Omega_des_dot (3,)
+                [rad/s^2])``.
+        """
         t = self.data.time if t is None else t
         return att.attitude_des(self.attitude_reference, t, self.reference.yaw(t))
 

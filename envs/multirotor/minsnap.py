@@ -108,7 +108,16 @@ def _falling(j: np.ndarray, k: int) -> np.ndarray:
 
 
 def derivative_row(degree: int, k: int, tau: float) -> np.ndarray:
-    """Row r with d^k/dtau^k sum_j c_j tau^j = r @ c at ``tau``."""
+    """Row r with d^k/dtau^k sum_j c_j tau^j = r @ c at ``tau``.
+
+    Args:
+        degree: the polynomial degree.
+        k: the derivative's order.
+        tau: the normalised time in [0, 1].
+
+    Returns:
+        r ``(degree + 1,)``.
+    """
     j = np.arange(degree + 1)
     ff = _falling(j, k)
     powers = np.where(j >= k, float(tau) ** np.maximum(j - k, 0), 0.0)
@@ -116,7 +125,16 @@ def derivative_row(degree: int, k: int, tau: float) -> np.ndarray:
 
 
 def cost_matrix(degree: int, r: int = 4) -> np.ndarray:
-    """Q with int_0^1 (d^r p/dtau^r)^2 dtau = c^T Q c (Hessian / 2)."""
+    """Q with int_0^1 (d^r p/dtau^r)^2 dtau = c^T Q c (Hessian / 2).
+
+    Args:
+        degree: the polynomial degree.
+        r: the derivative's order of the cost.
+
+    Returns:
+        Q ``(degree + 1, degree + 1)``, zero outside the rows and columns
+            j, l >= r.
+    """
     j = np.arange(degree + 1)
     ff = _falling(j, r)
     Q = np.zeros((degree + 1, degree + 1))
@@ -158,7 +176,16 @@ class PiecewisePolynomial:
     def eval_segment(self, i: int, tau: float, n: int = 4) -> np.ndarray:
         """Derivatives 0..n w.r.t. physical time of segment i at ``tau`` (not
         clamped; tau = 0 and tau = 1 give its one-sided limits at the knots).
-        Shape (n + 1, dim)."""
+        Shape (n + 1, dim).
+
+        Args:
+            i: the segment's index.
+            tau: the normalised time in [0, 1].
+            n: the highest derivative.
+
+        Returns:
+            ``(n + 1, dim)``: row k the k-th derivative [unit of the values / s^k].
+        """
         Ti = self.durations[i]
         out = np.empty((n + 1, self.dim))
         for k in range(n + 1):
@@ -167,7 +194,15 @@ class PiecewisePolynomial:
 
     def derivatives(self, t: float, n: int = 4) -> np.ndarray:
         """Derivatives 0..n at time t (clamped: at rest at the first / last
-        point outside [0, T]). Shape (n + 1, dim)."""
+        point outside [0, T]). Shape (n + 1, dim).
+
+        Args:
+            t: the time [s].
+            n: the highest derivative.
+
+        Returns:
+            ``(n + 1, dim)``: row k the k-th derivative [unit of the values / s^k].
+        """
         t = float(t)
         if t < 0.0 or t > self.T:
             out = np.zeros((n + 1, self.dim))
@@ -183,7 +218,14 @@ class PiecewisePolynomial:
         return d[0], d[1], d[2], d[3], d[4]
 
     def cost(self, r: int = 4) -> float:
-        """sum over axes of int_0^T (d^r p/dt^r)^2 dt, analytically."""
+        """sum over axes of int_0^T (d^r p/dt^r)^2 dt, analytically.
+
+        Args:
+            r: the derivative's order.
+
+        Returns:
+            The cost [unit of the values^2 / s^(2r - 1)].
+        """
         Q = cost_matrix(self.degree, r)
         total = 0.0
         for i in range(self.n_segments):
@@ -202,7 +244,19 @@ class PiecewisePolynomial:
 def allocate_times(
     waypoints, avg_speed: float = DEFAULT_AVG_SPEED, min_duration: float = DEFAULT_MIN_DURATION
 ) -> np.ndarray:
-    """T_i = max(||w_{i+1} - w_i|| / avg_speed, min_duration) [s]."""
+    """T_i = max(||w_{i+1} - w_i|| / avg_speed, min_duration) [s].
+
+    Args:
+        waypoints: the waypoints ``(k, dim)`` [m].
+        avg_speed: the average speed [m/s].
+        min_duration: the shortest segment [s].
+
+    Returns:
+        The durations ``(k - 1,)`` [s].
+
+    Raises:
+        ValueError: unless avg_speed and min_duration are > 0.
+    """
     w = np.asarray(waypoints, dtype=float)
     if not (avg_speed > 0 and min_duration > 0):
         raise ValueError("avg_speed and min_duration must be > 0")
@@ -354,14 +408,32 @@ def solve_min_derivative(
     """Minimum-r-th-derivative piecewise polynomials through ``values``
     (Mellinger & Kumar 2011; docs/theory.md (115)-(118)).
 
-    values (k, dim) or (k,); durations (k-1,). ``start`` / ``end``: derivatives
-    1..(r-1) at the two ends (rows: velocity, acceleration, jerk for r = 4;
-    default zero, NaN = free). Returns coefficients (n_seg, degree+1, dim) in
-    the normalised time of each segment (tau in [0, 1]). With
-    ``return_system=True`` also returns, per axis, (H, A, b) of the QP in
-    these coefficients (flattened segment by segment): 1/2 c^T H c is that
-    axis's r-th-derivative cost in physical time, and A c = b are its
-    equality constraints (rows in time units of the mean segment duration).
+    Args:
+        values: the waypoints ``(k, dim)`` or ``(k,)``.
+        durations: the segment durations ``(k - 1,)`` [s].
+        r: the derivative's order of the cost (4: snap).
+        degree: the polynomial degree per segment (>= 2 r - 1).
+        continuity: the highest derivative continuous at the interior
+            waypoints, in [r, degree - 1].
+        start: derivatives 1..(r-1) at t = 0 (rows: velocity, acceleration,
+            jerk for r = 4; default zero, NaN = free; fewer rows: the rest
+            zero).
+        end: the same at t = T.
+        return_system: also return the QP of every axis.
+
+    Returns:
+        Coefficients ``(n_seg, degree+1, dim)`` in the normalised time of each
+            segment (tau in [0, 1]). With ``return_system=True`` the pair
+            (coefficients, per axis (H, A, b) of the QP in these coefficients,
+            flattened segment by segment): 1/2 c^T H c is that axis's
+            r-th-derivative cost in physical time, and A c = b are its equality
+            constraints (rows in time units of the mean segment duration).
+
+    Raises:
+        ValueError: for fewer than two waypoints, non-finite values, durations
+            that are not finite and > 0 or not one per segment, a degree or
+            continuity out of range, too many boundary rows, or an
+            over-determined system.
     """
     w, T = _checked_problem(values, durations, r, degree, continuity)
     n, dim = T.shape[0], w.shape[1]
@@ -461,14 +533,29 @@ class MinSnapTrajectory(PiecewisePolynomial):
             self.yaw_waypoints = psi
 
     def yaw(self, t: float):
-        """(psi, psi_dot, psi_ddot) at t [rad, rad/s, rad/s^2] (clamped like the position)."""
+        """(psi, psi_dot, psi_ddot) at t [rad, rad/s, rad/s^2] (clamped like the position).
+
+        Args:
+            t: the time [s].
+
+        Returns:
+            ``(psi, psi_dot, psi_ddot)``, floats (zeros without a yaw).
+        """
         if self._yaw is None:
             return 0.0, 0.0, 0.0
         d = self._yaw.derivatives(t, 2)[:, 0]
         return float(d[0]), float(d[1]), float(d[2])
 
     def yaw_derivatives(self, t: float, n: int = 4) -> np.ndarray:
-        """psi and its derivatives 0..n at t, shape (n + 1,)."""
+        """psi and its derivatives 0..n at t, shape (n + 1,).
+
+        Args:
+            t: the time [s].
+            n: the highest derivative.
+
+        Returns:
+            Entry k the k-th derivative of psi [rad/s^k] (zeros without a yaw).
+        """
         if self._yaw is None:
             return np.zeros(n + 1)
         return self._yaw.derivatives(t, n)[:, 0]
@@ -476,7 +563,19 @@ class MinSnapTrajectory(PiecewisePolynomial):
 
 def naive_spline(waypoints, durations) -> PiecewisePolynomial:
     """Degree-7 Hermite segments: Catmull-Rom velocities, zero acceleration and
-    jerk at every waypoint, rest at both ends (C^3; see the module doc)."""
+    jerk at every waypoint, rest at both ends (C^3; see the module doc).
+
+    Args:
+        waypoints: the waypoints ``(k, dim)`` or ``(k,)``.
+        durations: the segment durations ``(k - 1,)`` [s].
+
+    Returns:
+        The spline through the waypoints.
+
+    Raises:
+        ValueError: unless there is one duration per segment, each finite
+            and > 0.
+    """
     w = np.asarray(waypoints, dtype=float)
     if w.ndim == 1:
         w = w[:, None]

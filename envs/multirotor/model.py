@@ -40,7 +40,15 @@ LEE2010_THRUST_LIMITS = (-200.0, 200.0)
 
 
 def state_in_lee_frame(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(p, v, R, Omega) of the free joint in Lee's frame (module doc)."""
+    """(p, v, R, Omega) of the free joint in Lee's frame (module doc).
+
+    Args:
+        data: the vehicle's ``MjData`` (free joint first: qpos[:7], qvel[:6]).
+
+    Returns:
+        ``(p (3,) [m], v (3,) [m/s], R (3, 3), Omega (3,) [rad/s])``, new
+            arrays.
+    """
     R_mj = np.zeros(9)
     mujoco.mju_quat2Mat(R_mj, data.qpos[3:7])
     x = lee_state(data.qpos.tolist(), data.qvel.tolist(), R_mj.tolist())
@@ -48,18 +56,35 @@ def state_in_lee_frame(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
 
 
 def lee_state(qpos, qvel, R_mj) -> list[float]:
-    """p, v, R (row by row), Omega in Lee's frame, one list of 18 floats,
-    from the free joint's qpos, qvel and its rotation matrix R_mj (9 entries
-    row by row; all lists of floats). The same bits as numpy's ``P @ x`` and
-    ``P @ R_mj @ P``: with P diagonal each entry is one signed term added to
-    0.0 (which turns -0.0 into +0.0, as the BLAS sums do; checked on random
-    and signed-zero inputs)."""
+    """p, v, R (row by row), Omega in Lee's frame, one list of 18 floats. The
+    same bits as numpy's ``P @ x`` and ``P @ R_mj @ P``: with P diagonal each
+    entry is one signed term added to 0.0 (which turns -0.0 into +0.0, as the
+    BLAS sums do; checked on random and signed-zero inputs).
+
+    Args:
+        qpos: the free joint's qpos (at least 3 entries: the position [m]),
+            a list of floats.
+        qvel: its qvel (v [m/s], then omega [rad/s]), a list of floats.
+        R_mj: its rotation matrix in MuJoCo's frame, 9 floats row by row.
+
+    Returns:
+        18 floats: p [m], v [m/s], R row by row, Omega [rad/s].
+    """
     mj = qpos[:3] + qvel[:3] + R_mj + qvel[3:6]
     return [s * x + 0.0 for s, x in zip(LEE_STATE_SIGNS, mj)]
 
 
 def set_state_from_lee_frame(data, p, v, R, omega) -> None:
-    """Write a Lee-frame state (p, v, R, Omega) into the free joint."""
+    """Write a Lee-frame state (p, v, R, Omega) into the free joint.
+
+    Args:
+        data: the vehicle's ``MjData`` (free joint first); its qpos[:7] and
+            qvel[:6] are written.
+        p: the position ``(3,)`` [m] (Lee's frame).
+        v: the velocity ``(3,)`` [m/s].
+        R: the attitude ``(3, 3)`` (body -> world, Lee's frames).
+        omega: the body rate Omega ``(3,)`` [rad/s] (Lee's body frame).
+    """
     R_mj = P @ np.asarray(R, float) @ P
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, R_mj.ravel())
@@ -70,7 +95,15 @@ def set_state_from_lee_frame(data, p, v, R, omega) -> None:
 
 
 def rotation(axis, angle) -> np.ndarray:
-    """Rotation matrix about a unit ``axis`` by ``angle`` [rad] (Rodrigues)."""
+    """Rotation matrix about a unit ``axis`` by ``angle`` [rad] (Rodrigues).
+
+    Args:
+        axis: the axis ``(3,)`` (normalised here; not zero).
+        angle: the angle [rad].
+
+    Returns:
+        R ``(3, 3)``.
+    """
     a = np.asarray(axis, float)
     a = a / np.linalg.norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
@@ -85,7 +118,14 @@ def wrench_matrix(model) -> np.ndarray:
     r_i, rotation R_i in MuJoCo's body frame) with gear (g_F, g_M) in the
     site's frame, so it pushes u_i = R_i g_F and turns R_i g_M + r_i x u_i;
     P maps both into Lee's frame. For an untilted rotor u_i = (0, 0, 1) up,
-    i.e. -b3."""
+    i.e. -b3.
+
+    Args:
+        model: the compiled vehicle.
+
+    Returns:
+        W ``(6, n)`` [N/N for F, m for M].
+    """
     n = model.nu
     W = np.zeros((6, n))
     R = np.zeros(9)
@@ -102,7 +142,14 @@ def wrench_matrix(model) -> np.ndarray:
 
 
 def wrench_rank(W) -> int:
-    """The rank of a wrench matrix: its singular values above 1e-9 of the largest."""
+    """The rank of a wrench matrix: its singular values above 1e-9 of the largest.
+
+    Args:
+        W: a wrench matrix ``(6, n)``.
+
+    Returns:
+        The numerical rank.
+    """
     sv = np.linalg.svd(W, compute_uv=False)
     return int(np.sum(sv > 1e-9 * sv[0]))
 
@@ -110,7 +157,14 @@ def wrench_rank(W) -> int:
 def allocation_matrix(model) -> np.ndarray:
     """The 4 x n A of [f, M1, M2, M3] = A [f_1..f_n] (docs/theory.md (94)):
     the rows -F_3 (thrust along -b3), M of :func:`wrench_matrix`. For the
-    "+" vehicle of the asset this is (94) exactly (up to signed zeros)."""
+    "+" vehicle of the asset this is (94) exactly (up to signed zeros).
+
+    Args:
+        model: the compiled vehicle.
+
+    Returns:
+        A ``(4, n)``.
+    """
     W = wrench_matrix(model)
     return np.vstack([-W[2], W[3:]]) + 0.0
 
@@ -121,7 +175,14 @@ def allocation_inverse_matrix(model) -> np.ndarray:
     u = B [f; M]. Four rotors: A^-1 (theory (95)). More rotors
     (ctrlgym/Hexarotor-v0): the columns (-F3, M) of the pseudo-inverse of the
     6 x n wrench matrix (theory (128)), i.e. with no lateral body force; with
-    untilted rotors (rank 4) the least-norm thrusts."""
+    untilted rotors (rank 4) the least-norm thrusts.
+
+    Args:
+        model: the compiled vehicle.
+
+    Returns:
+        B ``(n, 4)``.
+    """
     if model.nu == 4:
         return np.linalg.inv(allocation_matrix(model))
     W_pinv = np.linalg.pinv(wrench_matrix(model))
@@ -131,7 +192,14 @@ def allocation_inverse_matrix(model) -> np.ndarray:
 def vehicle_parameters(model) -> dict:
     """m [kg], J [kg m^2] (Lee's body frame), d [m] (rotor 1's distance from
     the centre), c [m] (|reaction torque| per newton) and the allocation
-    matrix A (:func:`allocation_matrix`) from the model."""
+    matrix A (:func:`allocation_matrix`) from the model.
+
+    Args:
+        model: the compiled vehicle (body ``quad``, site ``rotor1``).
+
+    Returns:
+        ``{"m", "J" (3, 3), "d", "c", "allocation" (4, n)}``.
+    """
     body = model.body("quad").id
     rotor1 = model.site("rotor1").id
     return {
@@ -179,7 +247,11 @@ def crazyflie_thrust_limits() -> tuple[float, float]:
 def set_crazyflie(root) -> None:
     """Make the asset's vehicle the Crazyflie of :data:`CRAZYFLIE`: mass,
     inertia, rotors on the diagonals with RotorPy's numbering and spin
-    directions (gear[5] = direction * k_m / k_eta [m]), the drawing scaled."""
+    directions (gear[5] = direction * k_m / k_eta [m]), the drawing scaled.
+
+    Args:
+        root: the parsed ``assets/quadrotor.xml``, edited in place.
+    """
     cf = CRAZYFLIE
     body = root.find("worldbody").find("body[@name='quad']")
     inertial = body.find("inertial")
@@ -211,7 +283,12 @@ def set_motor_lag(root, motor_tau) -> None:
     "filter" (not "filterexact"): under RK4 MuJoCo integrates the plain
     first-order filter to x^5/120 per step (x = h/tau), while its
     exact-filter factor compounds with RK4's averaging and makes the time
-    constant too slow (2x at tau = sim_dt)."""
+    constant too slow (2x at tau = sim_dt).
+
+    Args:
+        root: the parsed MJCF, edited in place.
+        motor_tau: the rotor time constant [s], or None.
+    """
     if motor_tau is None:
         return
     for act in root.find("actuator"):
@@ -224,7 +301,13 @@ def set_vehicle(root, values) -> None:
     c_tf [m] into the parsed vehicle of ``assets/quadrotor.xml``: every
     rotor site (and its drawing) is moved along its arm to the distance d,
     and every reaction-torque gear keeps its sign with magnitude c_tf (the
-    layout, "+" or "X", stays)."""
+    layout, "+" or "X", stays).
+
+    Args:
+        root: the parsed ``assets/quadrotor.xml``, edited in place.
+        values: ``{"mass" [kg], "J" (3 principal moments) [kg m^2],
+            "arm_length" [m], "c_tf" [m]}``.
+    """
     body = root.find("worldbody").find("body[@name='quad']")
     inertial = body.find("inertial")
     inertial.set("mass", repr(float(values["mass"])))
@@ -264,14 +347,30 @@ ALLOCATIONS = ("priority", "yaw-last", "clip")
 def matvec(A, x):
     """Batched A x for A (..., n, m) (or one (n, m) matrix) and x (..., m),
     summed over the last axis of A * x (the controllers' and the
-    desaturation's product: a batch gives what its rows give)."""
+    desaturation's product: a batch gives what its rows give).
+
+    Args:
+        A: the matrices ``(..., n, m)``, or one ``(n, m)``.
+        x: the vectors ``(..., m)``.
+
+    Returns:
+        A x ``(..., n)``.
+    """
     return np.sum(A * x[..., None, :], axis=-1)
 
 
 def check_symmetric_collective(alloc_inv, who: str) -> None:
     """Refuse, naming ``who``, a layout whose rotors do not share the
     collective thrust equally (the first column of A^-1 not constant): the
-    desaturation of docs/theory.md (109a) needs a symmetric layout."""
+    desaturation of docs/theory.md (109a) needs a symmetric layout.
+
+    Args:
+        alloc_inv: the allocation inverse A^-1 ``(n, 4)``.
+        who: what the error message names (e.g. the policy).
+
+    Raises:
+        ValueError: for a first column of A^-1 that is not constant.
+    """
     if not np.allclose(alloc_inv[:, 0], alloc_inv[0, 0], rtol=1e-12, atol=0):
         raise ValueError(
             f"{who}: the vehicle's rotors do not share the collective thrust equally "
@@ -303,7 +402,19 @@ def prioritised_roll_pitch_thrust(w, alloc_inv, lo, hi, f_idle: float = 0.0) -> 
     vehicle up that the position loop commands down: a start above the
     target with the lift bound of (99a) active then chatters at a constant
     height instead of descending (hover seeds 103 and 456 of the default
-    env with ``se3-simple``)."""
+    env with ``se3-simple``).
+
+    Args:
+        w: the demand rows (f [N], M1 [N m], M2 [N m]) ``(k, 3)``.
+        alloc_inv: the allocation inverse A^-1 ``(n, 4)``, of a symmetric
+            collective (:func:`check_symmetric_collective`).
+        lo: the rotors' lower thrust limits ``(n,)`` [N].
+        hi: their upper limits ``(n,)`` [N].
+        f_idle: the idle collective thrust [N].
+
+    Returns:
+        The feasible rows ``(k, 3)`` (``w`` itself when every row fits).
+    """
     q = alloc_inv[0, 0]
     b = matvec(alloc_inv[:, 1:3], w[:, 1:3])  # (k, 4): the rotors' roll/pitch thrusts
     c0 = q * w[:, 0]
@@ -340,7 +451,22 @@ def desaturate(wrench, alloc_inv, lo, hi, allocation: str = "priority", f_idle: 
     last step only. ``"clip"``: unchanged (the caller clips the thrusts).
     The yaw moment comes last because a multirotor's yaw authority is small
     (the drag ratio c_tf): a clipped yaw demand takes the thrust differences
-    that roll and pitch need."""
+    that roll and pitch need.
+
+    Args:
+        wrench: the demand rows (f [N], M1, M2, M3 [N m]) ``(k, 4)``.
+        alloc_inv: the allocation inverse A^-1 ``(n, 4)``.
+        lo: the rotors' lower thrust limits ``(n,)`` [N].
+        hi: their upper limits ``(n,)`` [N].
+        allocation: one of :data:`ALLOCATIONS`.
+        f_idle: the idle collective thrust of ``"priority"`` [N].
+
+    Returns:
+        The feasible demand ``(k, 4)``, a new array.
+
+    Raises:
+        ValueError: for an unknown ``allocation``.
+    """
     if allocation not in ALLOCATIONS:
         raise ValueError(f"allocation must be one of {ALLOCATIONS}, got {allocation!r}")
     w = np.array(wrench, dtype=float)

@@ -13,7 +13,15 @@ import numpy as np
 
 def flat(ref, t) -> list[float]:
     """``ref(t)`` = (p, v, a, j, s) as one list of 15 floats (the env's
-    observation reads it); a reference may define ``flat(t)`` itself."""
+    observation reads it); a reference may define ``flat(t)`` itself.
+
+    Args:
+        ref: the reference (a callable ``ref(t) -> (p, v, a, j, s)``).
+        t: the time [s].
+
+    Returns:
+        A list of 15 floats: p [m], v [m/s], a [m/s^2], j [m/s^3], s [m/s^4].
+    """
     own = getattr(ref, "flat", None)
     if own is not None:
         return own(t)
@@ -32,9 +40,25 @@ class Setpoint:
         return self.p.copy(), z, z.copy(), z.copy(), z.copy()
 
     def flat(self, t):
+        """``ref(t)`` as the 15 floats of :func:`flat`, without the arrays.
+
+        Args:
+            t: the time [s] (unused: the setpoint is constant).
+
+        Returns:
+            p [m], then 12 zeros.
+        """
         return self.p.tolist() + [0.0] * 12
 
     def yaw(self, t):
+        """The yaw reference.
+
+        Args:
+            t: the time [s] (unused: the yaw is constant).
+
+        Returns:
+            ``(psi [rad], 0.0, 0.0)``.
+        """
         return self.psi, 0.0, 0.0
 
 
@@ -55,6 +79,14 @@ class Helix:
         )
 
     def yaw(self, t):
+        """The yaw reference psi = pi t.
+
+        Args:
+            t: the time [s].
+
+        Returns:
+            ``(psi [rad], psi_dot = pi [rad/s], psi_ddot = 0 [rad/s^2])``.
+        """
         return np.pi * t, np.pi, 0.0
 
 
@@ -77,6 +109,14 @@ class Circle:
         return tuple(out)
 
     def yaw(self, t):
+        """The yaw reference: 0.
+
+        Args:
+            t: the time [s] (unused).
+
+        Returns:
+            ``(0.0, 0.0, 0.0)`` [rad, rad/s, rad/s^2].
+        """
         return 0.0, 0.0, 0.0
 
 
@@ -97,6 +137,14 @@ class Figure8:
         return tuple(out)
 
     def yaw(self, t):
+        """The yaw reference: 0.
+
+        Args:
+            t: the time [s] (unused).
+
+        Returns:
+            ``(0.0, 0.0, 0.0)`` [rad, rad/s, rad/s^2].
+        """
         return 0.0, 0.0, 0.0
 
 
@@ -111,4 +159,12 @@ class Offset:
         return (p + self.offset, *rest)
 
     def yaw(self, t):
+        """The yaw reference: the shifted reference's.
+
+        Args:
+            t: the time [s].
+
+        Returns:
+            ``ref.yaw(t)``: (psi [rad], psi_dot [rad/s], psi_ddot [rad/s^2]).
+        """
         return self.ref.yaw(t)

@@ -133,7 +133,17 @@ SUCCESS_RADIUS = 0.05
 def crashed(ground_contact, out_of_box, floor_ends_episode: bool):
     """The steps that end an episode early and pay the crash terms: leaving
     the box, or floor contact if ``floor_ends_episode`` (bools or bool
-    arrays)."""
+    arrays).
+
+    Args:
+        ground_contact: whether the hull touches the floor (a bool or an
+            array of worlds).
+        out_of_box: whether |p_i| > box for some i (the same form).
+        floor_ends_episode: whether floor contact is a crash.
+
+    Returns:
+        A bool, or a bool array over the worlds.
+    """
     return out_of_box | (ground_contact & floor_ends_episode)
 
 
@@ -158,7 +168,7 @@ def reward_terms(
 
     Returns:
         ``{"pos", "vel", "att", "rate", "thrust", "crash"}``; ``crash`` is 0
-        where no crash happened.
+            where no crash happened.
     """
     terms = {
         "pos": -weights["w_pos"] * pos_error,
@@ -180,7 +190,16 @@ def reward_terms(
 
 def is_success(pos_error, ground_contact, out_of_box):
     """Still flying (no floor contact, inside the box) within
-    :data:`SUCCESS_RADIUS` of the reference (floats or arrays)."""
+    :data:`SUCCESS_RADIUS` of the reference (floats or arrays).
+
+    Args:
+        pos_error: |p - p_des| [m], a float or an array of worlds.
+        ground_contact: floor contact (a bool, or a bool array).
+        out_of_box: outside the box (a bool, or a bool array).
+
+    Returns:
+        A numpy bool (an array of bools for arrays).
+    """
     return np.logical_and(pos_error < SUCCESS_RADIUS, np.logical_not(ground_contact | out_of_box))
 
 

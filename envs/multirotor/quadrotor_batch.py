@@ -118,7 +118,16 @@ class QuadrotorVectorEnv(BatchedEnv):
         return np.concatenate([self._force_lee(), self._wrench[:, 3:], self._thrust], axis=1)
 
     def reference(self, t: np.ndarray):
-        """(p, v, a, j, s) each (N, 3) and yaw (N, 3) of every world at its time."""
+        """(p, v, a, j, s) each (N, 3) and yaw (N, 3) of every world at its time.
+
+        Args:
+            t: each world's time ``(N,)`` [s].
+
+        Returns:
+            ``((p, v, a, j, s), yaw)``: p [m], v [m/s], a [m/s^2], j [m/s^3],
+                s [m/s^4] each ``(N, 3)``; yaw ``(N, 3)`` rows (psi [rad], psi_dot
+                [rad/s], psi_ddot [rad/s^2]).
+        """
         task, N = self._env.task, self.num_envs
         z = np.zeros((N, 3))
         if task in ("hover", "recovery", "setpoint"):

@@ -358,13 +358,27 @@ class BatchedEnv(gym.vector.VectorEnv):
         return self._env
 
     def world_data(self, i: int) -> mujoco.MjData:
-        """World i's ``MjData`` (read it; writing it bypasses the env)."""
+        """World i's ``MjData`` (read it; writing it bypasses the env).
+
+        Args:
+            i: the world's index in [0, num_envs).
+
+        Returns:
+            The world's ``MjData``.
+        """
         return self._datas[i]
 
     def world_env(self, i: int) -> gym.Env:
         """The template single env pointed at world i's ``MjData`` (one
         object for every world: valid until the next call). Its ``render()``
-        draws world i."""
+        draws world i.
+
+        Args:
+            i: the world's index in [0, num_envs).
+
+        Returns:
+            The template single env, bound to world i.
+        """
         env = self._env
         if env.data is not self._datas[i]:
             env.bind_data(self._datas[i])
@@ -395,6 +409,24 @@ class BatchedEnv(gym.vector.VectorEnv):
     # --- the Gymnasium VectorEnv API --------------------------------------------
 
     def reset(self, *, seed=None, options=None):
+        """Reset the worlds (all, or those of ``options["reset_mask"]``) through
+        the template single env's own ``reset`` (Gymnasium's ``VectorEnv.reset``).
+
+        Args:
+            seed: None, an int s (world i is seeded with s + i) or one int (or
+                None) per world.
+            options: None, or a dict of the single env's reset options, plus
+                ``"reset_mask"``: a boolean array ``(num_envs,)`` of the worlds to
+                reset (the others keep their episodes).
+
+        Returns:
+            ``(obs (num_envs, d), info)``, ``info`` in Gymnasium's vector layout
+                (the reset worlds' entries, masked).
+
+        Raises:
+            ValueError: for a bad seed or ``reset_mask`` (or a reset option the
+                single env refuses).
+        """
         N = self.num_envs
         if seed is None:
             seeds = [None] * N
@@ -442,6 +474,25 @@ class BatchedEnv(gym.vector.VectorEnv):
             )
 
     def step(self, actions):
+        """One step of every world (Gymnasium's ``VectorEnv.step``), with the
+        autoreset of ``autoreset_mode`` (the module docstring).
+
+        Args:
+            actions: the action batch ``(num_envs, *single_action_space.shape)``.
+
+        Returns:
+            ``(obs (num_envs, d), reward (num_envs,), terminated, truncated,
+                info)``: bool arrays ``(num_envs,)`` and ``info`` in Gymnasium's
+                vector layout.
+
+        Raises:
+            gymnasium.error.ResetNeeded: if a world has had no ``reset()``.
+            ValueError: for an action batch of the wrong shape, a non-real dtype or
+                a non-finite entry (naming the worlds; none is stepped).
+            RuntimeError: with ``autoreset_mode="Disabled"`` and a world whose
+                episode ended, or OpenMP threads in a process forked after its
+                parent used them.
+        """
         N = self.num_envs
         self._require_reset()
         a, frac = self._check_actions(actions)
@@ -570,6 +621,12 @@ class BatchedEnv(gym.vector.VectorEnv):
         return tuple(frames)
 
     def close_extras(self, **kwargs):
+        """Close the template single env (its renderer); Gymnasium's
+        ``VectorEnv.close`` calls this.
+
+        Args:
+            **kwargs: ``VectorEnv.close``'s keywords (unused).
+        """
         self._env.close()
 
     def __getstate__(self):
