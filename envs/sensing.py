@@ -87,8 +87,9 @@ class ObservationNoise:
 
 class ActionDelay:
     """``action_delay=k``: the queue ``buffer`` (k rows), filled with the
-    env's neutral action at every episode start (that of the episode's
-    plant: a randomised mass moves the quadrotor's hover thrust)."""
+    env's neutral action at every episode start (the task's: for the
+    quadrotor the nominal vehicle's hover thrust, also when ``randomize``
+    draws another mass)."""
 
     def __init__(self, k: int, neutral: np.ndarray):
         self.k = int(k)
