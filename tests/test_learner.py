@@ -10,6 +10,7 @@ evaluation's), never learning quality.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import tempfile
 from pathlib import Path
@@ -34,7 +35,11 @@ from ctrlgym.baselines.rl.features import FeatureMap, FeatureSpec, LearnerFeatur
 ARM, FJR, QUAD, HEXA = list(ENV_IDS)[:4]
 SHORT = {"episode_seconds": 0.5}
 
-pytest.importorskip("sbx")
+# a mark, not importorskip: collecting the suite then imports no JAX (seconds
+# per worker); the tests that build an SBX model import it when they run
+pytestmark = pytest.mark.skipif(
+    importlib.util.find_spec("sbx") is None, reason="needs the sbx extra (install.sh)"
+)
 
 
 def quiet(_msg):

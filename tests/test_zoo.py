@@ -20,7 +20,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from rl_zoo3.exp_manager import ExperimentManager
 
 import ctrlgym  # noqa: F401  (registers the envs)
 from ctrlgym.baselines.rl import config as C
@@ -40,6 +39,8 @@ def _cases():
 
 def _zoo(algo, env_id, path, tmp_path):
     """rl_zoo3's reading of ``path``: (algorithm kwargs, manager, env wrapper)."""
+    from rl_zoo3.exp_manager import ExperimentManager  # here: seconds to import
+
     exp = ExperimentManager(
         argparse.Namespace(),
         algo,
