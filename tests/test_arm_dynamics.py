@@ -567,7 +567,7 @@ def _predicted_deviation(d1, d0, dt, kp):
 
 
 @pytest.mark.parametrize("case", list(ENV_CASES))
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_env_null_torque_moves_task_only_by_hold_error(case):
     kw = ENV_CASES[case]
     seed = 3

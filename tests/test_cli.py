@@ -19,7 +19,7 @@ def test_list_shows_envs_policies_and_gain_units():
         assert name in r.stdout
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_eval_writes_json_and_figures_on_shared_seeds(tmp_path):
     out = tmp_path / "ev"
     r = run(

@@ -140,7 +140,7 @@ def no_ray(monkeypatch):
 
 
 @pytest.mark.parametrize("key", ["env_kwargs.nope", "policy_kwargs.nope"])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_sweep_checks_env_and_policy_keywords_before_sweep_json(key, cwd, capsys, no_ray):
     # #511, #512: every trial would fail; refused before sweep.json and Ray
     refused(["sweep", "--env", ARM, "--set", f"{key}=1"], "nope", cwd=cwd, capsys=capsys)

@@ -747,7 +747,7 @@ def test_sb3_subproc_vec_env_with_fresh_workers():
 
 
 @pytest.mark.parametrize("env_id, variant", RENDER_CASES)
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_rgb_array_render_and_pickling_with_a_live_renderer(env_id, variant):
     env = _make(env_id, variant, render_mode="rgb_array", width=64, height=48)
     env.reset(seed=0)

@@ -304,7 +304,7 @@ FREE_CASES = [
 
 
 @pytest.mark.parametrize("name, p, init, tau, t_end", FREE_CASES, ids=[c[0] for c in FREE_CASES])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_free_response_matches_scipy_to_rk4_order(name, p, init, tau, t_end):
     """The env's trajectory at sim_dt h and h/2 against (25) integrated by
     DOP853 at rtol 1e-12 (checked: its own error is ~2e-10, far below).

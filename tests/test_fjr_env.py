@@ -425,7 +425,7 @@ def test_error_cap_bounds_each_joint_term_of_the_reward():
         gym.make(ID, error_cap=0.0)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
 def test_the_error_cap_leaves_the_flexible_joint_laws_returns_unchanged(task):
     """The laws of the theory stay far below pi rad of error, so the cap

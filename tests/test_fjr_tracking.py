@@ -77,7 +77,7 @@ def test_sp_default_gains_track_at_the_default_action_rate():
 # --- cascade joint-torque control ------------------------------------------
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_cascade_tracks_the_torque_and_the_reference_and_beats_the_rigid_law():
     r = X.cascade_vs_rigid()
     print(
@@ -98,7 +98,7 @@ def test_cascade_tracks_the_torque_and_the_reference_and_beats_the_rigid_law():
     assert r["rms_ratio"] > 100
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_torque_reference_derivatives_match_finite_differences_along_a_trajectory():
     r = X.torque_reference_check(dt=0.0005)
     print(

@@ -208,7 +208,7 @@ def test_euler_zyx_is_yaw_then_pitch_then_roll_in_lees_frame():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_tilted_hover_holds_position_within_1mm(seed):
     env = gym.make(HEXA_ID, attitude="tilted", attitude_roll=ROLL, attitude_pitch=PITCH)
     policy = controllers.make("fully-actuated-se3", env)
@@ -339,7 +339,7 @@ MILD_START = {
 
 
 @pytest.mark.parametrize("task", ["circle", "figure8", "hover"])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_untilted_hexarotor_under_se3_flies_as_the_quadrotor(task):
     """Same airframe, same (f, M) from se3: the rigid body moves the same, to
     rounding (the six rotors' sum differs from the four's by ~1e-15 N). The

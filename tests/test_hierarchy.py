@@ -227,7 +227,7 @@ def _posture_changed():
     return st
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_a_lower_tasks_do_not_move_higher_tasks_to_integration_error():
     devs = {}
     for dt in (0.001, 0.0005):
@@ -298,7 +298,7 @@ def test_a_priority_holds_algebraically_at_random_states():
 # --- (b) compatible vs conflicting lower tasks --------------------------------
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_b_compatible_tasks_are_achieved_and_conflicts_degrade_gracefully():
     comp = run(stack(), 3.0)
     assert not comp["diverged"]
@@ -337,7 +337,7 @@ def test_regularised_inverse_schedule():
 # --- (c) external wrench vs the task's own control torque ----------------------
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_c_external_push_disturbs_higher_tasks_but_own_torque_does_not():
     _, _, _, dev = push_experiment(force=30.0, start=1.0, duration=0.2, seconds=1.6)
     print("max deviations from the undisturbed run:", dev)

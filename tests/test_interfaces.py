@@ -227,7 +227,7 @@ def test_a_bad_interface_is_refused_by_name(tmp_path, env_id, residual, interfac
 
 
 @pytest.mark.parametrize("interface", INTERFACES)
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_initial_action_neutral_starts_an_interface_agent_at_hover(tmp_path, interface):
     env = gym.make(QUAD)
     amap = ActionMap(env, interface=interface)

@@ -236,7 +236,7 @@ def _limited_run(env, steps=60):
 
 
 @pytest.mark.parametrize("kw", LIMIT_CASES)
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_compiled_loop_agrees_with_numpy(kw):
     """The C loop's SNS (csrc/arm_loop.c) against joint_limits.py: the same
     joints saturated and levels scaled, the states to 1e-9."""

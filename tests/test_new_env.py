@@ -201,7 +201,7 @@ def _package_modules():
         yield rel, ast.parse(path.read_text())
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_no_module_imports_the_cli_but_the_entry_points():
     """The command-line hub imports sweep, hpo, report and the rest; none of
     them imports it back (the cycle they had, through the 9-line

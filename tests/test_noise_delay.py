@@ -59,7 +59,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("env_id", list(CASES))
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_noise_is_on_the_measurement_only_with_the_declared_statistics(env_id):
     """obs - obs_true = n, n ~ N(0, sigma^2) per entry, on the same plant.
     Over n = STEPS + 1 samples per entry, the sample mean of n/sigma is within

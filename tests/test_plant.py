@@ -288,7 +288,7 @@ def test_motor_pd_with_a_wrong_stiffness_settles_at_the_predicted_offset(k_scale
 
 @pytest.mark.parametrize("policy_name", ["se3", "se3-simple"])
 @pytest.mark.parametrize("m_scale", [0.85, 1.15])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_se3_with_a_wrong_mass_hovers_at_the_predicted_altitude_offset(policy_name, m_scale):
     """Level hover of a vehicle m_scale heavier than the controller's model:
     f = k_x e_z + m_hat g must carry m g, so e_z = (m - m_hat) g / k_x

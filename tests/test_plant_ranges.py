@@ -113,7 +113,7 @@ def _run_property(env_id, keyword, strategy, n):
 
 
 @pytest.mark.parametrize("env_id", list(CLASSES))
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_plant_factors_over_float64_build_and_simulate_or_are_refused_by_name(env_id):
     _run_property(env_id, "plant", _plant_table, 30)
 

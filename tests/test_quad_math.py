@@ -355,7 +355,7 @@ def _rk4_open_loop(ref, T, dt):
     return err, R_err
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_open_loop_round_trip_helix():
     e1, r1 = _rk4_open_loop(_helix, 2.0, 0.01)
     e2, r2 = _rk4_open_loop(_helix, 2.0, 0.005)
@@ -364,7 +364,7 @@ def test_open_loop_round_trip_helix():
     assert e2 <= 5e-8 and r2 <= 5e-8, (e2, r2)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_open_loop_round_trip_minsnap():
     T = 3.0  # through the two interior knots (t = 1.31 s, 2.83 s) of the reference
     assert _MS.times[2] < T
@@ -407,7 +407,7 @@ def test_allocation_matrix_from_geometry_and_inverse():
 
 
 @pytest.mark.parametrize("task", ["helix", "figure8"])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_flatness_feedforward_flies_the_mujoco_vehicle_open_loop(task):
     """Flat outputs -> (R_d, Omega_d, f, M) -> rotor thrusts (inverse of (53))
     applied open loop to the MuJoCo vehicle, started on the trajectory's

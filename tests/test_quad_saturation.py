@@ -116,7 +116,7 @@ def test_priority_fits_every_rotor_and_changes_nothing_that_fits():
 
 
 @pytest.mark.parametrize("idle", [0.0, 10.6])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_priority_keeps_roll_pitch_before_thrust_and_never_raises_it(idle):
     """Against a scan over the collective f' (1 mN apart), with F = max(f,
     f_idle) for a row that does not fit: (M1, M2) is kept exactly whenever
@@ -200,7 +200,7 @@ def _hover(policy, env, seed):
 
 
 @pytest.mark.parametrize("cls", [SE3, SE3Simple])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_the_hover_start_that_flipped_now_holds(cls):
     """Seed 16 of the default env starts 0.41 m above the target climbing at
     0.48 m/s: the commanded lift was 6.6 % of m g. With the previous

@@ -566,7 +566,7 @@ def test_eval_video_writes_one_mp4_per_policy(tmp_path):
         assert data[4:8] == b"ftyp" and len(data) > 1000  # an MP4 container with frames
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_evaluation_progress_comes_every_few_episodes_and_while_a_video_records(tmp_path):
     """evaluate(progress_every=k): a line after every k-th episode of each
     policy and its last; a video says how far its frames are, then that it
@@ -585,7 +585,7 @@ def test_evaluation_progress_comes_every_few_episodes_and_while_a_video_records(
     assert (tmp_path / "videos" / "zero-episode-0.mp4").stat().st_size > 1000
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_the_end_of_training_evaluation_reports_progress_and_the_budget_is_said_once(
     tmp_path, capsys
 ):
@@ -718,7 +718,7 @@ def test_sb3_evaluate_policy_accepts_a_loaded_agent(trained_run):
     assert mean == pytest.approx(ours["policies"][f"sb3:{run}"]["mean"]["return"], rel=1e-5)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_select_best_keeps_the_best_validation_policy_and_a_zero_residual_starts_as_its_base(
     tmp_path,
 ):

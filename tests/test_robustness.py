@@ -200,7 +200,7 @@ def _construct_or_refuse(cls, kw):
     [(RedundantArmEnv, ARM_KW, 80), (FlexibleJointArmEnv, FJR_KW, 80), (QuadrotorEnv, QUAD_KW, 80)],
     ids=["arm", "fjr", "quad"],
 )
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_keyword_combinations_construct_or_refuse_with_a_clear_error(cls, table, n):
     outcomes = []
 
@@ -241,7 +241,7 @@ def _outcome(cls, kw):
     [(RedundantArmEnv, ARM_KW), (FlexibleJointArmEnv, FJR_KW), (QuadrotorEnv, QUAD_KW)],
     ids=["arm", "fjr", "quad"],
 )
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_numpy_scalars_behave_exactly_like_python_numbers(cls, table):
     """Any keyword set gives the same env (the same resolved config) or the
     same refusal whether its numbers are Python or numpy scalars."""
@@ -387,7 +387,7 @@ KINDS = ("valid", "bounds", "beyond", "huge", "float32", "list") + REFUSED
     ACTION_CONFIGS,
     ids=[f"{e.split('/')[1]}-{','.join(k) or 'default'}" for e, k in ACTION_CONFIGS],
 )
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_random_action_sequences_clip_or_refuse_and_refusals_leave_no_trace(env_id, kw):
     env, twin = _pair(env_id, kw)
     short = env_id.split("/")[1]
@@ -499,7 +499,7 @@ _HASHER = textwrap.dedent("""
 """)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_reset_seed_is_deterministic_across_processes():
     ns = {}
     exec(_HASHER, ns)  # noqa: S102 - our own constant source, shared with the subprocess
@@ -769,7 +769,7 @@ def test_quadrotor_policies_at_the_edge_return_finite_clipped_actions(case):
         ("default", np.radians(90.0), 0.0, True),
     ],
 )
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_se3_from_upside_down_in_closed_loop(vehicle, angle, rate, recovers):
     """Lee's attitude error e_R = 1/2 (R_d^T R - R^T R_d)^v vanishes at the
     180-degree rotations, so exactly upside down at rest is an (unstable)

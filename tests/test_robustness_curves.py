@@ -31,7 +31,7 @@ from ctrlgym.controllers.geometric import SE3Gains, SE3SimpleGains
 QUAD, FJR = "ctrlgym/Quadrotor-v0", "ctrlgym/FlexibleJointArm-v0"
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_the_wind_curve_is_the_steady_state_error_of_the_theory():
     """6.5 s episodes: the position loop's slowest pole, Re s = -k_v / (2 m)
     = -2.8 1/s, leaves e^-18 = 1.5e-8 of the transient; the transient of
@@ -145,7 +145,7 @@ def test_entries_of_per_entry_values_keep_the_others_at_their_neutral_value():
         RB.apply(QUAD, {}, "obs_noise.spin[0]", 1.0)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_the_mass_error_curve_is_the_hover_offset_of_the_theory():
     """plant.mass scales the vehicle, not se3's model: the hover settles
     (k_v / (2 m) = 2.8 1/s, 10 s) at |e_z| = |m - m_hat| g / k_x
@@ -164,7 +164,7 @@ def test_an_invalid_point_fails_before_any_episode_with_the_envs_message():
         RB.robustness(QUAD, ["se3"], [RB.parse_vary("gust=-1:1:3")], episodes=1)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_the_command_writes_json_and_a_figure_per_metric(tmp_path, capsys):
     out = tmp_path / "rb"
     argv = ["robustness", "--env", FJR, "--policy", "motor-pd", "--vary", "action_delay=0:1:2"]
@@ -220,7 +220,7 @@ def test_group_interval_brackets_the_iqm_and_shrinks_with_agreement():
     assert hi3 > 0.0
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_a_group_is_the_iqm_of_its_members_episodes_on_the_same_starts(tmp_path, capsys):
     r = RB.robustness(
         FJR,

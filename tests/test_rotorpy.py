@@ -111,7 +111,7 @@ def _attitude_gap(q_mj, q_rp) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kind", ["hover", "roll", "pitch", "yaw"])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_open_loop_rotor_speeds_fly_the_same_in_rotorpy_and_in_ctrlgym(kind):
     speeds = _sequence(kind)
     ours, ref = _ours(speeds), _rotorpy(speeds)
@@ -145,7 +145,7 @@ def test_the_preset_is_rotorpys_vehicle():
     np.testing.assert_allclose(A * np.array([[1], [1], [-1], [-1]]), rp.f_to_TM, rtol=1e-9)
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_closed_loop_the_simulators_agree_and_se3_tracks_better():
     """RotorPy's SE3Control and ctrlgym's se3 on the circle (3 s, with the
     72 ms motor lag), each flown in both simulators: for each controller the

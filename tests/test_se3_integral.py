@@ -68,7 +68,7 @@ def test_constant_disturbance_wrench_is_held(seed):
     assert err_se3 > 100 * TOL
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_windup_bound_leaves_the_offset_the_clamp_predicts():
     """With sigma_x below the integral the mass error needs, e_i,z stops at
     sigma_x and the vehicle settles where k_x e_z + k_i sigma_x = (m - m_hat)

@@ -539,7 +539,7 @@ sys.meta_path.insert(0, _Block())
         (["report", "runs"], ["rliable"]),
     ],
 )
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_without_the_extra_the_commands_say_how_to_install_it(args, blocked, tmp_path):
     (tmp_path / "sitecustomize.py").write_text(BLOCK.format(names=set(blocked)))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(HERE)]))
@@ -765,7 +765,7 @@ def test_a_sweep_joins_a_running_ray_cluster_and_ships_the_plugin_to_it(tmp_path
             head.wait()
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_a_trial_on_an_env_without_reference_policies_ends_done(tmp_path):
     """Without Ray (run_trial is the trainable's body): train() evaluates only
     against reference policies, so the trial marks the run done itself, and

@@ -104,7 +104,7 @@ def _naive_clip(levels, limit):
     return np.clip(np.sum(levels, axis=0), -limit, limit), [1.0] * (len(levels) - 1), False
 
 
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_under_saturation_the_lower_tasks_give_way_first(monkeypatch):
     """A limit of 20 N m cannot serve the reachable scenario (34 N m
     unlimited). Task 1 keeps its unlimited path to the hold error (5.9e-6 m
@@ -135,7 +135,7 @@ def test_under_saturation_the_lower_tasks_give_way_first(monkeypatch):
 
 @pytest.mark.parametrize("backend", ["numpy", "compiled"])
 @pytest.mark.parametrize("task", ["x", "xy"])
-@pytest.mark.slow  # fast tier: moved for its time (docs/development.md, "Test tiers")
+@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 def test_tau_null_is_scaled_away_before_the_task(backend, task):
     """200 seeded starts, a random tau_null of up to 40 N m against a limit
     of 8 N m, one 1 ms physics step: the torque fits the limit; tau_null's
