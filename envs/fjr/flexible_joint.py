@@ -92,11 +92,11 @@ def capped_error_sq(err_sq, err, cap_sq):
     Returns:
         The capped sum [rad^2]: a float, or an ``(N,)`` array.
     """
-    if np.ndim(err_sq) == 0:
-        if err_sq <= cap_sq:
-            return err_sq
-        return sum(min(e * e, cap_sq) for e in err)
-    return np.where(err_sq <= cap_sq, err_sq, np.minimum(err * err, cap_sq).sum(1))
+    if isinstance(err_sq, np.ndarray):
+        return np.where(err_sq <= cap_sq, err_sq, np.minimum(err * err, cap_sq).sum(1))
+    if err_sq <= cap_sq:
+        return err_sq
+    return sum(min(e * e, cap_sq) for e in err)
 
 
 def reward_terms(w_error, w_torque, capped_err_sq, torque_sq) -> dict:

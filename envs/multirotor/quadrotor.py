@@ -177,14 +177,20 @@ def reward_terms(
         "rate": -weights["w_rate"] * rate_sq,
         "thrust": -weights["w_thrust"] * thrust_sq,
     }
-    cost = -crash_penalty
-    if steps_left is not None:
-        r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
-        cost = cost + steps_left * r
-    if np.ndim(crash) == 0:
-        terms["crash"] = cost if crash else 0.0
-    else:
+    if isinstance(crash, np.ndarray):  # a batch: every world's cost, kept where it crashed
+        cost = -crash_penalty
+        if steps_left is not None:
+            r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+            cost = cost + steps_left * r
         terms["crash"] = np.where(crash, cost, 0.0)
+    elif crash:  # one env (on Python floats): the same operations, only when it crashed
+        cost = -crash_penalty
+        if steps_left is not None:
+            r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+            cost = cost + steps_left * r
+        terms["crash"] = cost
+    else:
+        terms["crash"] = 0.0
     return terms
 
 
