@@ -6,6 +6,7 @@ page. A control page with a script error and a missing figure shows that
 both checks see what they look for."""
 
 import http.server
+import os
 import re
 import shutil
 import subprocess
@@ -26,7 +27,6 @@ pytestmark = [
 
 class _Log(http.server.SimpleHTTPRequestHandler):
     failed: list = []
-    hosts: list = []
 
     def log_request(self, code="-", size="-"):
         if int(code) >= 400:
@@ -44,7 +44,7 @@ def served(tmp_path_factory):
         cwd=REPO,
         capture_output=True,
         text=True,
-        env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"},
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
     )
     assert r.returncode == 0, r.stderr[-3000:]
     (out / "control").mkdir()

@@ -333,10 +333,12 @@ def robustness(
 
     # every policy built once (with its gains) before any episode runs: a bad
     # spec or gain fails here, not after the policies before it were evaluated
+    # each policy's gains, keyed by its name or its whole spec (ctrl:NAME)
+    own_gains = [gains.get(name, gains.get(spec)) for spec, name in zip(policies, names)]
     env = gym.make(env_id, **env_kwargs)
     try:
-        for spec, name in zip(policies, names):
-            make_policy(spec, env, gains.get(name, gains.get(spec)), seed)
+        for spec, g in zip(policies, own_gains):
+            make_policy(spec, env, g, seed)
     finally:
         env.close()
 
@@ -348,9 +350,8 @@ def robustness(
                 gym.make(env_id, **kw).close()
             except (ValueError, TypeError) as exc:
                 raise RobustnessError(f"--vary {param}={value!r}: {exc}") from None
-            for spec, name in zip(policies, names):
-                # the gains the policy was built and checked with above
-                work.append((env_id, spec, episodes, seed, kw, gains.get(name, gains.get(spec))))
+            for spec, g in zip(policies, own_gains):  # the gains checked above
+                work.append((env_id, spec, episodes, seed, kw, g))
                 where.append((s, p))
     results = evaluate_all(work, jobs, gym_packages, progress)
     probe = env_class(env_id)(**env_kwargs)

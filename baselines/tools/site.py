@@ -40,15 +40,9 @@ def _first_paragraph(doc: str | None) -> str:
     return text.split("\n\n")[0].replace("\n", " ").strip()
 
 
-def _env_class(env_id: str) -> type:
-    env = gym.make(env_id)
-    try:
-        return type(env.unwrapped)
-    finally:
-        env.close()
-
-
-def _layout_rows(env_id: str) -> tuple[list[str], str]:
+def _env_facts(env_id: str) -> tuple[type, list[str], str]:
+    """(the env's class, its observation-layout table rows, its action text),
+    from one default env."""
     env = gym.make(env_id)
     try:
         base = env.unwrapped
@@ -59,7 +53,7 @@ def _layout_rows(env_id: str) -> tuple[list[str], str]:
         unit = getattr(base, "ACTION_UNIT", "")
         lo, hi = space.low.min(), space.high.max()
         action = f"Box of shape {space.shape}, in [{lo:g}, {hi:g}] {unit}".strip()
-        return rows, action
+        return type(base), rows, action
     finally:
         env.close()
 
@@ -76,9 +70,8 @@ def env_page(env_id: str) -> str:
     Returns:
         The page's Markdown.
     """
-    cls = _env_class(env_id)
+    cls, layout, action = _env_facts(env_id)
     module = inspect.getmodule(cls)
-    layout, action = _layout_rows(env_id)
     own_names = {o.name for o in cls.OPTIONS}
     own = tuple(o for o in cls.options() if o.name in own_names)
     out = [

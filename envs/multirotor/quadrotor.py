@@ -178,20 +178,19 @@ def reward_terms(
         "thrust": -weights["w_thrust"] * thrust_sq,
     }
     if isinstance(crash, np.ndarray):  # a batch: every world's cost, kept where it crashed
-        cost = -crash_penalty
-        if steps_left is not None:
-            r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
-            cost = cost + steps_left * r
-        terms["crash"] = np.where(crash, cost, 0.0)
-    elif crash:  # one env (on Python floats): the same operations, only when it crashed
-        cost = -crash_penalty
-        if steps_left is not None:
-            r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
-            cost = cost + steps_left * r
-        terms["crash"] = cost
-    else:
-        terms["crash"] = 0.0
+        terms["crash"] = np.where(crash, _crash_cost(terms, crash_penalty, steps_left), 0.0)
+    else:  # one env on Python floats: computed only on a crash step
+        terms["crash"] = _crash_cost(terms, crash_penalty, steps_left) if crash else 0.0
     return terms
+
+
+def _crash_cost(terms, crash_penalty, steps_left):
+    """-crash_penalty, plus this step's reward for each of ``steps_left``."""
+    cost = -crash_penalty
+    if steps_left is not None:
+        r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+        cost = cost + steps_left * r
+    return cost
 
 
 def is_success(pos_error, ground_contact, out_of_box):
