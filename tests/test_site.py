@@ -45,6 +45,7 @@ def served(tmp_path_factory):
         capture_output=True,
         text=True,
         env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+        timeout=600,
     )
     assert r.returncode == 0, r.stderr[-3000:]
     (out / "control").mkdir()
