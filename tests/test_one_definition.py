@@ -1,7 +1,7 @@
-"""Each env's reward and success are written once: the single env and its
-native batch both call the env module's ``reward_terms`` and ``is_success``
-(a probe put in their place shows up in both), and agree bit for bit with
-each other (tests/test_vector_envs.py)."""
+"""Each env's observation, reward and success are written once: the single
+env and its native batch both call the env module's observation function,
+``reward_terms`` and ``is_success`` (a probe put in their place shows up in
+both), and agree bit for bit with each other (tests/test_vector_envs.py)."""
 
 import gymnasium as gym
 import numpy as np
@@ -67,3 +67,50 @@ def test_the_single_env_and_the_batch_call_the_one_reward_and_success(env_id, mo
     np.testing.assert_allclose(rv1, rv0 + 7.0, atol=1e-9)
     assert info1["is_success"] is True
     assert iv1["is_success"].all()
+
+
+# env id (keywords) -> the module function that makes its observation and info
+OBSERVERS = {
+    "arm": (ARM_ID, {}, redundant_arm, "observe_two_link"),
+    "arm-n3": (ARM_ID, {"n_links": 3, "link_lengths": 1.0}, redundant_arm, "observe_general"),
+    "fjr": (FJR_ID, {}, flexible_joint, "observe"),
+    "quad": (QUAD_ID, {}, quadrotor, "observe"),
+    "hexa": (HEXA_ID, {}, quadrotor, "observe"),
+    "hexa-attitude": (HEXA_ID, {}, hexarotor, "attitude_terms"),
+}
+
+
+@pytest.mark.parametrize("case", list(OBSERVERS))
+def test_the_single_env_and_the_batch_call_the_one_observation(case, monkeypatch):
+    """A probe in place of the module's observation function shows up in the
+    single env's and the batch's observations alike (its first entry +7)."""
+    env_id, kw, module, name = OBSERVERS[case]
+    kw = {"episode_seconds": 0.05, **kw}
+    real = getattr(module, name)
+
+    def probe(*args, **kwargs):
+        out = real(*args, **kwargs)
+        if name == "attitude_terms":  # (Psi, angle): the angle, into info
+            return out[0], out[1] + 7.0
+        obs = out[0]
+        obs[..., 0] += 7.0
+        return out
+
+    single = gym.make(env_id, **kw).unwrapped
+    vec = gym.make_vec(env_id, N, vectorization_mode="vector_entry_point", **kw)
+    zero = np.zeros(single.action_space.shape)
+
+    def step():  # a step: a batch's reset observes its worlds through the single env
+        single.reset(seed=3)
+        vec.reset(seed=3)
+        return single.step(zero)[::4], vec.step(np.stack([zero] * N))[::4]
+
+    (o0, i0), (v0, vi0) = step()
+    monkeypatch.setattr(module, name, probe)
+    (o1, i1), (v1, vi1) = step()
+    if name == "attitude_terms":
+        assert i1["att_error"] == i0["att_error"] + 7.0
+        np.testing.assert_array_equal(vi1["att_error"], vi0["att_error"] + 7.0)
+    else:
+        assert o1[0] == o0[0] + 7.0 and (o1[1:] == o0[1:]).all()
+        np.testing.assert_array_equal(v1[:, 0], v0[:, 0] + 7.0)

@@ -46,8 +46,6 @@ from ctrlgym.envs.registration import ARM_ID, ENV_IDS, FJR_ID, QUAD_ID
 
 N = 3
 SHORT = {"episode_seconds": 0.25}
-#: info entries of the arm computed as stacked products (relative tolerance)
-REDUCED = {"kinetic_energy": 1e-12, "null_energy": 1e-12, "reward_null_energy": 1e-12}
 
 
 def _pair(env_id, kw, n=N):
@@ -58,19 +56,13 @@ def _pair(env_id, kw, n=N):
 
 
 def _same(a, b, key, env_id, where):
-    tol = REDUCED.get(key) if env_id == ARM_ID else None
-    if tol is None:
-        assert np.array_equal(np.asarray(a), np.asarray(b)), f"{where}: {key} {a!r} != {b!r}"
-    else:
-        np.testing.assert_allclose(a, b, rtol=tol, atol=tol, err_msg=f"{where}: {key}")
+    # exact for every env: the two-link arm's energies are one function too
+    assert np.array_equal(np.asarray(a), np.asarray(b)), f"{where}: {key} {a!r} != {b!r}"
 
 
 def _rewards_equal(r1, r2, env_id, where):
     assert r1.dtype == r2.dtype == np.float32, where
-    if env_id == ARM_ID:
-        np.testing.assert_allclose(r1, r2, rtol=1.2e-7, atol=0, err_msg=where)
-    else:
-        np.testing.assert_array_equal(r1, r2, err_msg=where)
+    np.testing.assert_array_equal(r1, r2, err_msg=where)
 
 
 def _random_actions(space, rng, n=N):
@@ -226,10 +218,7 @@ def test_evaluate_policy_with_an_analytic_controller_gives_the_per_env_episodes(
         )
     (r1, l1), (r2, l2) = results
     assert l1 == l2 and len(r1) == 2 * N
-    if env_id == ARM_ID:  # monitor returns rounded to 1e-6 of sums within 1e-12
-        np.testing.assert_allclose(r1, r2, rtol=1e-12, atol=1.01e-6)
-    else:
-        assert r1 == r2
+    assert r1 == r2
 
 
 @pytest.mark.parametrize("env_id,residual", [(ARM_ID, "nullspace-pi"), (QUAD_ID, "se3")])

@@ -7,16 +7,13 @@ after ``reset(seed=s + i)``, driven by the same actions: observations,
 rewards, termination, truncation and every ``info`` entry, through
 autoresets (both modes), clipping and every variant of the single env.
 
-Tolerances: the flexible-joint arm and the quadrotor are bit-identical
-(measured: the batch runs the same MuJoCo calls and the same elementwise
-numpy expressions, and the per-row sums of 2-4 squares happen to round like
-the single env's dot products). The arm's batch computes its null-space
-coordinates and energies as stacked matrix products: entries that involve
-a product of the mass matrix (``kinetic_energy``, ``null_energy`` and the
-null-energy reward term) differ from the single env's by at most 1e-12
-relative; its physics, observation and the other entries are bit-identical
-to the single env's ``backend="compiled"`` (same C control law), and to
-the numpy backend within the tolerance the two single-env backends agree to.
+No tolerances: every entry is bit-identical. Each env's observation,
+``info``, reward and success are functions of its module that the single
+env calls on Python floats and the batch on columns of worlds
+(``ctrlgym.envs.columns``), or on arrays with a leading axis of worlds (the
+arm with n > 2), so the two agree by construction and this test checks
+that nothing else differs. The arm's batch runs the C control law, so it is
+compared with the single env's ``backend="compiled"``.
 """
 
 from __future__ import annotations
@@ -29,8 +26,6 @@ from ctrlgym.envs import registration
 from ctrlgym.envs.registration import ARM_ID, FJR_ID, HEXA_ID, QUAD_ID, env_class
 
 N = 3
-#: info keys whose batch value is a stacked product (the arm's, relative)
-REDUCED = {"kinetic_energy": 1e-12, "null_energy": 1e-12, "reward_null_energy": 1e-12}
 
 
 def _cases():
@@ -50,18 +45,16 @@ def _cases():
                 )
 
 
-def _check_info(bv: dict, i: int, single: dict, where: str, tolerances: dict) -> None:
+def _check_info(bv: dict, i: int, single: dict, where: str) -> None:
     for k, v in single.items():
         assert bv.get("_" + k) is not None and bv["_" + k][i], f"{where}: info[{k!r}] missing"
         got = bv[k][i]
-        if np.array_equal(np.asarray(got), np.asarray(v)):
-            continue
-        tol = tolerances.get(k)
-        assert tol is not None, f"{where}: info[{k!r}] {got!r} != single {v!r}"
-        np.testing.assert_allclose(got, v, rtol=tol, atol=tol, err_msg=f"{where}: {k}")
+        assert np.array_equal(np.asarray(got), np.asarray(v)), (
+            f"{where}: info[{k!r}] {got!r} != single {v!r}"
+        )
 
 
-def _drive(env_id, kw, mode, steps, seed=11, compare_kw=None, tolerances=REDUCED):
+def _drive(env_id, kw, mode, steps, seed=11, compare_kw=None):
     """Step a batch and N single envs with the same random actions (20 %
     beyond the Box, so clipping happens); returns the number of autoresets."""
     vec = gym.make_vec(
@@ -72,7 +65,7 @@ def _drive(env_id, kw, mode, steps, seed=11, compare_kw=None, tolerances=REDUCED
     for i, s in enumerate(singles):
         so, sinfo = s.reset(seed=seed + i)
         np.testing.assert_array_equal(obs[i], so)
-        _check_info(info, i, sinfo, "reset", tolerances)
+        _check_info(info, i, sinfo, "reset")
     space = singles[0].action_space
     rng = np.random.default_rng(seed)
     pending = [False] * N
@@ -95,16 +88,13 @@ def _drive(env_id, kw, mode, steps, seed=11, compare_kw=None, tolerances=REDUCED
                 if mode == "SameStep":
                     assert info["_final_obs"][i]
                     np.testing.assert_array_equal(info["final_obs"][i], so, err_msg=where)
-                    _check_info({**_masked(info["final_info"][i])}, 0, sinfo, where, tolerances)
+                    _check_info({**_masked(info["final_info"][i])}, 0, sinfo, where)
                     so, sinfo = s.reset()
                 else:
                     pending[i] = True
             np.testing.assert_array_equal(obs[i], so, err_msg=where)
-            if env_id == ARM_ID:  # its null-energy term is a stacked product
-                np.testing.assert_allclose(rew[i], sr, rtol=1e-12, atol=1e-12, err_msg=where)
-            else:
-                assert rew[i] == sr, where
-            _check_info(info, i, sinfo, where, tolerances)
+            assert rew[i] == sr, where
+            _check_info(info, i, sinfo, where)
     vec.close()
     return resets
 
@@ -508,8 +498,7 @@ NOISE = {
 @pytest.mark.parametrize("env_id", [*registration.ENV_IDS, "stack"])
 def test_noise_and_delay_are_the_single_envs_in_the_batch(env_id, mode):
     """Observation noise and action delay through autoresets: each world's
-    noise and queue are the single env's, bit for bit (the arm's stacked
-    energies within REDUCED as always); "stack" is the arm's task-stack
+    noise and queue are the single env's, bit for bit; "stack" is the arm's task-stack
     variant, whose batch steps each world through the single env's step."""
     kw = {"episode_seconds": 0.25, "action_delay": 3}
     if env_id == "stack":

@@ -245,6 +245,11 @@ def rounded_budget(total: int, chunk: int, start: int = 0) -> int:
     return start + math.ceil((total - start) / chunk) * chunk
 
 
+def _check_algo(algo: str) -> None:
+    if algo not in ALGOS:
+        raise ConfigError(f"unknown algo {algo!r}; known: {sorted(ALGOS)}")
+
+
 def algo_class(algo: str):
     """The learner class of ``algo`` (imports its backend: torch or JAX).
 
@@ -258,8 +263,7 @@ def algo_class(algo: str):
         ConfigError: for an unknown algorithm, or an SBX one without SBX
             installed.
     """
-    if algo not in ALGOS:
-        raise ConfigError(f"unknown algo {algo!r}; known: {sorted(ALGOS)}")
+    _check_algo(algo)
     module, name = ALGOS[algo]
     if module == "sbx":
         try:  # on demand: the JAX backend is an optional extra
@@ -320,7 +324,7 @@ def load_table(algo: str, path: str | Path | None = None) -> dict:
             entry, an entry that is no mapping, a ctrlgym-only key in an
             entry, or an ``activation_fn`` written as a plain string.
     """
-    algo_class(algo)
+    _check_algo(algo)  # the name only: reading a table imports no learner
     path = Path(path) if path else HYPERPARAMS_DIR / f"{algo}.yml"
     table = _read_yaml(path)
     for key, entry in table.items():

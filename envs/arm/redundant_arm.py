@@ -79,6 +79,7 @@ import numpy as np
 
 from .. import compiled, disturbances, options, plant, registration
 from ..base import Metric, MujocoControlEnv, dot
+from ..columns import FLOATS, Elements
 from . import dynamics, hierarchy, joint_limits
 from .model import build_arm_xml
 from .task_space import TaskGains, TaskSpaceController
@@ -141,6 +142,134 @@ def is_success(joint_speed, task_error):
         A numpy bool (an array of bools for arrays).
     """
     return np.logical_and(joint_speed < SUCCESS_JOINT_SPEED, task_error < SUCCESS_TASK_ERROR)
+
+
+def observe_two_link(M, J, qpos, qvel, err, joint_torque, tau_null, t, el: Elements = FLOATS):
+    """The observation and ``info`` of the two-link arm (n = 2, m = 1, the
+    default), written once for the single env and the native batch.
+
+    Each argument but the arrays is a list with one item per entry, Python
+    floats (the single env) or ``(N,)`` columns (the batch;
+    :mod:`ctrlgym.envs.columns`). The math is that of the general case
+    (docs/theory.md (19)-(21)) written out for 2 x 2: Z = (J_2, -J_1)
+    (:func:`ctrlgym.envs.arm.dynamics.nullspace_basis`), Lambda_n = Z M Z^T,
+    Z_bar = Lambda_n^-1 Z M, and 0 where Lambda_n is not positive and finite
+    (:func:`ctrlgym.envs.arm.dynamics.null_coordinates`); each product is
+    summed in order from 0.0, which is numpy's sum at these sizes (checked
+    against the general path with random and signed-zero entries).
+
+    Args:
+        M: the joint-space inertia's entries m00, m01, m10, m11 [kg m^2].
+        J: the task Jacobian's entries j0, j1 [m/rad].
+        qpos: the joint angles q [rad], 2 items.
+        qvel: the joint velocities q_dot [rad/s], 2 items.
+        err: the task error x - x_des [m], an item.
+        joint_torque: the joint torque applied over the last action [N m],
+            an array (copied).
+        tau_null: the last action [N m], an array (copied).
+        t: the time [s], an item.
+        el: the items' kind.
+
+    Returns:
+        ``(obs, info)``: the observation (wrapped q, q_dot, e, x_dot, n_dot)
+        and the step's ``info`` terms.
+    """
+    m00, m01, m10, m11 = M
+    j0, j1 = J
+    v0, v1 = qvel
+    z0, z1 = j1, -j0
+    zm0, zm1 = 0.0 + z0 * m00 + z1 * m10, 0.0 + z0 * m01 + z1 * m11  # Z M
+    lam = 0.0 + zm0 * z0 + zm1 * z1  # Lambda_n
+    ok = el.positive_finite(lam)
+    safe = el.where(ok, lam, 1.0)
+    n_dot = el.where(ok, 0.0 + zm0 / safe * v0 + zm1 / safe * v1, 0.0 + 0.0 * v0 + 0.0 * v1)
+    x_dot = 0.0 + j0 * v0 + j1 * v1
+    two_pi = 2.0 * math.pi
+    q = [(x + math.pi) % two_pi - math.pi for x in qpos]  # dynamics.wrap_angle
+    obs = el.pack(q + list(qvel) + [err, x_dot, n_dot])
+    Mq0, Mq1 = 0.0 + v0 * m00 + v1 * m10, 0.0 + v0 * m01 + v1 * m11  # q_dot^T M
+    info = {
+        "task_error": el.sqrt(0.0 + err * err),
+        "null_energy": 0.5 * (0.0 + (0.0 + n_dot * lam) * n_dot),
+        "null_speed": el.sqrt(0.0 + n_dot * n_dot),
+        "joint_speed": el.sqrt(0.0 + v0 * v0 + v1 * v1),
+        "kinetic_energy": 0.5 * (0.0 + Mq0 * v0 + Mq1 * v1),
+        "joint_torque": joint_torque.copy(),
+        "tau_null": tau_null.copy(),
+        "manipulability": el.sqrt(0.0 + j0 * j0 + j1 * j1),
+        "time": t,
+    }
+    return obs, info
+
+
+def observe_general(qpos, qvel, M, J, err, Z_bar, Lambda_n, joint_torque, tau_null, t):
+    """The observation and ``info`` of the arm with n links and an m-D task
+    (docs/theory.md (19)-(21)), written once for the single env (arrays of
+    one world) and the native batch (a leading axis of N worlds).
+
+    Args:
+        qpos: the joint angles q [rad], ``(..., n)``.
+        qvel: the joint velocities q_dot [rad/s], ``(..., n)``.
+        M: the joint-space inertia [kg m^2], ``(..., n, n)``.
+        J: the task Jacobian [m/rad], ``(..., m, n)``.
+        err: the task error x - x_des [m], ``(..., m)``.
+        Z_bar: the null-space coordinates' map, ``(..., n - m, n)``
+            (:func:`ctrlgym.envs.arm.dynamics.null_coordinates`).
+        Lambda_n: the null-space inertia, ``(..., n - m, n - m)``.
+        joint_torque: the joint torque applied over the last action [N m]
+            (copied).
+        tau_null: the last action [N m] (copied).
+        t: the time [s].
+
+    Returns:
+        ``(obs, info)``: the observation (wrapped q, q_dot, e, x_dot,
+        n_dot) and the step's ``info`` terms (floats for one world, arrays
+        over a batch).
+    """
+    n_dot = (Z_bar @ qvel[..., None])[..., 0]
+    x_dot = (J @ qvel[..., None])[..., 0]
+    obs = np.concatenate([dynamics.wrap_angle(qpos), qvel, err, x_dot, n_dot], -1)
+    if J.shape[-2] == 1:
+        w = np.sqrt((J[..., 0, :] * J[..., 0, :]).sum(-1))
+    else:
+        w = np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, -1, -2)), 0.0))
+    info = {
+        "task_error": np.sqrt((err * err).sum(-1)),
+        "null_energy": 0.5 * (n_dot * (Lambda_n @ n_dot[..., None])[..., 0]).sum(-1),
+        "null_speed": np.sqrt((n_dot * n_dot).sum(-1)),
+        "joint_speed": np.sqrt((qvel * qvel).sum(-1)),
+        "kinetic_energy": 0.5 * (qvel * (M @ qvel[..., None])[..., 0]).sum(-1),
+        "joint_torque": joint_torque.copy(),
+        "tau_null": tau_null.copy(),
+        "manipulability": w,
+        "time": t,
+    }
+    if qpos.ndim == 1:  # one world: Python floats, as the other envs' info
+        for k in ("task_error", "null_energy", "null_speed", "joint_speed", "kinetic_energy"):
+            info[k] = float(info[k])
+        info["manipulability"] = float(w)
+    return obs, info
+
+
+def limit_observation(qpos, qvel, limits) -> list:
+    """The observation's joint-limit entries, those of the limits given:
+    ``q_limit`` 2 (q - q_min) / (q_max - q_min) - 1 (-1 and 1 at the
+    limits) and ``q_dot_limit`` q_dot / v_max (+-1 at the limit).
+
+    Args:
+        qpos: the joint angles [rad], ``(n,)`` or ``(N, n)`` over worlds.
+        qvel: the joint velocities [rad/s], of ``qpos``'s shape.
+        limits: the env's :class:`ctrlgym.envs.arm.joint_limits.JointLimits`.
+
+    Returns:
+        A list of 0-2 arrays of ``qpos``'s shape.
+    """
+    out = []
+    if limits.low is not None:
+        out.append(2.0 * (qpos - limits.low) / (limits.high - limits.low) - 1.0)
+    if limits.speed is not None:
+        out.append(qvel / limits.speed)
+    return out
 
 
 def _consecutive(sizes) -> dict[str, slice]:
@@ -782,13 +911,13 @@ class RedundantArmEnv(MujocoControlEnv):
         mujoco.mj_fwdVelocity(self.model, self.data)
 
     def _task_terms(self):
+        """(J, Z_bar, Lambda_n) at the current state; M into ``self._M``."""
         d, m = self.data, self.m
         dynamics.mass_matrix(self.model, d, self._M)
         dynamics.site_jacobian(self.model, d, self.site_id, self._J)
         J = self._J[:m]
         _, Z_bar, Lambda_n = dynamics.null_coordinates(J, self._M)
-        n_dot = Z_bar @ d.qvel
-        return J, n_dot, Lambda_n
+        return J, Z_bar, Lambda_n
 
     def _observe_stack(self):
         d = self.data
@@ -830,7 +959,9 @@ class RedundantArmEnv(MujocoControlEnv):
         if self.push is not None:
             info["push_active"] = bool(np.any(self.data.xfrc_applied != 0.0))
         if self.joint_limits.any:
-            obs = np.concatenate([obs, *self._limit_observation()])
+            obs = np.concatenate(
+                [obs, *limit_observation(self.data.qpos, self.data.qvel, self.joint_limits)]
+            )
             ctrl = self.stack_controller if self.stack_controller is not None else self._ctrl
             info.update(ctrl.guard.info())
         if self.joint_torque_limit is not None:
@@ -841,79 +972,23 @@ class RedundantArmEnv(MujocoControlEnv):
             info["torque_clipped"] = bool(ctrl.clipped)
         return obs, info
 
-    def _limit_observation(self):
-        """``q_limit`` 2 (q - q_min) / (q_max - q_min) - 1 (-1 and 1 at the
-        limits) and ``q_dot_limit`` q_dot / v_max (+-1 at the limit), those
-        of the limits given."""
-        lim, d = self.joint_limits, self.data
-        out = []
-        if lim.low is not None:
-            out.append(2.0 * (d.qpos - lim.low) / (lim.high - lim.low) - 1.0)
-        if lim.speed is not None:
-            out.append(d.qvel / lim.speed)
-        return out
-
     def _observe_two_link(self):
-        """:meth:`_observe_task` of the two-link arm (n = 2, m = 1) on Python
-        floats, with the same bits: each matrix product there is, at these
-        sizes, numpy's sum in order from 0.0 of at most two products (checked
-        with random and signed-zero entries), written out here. Z = (J_2,
-        -J_1) (:func:`ctrlgym.envs.arm.dynamics.nullspace_basis`), Lambda_n = Z M
-        Z^T, Z_bar = Lambda_n^-1 Z M, 0 where Lambda_n is 0
-        (:func:`ctrlgym.envs.arm.dynamics.null_coordinates`)."""
         d = self.data
         mujoco.mj_fullM(self.model, d, self._M)
         mujoco.mj_jacSite(self.model, d, self._J, None, self.site_id)
-        (m00, m01), (m10, m11) = self._M.tolist()
-        j0, j1 = self._J[0].tolist()
-        qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
-        v0, v1 = qvel
-        z0, z1 = j1, -j0
-        zm0, zm1 = 0.0 + z0 * m00 + z1 * m10, 0.0 + z0 * m01 + z1 * m11  # Z M
-        lam = 0.0 + zm0 * z0 + zm1 * z1  # Lambda_n
-        if 0.0 < lam < math.inf:
-            n_dot = 0.0 + zm0 / lam * v0 + zm1 / lam * v1
-        else:
-            n_dot = 0.0 + 0.0 * v0 + 0.0 * v1
-        err = self._ee_x.item() - self._target_x
-        x_dot = 0.0 + j0 * v0 + j1 * v1
-        two_pi = 2.0 * math.pi
-        q = [(x + math.pi) % two_pi - math.pi for x in qpos]  # dynamics.wrap_angle
-        obs = np.array(q + qvel + [err, x_dot, n_dot])
-        Mq0, Mq1 = 0.0 + v0 * m00 + v1 * m10, 0.0 + v0 * m01 + v1 * m11  # q_dot^T M
-        info = {
-            "task_error": math.sqrt(0.0 + err * err),
-            "null_energy": 0.5 * (0.0 + (0.0 + n_dot * lam) * n_dot),
-            "null_speed": math.sqrt(0.0 + n_dot * n_dot),
-            "joint_speed": math.sqrt(0.0 + v0 * v0 + v1 * v1),
-            "kinetic_energy": 0.5 * (0.0 + Mq0 * v0 + Mq1 * v1),
-            "joint_torque": self._qfrc_applied.copy(),
-            "tau_null": self.tau_null.copy(),
-            "manipulability": math.sqrt(0.0 + j0 * j0 + j1 * j1),
-            "time": d.time,
-        }
-        return obs, info
+        return observe_two_link(
+            self._M.ravel().tolist(), self._J[0].tolist(), self._qpos.tolist(),
+            self._qvel.tolist(), self._ee_x.item() - self._target_x, self._qfrc_applied,
+            self.tau_null, d.time,
+        )  # fmt: skip
 
     def _observe_task(self):
         d, m = self.data, self.m
-        J, n_dot, Lambda_n = self._task_terms()
-        err = d.site_xpos[self.site_id, :m] - self.target[:m]
-        x_dot = J @ d.qvel
-        obs = np.concatenate([dynamics.wrap_angle(d.qpos), d.qvel, err, x_dot, n_dot])
-        e_null = 0.5 * float(n_dot @ Lambda_n @ n_dot)
-        w = math.sqrt(float(J[0] @ J[0])) if self.m == 1 else dynamics.manipulability(J)
-        info = {
-            "task_error": math.sqrt(float(err @ err)),
-            "null_energy": e_null,
-            "null_speed": math.sqrt(float(n_dot @ n_dot)),
-            "joint_speed": math.sqrt(float(d.qvel @ d.qvel)),
-            "kinetic_energy": 0.5 * float(d.qvel @ self._M @ d.qvel),
-            "joint_torque": d.qfrc_applied.copy(),
-            "tau_null": self.tau_null.copy(),
-            "manipulability": w,
-            "time": float(d.time),
-        }
-        return obs, info
+        J, Z_bar, Lambda_n = self._task_terms()
+        return observe_general(
+            d.qpos, d.qvel, self._M, J, d.site_xpos[self.site_id, :m] - self.target[:m],
+            Z_bar, Lambda_n, d.qfrc_applied, self.tau_null, float(d.time),
+        )  # fmt: skip
 
     # --- hooks of the template (reset, step) ---------------------------------
 

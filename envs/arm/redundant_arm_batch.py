@@ -3,14 +3,15 @@
 The built-in task-space controller runs inside the substep loop of every
 world in C (``csrc/arm_loop.c``, the loop of ``backend="compiled"``; docs/
 theory.md (14), (17)), whatever the single env's ``backend``: world i is
-bit-identical to the single env with ``backend="compiled"`` except for the
-reductions named below, and agrees with the numpy backend (the reference
-implementation) to the rounding of the control law, as the two single-env
-backends do (tests/test_vector_envs.py). The null-space coordinates of the
-observation are :func:`ctrlgym.envs.arm.dynamics.null_coordinates_batch` over
-the worlds; the norms, energies, x_dot, n_dot and the reward's squared
-norms are computed as stacked products (another summation order than the
-single env's dot products: at most 1e-12 relative).
+bit-identical to the single env with ``backend="compiled"``, and agrees with
+the numpy backend (the reference implementation) to the rounding of the
+control law, as the two single-env backends do (tests/test_vector_envs.py).
+The observation and ``info`` are the single env's functions: for two links
+:func:`ctrlgym.envs.arm.redundant_arm.observe_two_link` on one ``(N,)``
+column per entry (:mod:`ctrlgym.envs.columns`), for more
+:func:`ctrlgym.envs.arm.redundant_arm.observe_general` on arrays with a
+leading axis of worlds (the null-space coordinates from
+:func:`ctrlgym.envs.arm.dynamics.null_coordinates_batch`).
 
 ``push`` is applied inside the C loop (as the compiled single env does).
 ``task_stack`` and a ``controller_model`` other than ``"exact"`` have no C
@@ -27,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import compiled
+from ..columns import COLUMNS
 from ..vector.base import KIND_ARM, BatchedEnv, _put_info, _with_masks
 from . import dynamics
 from . import redundant_arm as A
@@ -86,37 +88,20 @@ class RedundantArmVectorEnv(BatchedEnv):
         return self._step_worlds(actions)
 
     def _observe_batch(self):
-        env, N, n, m = self._env, self.num_envs, self._env.n, self._env.m
+        env, n = self._env, self._env.n
         qpos, qvel = self._rows("qpos"), self._rows("qvel")
-        M = self._rows("M").reshape(N, n, n)
-        J = self._rows("jac").reshape(N, 3, n)[:, :m]
-        _, Z_bar, Lambda_n = dynamics.null_coordinates_batch(J, M)
-        n_dot = (Z_bar @ qvel[:, :, None])[:, :, 0]
-        err = self._rows("site_xpos")[:, :m] - env.target[:m]
-        x_dot = (J @ qvel[:, :, None])[:, :, 0]
-        parts = [dynamics.wrap_angle(qpos), qvel, err, x_dot, n_dot]
-        lim = env.joint_limits
-        if lim.low is not None:  # the single env's _limit_observation, row by row
-            parts.append(2.0 * (qpos - lim.low) / (lim.high - lim.low) - 1.0)
-        if lim.speed is not None:
-            parts.append(qvel / lim.speed)
-        obs = np.concatenate(parts, 1)
-        if m == 1:
-            w = np.sqrt((J[:, 0] * J[:, 0]).sum(1))
+        if n == 2:
+            obs, info = A.observe_two_link(
+                list(self._rows("M").T), list(self._rows("jac")[:, :2].T), list(qpos.T),
+                list(qvel.T), self._rows("site_xpos")[:, 0] - env.target[0],
+                self._rows("qfrc_applied"), self._tau_null, self._rows("time")[:, 0].copy(),
+                COLUMNS,
+            )  # fmt: skip
         else:
-            w = np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, 1, 2)), 0.0))
-        Mq = (M @ qvel[:, :, None])[:, :, 0]
-        info = {
-            "task_error": np.sqrt((err * err).sum(1)),
-            "null_energy": 0.5 * (n_dot * (Lambda_n @ n_dot[:, :, None])[:, :, 0]).sum(1),
-            "null_speed": np.sqrt((n_dot * n_dot).sum(1)),
-            "joint_speed": np.sqrt((qvel * qvel).sum(1)),
-            "kinetic_energy": 0.5 * (qvel * Mq).sum(1),
-            "joint_torque": self._rows("qfrc_applied").copy(),
-            "tau_null": self._tau_null.copy(),
-            "manipulability": w,
-            "time": self._rows("time")[:, 0].copy(),
-        }
+            obs, info = self._observe_general(qpos, qvel)
+        lim = env.joint_limits
+        if lim.any:
+            obs = np.concatenate([obs, *A.limit_observation(qpos, qvel, lim)], 1)
         if env.push is not None:
             info["push_active"] = self._rows("xfrc_active")[:, 0] != 0.0
         rec, srec = compiled.arm_records(self._work, n)
@@ -132,6 +117,16 @@ class RedundantArmVectorEnv(BatchedEnv):
             info["torque_scales"] = rec[:, :2].copy()
             info["torque_clipped"] = rec[:, 2] != 0.0
         return obs, info
+
+    def _observe_general(self, qpos, qvel):
+        env, N, n, m = self._env, self.num_envs, self._env.n, self._env.m
+        M = self._rows("M").reshape(N, n, n)
+        J = self._rows("jac").reshape(N, 3, n)[:, :m]
+        _, Z_bar, Lambda_n = dynamics.null_coordinates_batch(J, M)
+        return A.observe_general(
+            qpos, qvel, M, J, self._rows("site_xpos")[:, :m] - env.target[:m], Z_bar, Lambda_n,
+            self._rows("qfrc_applied"), self._tau_null, self._rows("time")[:, 0].copy(),
+        )  # fmt: skip
 
     def _reward_terms_batch(self, obs, info, tau_null) -> dict:
         env = self._env

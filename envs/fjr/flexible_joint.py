@@ -69,6 +69,7 @@ import numpy as np
 
 from .. import options, plant, registration
 from ..base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
+from ..columns import FLOATS, Elements, sum_sq
 from .model import build_fjr_xml, link_gravity, theta_phi_dofs
 
 #: success: the tracking error ||q - q_des|| below this at the end [rad]
@@ -79,24 +80,74 @@ SUCCESS_ERROR = 0.01
 # floats, the native batch (envs/fjr/flexible_joint_batch.py) on arrays ---
 
 
-def capped_error_sq(err_sq, err, cap_sq):
+def capped_error_sq(err_sq, err, cap_sq, el: Elements = FLOATS):
     """sum_i min(e_i^2, cap^2) [rad^2], the reward's error: ``err_sq``
     (= sum_i e_i^2) itself while it is <= ``cap_sq``, since then no term
     reaches the cap.
 
     Args:
         err_sq: sum_i e_i^2 [rad^2], a float or one per world (N,).
-        err: the errors e_i [rad], a sequence of floats or (N, n).
+        err: the errors e_i [rad], one item per joint (floats or columns).
         cap_sq: error_cap^2 [rad^2] (inf: no cap).
+        el: the items' kind (:mod:`ctrlgym.envs.columns`).
 
     Returns:
         The capped sum [rad^2]: a float, or an ``(N,)`` array.
     """
-    if isinstance(err_sq, np.ndarray):
-        return np.where(err_sq <= cap_sq, err_sq, np.minimum(err * err, cap_sq).sum(1))
-    if err_sq <= cap_sq:
+    if el is FLOATS and err_sq <= cap_sq:
         return err_sq
-    return sum(min(e * e, cap_sq) for e in err)
+    capped = 0.0
+    for e in err:
+        capped = capped + el.minimum(e * e, cap_sq)
+    if el is FLOATS:
+        return capped
+    return np.where(err_sq <= cap_sq, err_sq, capped)
+
+
+def observe(theta, phi, theta_dot, phi_dot, neg_K, ref, tau_m, energy, t, el: Elements = FLOATS):
+    """The observation and ``info``, written once for the single env and the
+    native batch.
+
+    Each argument is a list with one item per joint, of Python floats (the
+    single env) or of ``(N,)`` columns (the batch); see
+    :mod:`ctrlgym.envs.columns`.
+
+    Args:
+        theta: motor angles theta [rad].
+        phi: joint deflections phi = q - theta [rad].
+        theta_dot: motor velocities [rad/s].
+        phi_dot: deflection rates [rad/s].
+        neg_K: -K per joint [N m/rad].
+        ref: the reference rows q_des, q_dot_des, ..., q_ddddot_des, one
+            item per joint each (5 n items, q_des first).
+        tau_m: the motor torques applied over the last action [N m], an
+            array (``info["tau_m"]``, a copy).
+        energy: MuJoCo's kinetic and potential energy (gravity and joint
+            springs) [J], two items.
+        t: the time [s], an item.
+        el: the items' kind.
+
+    Returns:
+        ``(obs, err, err_sq, info)``: the observation array (q, q_dot,
+        theta, theta_dot, tau_j = -K phi, reference; ``(5 + 5) n`` wide),
+        the errors e = q - q_des [rad] (a list), sum_i e_i^2 [rad^2], and
+        the step's ``info`` terms.
+    """
+    q = list(map(_add, theta, phi))
+    q_dot = list(map(_add, theta_dot, phi_dot))
+    tau_j = list(map(_mul, neg_K, phi))
+    obs = el.pack(q + q_dot + theta + theta_dot + tau_j + ref)
+    err = list(map(_sub, q, ref))  # ref starts with q_des
+    err_sq = sum_sq(err)
+    info = {
+        "tracking_error": el.sqrt(err_sq),
+        "tau_j": el.pack(tau_j),
+        "deflection": el.pack(list(map(_sub, theta, q))),
+        "tau_m": tau_m.copy(),
+        "energy": energy[0] + energy[1],
+        "time": t,
+    }
+    return obs, err, err_sq, info
 
 
 def reward_terms(w_error, w_torque, capped_err_sq, torque_sq) -> dict:
@@ -618,31 +669,13 @@ class FlexibleJointArmEnv(MujocoControlEnv):
     # --- hooks of the template (reset, step) -------------------------------------
 
     def _observe(self):
-        # on Python floats: q = theta + phi, q_dot, tau_j = -K phi, ... are
-        # the same IEEE operations as on the n-vectors, for a fraction of
-        # numpy's per-call cost at n <= 2
-        t = self.data.time
         qpos, qvel = self._qpos.tolist(), self._qvel.tolist()
         th, ph = self._dofs
-        theta, phi, theta_dot = qpos[th], qpos[ph], qvel[th]
-        q = list(map(_add, theta, phi))
-        q_dot = list(map(_add, theta_dot, qvel[ph]))
-        tau_j = list(map(_mul, self._neg_K, phi))
-        ref = self._reference_flat(t)
-        obs = np.array(q + q_dot + theta + theta_dot + tau_j + ref)
-        err = list(map(_sub, q, ref))  # ref starts with q_des
-        err_sq = dot(err, err)
+        obs, err, err_sq, info = observe(
+            qpos[th], qpos[ph], qvel[th], qvel[ph], self._neg_K,
+            self._reference_flat(self.data.time), self.tau_m, self._energy.tolist(), self.data.time,
+        )  # fmt: skip
         self._err_sq = (obs, capped_error_sq(err_sq, err, self.error_cap_sq))
-        energy = self._energy.tolist()
-        info = {
-            "tracking_error": math.sqrt(err_sq),
-            "tau_j": np.array(tau_j),
-            "deflection": np.array(list(map(_sub, theta, q))),
-            "tau_m": self.tau_m.copy(),
-            # MuJoCo's kinetic + potential (gravity and joint springs) [J]
-            "energy": energy[0] + energy[1],
-            "time": t,
-        }
         return obs, info
 
     def _bind(self) -> None:

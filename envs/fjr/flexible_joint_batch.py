@@ -3,11 +3,11 @@
 The substeps of every world run in C: ``mj_step`` with the motor torque held
 (and, with Coulomb friction, the smoothed friction torque
 -c tanh(theta_dot / v_s) set before each physics step, as the single env does
-in Python). The observation, ``info`` and reward are the single env's
-(:class:`ctrlgym.envs.fjr.flexible_joint.FlexibleJointArmEnv`) computed over the
-batch with the same elementwise expressions; the squared norms are summed per
-row (the single env uses dot products of 1-2 entries, which round the same).
-Every entry is bit-identical to the single env's (tests/test_vector_envs.py).
+in Python). The observation, ``info``, reward and success are the single env's
+functions (:func:`ctrlgym.envs.fjr.flexible_joint.observe`, ``reward_terms``,
+``is_success``) called on one ``(N,)`` column per joint instead of one float
+(:mod:`ctrlgym.envs.columns`), so every entry is bit-identical to the
+single env's (tests/test_vector_envs.py).
 ``privileged_state()`` is the plant part only (the FJR has no other), the
 same row for every world: the batch steps one compiled model.
 """
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..columns import COLUMNS
 from ..vector.base import KIND_COULOMB, KIND_PLAIN, BatchedEnv
 from . import flexible_joint as F
 from .flexible_joint import FlexibleJointArmEnv
@@ -64,31 +65,17 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
         return np.array([q_c + A * s, A * w * c, -A * w**2 * s, -A * w**3 * c, A * w**4 * s])
 
     def _observe_batch(self):
-        env, N = self._env, self.num_envs
+        env = self._env
         qpos, qvel = self._rows("qpos"), self._rows("qvel")
         t = self._rows("time")[:, 0].copy()
-        theta, phi = qpos[:, self._theta], qpos[:, self._phi]
-        q = theta + phi
-        theta_dot = qvel[:, self._theta]
-        q_dot = theta_dot + qvel[:, self._phi]
-        tau_j = -env.K * phi
-        ref = self.reference(t)
-        obs = np.concatenate(
-            [q, q_dot, theta, theta_dot, tau_j, ref.transpose(1, 0, 2).reshape(N, -1)], 1
-        )
-        err = q - ref[0]
-        energy = self._rows("energy")
-        sq = err * err
-        self._err2 = sq.sum(1)  # shared by info and the reward
-        self._err2_capped = F.capped_error_sq(self._err2, err, env.error_cap_sq)
-        info = {
-            "tracking_error": np.sqrt(self._err2),
-            "tau_j": tau_j,
-            "deflection": theta - q,
-            "tau_m": self._tau_m.copy(),
-            "energy": energy[:, 0] + energy[:, 1],
-            "time": t,
-        }
+        ref = self.reference(t)  # (5, N, n)
+        obs, err, self._err2, info = F.observe(
+            list(qpos[:, self._theta].T), list(qpos[:, self._phi].T),
+            list(qvel[:, self._theta].T), list(qvel[:, self._phi].T),
+            (-env.K).tolist(), [row for r in ref for row in r.T],
+            self._tau_m, list(self._rows("energy").T), t, COLUMNS,
+        )  # fmt: skip
+        self._err2_capped = F.capped_error_sq(self._err2, err, env.error_cap_sq, COLUMNS)
         return obs, info
 
     def _reward_terms_batch(self, obs, info, tau_m) -> dict:

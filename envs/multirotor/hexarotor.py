@@ -52,6 +52,7 @@ import numpy as np
 
 from .. import options, registration
 from ..base import Metric
+from ..columns import FLOATS, Elements
 from ..mjcf import fmt
 from . import attitude_reference as att
 from . import quadrotor
@@ -63,6 +64,24 @@ N_ROTORS = 6
 THRUST_MAX_SHARE_MULTIPLE = 2.5
 #: success needs the attitude error angle below this at the end [rad]
 ATT_SUCCESS = math.radians(5.0)
+
+
+def attitude_terms(R, R_des, el: Elements = FLOATS):
+    """Psi(R, R_des) = 1/2 tr(I - R_des^T R), the reward's attitude error
+    (docs/theory.md), and the attitude error angle acos(1 - Psi) [rad] that
+    success reads; written once for the single env (floats) and the native
+    batch (``(N,)`` columns, :mod:`ctrlgym.envs.columns`).
+
+    Args:
+        R: the attitude's 9 entries, row by row.
+        R_des: the desired attitude's 9 entries.
+        el: the items' kind.
+
+    Returns:
+        ``(Psi, angle [rad])``.
+    """
+    psi = att.attitude_error_psi(R, R_des)
+    return psi, el.acos(1.0 - psi)
 
 
 def is_success(pos_error, ground_contact, out_of_box, att_error):
@@ -318,10 +337,8 @@ class HexarotorEnv(QuadrotorEnv):
         ref = att.attitude_des_flat(
             self.attitude_reference, info["time"], obs[s["yaw_des"]].tolist()
         )
-        R = obs[s["R"]].tolist()
+        self._att_psi, info["att_error"] = attitude_terms(obs[s["R"]].tolist(), ref[:9])
         obs = np.concatenate([obs, ref])
-        self._att_psi = psi = att.attitude_error_psi(R, ref[:9])
-        info["att_error"] = math.acos(max(-1.0, min(1.0, 1.0 - psi)))
         self._obs_sq = (obs, self._obs_sq[1])
         return obs, info
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..columns import COLUMNS
 from . import attitude_reference as att
 from . import hexarotor as H
 from .hexarotor import HexarotorEnv
@@ -35,9 +36,11 @@ class HexarotorVectorEnv(QuadrotorVectorEnv):
             att.attitude_des_flat(env.attitude_reference, t, y)
             for t, y in zip(info["time"].tolist(), yaw.tolist())
         ]
-        obs = np.concatenate([obs, np.array(rows)], 1)
-        self._att_psi = psi = att.attitude_error_psi(obs[:, s["R"]].T, obs[:, s["R_des"]].T)
-        info["att_error"] = np.arccos(np.minimum(np.maximum(1.0 - psi, -1.0), 1.0))
+        rows = np.array(rows)
+        self._att_psi, info["att_error"] = H.attitude_terms(
+            list(obs[:, s["R"]].T), list(rows[:, :9].T), COLUMNS
+        )
+        obs = np.concatenate([obs, rows], 1)
         return obs, info
 
     def _attitude_cost_batch(self, obs) -> np.ndarray:

@@ -55,20 +55,21 @@ def state_in_lee_frame(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:15]).reshape(3, 3), np.array(x[15:])
 
 
-def lee_state(qpos, qvel, R_mj) -> list[float]:
-    """p, v, R (row by row), Omega in Lee's frame, one list of 18 floats. The
+def lee_state(qpos, qvel, R_mj) -> list:
+    """p, v, R (row by row), Omega in Lee's frame, one list of 18 items. The
     same bits as numpy's ``P @ x`` and ``P @ R_mj @ P``: with P diagonal each
     entry is one signed term added to 0.0 (which turns -0.0 into +0.0, as the
     BLAS sums do; checked on random and signed-zero inputs).
 
     Args:
         qpos: the free joint's qpos (at least 3 entries: the position [m]),
-            a list of floats.
-        qvel: its qvel (v [m/s], then omega [rad/s]), a list of floats.
-        R_mj: its rotation matrix in MuJoCo's frame, 9 floats row by row.
+            a list of floats, or of ``(N,)`` columns of the native batch's
+            worlds (:mod:`ctrlgym.envs.columns`).
+        qvel: its qvel (v [m/s], then omega [rad/s]), items as ``qpos``.
+        R_mj: its rotation matrix in MuJoCo's frame, 9 items row by row.
 
     Returns:
-        18 floats: p [m], v [m/s], R row by row, Omega [rad/s].
+        18 items: p [m], v [m/s], R row by row, Omega [rad/s].
     """
     mj = qpos[:3] + qvel[:3] + R_mj + qvel[3:6]
     return [s * x + 0.0 for s, x in zip(LEE_STATE_SIGNS, mj)]

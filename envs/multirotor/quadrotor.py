@@ -93,6 +93,7 @@ import numpy as np
 
 from .. import disturbances, options, plant, registration
 from ..base import Metric, MujocoControlEnv, dot
+from ..columns import FLOATS, Elements, sum_sq
 from ..mjcf import load_asset
 from . import quad_reference as refs
 from .model import (
@@ -127,7 +128,8 @@ SUCCESS_RADIUS = 0.05
 
 
 # --- the per-step math, written once: the single env calls these on Python
-# floats, the native batch (envs/multirotor/quadrotor_batch.py) on arrays of worlds ---
+# floats, the native batch (envs/multirotor/quadrotor_batch.py) on (N,)
+# columns of worlds (envs/columns.py) ---
 
 
 def crashed(ground_contact, out_of_box, floor_ends_episode: bool):
@@ -219,6 +221,46 @@ OBS_LAYOUT = (
     ("snap_des", 3),
     ("yaw_des", 3),
 )
+
+
+def observe(x, ref, yaw, thrust, thrust_cmd, t, el: Elements = FLOATS):
+    """The observation and ``info`` from Lee's state, written once for the
+    single env and the native batch.
+
+    Each sequence holds one item per coordinate, Python floats (the single
+    env) or ``(N,)`` columns (the batch); see :mod:`ctrlgym.envs.columns`.
+
+    Args:
+        x: Lee's state, 18 items (:func:`lee_state`): p [m], v [m/s], R
+            row by row, Omega [rad/s].
+        ref: the reference p, v, a, j, s at t, 15 items ([m], [m/s],
+            [m/s^2], [m/s^3], [m/s^4]).
+        yaw: (psi, psi_dot, psi_ddot) at t [rad, rad/s, rad/s^2], 3 items.
+        thrust: the rotors' actual thrusts [N], an array (copied).
+        thrust_cmd: the commanded thrusts [N], an array (copied).
+        t: the time [s], an item.
+        el: the items' kind.
+
+    Returns:
+        ``(obs, sq, info)``: the observation (e_x, e_v, R, Omega, a_des,
+        j_des, s_des, yaw: 30 wide), the squared norms (||e_x||^2,
+        ||e_v||^2, ||Omega||^2) the reward reads, and the step's ``info``
+        terms (without the contact flags of the termination).
+    """
+    e = list(map(_sub, x[:6], ref[:6]))  # (e_x, e_v)
+    obs = el.pack(e + x[6:] + ref[6:] + yaw)
+    sq = (sum_sq(e[:3]), sum_sq(e[3:]), sum_sq(x[15:18]))
+    info = {
+        "pos_error": el.sqrt(sq[0]),
+        "vel_error": el.sqrt(sq[1]),
+        "tilt": el.acos(x[14]),  # the angle between b3 and e3: acos(R33)
+        "omega_norm": el.sqrt(sq[2]),
+        "position": el.pack(x[:3]),
+        "thrust": thrust.copy(),
+        "thrust_cmd": thrust_cmd.copy(),
+        "time": t,
+    }
+    return obs, sq, info
 
 
 def obs_layout() -> dict[str, slice]:
@@ -577,28 +619,14 @@ class QuadrotorEnv(MujocoControlEnv):
     # --- hooks of the template (reset, step) ---------------------------------------
 
     def _observe(self):
-        # on Python floats (lee_state, refs.flat: the same bits as the
-        # numpy expressions, at a fraction of their per-call cost)
         t = self.data.time
         mujoco.mju_quat2Mat(self._R_mj, self._quat)
         x = lee_state(self._qpos.tolist(), self._qvel.tolist(), self._R_mj.tolist())
-        ref = refs.flat(self.reference, t)
-        e = list(map(_sub, x, ref[:6]))  # (e_x, e_v)
-        e_x, e_v, omega = e[:3], e[3:], x[15:18]
         yaw = list(map(float, self.reference.yaw(t)))
-        obs = np.array(e + x[6:] + ref[6:] + yaw)
-        sq = (dot(e_x, e_x), dot(e_v, e_v), dot(omega, omega))
+        obs, sq, info = observe(
+            x, refs.flat(self.reference, t), yaw, self._actuator_force, self.thrust_command, t
+        )
         self._obs_sq = (obs, sq)  # reused by _reward_terms
-        info = {
-            "pos_error": math.sqrt(sq[0]),
-            "vel_error": math.sqrt(sq[1]),
-            "tilt": math.acos(max(-1.0, min(1.0, x[14]))),
-            "omega_norm": math.sqrt(sq[2]),
-            "position": np.array(x[:3]),
-            "thrust": self._actuator_force.copy(),
-            "thrust_cmd": self.thrust_command.copy(),
-            "time": t,
-        }
         return obs, info
 
     def _bind(self) -> None:

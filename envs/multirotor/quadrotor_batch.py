@@ -2,14 +2,14 @@
 
 The rotor thrusts are held over ``mj_step`` in C for every world, with the
 wind (constant plus gust) written into the body's ``xfrc_applied`` row for
-the action, as the single env does. The observation, ``info`` and reward are
-the single env's (:class:`ctrlgym.envs.multirotor.quadrotor.QuadrotorEnv`) over the
-batch; the frame change to Lee's frame (P = diag(1, -1, -1)) is a sign flip
-per entry, and R comes from ``mju_quat2Mat`` of the free joint's quaternion
-as in the single env. The norms (``pos_error``, ``vel_error``,
-``omega_norm``) and the reward's squared norms are summed per row, and the
-time-varying references (helix, circle, figure 8) are evaluated on the
-array of the worlds' times with the single env's expressions; every entry is
+the action, as the single env does. The observation, ``info``, reward and
+success are the single env's functions (:func:`ctrlgym.envs.multirotor.model.lee_state`,
+:func:`ctrlgym.envs.multirotor.quadrotor.observe`, ``reward_terms``,
+``is_success``) called on one ``(N,)`` column per coordinate instead of one
+float (:mod:`ctrlgym.envs.columns`); R comes from ``mju_quat2Mat`` of the
+free joint's quaternion as in the single env, and the time-varying
+references (helix, circle, figure 8) are evaluated on the array of the
+worlds' times with the single env's expressions. Every entry is
 bit-identical to the single env's (tests/test_vector_envs.py).
 
 The ``disturbance`` wrench of each world is drawn by the single env's
@@ -32,13 +32,14 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ..columns import COLUMNS
 from ..vector.base import KIND_PLAIN, BatchedEnv
 from . import quad_reference as refs
 from . import quadrotor as Q
+from .model import lee_state
 from .quadrotor import QuadrotorEnv
 
 _S = np.array([1.0, -1.0, -1.0])  # P = diag(_S): MuJoCo (z up) <-> Lee's frame (e3 down)
-_S9 = np.outer(_S, _S).ravel()  # P R P entrywise
 
 
 class QuadrotorVectorEnv(BatchedEnv):
@@ -144,30 +145,18 @@ class QuadrotorVectorEnv(BatchedEnv):
     def _observe_batch(self):
         qpos, qvel = self._rows("qpos"), self._rows("qvel")
         t = self._rows("time")[:, 0].copy()
-        p, v = qpos[:, :3] * _S, qvel[:, :3] * _S
-        R = self._rows("rmat") * _S9
-        omega = qvel[:, 3:6] * _S
+        rmat = self._rows("rmat")
         # the worlds' state for the next action and the privileged state (the
         # worlds reset after this are imported over it, _import_world)
         self._thrust[:] = self._rows("actuator_force")
         if self._torque_on:
-            self._R_mj[:] = self._rows("rmat")
-        (p_des, v_des, a_des, j_des, s_des), yaw = self.reference(t)
-        e_x, e_v = p - p_des, v - v_des
-        obs = np.concatenate([e_x, e_v, R, omega, a_des, j_des, s_des, yaw], 1)
-        # squared norms, shared by info and the reward
-        self._sq = sq = {k: (x * x).sum(1) for k, x in (("x", e_x), ("v", e_v), ("om", omega))}
-        info = {
-            "pos_error": np.sqrt(sq["x"]),
-            "vel_error": np.sqrt(sq["v"]),
-            # np.clip's values (max then min), without its dispatch cost
-            "tilt": np.arccos(np.minimum(np.maximum(R[:, 8], -1.0), 1.0)),
-            "omega_norm": np.sqrt(sq["om"]),
-            "position": p,
-            "thrust": self._rows("actuator_force").copy(),
-            "thrust_cmd": self._thrust_cmd.copy(),
-            "time": t,
-        }
+            self._R_mj[:] = rmat
+        x = lee_state(list(qpos[:, :3].T), list(qvel[:, :6].T), list(rmat.T))
+        ref, yaw = self.reference(t)
+        obs, self._sq, info = Q.observe(
+            x, [c for r in ref for c in r.T], list(yaw.T), self._thrust, self._thrust_cmd, t,
+            COLUMNS,
+        )  # fmt: skip
         return obs, info
 
     def _terminated_batch(self, obs, info) -> np.ndarray:
@@ -194,9 +183,9 @@ class QuadrotorVectorEnv(BatchedEnv):
         return Q.reward_terms(
             env.weights,
             info["pos_error"],
-            sq["v"],
+            sq[1],
             self._attitude_cost_batch(obs),
-            sq["om"],
+            sq[2],
             (df * df).sum(1),
             self._crashed_batch(info),
             env.crash_penalty,

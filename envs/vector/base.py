@@ -15,8 +15,8 @@ What a world is: world i of ``reset(seed=s)`` is the single env
 ``gym.make(ID, **env_kwargs)`` after ``reset(seed=s + i)`` (a list of seeds
 gives one per world), driven by the same actions: the same observations,
 rewards, ``terminated``/``truncated`` and ``info`` values, bit-identical
-except where a product sums in another order (the arm's energies: stated by
-its class; at most 1e-12 relative), through clipping, divergence (only that world is
+(each env module's observation, reward and success functions serve both,
+:mod:`ctrlgym.envs.columns`), through clipping, divergence (only that world is
 undone, and it ends its episode) and every keyword of the single env. An
 action batch that the single env would refuse (wrong shape, non-real dtype,
 NaN/inf in any world) raises ``ValueError`` naming the worlds, and no world
