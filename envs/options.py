@@ -721,7 +721,8 @@ def markdown_table(declared: tuple[Option, ...]) -> str:
     """
     rows = ["| keyword | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for o in declared:
-        text = o.check.text.replace("|", "or")
+        # "a | b" reads "a or b" in a table cell; an absolute value |x| stays, escaped
+        text = o.check.text.replace("|x|", "\0").replace("|", "or").replace("\0", "\\|x\\|")
         rows.append(
             f"| `{o.name}` | `{_fmt_default(o.default)}` | {o.unit or '-'} | {text} | {o.doc} |"
         )
