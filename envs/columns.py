@@ -37,6 +37,9 @@ class Elements(NamedTuple):
     positive_finite: Callable
     #: ``where(cond, a, b)``: a where cond holds, else b (both evaluated)
     where: Callable
+    #: ``scaled(factors, items)``: the list of s_i * x_i + 0.0 (constant floats
+    #: s_i; the + 0.0 turns -0.0 into +0.0), one array operation for columns
+    scaled: Callable
 
 
 def _acos_float(c: float) -> float:
@@ -60,8 +63,18 @@ def _where_float(cond: bool, a, b):
     return a if cond else b
 
 
+def _scaled_floats(factors, items) -> list:
+    return [f * x + 0.0 for f, x in zip(factors, items)]
+
+
+def _scaled_columns(factors, items) -> list:
+    # the same IEEE operations per entry as the floats' version, in three calls
+    return list(np.asarray(factors)[:, None] * np.array(items) + 0.0)
+
+
 def _stack(items: list) -> np.ndarray:
-    return np.stack(items, 1)
+    # np.stack(items, 1)'s values, without its per-item Python checks
+    return np.array(items).T.copy()
 
 
 #: the single env's items: Python floats
@@ -72,6 +85,7 @@ FLOATS = Elements(
     minimum=min,
     positive_finite=_positive_finite_float,
     where=_where_float,
+    scaled=_scaled_floats,
 )
 #: the native batch's items: one ``(N,)`` column per coordinate
 COLUMNS = Elements(
@@ -81,12 +95,14 @@ COLUMNS = Elements(
     minimum=np.minimum,
     positive_finite=_positive_finite_columns,
     where=np.where,
+    scaled=_scaled_columns,
 )
 
 
 def sum_sq(items: list):
-    """sum_i x_i^2, added in order from the first product (a float or a
-    column; the single env's :func:`ctrlgym.envs.base.dot` of x with itself).
+    """sum_i x_i^2, added in order from 0.0 (a float, or a column: the same
+    operations on both; the single env's :func:`ctrlgym.envs.base.dot` of x
+    with itself).
 
     Args:
         items: the x_i, floats or ``(N,)`` columns (at least one).

@@ -17,6 +17,8 @@ import math
 import mujoco
 import numpy as np
 
+from ..columns import FLOATS, Elements
+
 P = np.diag([1.0, -1.0, -1.0])  # MuJoCo (z up) <-> Lee's frame (e3 down), both ways
 #: the signs that P puts on (p, v, R row by row, Omega) (lee_state)
 P_SIGNS = (1.0, -1.0, -1.0)
@@ -55,7 +57,7 @@ def state_in_lee_frame(data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return np.array(x[0:3]), np.array(x[3:6]), np.array(x[6:15]).reshape(3, 3), np.array(x[15:])
 
 
-def lee_state(qpos, qvel, R_mj) -> list:
+def lee_state(qpos, qvel, R_mj, el: Elements = FLOATS) -> list:
     """p, v, R (row by row), Omega in Lee's frame, one list of 18 items. The
     same bits as numpy's ``P @ x`` and ``P @ R_mj @ P``: with P diagonal each
     entry is one signed term added to 0.0 (which turns -0.0 into +0.0, as the
@@ -67,12 +69,12 @@ def lee_state(qpos, qvel, R_mj) -> list:
             worlds (:mod:`ctrlgym.envs.columns`).
         qvel: its qvel (v [m/s], then omega [rad/s]), items as ``qpos``.
         R_mj: its rotation matrix in MuJoCo's frame, 9 items row by row.
+        el: the items' kind.
 
     Returns:
         18 items: p [m], v [m/s], R row by row, Omega [rad/s].
     """
-    mj = qpos[:3] + qvel[:3] + R_mj + qvel[3:6]
-    return [s * x + 0.0 for s, x in zip(LEE_STATE_SIGNS, mj)]
+    return el.scaled(LEE_STATE_SIGNS, qpos[:3] + qvel[:3] + R_mj + qvel[3:6])
 
 
 def set_state_from_lee_frame(data, p, v, R, omega) -> None:

@@ -151,7 +151,7 @@ class QuadrotorVectorEnv(BatchedEnv):
         self._thrust[:] = self._rows("actuator_force")
         if self._torque_on:
             self._R_mj[:] = rmat
-        x = lee_state(list(qpos[:, :3].T), list(qvel[:, :6].T), list(rmat.T))
+        x = lee_state(list(qpos[:, :3].T), list(qvel[:, :6].T), list(rmat.T), COLUMNS)
         ref, yaw = self.reference(t)
         obs, self._sq, info = Q.observe(
             x, [c for r in ref for c in r.T], list(yaw.T), self._thrust, self._thrust_cmd, t,
