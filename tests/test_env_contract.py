@@ -61,8 +61,14 @@ def _variants(env_id: str) -> dict[str, dict]:
     return env_class(env_id).VARIANTS
 
 
+def _tier(variant: str) -> tuple:
+    """The fast tier checks each env's default variant, the full suite every
+    variant (docs/contributing.md, "Test tiers")."""
+    return () if variant == "default" else (pytest.mark.slow,)
+
+
 CASES = [
-    pytest.param(env_id, variant, id=f"{_name(env_id)}[{variant}]")
+    pytest.param(env_id, variant, id=f"{_name(env_id)}[{variant}]", marks=_tier(variant))
     for env_id in ENV_IDS
     for variant in _variants(env_id)
 ]
@@ -233,7 +239,9 @@ DIVERGE: dict[str, list[Provocation]] = {
 }
 DIVERGE[HEXA_ID] = DIVERGE[QUAD_ID]  # the same provocations, per rotor
 DIVERGE_CASES = [
-    pytest.param(env_id, variant, p, id=f"{_name(env_id)}[{variant}]-{p.name}")
+    pytest.param(
+        env_id, variant, p, id=f"{_name(env_id)}[{variant}]-{p.name}", marks=_tier(variant)
+    )
     for env_id in ENV_IDS
     for variant in _variants(env_id)
     for p in DIVERGE.get(env_id, [None])
@@ -277,11 +285,16 @@ CHECKER_EXTRA = {
     ],
 }
 CHECKER_CASES = [
-    pytest.param(env_id, kw, id=f"{_name(env_id)}[{name}]")
+    pytest.param(env_id, kw, id=f"{_name(env_id)}[{name}]", marks=_tier(name))
     for env_id in ENV_IDS
     for name, kw in _variants(env_id).items()
 ] + [
-    pytest.param(env_id, kw, id=f"{_name(env_id)}[{','.join(f'{k}={v}' for k, v in kw.items())}]")
+    pytest.param(
+        env_id,
+        kw,
+        id=f"{_name(env_id)}[{','.join(f'{k}={v}' for k, v in kw.items())}]",
+        marks=(pytest.mark.slow,),
+    )
     for env_id in ENV_IDS
     for kw in CHECKER_EXTRA.get(env_id, [])
 ]
