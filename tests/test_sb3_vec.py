@@ -55,12 +55,12 @@ def _pair(env_id, kw, n=N):
     return native, dummy
 
 
-def _same(a, b, key, env_id, where):
+def _same(a, b, key, where):
     # exact for every env: the two-link arm's energies are one function too
     assert np.array_equal(np.asarray(a), np.asarray(b)), f"{where}: {key} {a!r} != {b!r}"
 
 
-def _rewards_equal(r1, r2, env_id, where):
+def _rewards_equal(r1, r2, where):
     assert r1.dtype == r2.dtype == np.float32, where
     np.testing.assert_array_equal(r1, r2, err_msg=where)
 
@@ -89,7 +89,7 @@ def test_native_adapter_is_dummy_vec_env_of_the_single_envs(env_id, kw):
     for i in range(N):
         assert native.reset_infos[i].keys() == dummy.reset_infos[i].keys()
         for k, v in dummy.reset_infos[i].items():
-            _same(native.reset_infos[i][k], v, k, env_id, f"reset {i}")
+            _same(native.reset_infos[i][k], v, k, f"reset {i}")
     rng = np.random.default_rng(0)
     ends = {"truncated": 0, "terminated": 0, "success": 0}
     for t in range(60):
@@ -99,7 +99,7 @@ def test_native_adapter_is_dummy_vec_env_of_the_single_envs(env_id, kw):
         where = f"{env_id} {kw} step {t}"
         np.testing.assert_array_equal(o1, o2, err_msg=where)
         assert o1.dtype == o2.dtype
-        _rewards_equal(r1, r2, env_id, where)
+        _rewards_equal(r1, r2, where)
         assert d1.dtype == d2.dtype == bool
         np.testing.assert_array_equal(d1, d2, err_msg=where)
         for i in range(N):
@@ -108,9 +108,9 @@ def test_native_adapter_is_dummy_vec_env_of_the_single_envs(env_id, kw):
                 continue
             assert i1[i].keys() == i2[i].keys(), f"{where}: {set(i1[i]) ^ set(i2[i])}"
             for k, v in i2[i].items():
-                _same(i1[i][k], v, k, env_id, f"{where} world {i}")
+                _same(i1[i][k], v, k, f"{where} world {i}")
             for k, v in dummy.reset_infos[i].items():
-                _same(native.reset_infos[i][k], v, k, env_id, f"{where} reset {i}")
+                _same(native.reset_infos[i][k], v, k, f"{where} reset {i}")
             ends["truncated" if i2[i]["TimeLimit.truncated"] else "terminated"] += 1
             ends["success"] += bool(i2[i]["is_success"])
     assert ends["truncated"] + ends["terminated"] >= 2 * N, ends
@@ -256,7 +256,7 @@ def test_the_residual_map_on_the_batch_is_learner_action_per_env(env_id, residua
         assert [i for i, _ in u_old] == list(range(N))
         np.testing.assert_array_equal(sent_new[-1], [u for _, u in u_old], err_msg=f"step {t}")
         np.testing.assert_array_equal(o1, o2, err_msg=f"step {t}")
-        _rewards_equal(r1, r2, env_id, f"step {t}")
+        _rewards_equal(r1, r2, f"step {t}")
         np.testing.assert_array_equal(d1, d2)
         ends += int(d1.sum())
     assert ends >= 2 * N and len(sent_new) == 60
