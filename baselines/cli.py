@@ -25,7 +25,8 @@ ship; ``common``: the checks and parsing they share).
     python train.py reproduce quad [--out DIR]
     python train.py reproduce hierarchy [--out DIR]
     python train.py reproduce crazyflie [--out DIR]   (needs rotorpy)
-    python train.py reproduce crazyflie-transfer [--agent DIR ...] [--seconds T] [--out DIR]
+    python train.py reproduce crazyflie-transfer [--agent DIR ...] [--group NAME DIR ...]
+        [--jobs N] [--seconds T] [--out DIR]
     python train.py reproduce hexarotor [--out DIR]
     python train.py bench [all|step|rl|vec|ENV] [--steps N]
     python train.py sweep --env ID [--env ID ...] [--algo ALGO ...] (default ppo)
@@ -268,7 +269,9 @@ def main(argv=None, prog: str | None = None) -> int:
                 args.video,
             )
         if args.command == "reproduce":
-            return cmd_reproduce(args.experiment, args.out, args.seconds, args.agent)
+            return cmd_reproduce(
+                args.experiment, args.out, args.seconds, args.agent, args.group, args.jobs
+            )
         if args.command == "bench":
             return cmd_bench(args.target, args.steps, extra, args.env)
         if args.command == "tune":

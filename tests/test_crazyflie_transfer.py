@@ -65,3 +65,58 @@ def test_the_command_tables_every_policy_and_an_agent_in_both_simulators(tmp_pat
     assert "--agent: no run directory" in capsys.readouterr().err
     assert main(["reproduce", "quad", "--agent", str(AGENT)]) == 2
     assert "--agent is for crazyflie-transfer" in capsys.readouterr().err
+    assert main(["reproduce", "quad", "--group", "g", str(AGENT)]) == 2
+    assert "--group is for crazyflie-transfer" in capsys.readouterr().err
+    assert main(["reproduce", "crazyflie-transfer", "--group", "g"]) == 2
+    assert "--group needs a NAME and at least one DIR" in capsys.readouterr().err
+    assert main(["reproduce", "crazyflie-transfer", "--group", "g", str(tmp_path / "no")]) == 2
+    assert "--group g: no run directory" in capsys.readouterr().err
+    assert main(["reproduce", "crazyflie-transfer", "--jobs", "0"]) == 2
+    assert "--jobs must be a positive integer, got 0" in capsys.readouterr().err
+
+
+def test_a_group_pools_its_members_episodes_with_an_interval(monkeypatch):
+    """Synthetic flights whose aggregates are known: member a succeeds on 3 of
+    4 starts, member b on 1 of 4; the pooled rate is 4/8, each member's own
+    rate is kept, and the stratified interval brackets the pooled rate and
+    stays inside the members' spread."""
+    wins = {"a": [1, 1, 1, 0], "b": [0, 1, 0, 0], "se3": [1, 1, 1, 1]}
+
+    def fake_fly(name, simulator, seeds, seconds, aero=True):
+        return [
+            {
+                "final_pos_error": 0.01 * (2 - w),
+                "rms_pos_error": 0.1,
+                "success": bool(w),
+                "crashed": False,
+            }
+            for w in wins[name]
+        ]
+
+    monkeypatch.setattr(T, "fly", fake_fly)
+    rows = T.transfer(("se3",), seeds=range(4), groups={"g": ["a", "b"]})
+    assert [(r["policy"], r["simulator"]) for r in rows] == [
+        ("se3", "ctrlgym"),
+        ("se3", "rotorpy-aero"),
+        ("g", "ctrlgym"),
+        ("g", "rotorpy-aero"),
+    ]
+    g = rows[2]
+    assert g["success"] == 0.5 and g["member_success"] == [0.75, 0.25]
+    assert len(g["episodes"]) == 8 and g["median_final_pos_error"] == pytest.approx(0.015)
+    lo, mid, hi = g["success_interval"]
+    assert mid == 0.5 and 0.0 <= lo < 0.5 < hi <= 1.0
+    assert "interval" not in rows[0] and "success_interval" not in rows[0]
+    text = T.format_summary({"seconds": 1.0, "seeds": [0, 1, 2, 3], "rows": rows, "elapsed": 0})
+    assert "| g | ctrlgym | 50 % [" in text and "(per seed 75/25)" in text
+    with pytest.raises(ValueError, match="'se3' is named like a policy"):
+        T.transfer(("se3",), seeds=range(4), groups={"se3": ["a"]})
+
+
+@pytest.mark.slow
+def test_two_jobs_fly_the_same_episodes_as_one(tmp_path):
+    """The flights in two spawned processes give the same numbers, bit for
+    bit: each start comes from its seed, not from the process."""
+    one = T.transfer(("se3",), seeds=[1001], seconds=0.3, groups={"g": [str(AGENT)]}, jobs=1)
+    two = T.transfer(("se3",), seeds=[1001], seconds=0.3, groups={"g": [str(AGENT)]}, jobs=2)
+    assert json.dumps(one) == json.dumps(two)

@@ -73,6 +73,22 @@ def add_reproduce(r) -> None:
         help="crazyflie-transfer: also fly this trained Crazyflie agent (a run directory or "
         "a shipped agent; repeat)",
     )
+    r.add_argument(
+        "--group",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar=("NAME", "DIR"),
+        help="crazyflie-transfer: fly these agents (e.g. the training seeds of one recipe) "
+        "and pool them in one row per simulator, with a 95 %% interval on the success "
+        "(repeat for several)",
+    )
+    r.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="crazyflie-transfer: flights run at once, one process each (default 1)",
+    )
 
 
 def add_robustness(r) -> None:
@@ -155,7 +171,14 @@ def add_starts(s) -> None:
     s.add_argument("--out", default=None, help="also write starts.json into this directory")
 
 
-def cmd_reproduce(experiment: str, out, seconds: float | None = None, agents=()) -> int:
+def cmd_reproduce(
+    experiment: str,
+    out,
+    seconds: float | None = None,
+    agents=(),
+    groups=(),
+    jobs: int = 1,
+) -> int:
     """``reproduce``: run one experiment, write its files and ``summary.json`` into
     the output directory and print its summary.
 
@@ -166,24 +189,40 @@ def cmd_reproduce(experiment: str, out, seconds: float | None = None, agents=())
             and ``crazyflie-transfer`` (None: 10) only.
         agents: run directories of trained Crazyflie agents flown too
             (``crazyflie-transfer`` only).
+        groups: ``[NAME, DIR, ...]`` lists: agents pooled in one row each
+            (``crazyflie-transfer`` only).
+        jobs: the flights run at once (``crazyflie-transfer`` only).
 
     Returns:
         The exit code, 0.
 
     Raises:
-        UsageError: ``seconds`` or ``agents`` for another experiment, ``seconds``
-            out of range, an agent directory that does not exist, or an output
-            directory that cannot be written.
+        UsageError: ``seconds``, ``agents``, ``groups`` or ``jobs`` for another
+            experiment, ``seconds`` out of range, ``jobs`` below 1, a group
+            without members or given twice, an agent directory that does not
+            exist, or an output directory that cannot be written.
     """
+    transfer = experiment == "crazyflie-transfer"
     if seconds is not None and experiment not in ("arm", "crazyflie-transfer"):
         raise UsageError(f"--seconds is for arm and crazyflie-transfer, not {experiment}")
-    if agents and experiment != "crazyflie-transfer":
-        raise UsageError(f"--agent is for crazyflie-transfer, not {experiment}")
+    for flag, given in (("--agent", agents), ("--group", groups), ("--jobs", jobs != 1)):
+        if given and not transfer:
+            raise UsageError(f"{flag} is for crazyflie-transfer, not {experiment}")
     if seconds is not None and not (seconds > 0 and seconds <= 3600):
         raise UsageError(f"--seconds must be in (0, 3600], got {seconds}")
-    missing = [a for a in agents if not Path(a).is_dir()]
-    if missing:
-        raise UsageError(f"--agent: no run directory {missing[0]!r}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise UsageError(f"--jobs must be a positive integer, got {jobs!r}")
+    by_group = {}
+    for g in groups:
+        if len(g) < 2:
+            raise UsageError(f"--group needs a NAME and at least one DIR, got {list(g)!r}")
+        if g[0] in by_group:
+            raise UsageError(f"--group {g[0]!r} is given twice")
+        by_group[g[0]] = list(g[1:])
+    for flag, dirs in [("--agent", agents), *((f"--group {g}", ms) for g, ms in by_group.items())]:
+        missing = [a for a in dirs if not Path(a).is_dir()]
+        if missing:
+            raise UsageError(f"{flag}: no run directory {missing[0]!r}")
     out = Path(out or f"runs/reproduce-{experiment}")
     prepare_dir(out, "--out")
     t0 = time.perf_counter()
@@ -191,7 +230,9 @@ def cmd_reproduce(experiment: str, out, seconds: float | None = None, agents=())
     if experiment == "arm":
         summary = module.reproduce(out, seconds=seconds or 60.0, verbose=False)
     elif experiment == "crazyflie-transfer":
-        summary = module.reproduce(out, agents=agents, seconds=seconds or 10.0)
+        summary = module.reproduce(
+            out, agents=agents, seconds=seconds or 10.0, groups=by_group, jobs=jobs
+        )
     else:
         summary = module.reproduce(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=jsonable))

@@ -60,6 +60,29 @@ def _worker_init(gym_packages) -> None:
     import_gym_packages(gym_packages)
 
 
+def process_pool(jobs: int, gym_packages=()):
+    """The pool every parallel evaluation of the package runs in: ``jobs``
+    spawned processes (no forked JAX or MuJoCo state), each with one torch
+    thread and the ``--gym-packages`` modules imported.
+
+    Args:
+        jobs: the number of processes.
+        gym_packages: modules each process imports first.
+
+    Returns:
+        A :class:`concurrent.futures.ProcessPoolExecutor` (use it in ``with``).
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(
+        max_workers=int(jobs),
+        mp_context=mp.get_context("spawn"),
+        initializer=_worker_init,
+        initargs=(list(gym_packages),),
+    )
+
+
 def evaluate_all(work, jobs: int, gym_packages=(), progress=None, errors: bool = False) -> list:
     """:func:`evaluate_one` for each argument tuple ``(env_id, spec,
     episodes, seed, env_kwargs[, gains])`` of ``work``, results in order;
@@ -104,15 +127,9 @@ def evaluate_all(work, jobs: int, gym_packages=(), progress=None, errors: bool =
                 continue
             note(i)
         return results
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
 
-    with ProcessPoolExecutor(
-        max_workers=min(int(jobs), len(work)),
-        mp_context=mp.get_context("spawn"),
-        initializer=_worker_init,
-        initargs=(list(gym_packages),),
-    ) as pool:
+    with process_pool(min(int(jobs), len(work)), gym_packages) as pool:
         futures = {pool.submit(evaluate_one, *w): i for i, w in enumerate(work)}
         results = [None] * len(work)
         for f in as_completed(futures):

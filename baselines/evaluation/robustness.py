@@ -208,35 +208,46 @@ def iqm(x) -> float:
     return float(x[k : x.size - k].mean())
 
 
-def group_interval(runs, reps: int = REPS, seed: int = 0) -> list[float]:
+def group_interval(runs, reps: int = REPS, seed: int = 0, trim: float = 0.25) -> list[float]:
     """[lo, IQM, hi] of the scores of several runs (rows: runs, columns:
     episodes): the IQM of all scores pooled, with the 95 % percentile
     interval of a stratified bootstrap (runs resampled with replacement,
-    then the episodes within each resampled run).
+    then the episodes within each resampled run). ``trim=0`` gives the
+    pooled mean instead (e.g. of a success rate).
 
     Args:
         runs: the scores ``(runs, episodes)``.
         reps: the number of bootstrap resamples.
         seed: the resampling seed.
+        trim: the fraction cut from each end of the sorted scores, in [0, 0.5)
+            (0.25: the IQM; 0: the mean).
 
     Returns:
-        ``[lo, IQM, hi]``.
+        ``[lo, estimate, hi]``.
 
     Raises:
-        ValueError: if ``runs`` is not a non-empty 2-D array.
+        ValueError: if ``runs`` is not a non-empty 2-D array, or ``trim`` is
+            outside [0, 0.5).
     """
     R = np.asarray(runs, dtype=float)
     if R.ndim != 2 or R.size == 0:
         raise ValueError(f"group_interval: runs must be (runs, episodes), got shape {R.shape}")
+    if not 0 <= trim < 0.5:
+        raise ValueError(f"group_interval: trim must be in [0, 0.5), got {trim!r}")
     k, e = R.shape
     rng = np.random.default_rng(seed)
     rows = rng.integers(0, k, (reps, k))
     cols = rng.integers(0, e, (reps, k, e))
     samples = np.sort(R[rows[:, :, None], cols].reshape(reps, k * e), axis=1)
-    cut = int(0.25 * k * e)
+    cut = int(trim * k * e)
     boot = samples[:, cut : k * e - cut].mean(axis=1)
+    pooled = np.sort(R.ravel())
     a = (1 - CONFIDENCE) / 2
-    return [float(np.quantile(boot, a)), iqm(R), float(np.quantile(boot, 1 - a))]
+    return [
+        float(np.quantile(boot, a)),
+        float(pooled[cut : k * e - cut].mean()),
+        float(np.quantile(boot, 1 - a)),
+    ]
 
 
 def check_groups(groups: dict, policies) -> dict:

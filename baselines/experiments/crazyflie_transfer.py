@@ -16,7 +16,9 @@ its aerodynamics on, from the same starts: the sim-to-sim gap.
 - **The policies**: ctrlgym's ``se3`` and ``se3-integral``, RotorPy's stock
   ``SE3Control`` (``rotorpy``; rotor speeds, fed the hover reference as flat
   outputs), and trained agents (``--agent DIR``: a run directory or a
-  shipped agent, trained on the Crazyflie), each acting every 10 ms on
+  shipped agent, trained on the Crazyflie; ``--group NAME DIR...``: the
+  training seeds of one recipe, pooled in one row with an interval), each
+  acting every 10 ms on
   ctrlgym's observation (built by the env's ``observe()`` on the RotorPy
   state), with its state (error integrals, feature memories) carried through
   the episode.
@@ -211,57 +213,132 @@ def fly_rotorpy(name: str, seed: int, seconds: float, aero: bool = True) -> dict
     }
 
 
+def fly(name: str, simulator: str, seeds, seconds: float, aero: bool = True) -> list[dict]:
+    """The episodes of one policy in one simulator, one per start seed.
+
+    Args:
+        name: the policy (as the ``name`` of :func:`fly_ctrlgym`).
+        simulator: ``ctrlgym`` or ``rotorpy``.
+        seeds: the start seeds.
+        seconds: the episode length [s].
+        aero: RotorPy's aerodynamics on (``rotorpy`` only).
+
+    Returns:
+        One dict per seed (:func:`fly_ctrlgym` or :func:`fly_rotorpy`).
+    """
+    if simulator == "ctrlgym":
+        return [fly_ctrlgym(name, s, seconds) for s in seeds]
+    return [fly_rotorpy(name, s, seconds, aero) for s in seeds]
+
+
+def _row(policy: str, simulator: str, eps: list[dict]) -> dict:
+    """The table row of pooled episodes: rates, crashes and median errors."""
+    errors = [e["final_pos_error"] for e in eps if not e["crashed"]]
+    rms = [e["rms_pos_error"] for e in eps if not e["crashed"]]
+    return {
+        "policy": policy,
+        "simulator": simulator,
+        "episodes": eps,
+        "success": float(np.mean([e["success"] for e in eps])),
+        "crashed": int(sum(e["crashed"] for e in eps)),
+        "median_final_pos_error": float(np.median(errors)) if errors else None,
+        "median_rms_pos_error": float(np.median(rms)) if rms else None,
+    }
+
+
 def transfer(
-    policies=POLICIES, seeds=range(1000, 1020), seconds: float = 10.0, aero: bool = True
+    policies=POLICIES,
+    seeds=range(1000, 1020),
+    seconds: float = 10.0,
+    aero: bool = True,
+    groups: dict | None = None,
+    jobs: int = 1,
 ) -> list[dict]:
-    """Per (policy, simulator): the episodes and their success rate and
-    median final error.
+    """Per (policy or group, simulator): the episodes and their success rate
+    and median final error.
+
+    A group (e.g. the training seeds of one recipe) gets one row per
+    simulator over its members' episodes pooled, with ``success_interval``:
+    the pooled success rate's 95 % stratified bootstrap interval (members,
+    then their episodes, resampled: :func:`.robustness.group_interval` with
+    ``trim=0``), and each member's own rate in ``member_success``.
 
     Args:
         policies: the policies (as the ``name`` of :func:`fly_ctrlgym`).
         seeds: the start seeds.
         seconds: the episode length [s].
         aero: RotorPy's aerodynamics on.
+        groups: ``{name: [agent, ...]}``, or None.
+        jobs: the (policy, simulator) flights run at once, in spawned processes
+            (the same numbers: every start comes from its seed).
 
     Returns:
-        One dict per (policy, simulator): ``policy``, ``simulator`` (``ctrlgym``,
-            ``rotorpy-aero`` or ``rotorpy``), ``episodes``, ``success`` (rate),
-            ``crashed`` (count), and ``median_final_pos_error`` and
-            ``median_rms_pos_error`` [m] over the episodes that did not crash (None
-            if all did).
+        One dict per (policy or group, simulator): ``policy``, ``simulator``
+            (``ctrlgym``, ``rotorpy-aero`` or ``rotorpy``), ``episodes``,
+            ``success`` (rate), ``crashed`` (count), and ``median_final_pos_error``
+            and ``median_rms_pos_error`` [m] over the episodes that did not crash
+            (None if all did); a group's rows also ``members``,
+            ``member_success`` and ``success_interval`` ([lo, rate, hi]).
+
+    Raises:
+        ValueError: a group without members, or named like a policy.
     """
+    from ..evaluation.parallel import process_pool
+    from ..evaluation.robustness import REPS, group_interval
+
+    groups = dict(groups or {})
+    for g, members in groups.items():
+        if not members:
+            raise ValueError(f"group {g!r} has no members")
+        if g in policies:
+            raise ValueError(f"group {g!r} is named like a policy")
+    seeds = [int(s) for s in seeds]
+    names = list(dict.fromkeys([*policies, *(m for ms in groups.values() for m in ms)]))
+    work = [(n, sim, seeds, seconds, aero) for n in names for sim in ("ctrlgym", "rotorpy")]
+    if jobs == 1:
+        flown = [fly(*w) for w in work]
+    else:
+        with process_pool(jobs) as pool:
+            flown = list(pool.map(fly, *zip(*work)))
+    by = {(w[0], w[1]): eps for w, eps in zip(work, flown)}
+
+    def sim_name(sim):
+        return sim if sim == "ctrlgym" else ("rotorpy-aero" if aero else sim)
+
     rows = []
     for name in policies:
         for sim in ("ctrlgym", "rotorpy"):
-            if sim == "ctrlgym":
-                eps = [fly_ctrlgym(name, s, seconds) for s in seeds]
-            else:
-                eps = [fly_rotorpy(name, s, seconds, aero) for s in seeds]
-            errors = [e["final_pos_error"] for e in eps if not e["crashed"]]
-            rms = [e["rms_pos_error"] for e in eps if not e["crashed"]]
-            rows.append(
-                {
-                    "policy": name,
-                    "simulator": sim if sim == "ctrlgym" else ("rotorpy-aero" if aero else sim),
-                    "episodes": eps,
-                    "success": float(np.mean([e["success"] for e in eps])),
-                    "crashed": int(sum(e["crashed"] for e in eps)),
-                    "median_final_pos_error": float(np.median(errors)) if errors else None,
-                    "median_rms_pos_error": float(np.median(rms)) if rms else None,
-                }
-            )
+            rows.append(_row(name, sim_name(sim), by[(name, sim)]))
+    for g, members in groups.items():
+        for sim in ("ctrlgym", "rotorpy"):
+            per = [by[(m, sim)] for m in members]
+            row = _row(g, sim_name(sim), [e for eps in per for e in eps])
+            wins = [[float(e["success"]) for e in eps] for eps in per]
+            row["members"] = list(members)
+            row["member_success"] = [float(np.mean(w)) for w in wins]
+            row["success_interval"] = group_interval(wins, REPS, trim=0.0)
+            rows.append(row)
     return rows
 
 
-def reproduce(out_dir, agents=(), seconds: float = 10.0, seeds=range(1000, 1020)) -> dict:
-    """:func:`transfer` of :data:`POLICIES` and ``agents``, written as
-    ``crazyflie_transfer.json`` into ``out_dir``.
+def reproduce(
+    out_dir,
+    agents=(),
+    seconds: float = 10.0,
+    seeds=range(1000, 1020),
+    groups: dict | None = None,
+    jobs: int = 1,
+) -> dict:
+    """:func:`transfer` of :data:`POLICIES`, ``agents`` and ``groups``, written
+    as ``crazyflie_transfer.json`` into ``out_dir``.
 
     Args:
         out_dir: the output directory (created if missing).
         agents: trained Crazyflie agents (run directories or shipped agents).
         seconds: the episode length [s].
         seeds: the start seeds.
+        groups: ``{name: [agent, ...]}`` pooled per row, or None.
+        jobs: the flights run at once (processes).
 
     Returns:
         The summary: ``seconds``, ``seeds``, ``rows`` (of :func:`transfer`),
@@ -270,7 +347,10 @@ def reproduce(out_dir, agents=(), seconds: float = 10.0, seeds=range(1000, 1020)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    rows = transfer(tuple(POLICIES) + tuple(str(a) for a in agents), seeds, seconds)
+    groups = {g: [str(m) for m in ms] for g, ms in (groups or {}).items()}
+    rows = transfer(
+        tuple(POLICIES) + tuple(str(a) for a in agents), seeds, seconds, groups=groups, jobs=jobs
+    )
     summary = {"seconds": seconds, "seeds": [int(s) for s in seeds], "rows": rows}
     summary["elapsed"] = time.perf_counter() - t0
     (out / "crazyflie_transfer.json").write_text(json.dumps(summary, indent=1))
@@ -300,11 +380,27 @@ def format_summary(summary: dict) -> str:
     def cm(x):
         return "–" if x is None else (f"{100 * x:.2f} cm" if x >= 1e-4 else "< 0.01 cm")
 
+    def rate(r):
+        text = f"{100 * r['success']:.0f} %"
+        if "success_interval" in r:
+            lo, _, hi = r["success_interval"]
+            each = "/".join(f"{100 * x:.0f}" for x in r["member_success"])
+            text += f" [{100 * lo:.0f}, {100 * hi:.0f}] (per seed {each})"
+        return text
+
     for r in summary["rows"]:
         lines.append(
-            f"| {r['policy']} | {r['simulator']} | {100 * r['success']:.0f} % | "
+            f"| {r['policy']} | {r['simulator']} | {rate(r)} | "
             f"{r['crashed']} | {cm(r['median_final_pos_error'])} | "
             f"{cm(r['median_rms_pos_error'])} |"
+        )
+    groups = [r for r in summary["rows"] if "members" in r and r["simulator"] == "ctrlgym"]
+    for r in groups:
+        lines.append(f"\n{r['policy']}: {len(r['members'])} agents ({', '.join(r['members'])})")
+    if groups:
+        lines.append(
+            "\nA group's row pools its agents' episodes; its success carries the 95 % "
+            "stratified bootstrap interval (agents, then starts, resampled)."
         )
     lines.append(f"\n({summary['elapsed']:.0f} s)")
     return "\n".join(lines)
