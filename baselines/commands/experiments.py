@@ -4,6 +4,7 @@ keywords, every seeded start.
 
 from __future__ import annotations
 
+import importlib
 import json
 import time
 from pathlib import Path
@@ -11,7 +12,6 @@ from pathlib import Path
 from ... import controllers
 from ...envs.registration import ARM_ID, env_class
 from ..evaluation.evaluate import check_duplicates
-from ..experiments import arm, crazyflie, crazyflie_transfer, fjr, hexarotor, hierarchy, quad
 from ..rl.rundir import remove_empty
 from ..tools import starts
 from .common import (
@@ -28,15 +28,17 @@ from .common import (
     print_progress,
 )
 
-#: the experiments of ``reproduce``: name -> module (``reproduce``, ``format_summary``)
+#: the experiments of ``reproduce``: name -> module of ``ctrlgym.baselines.experiments``
+#: (its ``reproduce`` and ``format_summary``), imported when the experiment runs: the
+#: command line does not pay for SciPy and RotorPy it does not use
 EXPERIMENTS = {
-    "arm": arm,
-    "fjr": fjr,
-    "quad": quad,
-    "hierarchy": hierarchy,
-    "crazyflie": crazyflie,
-    "crazyflie-transfer": crazyflie_transfer,
-    "hexarotor": hexarotor,
+    "arm": "arm",
+    "fjr": "fjr",
+    "quad": "quad",
+    "hierarchy": "hierarchy",
+    "crazyflie": "crazyflie",
+    "crazyflie-transfer": "crazyflie_transfer",
+    "hexarotor": "hexarotor",
 }
 
 
@@ -226,7 +228,7 @@ def cmd_reproduce(
     out = Path(out or f"runs/reproduce-{experiment}")
     prepare_dir(out, "--out")
     t0 = time.perf_counter()
-    module = EXPERIMENTS[experiment]
+    module = importlib.import_module(f"..experiments.{EXPERIMENTS[experiment]}", __package__)
     if experiment == "arm":
         summary = module.reproduce(out, seconds=seconds or 60.0, verbose=False)
     elif experiment == "crazyflie-transfer":
