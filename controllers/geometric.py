@@ -147,7 +147,7 @@ def _cross(a, b):
     """Row-wise a x b for (k, 3) arrays (np.cross is ~10x slower on small rows)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = a1 * b2 - a2 * b1
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0
@@ -195,13 +195,19 @@ def desired_frame(A, A_dot, A_ddot, yaw):
     cs = np.concatenate([np.cos(psi), np.sin(psi), np.zeros_like(psi)], -1)
     perp = np.concatenate([-np.sin(psi), np.cos(psi), np.zeros_like(psi)], -1)
     b1c, b1c_dot, b1c_ddot = cs, psi_dot * perp, psi_ddot * perp - psi_dot**2 * cs
-    C = _cross(b3, b1c)
-    C_dot = _cross(b3_dot, b1c) + _cross(b3, b1c_dot)
-    C_ddot = _cross(b3_ddot, b1c) + 2 * _cross(b3_dot, b1c_dot) + _cross(b3, b1c_ddot)
+    # the product rule's six cross products of each frame vector in one call each
+    # (the same products, summed in the same order, as one by one)
+    X = _cross(
+        np.stack([b3, b3_dot, b3, b3_ddot, b3_dot, b3]),
+        np.stack([b1c, b1c, b1c_dot, b1c, b1c_dot, b1c_ddot]),
+    )
+    C, C_dot, C_ddot = X[0], X[1] + X[2], X[3] + 2 * X[4] + X[5]
     b2, b2_dot, b2_ddot = _unit_with_derivatives(C, C_dot, C_ddot)
-    b1 = _cross(b2, b3)
-    b1_dot = _cross(b2_dot, b3) + _cross(b2, b3_dot)
-    b1_ddot = _cross(b2_ddot, b3) + 2 * _cross(b2_dot, b3_dot) + _cross(b2, b3_ddot)
+    X = _cross(
+        np.stack([b2, b2_dot, b2, b2_ddot, b2_dot, b2]),
+        np.stack([b3, b3, b3_dot, b3, b3_dot, b3_ddot]),
+    )
+    b1, b1_dot, b1_ddot = X[0], X[1] + X[2], X[3] + 2 * X[4] + X[5]
     R_des = np.stack([b1, b2, b3], axis=-1)
     R_des_dot = np.stack([b1_dot, b2_dot, b3_dot], axis=-1)
     R_des_ddot = np.stack([b1_ddot, b2_ddot, b3_ddot], axis=-1)

@@ -41,7 +41,8 @@ def _rollout(env, pol, options=None, seed=0):
         "p": tr["position"],
         "p_des": np.array([ref(x)[0] for x in t]),
         "ex": tr["pos_error"],
-        "psi": np.array([float(pol.attitude_error(o)[0]) for o in tr.obs]),
+        # one batched call (a row never depends on the batch: the same Psi as one by one)
+        "psi": pol.attitude_error(np.asarray(tr.obs)),
         "thrust": np.vstack([tr.actions, last[None]]),
         "terminated": tr.terminated,
     }
