@@ -1,6 +1,12 @@
 """Test-wide settings: headless rendering, one torch thread; RL runs shared
 by the tests of a session (``trained_run``); the helpers the test modules
-share (``from conftest import REPO, train_py, finite_info``)."""
+share (``from conftest import REPO, train_py, finite_info``).
+
+A module- or session-scoped fixture is computed once per xdist worker. Tests
+that share an expensive one (the soak, the arm experiment, the site, the
+wheel, a batch of subprocesses) carry ``pytest.mark.xdist_group(NAME)``, and
+``pyproject.toml`` runs ``--dist loadgroup``: one worker runs the group, the
+fixture is computed once, and the other worker takes the remaining tests."""
 
 import math
 import os

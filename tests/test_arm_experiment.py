@@ -22,6 +22,9 @@ from ctrlgym.baselines.experiments import arm as ra
 from ctrlgym.controllers import make
 from ctrlgym.envs.arm.redundant_arm import RedundantArmEnv
 
+# one worker runs the module: the 5 x 60 s experiment is computed once (conftest.py)
+pytestmark = pytest.mark.xdist_group("arm-experiment")
+
 SECONDS = 60.0
 X_D = 1.5
 #: window [s] of the sim_dt-coarsening run for the energy-drift check

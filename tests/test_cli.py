@@ -136,6 +136,7 @@ def bad_input_runs(tmp_path_factory):
     }
 
 
+@pytest.mark.xdist_group("cli-bad-input")  # one batch process for all (conftest.py)
 @pytest.mark.parametrize("args, message", BAD_INPUT)
 def test_bad_input_is_one_clear_line_and_exit_code_2(bad_input_runs, args, message):
     r = bad_input_runs[repr(args)]

@@ -107,15 +107,6 @@ def _fly(env, policy, seeds):
     return out
 
 
-@pytest.mark.parametrize("name", ["se3", "se3-simple"])
-@pytest.mark.parametrize("task", ["hover", "circle"])
-@pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
-def test_se3_flies_the_crazyflie(task, name):
-    env = gym.make(QUAD_ID, vehicle="crazyflie", task=task, motor_tau=CRAZYFLIE["tau_m"])
-    results = _fly(env, controllers.make(name, env), range(2))
-    assert all(ok and not crashed for ok, crashed, _ in results), results
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("motor_tau", [None, CRAZYFLIE["tau_m"]])
 @pytest.mark.parametrize("name", ["se3", "se3-simple"])

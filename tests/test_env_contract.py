@@ -652,6 +652,7 @@ def digests_from_another_process():
     return {(e, repr(kw)): h for (e, kw), h in zip(_digest_cases(), out)}
 
 
+@pytest.mark.xdist_group("digests")  # one other process for all (conftest.py)
 @pytest.mark.parametrize("env_id, variant", CASES)
 def test_seeded_rollout_is_bit_identical_in_another_process(
     env_id, variant, digests_from_another_process

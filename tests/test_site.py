@@ -21,6 +21,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.xdist_group("site"),  # one build and one server (conftest.py)
     pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium (install.sh as root)"),
 ]
 

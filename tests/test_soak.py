@@ -12,7 +12,8 @@ from ctrlgym.baselines.tools import soak
 from ctrlgym.envs.registration import ENV_IDS, FJR_ID, QUAD_ID
 
 # every test reads the 10^4-step soak of each env (or runs the soak command)
-pytestmark = pytest.mark.slow
+# one worker runs the module (its 10^4-step soak is computed once: conftest.py)
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("soak")]
 
 STEPS = 10_000
 ENVS = list(ENV_IDS)

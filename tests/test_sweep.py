@@ -19,6 +19,7 @@ import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -746,7 +747,13 @@ def test_a_sweep_joins_a_running_ray_cluster_and_ships_the_plugin_to_it(tmp_path
             "--gym-packages", "pendulum_plugin",
         ]  # fmt: skip
         t0 = time.monotonic()
-        while True:  # the head takes a few seconds to accept drivers
+        while time.monotonic() - t0 < 60:  # the head's GCS port opens first (cheap to poll)
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                time.sleep(0.25)
+        while True:  # then the head may still take a moment to accept drivers
             r = train_py(*args, cwd=tmp_path)
             if "cannot join the Ray cluster" not in r.stderr or time.monotonic() - t0 > 60:
                 break
