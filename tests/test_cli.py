@@ -203,7 +203,13 @@ def test_reproduce_quad_writes_the_lee_figures_and_numbers(tmp_path):
     r = run("reproduce", "quad", "--out", str(out))
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
+    # Lee's case I, the helix at 1 kHz: measured max 1.7 mm after 2.5 s, RMS
+    # 0.35 mm on [5, 10] s; flown to the end (no ground contact, box or divergence)
+    assert not s["case_I"]["terminated"] and s["case_I"]["duration"] == pytest.approx(10.0)
     assert s["case_I"]["max_ex_after_2p5"] < 0.01 and s["case_I"]["rms_ex_5_10"] < 0.002
+    # the circle: the commanded feed-forward matters (measured 8e-6 m against 7.4 cm)
+    on, off = s["circle_rms_5_10_commanded"], s["circle_rms_5_10_off"]
+    assert on < 0.01 and off > 0.03 and off > 100 * on
     # without the Omega_d feed-forward case II no longer leaves the box since
     # the bounded force command (docs/theory.md (99a)), but it ends far off:
     # 0.93 m after 6 s, against 0.1 mm with it

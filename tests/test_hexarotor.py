@@ -396,6 +396,7 @@ def test_train_py_trains_ppo_on_the_hexarotor_and_sb3_loads_it(tmp_path, residua
     run = tmp_path / "run"
     argv = ["train", "--env", HEXA_ID, "--timesteps", "1024", "--run-dir", str(run)]
     argv += ["--no-progress", "--set", "eval_episodes=2", "--set", "env_kwargs.episode_seconds=1.0"]
+    argv += ["--set", "eval_env_kwargs.episode_seconds=1.0"]  # the evaluation is read for its rows
     if residual:
         argv += ["--residual", residual]
     assert cli.main(argv) == 0

@@ -58,16 +58,15 @@ def rms(x):
 # --- Lee 2010 case I and II -------------------------------------------------------
 
 
-@pytest.mark.slow  # 10 s of flight at 1 kHz (10^4 policy calls)
-def test_lee_case_I_helix():
+def test_lee_case_I_is_the_preset_and_starts_0p6_m_off():
+    """Case I's set-up; its 10 s flight at 1 kHz is the one of ``train.py
+    reproduce quad``, whose summary carries the claims (tests/test_cli.py,
+    ``test_reproduce_quad_writes_the_lee_figures_and_numbers``: max |e_x| <
+    1 cm after 2.5 s, RMS < 2 mm on [5, 10] s, no termination)."""
     env = gym.make(ID, task="helix", vehicle="lee2010", action_dt=0.001, episode_seconds=10.0)
     assert env.unwrapped.thrust_limits == CASE_I_LIMITS  # the preset
-    t, ex, _, _, info = run(SE3(env), env, attitude=False)
-    assert not info["ground_contact"] and not info["out_of_box"] and t[-1] == pytest.approx(10.0)
-    assert ex[0] == pytest.approx(0.6)  # starts at rest at the origin, x_d(0) = (0, 0, 0.6)
-    # measured: max 1.7 mm after 2.5 s, RMS 0.35 mm on [5, 10] s
-    assert ex[t >= 2.5].max() < 0.01
-    assert rms(ex[t >= 5.0]) < 0.002
+    _, info = env.reset(seed=0)
+    assert info["pos_error"] == pytest.approx(0.6)  # at rest at the origin, x_d(0) = (0, 0, 0.6)
 
 
 @pytest.mark.slow  # 10 s of flight at 1 kHz
@@ -118,29 +117,28 @@ def _circle(policy_cls, gains=None, seconds=10.0):
     return t, ex, info
 
 
-@pytest.mark.slow  # a sweep of multi-second closed-loop runs at 1 kHz
-def test_circle_tracking_and_the_feedforward_matters():
-    t, ex, info = _circle(SE3)
-    assert t[-1] == pytest.approx(10.0)
-    on = rms(ex[t >= 5.0])  # one full period after the 5 s transient
-    assert on < 0.01  # measured 8e-6 m
-    t, ex, info = _circle(SE3, SE3Gains(feedforward="off"))
-    off = rms(ex[t >= 5.0])
+@pytest.mark.slow  # 10 s of closed loop
+def test_circle_with_the_references_rates_only_is_centimetres_off():
+    """The circle with the feed-forward of the reference's flatness rates
+    only: 5.6 cm RMS on [5, 10] s measured. The commanded feed-forward
+    (8e-6 m) and none (7.4 cm) are flown by ``train.py reproduce quad``,
+    whose summary carries those claims (tests/test_cli.py)."""
     t, ex, info = _circle(SE3, SE3Gains(feedforward="reference"))
-    ref = rms(ex[t >= 5.0])
-    # measured: 7.4 cm off, 5.6 cm with the reference's flatness rates only
-    assert off > 0.03 and ref > 0.03
-    assert off > 100 * on
+    assert t[-1] == pytest.approx(10.0)
+    assert rms(ex[t >= 5.0]) > 0.03  # one full period after the 5 s transient
 
 
 @pytest.mark.slow  # a sweep of multi-second closed-loop runs at 1 kHz
 def test_without_commanded_feedforward_lees_cases_fail():
+    # case II without the feed-forward ("off") is reproduce quad's
+    # case_II_no_feedforward (tests/test_cli.py: 0.93 m off after 6 s)
     env = gym.make(ID, task="recovery", vehicle="lee2010", floor_depth=20.0, episode_seconds=6.0)
-    for ff in ("off", "reference"):
-        t, ex, psi, _, info = run(
-            SE3(env, SE3Gains(feedforward=ff)), env, options={"R": CASE_II_R0, "p": np.zeros(3)}
-        )
-        assert info["out_of_box"] or ex[-1] > 0.1  # measured: leaves the 10 m box at 4.8 s
+    t, ex, psi, _, info = run(
+        SE3(env, SE3Gains(feedforward="reference")),
+        env,
+        options={"R": CASE_II_R0, "p": np.zeros(3)},
+    )
+    assert info["out_of_box"] or ex[-1] > 0.1  # measured: leaves the 10 m box at 4.8 s
     env = gym.make(
         ID,
         task="helix",

@@ -278,14 +278,19 @@ def test_each_algo_trains_into_a_complete_run_directory(trained_run, algo):
     assert result["episodes"] == 1 and result["seed"] == 1000
 
 
-#: the SB3 learners, and one SBX learner of each kind (the others share their
-#: code path: sbx_policy(), the same run directory; each is trained on the arm above)
-OTHER_ENV_ALGOS = ["ppo", "sac", "td3", "sbx-ppo", "sbx-tqc"]
+#: the SB3 learners on both other envs, and one SBX learner of each kind on one
+#: env each (the SBX learners share their code path: sbx_policy(), the same run
+#: directory, no per-env table entry; each is trained on the arm above, and SBX
+#: TD3 on the quadrotor in tests/test_learner.py)
+OTHER_ENV_RUNS = [
+    *((algo, env_id) for algo in ("ppo", "sac", "td3") for env_id in (FJR, QUAD)),
+    ("sbx-ppo", FJR),
+    ("sbx-tqc", QUAD),
+]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", [FJR, QUAD])
-@pytest.mark.parametrize("algo", OTHER_ENV_ALGOS)
+@pytest.mark.parametrize("algo, env_id", OTHER_ENV_RUNS)
 def test_each_algo_trains_on_the_other_envs(trained_run, env_id, algo):
     run, record, steps = _other_env_run(trained_run, env_id, algo)
     assert record["num_timesteps"] == steps and record["status"] == "trained"

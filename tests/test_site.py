@@ -102,9 +102,8 @@ def test_the_control_page_shows_that_errors_are_seen(served):
         ("theory/", "(129)"),
         ("gallery/", "robustness_quad_mass"),
         ("api/", "reward_terms"),
-        ("results/", "<img"),
-        # a list right below its paragraph, as GitHub reads it (docs/hooks.py)
-        ("results/", "<li>the arm and the FJR use 4 past actions"),
+        # figures, and a list right below its paragraph, as GitHub reads it (docs/hooks.py)
+        ("results/", ("<img", "<li>the arm and the FJR use 4 past actions")),
     ],
 )
 def test_a_page_loads_without_errors_with_its_content(served, page, expect):
@@ -112,7 +111,8 @@ def test_a_page_loads_without_errors_with_its_content(served, page, expect):
     dom, console, failed = _load(f"{base}/{page}")
     assert not console, console
     assert not failed, failed
-    assert expect in dom
+    for text in (expect,) if isinstance(expect, str) else expect:
+        assert text in dom, text
     # every figure of the page is a file of the site (and was fetched: no failure above)
     for src in re.findall(r'<img[^>]+src="([^"]+)"', dom):
         assert not re.match(r"^[a-z]+://(?!127\.0\.0\.1)", src), src
