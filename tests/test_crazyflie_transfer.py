@@ -71,6 +71,8 @@ def test_the_command_tables_every_policy_and_an_agent_in_both_simulators(tmp_pat
     assert "--group needs a NAME and at least one DIR" in capsys.readouterr().err
     assert main(["reproduce", "crazyflie-transfer", "--group", "g", str(tmp_path / "no")]) == 2
     assert "--group g: no run directory" in capsys.readouterr().err
+    assert main(["reproduce", "crazyflie-transfer", "--group", "se3", str(AGENT)]) == 2
+    assert "--group 'se3': the name is one of the table's policies" in capsys.readouterr().err
     assert main(["reproduce", "crazyflie-transfer", "--jobs", "0"]) == 2
     assert "--jobs must be a positive integer, got 0" in capsys.readouterr().err
 

@@ -214,12 +214,15 @@ def cmd_reproduce(
         raise UsageError(f"--seconds must be in (0, 3600], got {seconds}")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise UsageError(f"--jobs must be a positive integer, got {jobs!r}")
+    module = importlib.import_module(f"..experiments.{EXPERIMENTS[experiment]}", __package__)
     by_group = {}
     for g in groups:
         if len(g) < 2:
             raise UsageError(f"--group needs a NAME and at least one DIR, got {list(g)!r}")
         if g[0] in by_group:
             raise UsageError(f"--group {g[0]!r} is given twice")
+        if g[0] in module.POLICIES:
+            raise UsageError(f"--group {g[0]!r}: the name is one of the table's policies")
         by_group[g[0]] = list(g[1:])
     for flag, dirs in [("--agent", agents), *((f"--group {g}", ms) for g, ms in by_group.items())]:
         missing = [a for a in dirs if not Path(a).is_dir()]
@@ -228,7 +231,6 @@ def cmd_reproduce(
     out = Path(out or f"runs/reproduce-{experiment}")
     prepare_dir(out, "--out")
     t0 = time.perf_counter()
-    module = importlib.import_module(f"..experiments.{EXPERIMENTS[experiment]}", __package__)
     if experiment == "arm":
         summary = module.reproduce(out, seconds=seconds or 60.0, verbose=False)
     elif experiment == "crazyflie-transfer":
