@@ -6,7 +6,11 @@ A module- or session-scoped fixture is computed once per xdist worker. Tests
 that share an expensive one (the soak, the arm experiment, the site, the
 wheel, a batch of subprocesses) carry ``pytest.mark.xdist_group(NAME)``, and
 ``pyproject.toml`` runs ``--dist loadgroup``: one worker runs the group, the
-fixture is computed once, and the other worker takes the remaining tests."""
+fixture is computed once, and the other worker takes the remaining tests.
+The three tests that start Ray are one group too (``ray``): one Ray instance
+at a time on the two cores. A group is handed out before the single tests,
+and tests marked ``starts_first`` lead the single ones (see
+:func:`pytest_collection_modifyitems`)."""
 
 import math
 import os
@@ -81,3 +85,12 @@ def trained_run(tmp_path_factory):
         return runs[key]
 
     return get
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``starts_first`` (the few that take minutes: the Ray
+    sweeps, the long reproductions) are moved to the front, order kept
+    otherwise. pytest-xdist hands tests out in collection order, so a long
+    test collected last would keep one worker busy after the other ran out
+    of work; started first, the rest of the suite fills in beside it."""
+    items.sort(key=lambda item: item.get_closest_marker("starts_first") is None)

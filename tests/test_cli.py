@@ -178,6 +178,7 @@ def test_reproduce_arm_writes_figures_and_summary(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.starts_first
 def test_reproduce_fjr_writes_every_figure_and_the_checked_numbers(tmp_path):
     out = tmp_path / "fjr"
     r = run("reproduce", "fjr", "--out", str(out))
@@ -198,6 +199,7 @@ def test_reproduce_fjr_writes_every_figure_and_the_checked_numbers(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.starts_first
 def test_reproduce_quad_writes_the_lee_figures_and_numbers(tmp_path):
     out = tmp_path / "quad"
     r = run("reproduce", "quad", "--out", str(out))

@@ -139,6 +139,7 @@ def _rms_last_10s(name, seed, **kw):
 
 
 @pytest.mark.slow
+@pytest.mark.starts_first
 def test_integral_cannot_follow_a_fast_gust():
     """The integral's failure mode: its slowest pole is 0.79 rad/s (1.3 s),
     so it cancels a constant force but not a gust that changes faster. RMS

@@ -558,6 +558,7 @@ def _status(sweep_dir):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one Ray instance at a time (conftest.py)
 def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_stops_nothing(
     tmp_path,
 ):
@@ -666,6 +667,7 @@ def test_a_killed_sweep_resumes_only_what_did_not_finish_and_a_failing_trial_sto
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one Ray instance at a time (conftest.py)
 def test_tune_with_two_trials_writes_a_table_the_package_loads(tmp_path):
     r = train_py(
         "tune",
@@ -722,6 +724,7 @@ def test_runs_of_one_algorithm_with_different_budgets_are_different_agents():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one Ray instance at a time (conftest.py)
 def test_a_sweep_joins_a_running_ray_cluster_and_ships_the_plugin_to_it(tmp_path):
     """``--address``: a head node started by ``ray start`` without the tests
     folder on its path; the trial imports pendulum_plugin all the same (the
