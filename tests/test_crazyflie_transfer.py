@@ -96,7 +96,9 @@ def test_a_group_pools_its_members_episodes_with_an_interval(monkeypatch):
         ]
 
     monkeypatch.setattr(T, "fly", fake_fly)
-    rows = T.transfer(("se3",), seeds=range(4), groups={"g": ["a", "b"]})
+    lines = []
+    rows = T.transfer(("se3",), seeds=range(4), groups={"g": ["a", "b"]}, progress=lines.append)
+    assert len(lines) == 6 and lines[2].startswith("flown a in ctrlgym: 3/4 succeeded (3/6,")
     assert [(r["policy"], r["simulator"]) for r in rows] == [
         ("se3", "ctrlgym"),
         ("se3", "rotorpy-aero"),

@@ -235,7 +235,12 @@ def cmd_reproduce(
         summary = module.reproduce(out, seconds=seconds or 60.0, verbose=False)
     elif experiment == "crazyflie-transfer":
         summary = module.reproduce(
-            out, agents=agents, seconds=seconds or 10.0, groups=by_group, jobs=jobs
+            out,
+            agents=agents,
+            seconds=seconds or 10.0,
+            groups=by_group,
+            jobs=jobs,
+            progress=print_progress,
         )
     else:
         summary = module.reproduce(out)

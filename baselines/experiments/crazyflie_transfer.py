@@ -253,6 +253,7 @@ def transfer(
     aero: bool = True,
     groups: dict | None = None,
     jobs: int = 1,
+    progress=None,
 ) -> list[dict]:
     """Per (policy or group, simulator): the episodes and their success rate
     and median final error.
@@ -271,6 +272,7 @@ def transfer(
         groups: ``{name: [agent, ...]}``, or None.
         jobs: the (policy, simulator) flights run at once, in spawned processes
             (the same numbers: every start comes from its seed).
+        progress: called with a line per (policy, simulator) flown, or None.
 
     Returns:
         One dict per (policy or group, simulator): ``policy``, ``simulator``
@@ -295,12 +297,27 @@ def transfer(
     seeds = [int(s) for s in seeds]
     names = list(dict.fromkeys([*policies, *(m for ms in groups.values() for m in ms)]))
     work = [(n, sim, seeds, seconds, aero) for n in names for sim in ("ctrlgym", "rotorpy")]
+    by, t0 = {}, time.perf_counter()
+
+    def done(w, eps):
+        by[(w[0], w[1])] = eps
+        if progress:
+            wins = sum(e["success"] for e in eps)
+            progress(
+                f"flown {w[0]} in {w[1]}: {wins}/{len(eps)} succeeded "
+                f"({len(by)}/{len(work)}, {time.perf_counter() - t0:.0f} s)"
+            )
+
     if jobs == 1:
-        flown = [fly(*w) for w in work]
+        for w in work:
+            done(w, fly(*w))
     else:
+        from concurrent.futures import as_completed
+
         with process_pool(jobs) as pool:
-            flown = list(pool.map(fly, *zip(*work)))
-    by = {(w[0], w[1]): eps for w, eps in zip(work, flown)}
+            futures = {pool.submit(fly, *w): w for w in work}
+            for f in as_completed(futures):
+                done(futures[f], f.result())
 
     def sim_name(sim):
         return sim if sim == "ctrlgym" else ("rotorpy-aero" if aero else sim)
@@ -328,6 +345,7 @@ def reproduce(
     seeds=range(1000, 1020),
     groups: dict | None = None,
     jobs: int = 1,
+    progress=None,
 ) -> dict:
     """:func:`transfer` of :data:`POLICIES`, ``agents`` and ``groups``, written
     as ``crazyflie_transfer.json`` into ``out_dir``.
@@ -339,6 +357,7 @@ def reproduce(
         seeds: the start seeds.
         groups: ``{name: [agent, ...]}`` pooled per row, or None.
         jobs: the flights run at once (processes).
+        progress: called with a line per (policy, simulator) flown, or None.
 
     Returns:
         The summary: ``seconds``, ``seeds``, ``rows`` (of :func:`transfer`),
@@ -349,7 +368,12 @@ def reproduce(
     t0 = time.perf_counter()
     groups = {g: [str(m) for m in ms] for g, ms in (groups or {}).items()}
     rows = transfer(
-        tuple(POLICIES) + tuple(str(a) for a in agents), seeds, seconds, groups=groups, jobs=jobs
+        tuple(POLICIES) + tuple(str(a) for a in agents),
+        seeds,
+        seconds,
+        groups=groups,
+        jobs=jobs,
+        progress=progress,
     )
     summary = {"seconds": seconds, "seeds": [int(s) for s in seeds], "rows": rows}
     summary["elapsed"] = time.perf_counter() - t0
