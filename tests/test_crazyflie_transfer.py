@@ -74,15 +74,17 @@ def test_the_command_tables_every_policy_and_an_agent_in_both_simulators(tmp_pat
     assert main(["reproduce", "crazyflie-transfer", "--group", "se3", str(AGENT)]) == 2
     assert "--group 'se3': the name is one of the table's policies" in capsys.readouterr().err
     assert main(["reproduce", "crazyflie-transfer", "--jobs", "0"]) == 2
-    assert "--jobs must be a positive integer, got 0" in capsys.readouterr().err
+    assert "--jobs must be an integer in [1, 64], got 0" in capsys.readouterr().err
+    assert main(["reproduce", "crazyflie-transfer", "--jobs", "100000"]) == 2
+    assert "--jobs must be an integer in [1, 64], got 100000" in capsys.readouterr().err
 
 
 def test_a_group_pools_its_members_episodes_with_an_interval(monkeypatch):
     """Synthetic flights whose aggregates are known: member a succeeds on 3 of
-    4 starts, member b on 1 of 4; the pooled rate is 4/8, each member's own
-    rate is kept, and the stratified interval brackets the pooled rate and
-    stays inside the members' spread."""
-    wins = {"a": [1, 1, 1, 0], "b": [0, 1, 0, 0], "se3": [1, 1, 1, 1]}
+    4 starts, member b on none; the pooled rate is the mean 3/8 (the IQM of
+    the pooled 0/1 would be 1/4), each member's own rate is kept, and the
+    stratified interval brackets the pooled rate."""
+    wins = {"a": [1, 1, 1, 0], "b": [0, 0, 0, 0], "se3": [1, 1, 1, 1]}
 
     def fake_fly(name, simulator, seeds, seconds, aero=True):
         return [
@@ -106,13 +108,13 @@ def test_a_group_pools_its_members_episodes_with_an_interval(monkeypatch):
         ("g", "rotorpy-aero"),
     ]
     g = rows[2]
-    assert g["success"] == 0.5 and g["member_success"] == [0.75, 0.25]
-    assert len(g["episodes"]) == 8 and g["median_final_pos_error"] == pytest.approx(0.015)
+    assert g["success"] == 0.375 and g["member_success"] == [0.75, 0.0]
+    assert len(g["episodes"]) == 8 and g["median_final_pos_error"] == pytest.approx(0.02)
     lo, mid, hi = g["success_interval"]
-    assert mid == 0.5 and 0.0 <= lo < 0.5 < hi <= 1.0
+    assert mid == 0.375 and 0.0 <= lo < 0.375 < hi <= 1.0
     assert "interval" not in rows[0] and "success_interval" not in rows[0]
     text = T.format_summary({"seconds": 1.0, "seeds": [0, 1, 2, 3], "rows": rows, "elapsed": 0})
-    assert "| g | ctrlgym | 50 % [" in text and "(per seed 75/25)" in text
+    assert "| g | ctrlgym | 38 % [" in text and "(per seed 75/0)" in text
     with pytest.raises(ValueError, match="'se3' is named like a policy"):
         T.transfer(("se3",), seeds=range(4), groups={"se3": ["a"]})
 

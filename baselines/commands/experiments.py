@@ -9,6 +9,8 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ... import controllers
 from ...envs.registration import ARM_ID, env_class
 from ..evaluation.evaluate import check_duplicates
@@ -40,6 +42,43 @@ EXPERIMENTS = {
     "crazyflie-transfer": "crazyflie_transfer",
     "hexarotor": "hexarotor",
 }
+
+
+def add_group(r, member: str, help: str) -> None:
+    """Add the repeatable ``--group NAME MEMBER...`` flag (``reproduce`` and
+    ``robustness``; read back by :func:`parse_groups`).
+
+    Args:
+        r: the subparser.
+        member: what a member is, for the usage line (``DIR``, ``SPEC``).
+        help: the flag's help text.
+    """
+    r.add_argument(
+        "--group", nargs="+", action="append", default=[], metavar=("NAME", member), help=help
+    )
+
+
+def parse_groups(groups, member: str) -> dict:
+    """``{name: [member, ...]}`` of the ``--group`` lists, in their order.
+
+    Args:
+        groups: the parsed ``--group`` lists (``[NAME, MEMBER, ...]`` each).
+        member: what a member is, for the error (``DIR``, ``SPEC``).
+
+    Returns:
+        The groups by name.
+
+    Raises:
+        UsageError: a group without a member, or a name given twice.
+    """
+    out = {}
+    for g in groups:
+        if len(g) < 2:
+            raise UsageError(f"--group needs a NAME and at least one {member}, got {list(g)!r}")
+        if g[0] in out:
+            raise UsageError(f"--group {g[0]!r} is given twice")
+        out[g[0]] = list(g[1:])
+    return out
 
 
 def add_reproduce(r) -> None:
@@ -75,13 +114,10 @@ def add_reproduce(r) -> None:
         help="crazyflie-transfer: also fly this trained Crazyflie agent (a run directory or "
         "a shipped agent; repeat)",
     )
-    r.add_argument(
-        "--group",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar=("NAME", "DIR"),
-        help="crazyflie-transfer: fly these agents (e.g. the training seeds of one recipe) "
+    add_group(
+        r,
+        "DIR",
+        "crazyflie-transfer: fly these agents (e.g. the training seeds of one recipe) "
         "and pool them in one row per simulator, with a 95 %% interval on the success "
         "(repeat for several)",
     )
@@ -108,13 +144,10 @@ def add_robustness(r) -> None:
         default=[],
         help="policy spec: NAME, ctrl:NAME, sb3:RUN_DIR, zero or random (repeat for several)",
     )
-    r.add_argument(
-        "--group",
-        nargs="+",
-        action="append",
-        default=[],
-        metavar=("NAME", "SPEC"),
-        help="one curve for several policies, e.g. the training seeds of one recipe: "
+    add_group(
+        r,
+        "SPEC",
+        "one curve for several policies, e.g. the training seeds of one recipe: "
         "--group ppo-rand sb3:runs/a sb3:runs/b; drawn as the IQM of their episodes "
         "pooled with a 95 %% stratified bootstrap interval (repeat for several)",
     )
@@ -212,18 +245,13 @@ def cmd_reproduce(
             raise UsageError(f"{flag} is for crazyflie-transfer, not {experiment}")
     if seconds is not None and not (seconds > 0 and seconds <= 3600):
         raise UsageError(f"--seconds must be in (0, 3600], got {seconds}")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise UsageError(f"--jobs must be a positive integer, got {jobs!r}")
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or not 1 <= jobs <= 64:
+        raise UsageError(f"--jobs must be an integer in [1, 64], got {jobs!r}")
     module = importlib.import_module(f"..experiments.{EXPERIMENTS[experiment]}", __package__)
-    by_group = {}
-    for g in groups:
-        if len(g) < 2:
-            raise UsageError(f"--group needs a NAME and at least one DIR, got {list(g)!r}")
-        if g[0] in by_group:
-            raise UsageError(f"--group {g[0]!r} is given twice")
-        if g[0] in module.POLICIES:
-            raise UsageError(f"--group {g[0]!r}: the name is one of the table's policies")
-        by_group[g[0]] = list(g[1:])
+    by_group = parse_groups(groups, "DIR")
+    for g in by_group:
+        if g in module.POLICIES:
+            raise UsageError(f"--group {g!r}: the name is one of the table's policies")
     for flag, dirs in [("--agent", agents), *((f"--group {g}", ms) for g, ms in by_group.items())]:
         missing = [a for a in dirs if not Path(a).is_dir()]
         if missing:
@@ -279,13 +307,7 @@ def cmd_robustness(args, extra_modules=()) -> int:
     check_seed(args.seed, episodes=args.episodes)
     if isinstance(args.jobs, bool) or args.jobs < 1:
         raise UsageError(f"--jobs must be a positive integer, got {args.jobs!r}")
-    groups = {}
-    for g in args.group:
-        if len(g) < 2:
-            raise UsageError(f"--group needs a NAME and at least one SPEC, got {g!r}")
-        if g[0] in groups:
-            raise UsageError(f"--group {g[0]!r} is given twice")
-        groups[g[0]] = g[1:]
+    groups = parse_groups(args.group, "SPEC")
     if not args.policy and not groups:
         raise UsageError("give at least one --policy or --group")
     check_duplicates(args.policy + [m for ms in groups.values() for m in ms])

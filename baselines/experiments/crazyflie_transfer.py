@@ -314,7 +314,7 @@ def transfer(
     else:
         from concurrent.futures import as_completed
 
-        with process_pool(jobs) as pool:
+        with process_pool(min(int(jobs), len(work))) as pool:
             futures = {pool.submit(fly, *w): w for w in work}
             for f in as_completed(futures):
                 done(futures[f], f.result())
