@@ -47,8 +47,12 @@ def _acos_float(c: float) -> float:
 
 
 def _acos_columns(c: np.ndarray) -> np.ndarray:
-    # np.clip's values (max, then min), without its dispatch cost
-    return np.arccos(np.minimum(np.maximum(c, -1.0), 1.0))
+    # math.acos world by world, the single env's function: np.arccos is not
+    # libm's on every CPU (on AVX-512 machines numpy takes a vectorised
+    # implementation that differs in the last bit for about 10 % of inputs).
+    # The clip is np.clip's values (max, then min), without its dispatch cost.
+    clipped = np.minimum(np.maximum(c, -1.0), 1.0)
+    return np.array([math.acos(x) for x in clipped.tolist()])
 
 
 def _positive_finite_float(x: float) -> bool:

@@ -114,3 +114,18 @@ def test_the_single_env_and_the_batch_call_the_one_observation(case, monkeypatch
     else:
         assert o1[0] == o0[0] + 7.0 and (o1[1:] == o0[1:]).all()
         np.testing.assert_array_equal(v1[:, 0], v0[:, 0] + 7.0)
+
+
+@pytest.mark.parametrize("name", ["sqrt", "acos"])
+def test_the_batchs_functions_give_the_floats_bits_world_by_world(name):
+    # The functions that are not IEEE operators are where the two kinds of
+    # item can part: numpy's vectorised arccos is not libm's on AVX-512 CPUs
+    # (it differed in the last bit for about 10 % of these inputs).
+    from ctrlgym.envs.columns import COLUMNS, FLOATS
+
+    x = np.random.default_rng(0).uniform(-1.1, 1.1 if name == "acos" else 4.0, 20_000)
+    if name == "sqrt":
+        x = np.abs(x)
+    got = getattr(COLUMNS, name)(x)
+    want = np.array([getattr(FLOATS, name)(v) for v in x.tolist()])
+    assert np.array_equal(got, want), f"{np.count_nonzero(got != want)} of {x.size} differ"
