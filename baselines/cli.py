@@ -7,44 +7,8 @@ job; ``evaluation``: eval; ``sweeps``: sweep, tune, report;
 ``experiments``: reproduce, robustness, starts; ``tools``: bench, soak,
 ship; ``common``: the checks and parsing they share).
 
-    python train.py [--timesteps N] [--seed S] [--no-progress]
-                                         the default job (see DEFAULT_JOB)
-    python train.py list                 envs, policies and their gains
-    python train.py train --env ID --algo ALGO [--timesteps N] [--seed S]
-                          (ALGO: ppo, sac, td3; sbx-ppo, sbx-sac, sbx-td3, sbx-tqc,
-                          sbx-crossq with the sbx extra)
-                          [--set key=value ...] [--run-dir DIR] [--residual CONTROLLER]
-                          [--device cpu] [--threads 1] [--no-progress]
-    python train.py train --resume DIR [--timesteps N]
-    python train.py eval --env ID --policy SPEC [--policy SPEC ...]
-                         [--episodes N] [--seed S] [--env-kw k=v ...]
-                         [--set POLICY.k=v ...] [--out DIR] [--video]
-                         SPEC: NAME | ctrl:NAME | sb3:RUN_DIR | zero | random
-    python train.py reproduce arm [--out DIR] [--seconds T]
-    python train.py reproduce fjr [--out DIR]
-    python train.py reproduce quad [--out DIR]
-    python train.py reproduce hierarchy [--out DIR]
-    python train.py reproduce crazyflie [--out DIR]   (needs rotorpy)
-    python train.py reproduce crazyflie-transfer [--agent DIR ...] [--group NAME DIR ...]
-        [--jobs N] [--seconds T] [--out DIR]
-    python train.py reproduce hexarotor [--out DIR]
-    python train.py bench [all|step|rl|vec|ENV] [--steps N]
-    python train.py sweep --env ID [--env ID ...] [--algo ALGO ...] (default ppo)
-                          [--seeds 0-4] [--timesteps N] [--set key=value ...]
-                          [--residual CONTROLLER] [--name NAME] [--address ADDRESS]
-    python train.py sweep --resume --name NAME
-    python train.py tune --env ID --algo ALGO --trials N [--timesteps N] [--seed S]
-                         [--name NAME] [--address ADDRESS] [--resume]
-    python train.py report SWEEP_DIR [SWEEP_DIR ...] [--episodes N] [--seed S] [--out DIR]
-                           [--jobs N] [--no-reuse]
-    python train.py ship RUN_DIR --name NAME [--results DIR] [--episodes N] [--seed S]
-    python train.py soak [--steps N] [--env ID ...] [--seed S] [--render-frames N]
-    python train.py robustness --env ID --policy SPEC [--policy SPEC ...] [--group NAME SPEC ...]
-                               --vary PARAM=LO:HI:N [--vary ...] [--episodes N] [--seed S]
-                               [--env-kw k=v ...] [--set POLICY.k=v ...] [--out DIR] [--jobs N]
-    python train.py starts --env ID [--policy NAME ...] [--episodes 1000] [--seed 0]
-                           [--variant NAME ...] [--env-kw k=v ...] [--set POLICY.k=v ...]
-                           [--vectorization native|sync] [--out DIR]
+Every command and its flags: ``python train.py --help``, ``python train.py
+COMMAND --help``, and the project's ``docs/commands.md``.
 
 Every command but ``reproduce`` takes ``--gym-packages MODULE [MODULE ...]``
 (as rl-baselines3-zoo's flag): the modules are imported before the env id is
@@ -102,6 +66,105 @@ from .commands.training import add_train, cmd_default, cmd_list, cmd_train
 from .rl.rundir import TrainingInterrupted
 
 
+def _run_eval(args, extra):
+    return cmd_eval(
+        args.env,
+        args.policy,
+        args.episodes,
+        args.seed,
+        parse_assignments(args.env_kw, "--env-kw"),
+        parse_gains(args.gain),
+        args.out,
+        args.video,
+    )
+
+
+#: every command, in the order of ``--help``: (name, whether it takes
+#: ``--gym-packages``, its help line, the function that adds its arguments
+#: (None: it has none), and how it runs from the parsed arguments and the
+#: envs that the plugin modules registered)
+COMMANDS = (
+    ("list", True, "list envs, policies and gains", None, lambda a, extra: cmd_list(extra)),
+    (
+        "train",
+        True,
+        "train an SB3 agent into a run directory",
+        add_train,
+        lambda a, extra: cmd_train(a),
+    ),
+    ("eval", True, "evaluate policies on the same seeded episodes", add_eval, _run_eval),
+    (
+        "reproduce",
+        False,
+        "reproduce a classic control experiment as figures",
+        add_reproduce,
+        lambda a, extra: cmd_reproduce(a.experiment, a.out, a.seconds, a.agent, a.group, a.jobs),
+    ),
+    (
+        "bench",
+        True,
+        "env.step's physics rate vs raw mj_step, per env and variant",
+        add_bench,
+        lambda a, extra: cmd_bench(a.target, a.steps, extra, a.env),
+    ),
+    (
+        "sweep",
+        True,
+        "train every (env, algo, seed) as a Ray Tune trial (pip install -e '.[sweep]')",
+        add_sweep,
+        lambda a, extra: cmd_sweep(a),
+    ),
+    (
+        "tune",
+        True,
+        "hyperparameter search (rl_zoo3's space, Optuna TPE, ASHA) on Ray Tune",
+        add_tune,
+        lambda a, extra: cmd_tune(a),
+    ),
+    (
+        "report",
+        True,
+        "evaluate the agents of sweeps against the analytic controllers; "
+        "rliable statistics, tables and figures",
+        add_report,
+        lambda a, extra: cmd_report(a),
+    ),
+    (
+        "ship",
+        True,
+        "copy a trained agent into the repository's results/agents (<= 1 MB) "
+        "with its recorded evaluation",
+        add_ship,
+        lambda a, extra: cmd_ship(a),
+    ),
+    (
+        "soak",
+        True,
+        "random and adversarial actions for many steps; "
+        "exit 1 on any violation (non-finite value, memory growth)",
+        add_soak,
+        lambda a, extra: cmd_soak(a.steps, a.env, a.seed, extra, a.render_frames),
+    ),
+    (
+        "robustness",
+        True,
+        "every policy on the same seeded episodes along a sweep of env keywords "
+        "(noise, delay, wind, ...): curves with 95 %% bootstrap bands",
+        add_robustness,
+        lambda a, extra: cmd_robustness(a),
+    ),
+    (
+        "starts",
+        True,
+        "fly analytic policies from many seeded starts at once; exit 1 if any "
+        "episode fails (each failure listed with its cause)",
+        add_starts,
+        lambda a, extra: cmd_starts(a),
+    ),
+)
+_RUN = {name: run for name, _, _, _, run in COMMANDS}
+
+
 def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=prog or "train.py",
@@ -146,79 +209,10 @@ def _build_parser(prog: str | None = None) -> argparse.ArgumentParser:
         "Gymnasium and policies with ctrlgym.controllers.register)",
     )
     sub = p.add_subparsers(dest="command")
-    sub.add_parser("list", parents=[plugins], help="list envs, policies and gains")
-    add_train(
-        sub.add_parser("train", parents=[plugins], help="train an SB3 agent into a run directory")
-    )
-    add_eval(
-        sub.add_parser(
-            "eval", parents=[plugins], help="evaluate policies on the same seeded episodes"
-        )
-    )
-    add_reproduce(
-        sub.add_parser("reproduce", help="reproduce a classic control experiment as figures")
-    )
-    add_bench(
-        sub.add_parser(
-            "bench",
-            parents=[plugins],
-            help="env.step's physics rate vs raw mj_step, per env and variant",
-        )
-    )
-    add_sweep(
-        sub.add_parser(
-            "sweep",
-            parents=[plugins],
-            help="train every (env, algo, seed) as a Ray Tune trial (pip install -e '.[sweep]')",
-        )
-    )
-    add_tune(
-        sub.add_parser(
-            "tune",
-            parents=[plugins],
-            help="hyperparameter search (rl_zoo3's space, Optuna TPE, ASHA) on Ray Tune",
-        )
-    )
-    add_report(
-        sub.add_parser(
-            "report",
-            parents=[plugins],
-            help="evaluate the agents of sweeps against the analytic controllers; "
-            "rliable statistics, tables and figures",
-        )
-    )
-    add_ship(
-        sub.add_parser(
-            "ship",
-            parents=[plugins],
-            help="copy a trained agent into the repository's results/agents (<= 1 MB) "
-            "with its recorded evaluation",
-        )
-    )
-    add_soak(
-        sub.add_parser(
-            "soak",
-            parents=[plugins],
-            help="random and adversarial actions for many steps; "
-            "exit 1 on any violation (non-finite value, memory growth)",
-        )
-    )
-    add_robustness(
-        sub.add_parser(
-            "robustness",
-            parents=[plugins],
-            help="every policy on the same seeded episodes along a sweep of env keywords "
-            "(noise, delay, wind, ...): curves with 95 %% bootstrap bands",
-        )
-    )
-    add_starts(
-        sub.add_parser(
-            "starts",
-            parents=[plugins],
-            help="fly analytic policies from many seeded starts at once; exit 1 if any "
-            "episode fails (each failure listed with its cause)",
-        )
-    )
+    for name, takes_plugins, help_line, add, _ in COMMANDS:
+        parser = sub.add_parser(name, parents=[plugins] if takes_plugins else [], help=help_line)
+        if add is not None:
+            add(parser)
     return p
 
 
@@ -253,41 +247,7 @@ def main(argv=None, prog: str | None = None) -> int:
                     f"give it after the command"
                 )
         extra = import_gym_packages(getattr(args, "gym_packages", []))
-        if args.command == "list":
-            return cmd_list(extra)
-        if args.command == "train":
-            return cmd_train(args)
-        if args.command == "eval":
-            return cmd_eval(
-                args.env,
-                args.policy,
-                args.episodes,
-                args.seed,
-                parse_assignments(args.env_kw, "--env-kw"),
-                parse_gains(args.gain),
-                args.out,
-                args.video,
-            )
-        if args.command == "reproduce":
-            return cmd_reproduce(
-                args.experiment, args.out, args.seconds, args.agent, args.group, args.jobs
-            )
-        if args.command == "bench":
-            return cmd_bench(args.target, args.steps, extra, args.env)
-        if args.command == "tune":
-            return cmd_tune(args)
-        if args.command == "report":
-            return cmd_report(args)
-        if args.command == "sweep":
-            return cmd_sweep(args)
-        if args.command == "ship":
-            return cmd_ship(args)
-        if args.command == "soak":
-            return cmd_soak(args.steps, args.env, args.seed, extra, args.render_frames)
-        if args.command == "robustness":
-            return cmd_robustness(args)
-        if args.command == "starts":
-            return cmd_starts(args)
+        return _RUN[args.command](args, extra)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
@@ -318,7 +278,6 @@ def main(argv=None, prog: str | None = None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         raise
-    raise AssertionError(args.command)
 
 
 def main_entry() -> None:
