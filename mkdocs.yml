@@ -2,7 +2,8 @@
 # python -m mkdocs serve, or python -m mkdocs build --strict (.ci/run; not the
 # mkdocs console script: docs/contributing.md). Nothing is fetched from a
 # CDN: the theme's fonts are the system's, the search runs in the page, and
-# the equations are Unicode text.
+# the display equations are typeset as MathML when the site is built
+# (docs/hooks.py), which browsers render without a script.
 site_name: ctrlgym
 site_description: Gymnasium/MuJoCo environments for redundant, flexible-joint and multirotor control, with the analytic controllers of the theory and RL baselines
 docs_dir: docs
@@ -21,6 +22,8 @@ theme:
       primary: indigo
 hooks:
   - docs/hooks.py
+extra_css:
+  - stylesheets/equations.css
 plugins:
   - search
   - mkdocstrings:

@@ -2,6 +2,8 @@
 
 - The env pages, the controllers page and the gallery are generated from the code
   (:mod:`ctrlgym.baselines.tools.site`) at every build.
+- The pages' display equations (fenced ``math`` blocks of LaTeX) are
+  typeset as MathML at build time (:mod:`ctrlgym.baselines.tools.equations`).
 - The committed results (``results/``: reports, their commands and figures)
   are outside ``docs/``, where the pages link them as ``../results/...`` so
   that they also read on GitHub; the site copies them to ``results/`` and
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from mkdocs.structure.files import File
 
-from ctrlgym.baselines.tools import site
+from ctrlgym.baselines.tools import equations, site
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS_SUFFIXES = {".md", ".png", ".json", ".gif", ".mp4"}
@@ -75,6 +77,10 @@ def github_lists(markdown: str) -> str:
 
 def on_page_markdown(markdown, page, config, files):
     markdown = github_lists(markdown)
+    try:
+        markdown = equations.render(markdown)
+    except ValueError as exc:
+        raise ValueError(f"{page.file.src_uri}: {exc}") from exc
     uri = page.file.src_uri
     if uri.startswith("results/"):  # a results page linking docs/ as in the repository
         return _DOCS_LINK.sub(r"](\1", markdown)

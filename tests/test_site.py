@@ -99,7 +99,14 @@ def test_the_control_page_shows_that_errors_are_seen(served):
     [
         ("", "Getting started"),
         ("envs/quadrotor/", "Reference policies"),
-        ("theory/", "(129)"),
+        # the display equations typeset as MathML, with their numbers
+        (
+            "theory/",
+            (
+                '<math xmlns="http://www.w3.org/1998/Math/MathML" display="block">',
+                '<span class="eqno">(129)</span>',
+            ),
+        ),
         ("gallery/", "robustness_quad_mass"),
         ("api/", "reward_terms"),
         # figures, and a list right below its paragraph, as GitHub reads it (docs/hooks.py)
