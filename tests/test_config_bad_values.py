@@ -37,6 +37,7 @@ BAD = [
     ("ppo", ["n_timesteps=lots"], "n_timesteps", "'lots'"),
     ("ppo", ["eval_episodes=1e99"], "eval_episodes", "<= 1e6"),
     ("ppo", ["validation_episodes=10000000"], "validation_episodes", "<= 1e6"),
+    ("ppo", ["select_on=median"], "select_on", "'median'"),
     ("ppo", ["checkpoint_freq=1e99"], "checkpoint_freq", "<= 1e10"),
     ("ppo", ["n_envs=100000"], "n_envs", "<= 65536"),
     ("ppo", ["vec_threads=0"], "vec_threads", "0"),
@@ -179,7 +180,10 @@ def test_every_shipped_table_entry_and_agent_config_still_validates():
     assert agents
     for path in agents:
         record = yaml.safe_load(path.read_text())
-        C.validate(record["algo"], copy.deepcopy(record["hyperparams"]))
+        cfg = copy.deepcopy(record["hyperparams"])
+        for key, value in C.META_DEFAULTS.items():  # as the loader completes a run older than a key
+            cfg.setdefault(key, copy.deepcopy(value))
+        C.validate(record["algo"], cfg)
         n += 1
     assert n > 20
 

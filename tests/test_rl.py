@@ -785,30 +785,85 @@ def test_select_best_keeps_the_best_validation_policy_and_a_zero_residual_starts
     assert np.mean(again) == pytest.approx(top["mean_return"], rel=1e-9)
 
 
-def test_best_on_validation_keeps_the_best_score_not_the_last(tmp_path, monkeypatch):
-    """Scores -3, -1, -2 at steps 0, 10, 20: the kept policy is step 10's,
-    and install_best reports it against the final one."""
+class _CountingModel:
+    """Saves its step as the model file (BestOnValidation's view of a model)."""
+
+    num_timesteps = 0
+
+    def save(self, path):
+        Path(path).write_text(str(self.num_timesteps))
+
+    def get_vec_normalize_env(self):
+        return None
+
+
+def _scored(tmp_path, monkeypatch, episodes, select_on="return"):
+    """Score steps 0, 10, 20 with the given (returns, successes) in turn."""
     from ctrlgym.baselines.rl import select
 
-    scores = iter([[-3.0], [-1.0], [-2.0]])
-    monkeypatch.setattr(select, "validation_returns", lambda model, env, seeds: next(scores))
-
-    class Model:
-        num_timesteps = 0
-
-        def save(self, path):
-            Path(path).write_text(str(self.num_timesteps))
-
-        def get_vec_normalize_env(self):
-            return None
-
-    cb = select.BestOnValidation(tmp_path, env=None, every=10, episodes=1)
-    cb.model = Model()
+    it = iter(episodes)
+    monkeypatch.setattr(select, "validation_episodes", lambda model, env, seeds: next(it))
+    cb = select.BestOnValidation(tmp_path, env=None, every=10, episodes=2, select_on=select_on)
+    cb.model = _CountingModel()
     for step in (0, 10, 20):
         cb.model.num_timesteps = step
         cb._score()
+    return select.install_best(tmp_path)
+
+
+def test_best_on_validation_keeps_the_best_score_not_the_last(tmp_path, monkeypatch):
+    """Mean returns -3, -1, -2 at steps 0, 10, 20: the kept policy is step
+    10's, and install_best reports it against the final one."""
+    sel = _scored(
+        tmp_path,
+        monkeypatch,
+        [
+            ([-3.0, -3.0], [True, True]),
+            ([-1.0, -1.0], [False, False]),
+            ([-2.0, -2.0], [True, False]),
+        ],
+    )
     assert (tmp_path / "best" / "model.zip").read_text() == "10"
-    sel = select.install_best(tmp_path)
-    assert (sel["step"], sel["validation_return"]) == (10, -1.0)
+    assert (sel["step"], sel["validation_return"], sel["validation_success"]) == (10, -1.0, 0.0)
     assert (sel["final_step"], sel["final_validation_return"]) == (20, -2.0)
+    assert sel["select_on"] == "return"
     assert (tmp_path / "model.zip").read_text() == "10"
+
+
+def test_selection_on_success_keeps_the_most_successful_policy_ties_by_return(
+    tmp_path, monkeypatch
+):
+    """The same scores with select_on=success: step 0 succeeds in 2 of 2
+    episodes (return -3), steps 10 and 20 in 0 and 1 of 2, so step 0 is
+    kept; among equal success rates the higher return wins."""
+    sel = _scored(
+        tmp_path,
+        monkeypatch,
+        [
+            ([-3.0, -3.0], [True, True]),
+            ([-1.0, -1.0], [False, False]),
+            ([-2.0, -2.0], [True, False]),
+        ],
+        select_on="success",
+    )
+    assert (sel["step"], sel["validation_success"], sel["select_on"]) == (0, 1.0, "success")
+    assert (tmp_path / "model.zip").read_text() == "0"
+    # a tie in success is broken by the return
+    sel = _scored(
+        tmp_path / "tie",
+        monkeypatch,
+        [
+            ([-3.0, -3.0], [True, False]),
+            ([-1.0, -1.0], [False, True]),
+            ([-2.0, -2.0], [True, False]),
+        ],
+        select_on="success",
+    )
+    assert (sel["step"], sel["validation_return"], sel["validation_success"]) == (10, -1.0, 0.5)
+
+
+def test_select_on_refuses_an_unknown_ranking():
+    from ctrlgym.baselines.rl import select
+
+    with pytest.raises(ValueError, match="select_on must be one of .*'median'"):
+        select.BestOnValidation(Path("."), env=None, every=10, episodes=1, select_on="median")

@@ -310,6 +310,7 @@ def recipe(record: dict) -> dict:
                 "every": cfg.get("checkpoint_freq"),
                 "episodes": cfg.get("validation_episodes"),
                 "seed": (record.get("selected") or {}).get("validation_seed"),
+                "on": cfg.get("select_on", "return"),
             }
             if cfg.get("select_best")
             else None
@@ -1084,8 +1085,9 @@ def recipe_text(rc: dict) -> str:
     sel = rc.get("select_best")
     if sel:
         every = f"{sel['every']:,} steps" if sel.get("every") else "checkpoint"
+        by = " by success rate" if sel.get("on") == "success" else ""
         out.append(
-            f"model selection: the best on {sel['episodes']} validation episodes "
+            f"model selection: the best{by} on {sel['episodes']} validation episodes "
             + (f"(seeds {sel['seed']}...) " if sel.get("seed") is not None else "")
             + f"of every {every}"
         )

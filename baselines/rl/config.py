@@ -133,6 +133,8 @@ META_KEYS = {
     "a zero correction)",
     "select_best": "true: the run's model is the best on validation episodes (select.py)",
     "validation_episodes": "episodes of each validation score (select_best)",
+    "select_on": "what select_best keeps: return (the mean validation return) or success "
+    "(the validation success rate, ties broken by the return)",
     "action_history": "learner-side feature: the last K learner actions in the observation "
     "(features.py)",
     "obs_history": "learner-side feature: the K previous env observations in the observation",
@@ -157,6 +159,7 @@ CTRLGYM_KEYS = (
     "initial_action",
     "select_best",
     "validation_episodes",
+    "select_on",
     "action_history",
     "obs_history",
     "error_integral",
@@ -192,6 +195,7 @@ META_DEFAULTS = {
     "initial_action": None,
     "select_best": False,
     "validation_episodes": 10,
+    "select_on": "return",
     "action_history": 0,
     "obs_history": 0,
     "error_integral": False,
@@ -735,6 +739,8 @@ def validate(algo: str, cfg: dict) -> dict:
         raise ConfigError(f"initial_action must be null or neutral, got {cfg['initial_action']!r}")
     if not isinstance(cfg["select_best"], bool):
         raise ConfigError(f"select_best must be true or false, got {cfg['select_best']!r}")
+    if cfg["select_on"] not in SELECT_ON:
+        raise ConfigError(f"select_on must be one of {SELECT_ON}, got {cfg['select_on']!r}")
     for key in ("action_history", "obs_history"):
         cfg[key] = nonneg_int(key, cfg[key], MAX_HISTORY)
     for key in ("error_integral", "asymmetric_critic"):
@@ -1011,6 +1017,8 @@ def _net_arch(algo: str, arch):
 
 #: the longest action or observation history of the learner's features
 MAX_HISTORY = 1000
+#: what model selection (select_best) ranks the validation scores by (select.py)
+SELECT_ON = ("return", "success")
 #: the bounds of ``integral_limit`` [error unit x s]
 INTEGRAL_LIMIT_RANGE = (1e-6, 1e6)
 

@@ -6,7 +6,11 @@ With ``select_best: true`` (ctrlgym.yml, or ``--set select_best=true``),
 disjoint from the evaluation's 1000-1019 of ``train.py eval`` and the
 reports) at the start of training, at every checkpoint and at the end, and
 keeps the best in ``best/`` (model, normalisation statistics, ``best.json``
-with every score); the run's ``model.zip`` and ``vecnormalize.pkl`` are then
+with every score). "Best" is the highest mean return, or with
+``select_on: success`` the highest success rate (the env's own
+``info["is_success"]`` at each episode's end), ties broken by the mean
+return: the success rate is what the targets ask for, and a mean return
+over a few episodes can be swung by one crash's cost. The run's ``model.zip`` and ``vecnormalize.pkl`` are then
 the best one's (``config.yaml`` records which step, ``selected``). This is
 rl-baselines3-zoo's ``best_model`` (an ``EvalCallback``) on fixed episodes,
 so that scores of different steps compare the same starts. The validation
@@ -31,6 +35,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from .agent import learner_env
+from .config import SELECT_ON
 from .features import FeatureSpec
 from .rundir import atomic_save, atomic_write_text
 
@@ -73,10 +78,10 @@ def validation_env(env_id: str, cfg: dict, residual: str | None):
     )
 
 
-def validation_returns(model, env, seeds) -> list[float]:
-    """Undiscounted returns [env reward units] of ``model``'s deterministic
-    policy on the episodes ``env.reset(seed=s)``, observations normalised
-    with the training statistics as they are now (not updated).
+def validation_episodes(model, env, seeds) -> tuple[list[float], list[bool]]:
+    """Undiscounted returns [env reward units] and successes of ``model``'s
+    deterministic policy on the episodes ``env.reset(seed=s)``, observations
+    normalised with the training statistics as they are now (not updated).
 
     Args:
         model: the SB3 or SBX model.
@@ -84,21 +89,30 @@ def validation_returns(model, env, seeds) -> list[float]:
         seeds: the episodes' reset seeds.
 
     Returns:
-        One return per seed.
+        One return per seed, and whether each episode succeeded
+            (``info["is_success"]`` of its last step; False without it).
     """
     norm = model.get_vec_normalize_env()
-    out = []
+    returns, successes = [], []
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
-        total, done = 0.0, False
+        total, done, info = 0.0, False, {}
         while not done:
             o = norm.normalize_obs(obs) if norm is not None else obs
             a, _ = model.predict(o, deterministic=True)
-            obs, r, term, trunc, _ = env.step(a)
+            obs, r, term, trunc, info = env.step(a)
             total += float(r)
             done = term or trunc
-        out.append(total)
-    return out
+        returns.append(total)
+        successes.append(bool(info.get("is_success", False)))
+    return returns, successes
+
+
+def _rank(score: dict, select_on: str) -> tuple:
+    """The key that selection maximises (``select_on``; module docstring)."""
+    if select_on == "success":
+        return (score.get("success", 0.0), score["mean_return"])
+    return (score["mean_return"],)
 
 
 class BestOnValidation(BaseCallback):
@@ -106,10 +120,12 @@ class BestOnValidation(BaseCallback):
     end); keep the best in ``run_dir/best``. A resumed run continues the
     record of ``best/best.json``."""
 
-    def __init__(self, run_dir: Path, env, every: int, episodes: int):
+    def __init__(self, run_dir: Path, env, every: int, episodes: int, select_on: str = "return"):
         super().__init__()
+        if select_on not in SELECT_ON:
+            raise ValueError(f"select_on must be one of {SELECT_ON}, got {select_on!r}")
         self.dir = Path(run_dir) / BEST_DIR
-        self.env, self.every = env, every
+        self.env, self.every, self.select_on = env, every, select_on
         self.seeds = range(VALIDATION_SEED, VALIDATION_SEED + episodes)
         self.record = read_best(run_dir) or {"best": None, "history": []}
 
@@ -117,17 +133,19 @@ class BestOnValidation(BaseCallback):
         step = int(self.model.num_timesteps)
         if any(h["step"] == step for h in self.record["history"]):
             return  # this policy was scored (a resume starts where it stopped)
-        returns = validation_returns(self.model, self.env, self.seeds)
-        mean = float(np.mean(returns))
-        self.record["history"].append({"step": step, "mean_return": mean})
+        returns, successes = validation_episodes(self.model, self.env, self.seeds)
+        score = {"step": step, "mean_return": float(np.mean(returns))}
+        score["success"] = float(np.mean(successes))
+        self.record["history"].append(score)
+        self.record["select_on"] = self.select_on
         best = self.record["best"]
-        self.dir.mkdir(exist_ok=True)
-        if best is None or mean > best["mean_return"]:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        if best is None or _rank(score, self.select_on) > _rank(best, self.select_on):
             atomic_save(self.model.save, self.dir / "model.zip")
             norm = self.model.get_vec_normalize_env()
             if norm is not None:
                 atomic_save(norm.save, self.dir / "vecnormalize.pkl")
-            self.record["best"] = {"step": step, "mean_return": mean, "returns": returns}
+            self.record["best"] = {**score, "returns": returns, "successes": successes}
         atomic_write_text(self.dir / "best.json", json.dumps(self.record, indent=1))
 
     def _on_training_start(self):
@@ -151,8 +169,11 @@ def read_best(run_dir) -> dict | None:
         run_dir: the run directory.
 
     Returns:
-        ``{"best": {"step", "mean_return", "returns"} or None, "history":
-            [{"step", "mean_return"}, ...]}``, or None without the file.
+        ``{"best": {"step", "mean_return", "success", "returns",
+            "successes"} or None, "history": [{"step", "mean_return",
+            "success"}, ...], "select_on"}``, or None without the file
+            (records written before ``success`` was scored lack it and
+            ``select_on``).
     """
     path = Path(run_dir) / BEST_DIR / "best.json"
     return json.loads(path.read_text()) if path.exists() else None
@@ -166,9 +187,9 @@ def install_best(run_dir: Path) -> dict | None:
         run_dir: the run directory.
 
     Returns:
-        ``{"step", "validation_return", "final_step",
-            "final_validation_return", "validation_episodes",
-            "validation_seed"}``, or None.
+        ``{"step", "validation_return", "validation_success",
+            "final_step", "final_validation_return", "validation_episodes",
+            "validation_seed", "select_on"}``, or None.
     """
     record = read_best(run_dir)
     if record is None or record["best"] is None:
@@ -181,8 +202,10 @@ def install_best(run_dir: Path) -> dict | None:
     return {
         "step": best["step"],
         "validation_return": best["mean_return"],
+        "validation_success": best.get("success"),
         "final_step": final["step"],
         "final_validation_return": final["mean_return"],
         "validation_episodes": len(best["returns"]),
         "validation_seed": VALIDATION_SEED,
+        "select_on": record.get("select_on", "return"),
     }

@@ -1030,7 +1030,9 @@ def _learn(
             extra.insert(0, CurriculumCallback(curriculum))
         if cfg["select_best"]:
             env = validation_env(record["env_id"], cfg, record["residual"])
-            extra.append(BestOnValidation(run_dir, env, every, cfg["validation_episodes"]))
+            extra.append(
+                BestOnValidation(run_dir, env, every, cfg["validation_episodes"], cfg["select_on"])
+            )
         during = "training"
         previous = _install_sigterm()
         try:

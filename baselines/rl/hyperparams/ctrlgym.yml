@@ -15,6 +15,7 @@ default:
   initial_action: null   # null: the untrained policy's mean is the Box centre; neutral: env.neutral_action()
   select_best: false     # true: the run's model is the best on validation episodes (seeds 5000...)
   validation_episodes: 10  # episodes of each validation score (select_best)
+  select_on: return      # what select_best keeps: return (mean), or success (rate; ties by return)
   # learner-side features and training shaping (features.py, policies.py, curriculum.py)
   action_history: 0      # the last K learner actions in the observation (0: none)
   obs_history: 0         # the K previous env observations in the observation (0: none)
