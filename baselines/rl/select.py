@@ -11,7 +11,8 @@ with every score). "Best" is the highest mean return, or with
 ``info["is_success"]`` at each episode's end), ties broken by the mean
 return: the success rate is what the targets ask for, and a mean return
 over a few episodes can be swung by one crash's cost. The run's
-``model.zip`` and ``vecnormalize.pkl`` are then the best one's (``config.yaml`` records which step, ``selected``). This is
+``model.zip`` and ``vecnormalize.pkl`` are then the best one's
+(``config.yaml`` records which step, ``selected``). This is
 rl-baselines3-zoo's ``best_model`` (an ``EvalCallback``) on fixed episodes,
 so that scores of different steps compare the same starts. The validation
 episodes are those of the env the agent is evaluated on (``eval_env_kwargs``,
