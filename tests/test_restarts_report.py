@@ -19,14 +19,14 @@ def _pick_module():
 
 
 def test_the_reported_runs_are_the_pick_of_the_committed_validation_records():
-    picks = _pick_module().picks(DIR / "runs")
+    picks = _pick_module().picks(DIR / "seeds")
     report = json.loads((DIR / "report.json").read_text())
     (task,) = report["tasks"].values()
     reported = sorted(int(k.rsplit("seed", 1)[1]) for k in task["returns"] if k.startswith("sb3:"))
     assert sorted(seed for seed, _ in picks) == reported == [4, 10, 13, 16, 17]
     for run, (seed, scores) in enumerate(picks):
         assert set(scores) == {run, run + 5, run + 10, run + 15}
-        record = json.loads((DIR / "runs" / f"seed{seed}" / "best.json").read_text())
+        record = json.loads((DIR / "seeds" / f"seed{seed}" / "best.json").read_text())
         # ranked on validation episodes 5000-5019 only, by success then return
         assert record["select_on"] == "success" and len(record["best"]["successes"]) == 20
         assert scores[seed] == max(scores.values())

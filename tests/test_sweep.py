@@ -691,7 +691,12 @@ def test_tune_with_two_trials_writes_a_table_the_package_loads(tmp_path):
     assert len(rows) == 2 and all(row["score"] is not None for row in rows)
     table = C.load_table("ppo", tdir / "best.yml")
     cfg = C.resolve("ppo", PEND, table=table)
-    best = max(rows, key=lambda row: row["score"])
+    # the best score among the trials that ran furthest (ASHA may stop one
+    # early, at a score that is not comparable; hpo.py)
+    furthest = max(row["timesteps"] or 0 for row in rows)
+    best = max(
+        (row for row in rows if (row["timesteps"] or 0) >= furthest), key=lambda row: row["score"]
+    )
     want = hpo.sample_overrides("ppo", best["params"], 1, cfg["n_envs"], cfg["n_steps"])
     assert cfg["learning_rate"] == pytest.approx(want["learning_rate"])
     assert cfg["n_timesteps"] == 4096

@@ -6,7 +6,7 @@ selected checkpoint ranks highest on its validation episodes (seeds
 scores are read; the evaluation episodes (1000-1019) play no part.
 
     python results/reports/quad-restarts/pick.py runs/q43
-    python results/reports/quad-restarts/pick.py results/reports/quad-restarts/runs
+    python results/reports/quad-restarts/pick.py results/reports/quad-restarts/seeds
 
 (a run directory keeps its record in best/best.json; the copies committed
 here keep it as best.json).
