@@ -811,17 +811,21 @@ def _scored(tmp_path, monkeypatch, episodes, select_on="return"):
     return select.install_best(tmp_path)
 
 
+#: (returns, successes) of the validations at steps 0, 10 and 20
+SCORES = [
+    ([-3.0, -3.0], [True, True]),
+    ([-1.0, -1.0], [False, False]),
+    ([-2.0, -2.0], [True, False]),
+]
+
+
 def test_best_on_validation_keeps_the_best_score_not_the_last(tmp_path, monkeypatch):
     """Mean returns -3, -1, -2 at steps 0, 10, 20: the kept policy is step
     10's, and install_best reports it against the final one."""
     sel = _scored(
         tmp_path,
         monkeypatch,
-        [
-            ([-3.0, -3.0], [True, True]),
-            ([-1.0, -1.0], [False, False]),
-            ([-2.0, -2.0], [True, False]),
-        ],
+        SCORES,
     )
     assert (tmp_path / "best" / "model.zip").read_text() == "10"
     assert (sel["step"], sel["validation_return"], sel["validation_success"]) == (10, -1.0, 0.0)
@@ -839,11 +843,7 @@ def test_selection_on_success_keeps_the_most_successful_policy_ties_by_return(
     sel = _scored(
         tmp_path,
         monkeypatch,
-        [
-            ([-3.0, -3.0], [True, True]),
-            ([-1.0, -1.0], [False, False]),
-            ([-2.0, -2.0], [True, False]),
-        ],
+        SCORES,
         select_on="success",
     )
     assert (sel["step"], sel["validation_success"], sel["select_on"]) == (0, 1.0, "success")
