@@ -5,8 +5,11 @@ through: ship, sweep, tune, eval, robustness)."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -172,8 +175,33 @@ def test_sweep_joins_the_cluster_before_writing_sweep_json(cwd, capsys, monkeypa
 
 def test_tune_checks_the_sampler_before_ray(cwd, capsys, no_ray):  # #528
     pytest.importorskip("optuna")
-    pytest.importorskip("sbx")
+    if importlib.util.find_spec("sbx") is None:  # (found, not imported: the check needs no JAX)
+        pytest.skip("sbx is not installed")
     refused(["tune", "--algo", "sbx-crossq"], "crossq", cwd=cwd, capsys=capsys)
+
+
+@pytest.mark.slow  # a fresh interpreter (~4 s)
+def test_bad_sweep_and_tune_input_is_refused_before_ray_tune_and_jax_load(tmp_path):
+    """In a fresh interpreter a refused ``tune`` (no search space) and a refused
+    ``sweep --resume`` (a damaged sweep.json) import neither Ray Tune nor JAX:
+    the user waits for the error, not for 3-4 s of imports."""
+    pytest.importorskip("optuna")
+    pytest.importorskip("ray")
+    spec = tmp_path / "runs" / "sweeps" / "bad" / "sweep.json"
+    spec.parent.mkdir(parents=True)
+    spec.write_text("not json")
+    code = (
+        "import sys\n"
+        "from ctrlgym.baselines import cli\n"
+        "for argv in (['tune', '--algo', 'sbx-crossq'], ['sweep', '--resume', '--name', 'bad']):\n"
+        "    rc = cli.main(argv)\n"
+        "    print(rc, [m for m in ('ray.tune', 'jax', 'sbx') if m in sys.modules])\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert r.stdout.split("\n")[:2] == ["2 []", "2 []"], (r.stdout, r.stderr)
+    assert "no search space for 'crossq'" in r.stderr and str(spec.resolve()) in r.stderr
 
 
 # --------------------------------------------------------------------------- eval, robustness

@@ -163,7 +163,6 @@ def cmd_sweep(args) -> int:
     """
     from ..rl import sweep as S
 
-    S.require_ray()
     if args.resume:
         if args.name is None:
             raise UsageError("--resume needs the --name of the sweep to continue")
@@ -216,8 +215,6 @@ def cmd_tune(args) -> int:
     from ..rl import hpo
     from ..rl import sweep as S
 
-    S.require_ray()
-    hpo.require_optuna()
     if args.resume and args.name is None:
         raise UsageError("--resume needs the --name of the search to continue")
     check_env(args.env)
@@ -225,6 +222,7 @@ def cmd_tune(args) -> int:
     check_seed(args.seed)
     if args.name is not None:
         S.sweep_dir_for(args.name)  # a plain directory name
+    hpo.require_optuna()
     hpo.tune_hyperparams(
         args.env,
         args.algo,

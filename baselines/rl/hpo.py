@@ -180,10 +180,8 @@ class ZooSpace:
     def __init__(self, algo: str, n_actions: int, n_envs: int):
         self.algo, self.n_actions, self.n_envs = algo, n_actions, n_envs
 
-    def __call__(self, trial, check: bool = False):
-        fn = sampler(self.algo)
-        if not check:
-            fn(trial, self.n_actions, self.n_envs, {"using_her_replay_buffer": False})
+    def __call__(self, trial):
+        sampler(self.algo)(trial, self.n_actions, self.n_envs, {"using_her_replay_buffer": False})
 
 
 def _problem(env_id: str, algo: str):
@@ -333,17 +331,13 @@ def tune_hyperparams(
             trial with a score.
         ConfigError: for an unknown env id or bad ``trials``/``timesteps``.
     """
-    require_ray()
     require_optuna()
-    from ray import tune
-    from ray.tune.schedulers import ASHAScheduler
-    from ray.tune.search.optuna import OptunaSearch
-
     from .train import check_env_id
 
     check_env_id(env_id)
     if algo not in C.ALGOS:
         raise SweepError(f"unknown algo {algo!r}; known: {sorted(C.ALGOS)}")
+    sampler(algo)  # rl_zoo3 has a search space for it: checked before its backend and Ray load
     trials = C.positive_int("--trials", trials)
     if timesteps is not None:
         timesteps = C.positive_int("--timesteps", timesteps)
@@ -363,8 +357,6 @@ def tune_hyperparams(
         "dir": str(tdir),
         "gym_packages": list(gym_packages),
     }
-    if resume and not tune.Tuner.can_restore(str(exp)):
-        raise SweepError(f"{tdir} holds no search to resume")
     if not resume and exp.exists():
         raise SweepError(f"{tdir} already holds a search; continue it with --resume")
     if not resume:
@@ -372,8 +364,13 @@ def tune_hyperparams(
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         space = ZooSpace(algo, n_actions, n_envs)
-        # rl_zoo3 has a sampler for the algorithm: checked before Ray starts
-        space(optuna.trial.FixedTrial({}), check=True)
+    require_ray()
+    from ray import tune
+    from ray.tune.schedulers import ASHAScheduler
+    from ray.tune.search.optuna import OptunaSearch
+
+    if resume and not tune.Tuner.can_restore(str(exp)):
+        raise SweepError(f"{tdir} holds no search to resume")
     out(start_ray(address, gym_packages))
     trainable = tune.with_resources(tune.with_parameters(_tune_trial, spec=spec), {"cpu": 1})
     if resume:

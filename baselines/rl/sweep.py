@@ -643,7 +643,6 @@ def run_sweep(
             sweep directory that already holds one (without it), an
             unwritable ``sweep.json`` or Ray's absence.
     """
-    ray = require_ray()
     sweep_dir = Path(sweep_dir).resolve()
     spec_file = sweep_dir / "sweep.json"
     if resume:
@@ -654,6 +653,7 @@ def run_sweep(
         raise SweepError(
             f"{sweep_dir} already holds a sweep; continue it with --resume or choose another --name"
         )
+    ray = require_ray()  # after the checks: a damaged sweep.json is named without Ray
     from ray import tune
 
     if address is not None and not resume:
