@@ -38,7 +38,7 @@ def test_wrench_actions_are_the_collective_and_moments_of_the_thrusts(env_id):
     force."""
     env = gym.make(env_id)
     amap = ActionMap(env, interface="wrench")
-    mr = amap.multirotor
+    mr = amap.interface_map
     A, W = allocation_matrix(_model(env)), wrench_matrix(_model(env))
     a = np.random.default_rng(0).uniform(-0.3, 0.3, (200, 4))
     a[:, 0] += amap.learner_action(env.unwrapped.neutral_action())[0]
@@ -59,7 +59,7 @@ def test_full_moment_action_puts_a_rotor_exactly_on_its_limit(env_id):
     passes it; 1 % more would leave the box."""
     env = gym.make(env_id)
     amap = ActionMap(env, interface="wrench")
-    mr = amap.multirotor
+    mr = amap.interface_map
     a0 = amap.learner_action(env.unwrapped.neutral_action())
     for j in (1, 2, 3):
         for sign in (1.0, -1.0):
@@ -98,7 +98,7 @@ def test_the_priority_allocation_is_the_plain_one_inside_the_limits(env_id, kind
     env = gym.make(env_id)
     obs = np.tile(env.reset(seed=0)[0], (300, 1))
     prio = ActionMap(env, interface=f"{kind}-priority")
-    mr = prio.multirotor
+    mr = prio.interface_map
     a = np.random.default_rng(1).uniform(-0.6, 0.6, (300, 4))
     a[:, 0] += prio.learner_action(env.unwrapped.neutral_action())[0]
     w = mr.wrench(obs, a)
@@ -125,7 +125,7 @@ def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
     env = gym.make(env_id)
     A = allocation_matrix(_model(env))
     prio, plain = ActionMap(env, interface="wrench-priority"), ActionMap(env, interface="wrench")
-    mr = prio.multirotor
+    mr = prio.interface_map
     a = prio.learner_action(env.unwrapped.neutral_action())
     a[1:] = (0.3, -0.2, 1.0)
     demand = mr.center + mr.half * a
@@ -178,7 +178,7 @@ def test_rate_loop_cancels_the_gyroscopic_moment():
     at zero angular acceleration), to rounding."""
     env = gym.make(QUAD)
     amap = ActionMap(env, interface="rates")
-    mr = amap.multirotor
+    mr = amap.interface_map
     obs = np.zeros(env.observation_space.shape)
     omega = np.array([0.4, -0.7, 0.9])
     obs[env.unwrapped.obs_slices["omega"]] = omega
@@ -389,7 +389,7 @@ def test_wrench6_commands_the_hexarotors_whole_body_wrench():
     can add to hover (the thrusts stay inside the limits)."""
     env = gym.make(HEXA)
     amap = ActionMap(env, interface="wrench6")
-    mr = amap.multirotor
+    mr = amap.interface_map
     W = wrench_matrix(_model(env))
     hover = env.unwrapped.neutral_action()
     np.testing.assert_allclose(amap(None, np.zeros(6))[0], hover, rtol=1e-12)
@@ -424,12 +424,12 @@ def test_rates6_is_wrench6_with_the_rate_loop_on_the_moments():
     env = gym.make(HEXA)
     obs, _ = env.reset(seed=3)
     r6, w6 = ActionMap(env, interface="rates6"), ActionMap(env, interface="wrench6")
-    m6 = r6.multirotor
+    m6 = r6.interface_map
     hover = env.unwrapped.neutral_action()
     np.testing.assert_allclose(r6(obs * 0, r6.learner_action(hover))[0], hover, rtol=1e-12)
     a = np.random.default_rng(2).uniform(-1, 1, (50, 6))
     w = m6.wrench(np.tile(obs, (50, 1)), a)
-    np.testing.assert_array_equal(w[:, :3], w6.multirotor.wrench(None, a)[:, :3])
+    np.testing.assert_array_equal(w[:, :3], w6.interface_map.wrench(None, a)[:, :3])
     omega = obs[env.unwrapped.obs_slices["omega"]]
     M = (RATE_MAX * a[:, 3:] - omega) @ m6.J.T / RATE_TAU + np.cross(omega, m6.J @ omega)
     np.testing.assert_allclose(w[:, 3:], np.clip(M, -m6.h_M, m6.h_M), rtol=0, atol=1e-12)

@@ -59,7 +59,7 @@ from ... import controllers
 from ...envs.registration import MOVED_ENTRY_POINTS
 from . import config as C
 from .features import FeatureMap, FeatureSpec, LearnerFeatures
-from .interfaces import INTERFACES, MultirotorInterface, check_interface
+from .interfaces import INTERFACES, MultirotorInterface, PDTargetInterface, check_interface
 from .rundir import ENV_SPEC, model_files, read_record, read_text, run_path
 
 #: the wrappers of a training env that are part of the agent (applied by AgentPolicy)
@@ -109,7 +109,8 @@ class ActionMap:
         training time (its env may have had other action bounds than ``env``);
         default: ``env``'s action Box. ``interface``: ``"direct"`` (the
         affine map above), ``"wrench"``, ``"rates"``, their ``"-priority"``
-        forms or ``"wrench6"`` (multirotors, plain mode only; :mod:`.interfaces`)."""
+        forms, ``"wrench6"``, ``"rates6"`` (multirotors) or ``"pd-target"``
+        (the flexible-joint arm); plain mode only (:mod:`.interfaces`)."""
         space = env.unwrapped.action_space
         if (
             not isinstance(space, gym.spaces.Box)
@@ -127,14 +128,19 @@ class ActionMap:
         self.residual_scale = float(residual_scale)
         self.controller = None
         self.interface = check_interface(interface)
-        self.multirotor = None
+        #: the interface's map (None: ``direct``): ``n_actions``, ``env_action(obs, a)``
+        #: and ``learner_action(u)``
+        self.interface_map = None
         if interface != "direct":
             if residual is not None:
                 raise ValueError(
                     f"action_interface={interface!r} is for plain agents; a residual agent "
-                    f"(on {residual!r}) corrects the controller's thrusts directly"
+                    f"(on {residual!r}) corrects the controller's action directly"
                 )
-            self.multirotor = MultirotorInterface(env, interface, self.low, self.high)
+            if interface == "pd-target":
+                self.interface_map = PDTargetInterface(env, self.low, self.high)
+            else:
+                self.interface_map = MultirotorInterface(env, interface, self.low, self.high)
         if residual is not None:
             self.controller = controllers.make(residual, env, **dict(residual_gains or {}))
 
@@ -142,8 +148,8 @@ class ActionMap:
         """(env action, new controller state) for observation(s) ``obs`` and
         learner action(s) ``a`` in [-1, 1] (clipped there first)."""
         a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
-        if self.multirotor is not None:
-            return self.multirotor.thrusts(obs, a), None
+        if self.interface_map is not None:
+            return self.interface_map.env_action(obs, a), None
         if self.controller is None:
             return self.center + self.half * a, None
         u, ctrl_state = self.controller.predict(
@@ -154,7 +160,8 @@ class ActionMap:
     @property
     def n_actions(self) -> int:
         """The size of the learner's action: the env's, or the interface's."""
-        return self.multirotor.n_actions if self.multirotor is not None else self.low.shape[0]
+        m = self.interface_map
+        return m.n_actions if m is not None else self.low.shape[0]
 
     def learner_action(self, u) -> np.ndarray:
         """The plain learner action (unclipped) whose env action is ``u`` (at
@@ -168,8 +175,8 @@ class ActionMap:
             The learner action(s), ``(n_actions,)`` or ``(k, n_actions)``, not
                 clipped to [-1, 1].
         """
-        if self.multirotor is not None:
-            return self.multirotor.learner_action(u)
+        if self.interface_map is not None:
+            return self.interface_map.learner_action(u)
         return (np.asarray(u, dtype=float) - self.center) / self.half
 
 

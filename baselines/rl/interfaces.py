@@ -1,5 +1,6 @@
-"""Learner-side action interfaces of the multirotors: what an agent's
-[-1, 1]^4 action means before it becomes the env's rotor thrusts.
+"""Learner-side action interfaces: what an agent's [-1, 1]^k action means
+before it becomes the env's action (the multirotors' rotor thrusts, the
+flexible-joint arm's motor torques).
 
 The env's action is always its rotor thrusts f_1..f_n [N]. Kaufmann,
 Bauersfeld & Scaramuzza ("A Benchmark Comparison of Learned Control Policies
@@ -60,6 +61,22 @@ run directory records the interface), not of the env:
     error of 0.012 rad/s and every yaw command is bang-bang, with two rotors
     at zero (τ_3 = 12 s instead; roll and pitch keep RATE_TAU).
 
+``pd-target`` (the flexible-joint arm: a motor-angle target for a fixed PD loop)
+    theta_ref = q_des + PD_TARGET_RANGE a [rad], a ∈ [-1, 1]^n, and
+    tau_m = clip(PD_TARGET_KP (theta_ref − theta) − PD_TARGET_KD theta_dot,
+    low, high) [N m] on the observed motor angles and rates. The learner
+    picks where the motors go, relative to the link target, as legged
+    robots' learned policies pick joint position targets for their PD loops
+    (Peng & van de Panne, "Learning locomotion skills using DeepRL: does
+    the choice of action space matter?", SCA 2017, found such targets easier
+    to learn than torques). At rest K (theta − q) = g(q) and
+    PD_TARGET_KP (theta_ref − theta) = g(q), so holding q = q_des takes
+    theta_ref = q_des + (K⁻¹ + PD_TARGET_KP⁻¹) g(q_des): the gravity offset
+    the learner has to find (the PD loop has no gravity term; ``motor-pd``
+    adds g(q_des) and K⁻¹ g(q_des) from its model, docs/theory.md (68)).
+    The loop is collocated, so stable for any positive gains without
+    gravity (docs/theory.md (68)-(69)); it is a fixed part of the agent.
+
 All are pure numpy on one observation or a batch (rows). The equations
 are docs/theory.md (133)-(135), (134a) and (135a).
 """
@@ -88,8 +105,16 @@ INTERFACES = (
     "rates6",
     "wrench-priority",
     "rates-priority",
+    "pd-target",
 )
 PRIORITY = "-priority"
+#: ``pd-target``: the motor target's range about q_des at a learner action of ±1 [rad]
+#: (the flexible-joint arm's gravity offset (K⁻¹ + K_P⁻¹) g(q_des) is at most 0.11 rad)
+PD_TARGET_RANGE = 0.5
+#: ``pd-target``: the PD loop's stiffness [N m/rad] and damping [N m s/rad]
+#: (``motor-pd``'s defaults)
+PD_TARGET_KP = 100.0
+PD_TARGET_KD = 10.0
 #: ``rates``: the commanded body rate at a learner action of ±1 [rad/s]
 RATE_MAX = 3.0
 #: ``rates``: time constant of the rate loop [s] (5 control steps at 100 Hz)
@@ -175,7 +200,7 @@ class MultirotorInterface:
         #: "wrench", "rates", "wrench6" or "rates6", and how the thrusts are allocated
         self.kind = name.removesuffix(PRIORITY)
         self.allocation = "priority" if name.endswith(PRIORITY) else "clip"
-        if name == "direct":
+        if name in ("direct", "pd-target"):
             raise ValueError("MultirotorInterface is for 'wrench' or 'rates'")
         base = env.unwrapped
         if not hasattr(base, "n_rotors") or not hasattr(base, "neutral_action"):
@@ -266,6 +291,18 @@ class MultirotorInterface:
             w[..., k:] = np.clip(M, -self.h_M, self.h_M)
         return w
 
+    def env_action(self, obs, a) -> np.ndarray:
+        """The env's action of learner action(s) ``a``: :meth:`thrusts`.
+
+        Args:
+            obs: the observation(s).
+            a: the learner action(s), or rows of them.
+
+        Returns:
+            The thrusts [N].
+        """
+        return self.thrusts(obs, a)
+
     def thrusts(self, obs, a) -> np.ndarray:
         """The env's rotor thrusts [N] of learner action(s) ``a`` in [-1, 1].
 
@@ -304,3 +341,62 @@ class MultirotorInterface:
             tau = RATE_TAU if self.tau is None else self.tau
             a[..., k:] = w[..., k:] @ np.linalg.inv(self.J).T * tau / RATE_MAX
         return a
+
+
+class PDTargetInterface:
+    """The ``pd-target`` map of the flexible-joint arm (module docstring):
+    learner action(s) -> the motor torques of a PD loop on the motor angles."""
+
+    name = "pd-target"
+
+    def __init__(self, env, low, high):
+        base = env.unwrapped
+        slices = getattr(base, "obs_slices", {})
+        if not all(k in slices for k in ("theta", "theta_dot", "q_des")):
+            raise ValueError(
+                "action_interface='pd-target' is for the flexible-joint arm (it observes "
+                f"theta, theta_dot and q_des); {getattr(base, 'env_id', type(base).__name__)} "
+                "does not"
+            )
+        self.low, self.high = np.asarray(low, float), np.asarray(high, float)
+        self.theta, self.theta_dot, self.q_des = (
+            slices["theta"],
+            slices["theta_dot"],
+            slices["q_des"],
+        )
+
+    @property
+    def n_actions(self) -> int:
+        """The learner's action size: one motor target per joint."""
+        return self.low.shape[0]
+
+    def env_action(self, obs, a) -> np.ndarray:
+        """tau_m [N m] of learner action(s) ``a`` in [-1, 1] at observation(s) ``obs``.
+
+        Args:
+            obs: the observation(s) (theta, theta_dot and q_des read).
+            a: the learner action(s) ``(n,)`` or rows of them.
+
+        Returns:
+            The motor torques ``(n,)`` or ``(N, n)`` [N m], inside [low, high].
+        """
+        o = np.asarray(obs, float)
+        target = o[..., self.q_des] + PD_TARGET_RANGE * a
+        tau = PD_TARGET_KP * (target - o[..., self.theta]) - PD_TARGET_KD * o[..., self.theta_dot]
+        return np.clip(tau, self.low, self.high)
+
+    def learner_action(self, u) -> np.ndarray:
+        """Not defined: a torque is a target only given the state (the PD loop's
+        inverse needs theta and theta_dot), so ``initial_action`` is refused.
+
+        Args:
+            u: motor torques [N m].
+
+        Raises:
+            ValueError: always, naming the interface.
+        """
+        raise ValueError(
+            "initial_action is not defined for action_interface='pd-target' (a motor "
+            "torque maps to a target only given the state); its zero action already "
+            "holds the motors at q_des"
+        )
