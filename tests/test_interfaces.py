@@ -1,8 +1,10 @@
-"""The multirotors' learner-side action interfaces (baselines/rl/interfaces.py):
-``wrench`` (collective thrust, body moments) and ``rates`` (collective
-thrust, body rates through a rate loop), checked against the allocation and
-against the simulated vehicle; their plumbing through training, the run
-directory and loading."""
+"""The learner-side action interfaces (baselines/rl/interfaces.py): the
+multirotors' ``wrench`` (collective thrust, body moments) and ``rates``
+(collective thrust, body rates through a rate loop), checked against the
+allocation and against the simulated vehicle; the flexible-joint arm's
+``pd-target`` (a motor target for a PD loop), checked against its static
+equilibrium; their plumbing through training, the run directory and
+loading."""
 
 from __future__ import annotations
 
@@ -17,7 +19,13 @@ from ctrlgym import ENV_IDS
 from ctrlgym.baselines.rl import config as C
 from ctrlgym.baselines.rl import train as T
 from ctrlgym.baselines.rl.agent import ActionMap, LearnerAction, load_agent
-from ctrlgym.baselines.rl.interfaces import RATE_MAX, RATE_TAU
+from ctrlgym.baselines.rl.interfaces import (
+    PD_TARGET_KD,
+    PD_TARGET_KP,
+    PD_TARGET_RANGE,
+    RATE_MAX,
+    RATE_TAU,
+)
 from ctrlgym.envs.multirotor.model import allocation_matrix, wrench_matrix
 
 ARM, FJR, QUAD, HEXA = list(ENV_IDS)[:4]
@@ -190,7 +198,8 @@ def test_rate_loop_cancels_the_gyroscopic_moment():
 
 
 @pytest.mark.parametrize(
-    "env_id, interface", [(QUAD, i) for i in INTERFACES] + [(HEXA, "wrench6"), (HEXA, "rates6")]
+    "env_id, interface",
+    [(QUAD, i) for i in INTERFACES] + [(HEXA, "wrench6"), (HEXA, "rates6"), (FJR, "pd-target")],
 )
 def test_a_batch_maps_as_its_rows(env_id, interface):
     env = gym.make(env_id)
@@ -210,6 +219,9 @@ def test_a_batch_maps_as_its_rows(env_id, interface):
         (FJR, None, "rates", "multirotors"),
         (QUAD, "se3", "wrench", "plain agents"),
         (QUAD, None, "moments", "action_interface must be one of"),
+        (QUAD, None, "pd-target", "flexible-joint arm"),
+        (ARM, None, "pd-target", "flexible-joint arm"),
+        (FJR, "motor-pd", "pd-target", "plain agents"),
     ],
 )
 def test_a_bad_interface_is_refused_by_name(tmp_path, env_id, residual, interface, match):
@@ -254,21 +266,22 @@ def test_initial_action_neutral_starts_an_interface_agent_at_hover(tmp_path, int
 
 @pytest.mark.slow
 @pytest.mark.parametrize("n_envs", [1, 2])
-def test_an_interface_agent_trains_records_and_loads(tmp_path, n_envs):
-    """``action_interface=rates``: the per-env (n_envs 1) and the native-batch
+@pytest.mark.parametrize("env_id, interface", [(QUAD, "rates"), (FJR, "pd-target")])
+def test_an_interface_agent_trains_records_and_loads(tmp_path, n_envs, env_id, interface):
+    """``action_interface=rates`` (``pd-target``): the per-env (n_envs 1) and the native-batch
     path train; the run records the interface in its config and its
     env_spec.json, and load_agent acts through it (its actions equal the
     map applied to the saved model's own)."""
     run = tmp_path / "run"
     T.train(
-        QUAD,
+        env_id,
         "ppo",
         timesteps=256,
         overrides={
             "n_steps": 128,
             "batch_size": 64,
             "n_envs": n_envs,
-            "action_interface": "rates",
+            "action_interface": interface,
             "eval_episodes": 1,
             "eval_env_kwargs": {"episode_seconds": 0.5},
             "env_kwargs": {"episode_seconds": 0.5},
@@ -279,12 +292,12 @@ def test_an_interface_agent_trains_records_and_loads(tmp_path, n_envs):
     )
     spec = EnvSpec.from_json((run / "env_spec.json").read_text())
     (wrapper,) = spec.additional_wrappers
-    assert wrapper.kwargs["interface"] == "rates"
-    assert gym.make(spec).get_wrapper_attr("map").interface == "rates"
+    assert wrapper.kwargs["interface"] == interface
+    assert gym.make(spec).get_wrapper_attr("map").interface == interface
     agent = load_agent(run)
-    assert agent.map.interface == "rates"
+    assert agent.map.interface == interface
     env = agent.env
-    amap = ActionMap(env, interface="rates")
+    amap = ActionMap(env, interface=interface)
     for seed in range(3):
         obs, _ = env.reset(seed=seed)
         for _ in range(10):
@@ -292,12 +305,13 @@ def test_an_interface_agent_trains_records_and_loads(tmp_path, n_envs):
             a, _ = agent.model.predict(agent.normalizer.normalize_obs(obs), deterministic=True)
             np.testing.assert_array_equal(u, amap(obs, a)[0])
             obs, *_ = env.step(u)
-    cfg = json.loads(json.dumps(C.resolve("ppo", QUAD, {"action_interface": "rates"})))
-    assert cfg["action_interface"] == "rates"
+    cfg = json.loads(json.dumps(C.resolve("ppo", env_id, {"action_interface": interface})))
+    assert cfg["action_interface"] == interface
 
 
-@pytest.mark.parametrize("interface", INTERFACES)
-@pytest.mark.parametrize("env_id", MULTIROTORS)
+@pytest.mark.parametrize(
+    "env_id, interface", [(e, i) for i in INTERFACES for e in MULTIROTORS] + [(FJR, "pd-target")]
+)
 def test_the_native_batch_maps_as_learner_action_per_env(env_id, interface):
     """The native training batch (BatchLearnerAction) and DummyVecEnv of
     LearnerAction give bit-identical episodes through an interface."""
@@ -319,7 +333,7 @@ def test_the_native_batch_maps_as_learner_action_per_env(env_id, interface):
     rng = np.random.default_rng(3)
     ends = 0
     for t in range(40):
-        a = rng.uniform(-1.2, 1.2, (n, 4)).astype(np.float32)
+        a = rng.uniform(-1.2, 1.2, (n, *native.action_space.shape)).astype(np.float32)
         o1, r1, d1, _ = native.step(a)
         o2, r2, d2, _ = dummy.step(a)
         np.testing.assert_array_equal(o1, o2, err_msg=f"step {t}")
@@ -433,3 +447,64 @@ def test_rates6_is_wrench6_with_the_rate_loop_on_the_moments():
     omega = obs[env.unwrapped.obs_slices["omega"]]
     M = (RATE_MAX * a[:, 3:] - omega) @ m6.J.T / RATE_TAU + np.cross(omega, m6.J @ omega)
     np.testing.assert_allclose(w[:, 3:], np.clip(M, -m6.h_M, m6.h_M), rtol=0, atol=1e-12)
+
+
+def test_pd_target_is_the_pd_loop_on_the_observed_motor_state():
+    """tau_m = clip(K_P (q_des + R a - theta) - K_D theta_dot) at random
+    states and actions, rows and a batch alike."""
+    env = gym.make(FJR)
+    sl = env.unwrapped.obs_slices
+    amap = ActionMap(env, interface="pd-target")
+    assert amap.n_actions == 2
+    rng = np.random.default_rng(2)
+    obs = rng.uniform(-1, 1, (16, env.observation_space.shape[0]))
+    a = rng.uniform(-1, 1, (16, 2))
+    want = PD_TARGET_KP * (obs[:, sl["q_des"]] + PD_TARGET_RANGE * a - obs[:, sl["theta"]])
+    want = np.clip(want - PD_TARGET_KD * obs[:, sl["theta_dot"]], -50.0, 50.0)
+    np.testing.assert_array_equal(amap(obs, a)[0], want)
+    assert np.any(np.abs(want) == 50.0) and np.any(np.abs(want) < 50.0)  # both cases met
+
+
+def _fixed_point(q_des, c, gravity):
+    """q with q = q_des - c g(q) (a contraction here: c ||dg/dq|| < 0.2)."""
+    q = np.array(q_des, float)
+    for _ in range(200):
+        q = q_des - c * gravity(q)
+    return q
+
+
+@pytest.mark.parametrize("offset", [True, False])
+def test_pd_target_rests_where_its_static_equilibrium_says(offset):
+    """At rest K (theta - q) = g(q) and K_P (theta_ref - theta) = g(q), so with
+    c = 1/K + 1/K_P (interfaces.py, ``pd-target``) the constant action
+    a = c g(q_des) / R holds q = q_des exactly, and a = 0 rests at the fixed
+    point q = q_des - c g(q), 95-111 mrad off on these episodes: the gravity
+    offset the learner must find. The loop is exponentially stable, so after
+    the 5 s episode both are met to 1e-6 rad (measured: 1e-13)."""
+    from ctrlgym import controllers
+
+    env = gym.make(FJR)
+    sl = env.unwrapped.obs_slices
+    amap = ActionMap(env, interface="pd-target")
+    model = controllers.make("motor-pd", env)  # its nominal K and g(q) (the env's own)
+    c = 1.0 / np.asarray(model.K) + 1.0 / PD_TARGET_KP
+    offsets = []
+    for seed in (1000, 1001, 1002):
+        obs, _ = env.reset(seed=seed)
+        q_des = obs[sl["q_des"]].copy()
+        a = c * model.gravity(q_des) / PD_TARGET_RANGE if offset else np.zeros(2)
+        assert np.all(np.abs(a) <= 1)
+        done = False
+        while not done:
+            obs, _, term, trunc, _ = env.step(amap(obs, a)[0])
+            done = term or trunc
+        want = q_des if offset else _fixed_point(q_des, c, model.gravity)
+        np.testing.assert_allclose(obs[sl["q"]], want, rtol=0, atol=1e-6)
+        offsets.append(np.linalg.norm(want - q_des))
+    if not offset:
+        assert min(offsets) > 0.09  # ten times the success test: the offset matters
+
+
+def test_initial_action_neutral_is_refused_for_pd_target():
+    with pytest.raises(C.ConfigError, match="pd-target"):
+        C.resolve("sbx-sac", FJR, {"action_interface": "pd-target", "initial_action": "neutral"})

@@ -737,6 +737,11 @@ def validate(algo: str, cfg: dict) -> dict:
         )
     if cfg["initial_action"] not in (None, "neutral"):
         raise ConfigError(f"initial_action must be null or neutral, got {cfg['initial_action']!r}")
+    if cfg["initial_action"] == "neutral" and cfg["action_interface"] == "pd-target":
+        raise ConfigError(
+            "initial_action: neutral is not defined for action_interface: pd-target (a torque "
+            "is a motor target only given the state); its zero action holds the motors at q_des"
+        )
     if not isinstance(cfg["select_best"], bool):
         raise ConfigError(f"select_best must be true or false, got {cfg['select_best']!r}")
     if cfg["select_on"] not in SELECT_ON:

@@ -71,14 +71,14 @@ run directory records the interface), not of the env:
     the choice of action space matter?", SCA 2017, found such targets easier
     to learn than torques). At rest K (theta − q) = g(q) and
     PD_TARGET_KP (theta_ref − theta) = g(q), so holding q = q_des takes
-    theta_ref = q_des + (K⁻¹ + PD_TARGET_KP⁻¹) g(q_des): the gravity offset
+    theta_ref = q_des + (K⁻¹ + PD_TARGET_KP⁻¹) g(q_des) (docs/theory.md (135c)): the gravity offset
     the learner has to find (the PD loop has no gravity term; ``motor-pd``
     adds g(q_des) and K⁻¹ g(q_des) from its model, docs/theory.md (68)).
     The loop is collocated, so stable for any positive gains without
     gravity (docs/theory.md (68)-(69)); it is a fixed part of the agent.
 
 All are pure numpy on one observation or a batch (rows). The equations
-are docs/theory.md (133)-(135), (134a) and (135a).
+are docs/theory.md (133)-(135), (134a), (135a) and (135b)-(135c).
 """
 
 from __future__ import annotations
@@ -108,9 +108,11 @@ INTERFACES = (
     "pd-target",
 )
 PRIORITY = "-priority"
-#: ``pd-target``: the motor target's range about q_des at a learner action of ±1 [rad]
-#: (the flexible-joint arm's gravity offset (K⁻¹ + K_P⁻¹) g(q_des) is at most 0.11 rad)
-PD_TARGET_RANGE = 0.5
+#: ``pd-target``: the motor target's range about q_des at a learner action of ±1 [rad]:
+#: about twice the default arm's largest gravity offset (K⁻¹ + K_P⁻¹) g(q_des), 0.108 rad,
+#: so that the 10 mrad of the success test is 5 % of it (at 0.5 rad, 2 %: SAC's agents
+#: then ended 46 mrad off, 0-30 % success)
+PD_TARGET_RANGE = 0.2
 #: ``pd-target``: the PD loop's stiffness [N m/rad] and damping [N m s/rad]
 #: (``motor-pd``'s defaults)
 PD_TARGET_KP = 100.0
