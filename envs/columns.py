@@ -31,6 +31,8 @@ class Elements(NamedTuple):
     sqrt: Callable
     #: arccos of an item clipped to [-1, 1] [rad]
     acos: Callable
+    #: e to the power of an item
+    exp: Callable
     #: the smaller of an item and a float
     minimum: Callable
     #: whether an item is > 0 and < inf (a bool, or a column of bools)
@@ -53,6 +55,12 @@ def _acos_columns(c: np.ndarray) -> np.ndarray:
     # The clip is np.clip's values (max, then min), without its dispatch cost.
     clipped = np.minimum(np.maximum(c, -1.0), 1.0)
     return np.array([math.acos(x) for x in clipped.tolist()])
+
+
+def _exp_columns(x: np.ndarray) -> np.ndarray:
+    # math.exp world by world, the single env's function (np.exp, like
+    # np.arccos, may take a vectorised implementation with other last bits)
+    return np.array([math.exp(v) for v in x.tolist()])
 
 
 def _positive_finite_float(x: float) -> bool:
@@ -86,6 +94,7 @@ FLOATS = Elements(
     pack=np.array,
     sqrt=math.sqrt,
     acos=_acos_float,
+    exp=math.exp,
     minimum=min,
     positive_finite=_positive_finite_float,
     where=_where_float,
@@ -96,6 +105,7 @@ COLUMNS = Elements(
     pack=_stack,
     sqrt=np.sqrt,
     acos=_acos_columns,
+    exp=_exp_columns,
     minimum=np.minimum,
     positive_finite=_positive_finite_columns,
     where=np.where,

@@ -425,6 +425,33 @@ def test_error_cap_bounds_each_joint_term_of_the_reward():
         gym.make(ID, error_cap=0.0)
 
 
+def test_the_precision_term_is_a_gaussian_of_the_error_and_absent_by_default():
+    """reward_precision = w exp(-||e||^2 / s^2) (module docstring), added to
+    the reward; the default (w_precision 0) has no such term and the same
+    reward as before the option existed (error + torque)."""
+    start = {"q": np.array([0.3, -0.2]), "q_des": np.array([0.32, -0.17])}
+    a = np.array([1.5, -2.0])
+    base = gym.make(ID).unwrapped
+    base.reset(seed=0, options=start)
+    _, r0, _, _, info0 = base.step(a)
+    assert "reward_precision" not in info0
+    assert r0 == info0["reward_error"] + info0["reward_torque"]
+    env = gym.make(ID, w_precision=0.3, precision_scale=0.04).unwrapped
+    env.reset(seed=0, options=start)
+    obs, r, _, _, info = env.step(a)
+    e = info["tracking_error"]
+    assert 0.02 < e < 0.08  # the term is neither ~0.3 nor ~0 here
+    assert info["reward_precision"] == pytest.approx(0.3 * math.exp(-((e / 0.04) ** 2)), rel=1e-14)
+    assert r == info["reward_error"] + info["reward_torque"] + info["reward_precision"]
+    assert (info["reward_error"], info["reward_torque"]) == (
+        info0["reward_error"],
+        info0["reward_torque"],
+    )
+    for bad in ({"w_precision": -1.0}, {"precision_scale": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            gym.make(ID, **bad)
+
+
 @pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
 def test_the_error_cap_leaves_the_flexible_joint_laws_returns_unchanged(task):

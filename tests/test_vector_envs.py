@@ -449,6 +449,12 @@ def test_the_fjr_error_cap_is_the_single_envs_in_the_batch(cap):
     _drive(FJR_ID, {"error_cap": cap}, "NextStep", 40)
 
 
+def test_the_fjr_precision_term_is_the_single_envs_in_the_batch():
+    """w_precision > 0 with a width the errors cross: rewards and the term
+    in info equal the single env's bit for bit."""
+    _drive(FJR_ID, {"w_precision": 0.1, "precision_scale": 0.5}, "NextStep", 40)
+
+
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
 def test_the_quadrotor_crash_cost_to_go_is_the_single_envs_in_the_batch(mode):
     """A box just larger than the hover start, so that worlds leave it (and

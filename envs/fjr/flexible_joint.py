@@ -49,6 +49,11 @@ quadratic in the unwrapped angle (10^4-10^7 per episode); the
 flexible-joint laws stay below 2.4 rad of error on the default tasks, so
 their rewards are the uncapped ones (``rigid-computed-torque``, which ignores
 the elasticity, diverges and is capped). ``error_cap=None``: uncapped.
+With ``w_precision`` > 0 (default 0: no term) the reward also has
++ w_precision exp(-||q - q_des||^2 / s^2), s = ``precision_scale`` [rad]: a
+reward that is steep near the target, where the quadratic error term is flat
+(a Gaussian "tolerance" reward, as dm_control's suite uses; for training:
+``info["reward_precision"]``).
 ``info``: ``tracking_error`` [rad] (||q - q_des||),
 ``tau_j`` [N m], ``deflection`` theta - q [rad], ``tau_m`` (applied) [N m],
 ``energy`` (kinetic + elastic + gravity potential) [J], ``clipped_fraction``,
@@ -150,20 +155,31 @@ def observe(theta, phi, theta_dot, phi_dot, neg_K, ref, tau_m, energy, t, el: El
     return obs, err, err_sq, info
 
 
-def reward_terms(w_error, w_torque, capped_err_sq, torque_sq) -> dict:
+def reward_terms(
+    w_error, w_torque, capped_err_sq, torque_sq, precision=None, err_sq=None, el=FLOATS
+) -> dict:
     """``{"error": -w_error sum_i min(e_i^2, cap^2), "torque": -w_torque
-    ||tau_m||^2}``, on floats or arrays of worlds (the same bits).
+    ||tau_m||^2}``, and with ``precision = (w, s)``, w > 0, also
+    ``"precision": w exp(-||e||^2 / s^2)``; on floats or arrays of worlds
+    (the same bits).
 
     Args:
         w_error: the error weight [1/rad^2].
         w_torque: the torque weight [1/(N m)^2].
         capped_err_sq: sum_i min(e_i^2, cap^2) [rad^2] (:func:`capped_error_sq`).
         torque_sq: ||tau_m||^2 [(N m)^2].
+        precision: ``(w_precision, precision_scale)`` [-, rad], or None (no term).
+        err_sq: ||e||^2 [rad^2], uncapped (read with ``precision``).
+        el: the items' kind (:mod:`ctrlgym.envs.columns`).
 
     Returns:
-        The two reward terms by name (floats, or arrays of the inputs' shape).
+        The reward terms by name (floats, or arrays of the inputs' shape).
     """
-    return {"error": -w_error * capped_err_sq, "torque": -w_torque * torque_sq}
+    terms = {"error": -w_error * capped_err_sq, "torque": -w_torque * torque_sq}
+    if precision is not None:
+        w, scale = precision
+        terms["precision"] = w * el.exp(-err_sq / (scale * scale))
+    return terms
 
 
 def is_success(tracking_error):
@@ -368,6 +384,15 @@ FJR_OPTIONS = (
         O.nonneg(O.MAX_WEIGHT),
         "weight of the torque term -||tau_m||^2",
     ),
+    O.Option(
+        "w_precision",
+        0.0,
+        "-",
+        O.nonneg(O.MAX_WEIGHT),
+        "weight of the precision term exp(-||q - q_des||^2 / s^2), a reward near the "
+        "target (0: no term)",
+    ),
+    O.Option("precision_scale", 0.05, "rad", O.positive(), "s, the precision term's width"),
 )
 
 
@@ -425,6 +450,10 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self.tracking_frequency = cfg["tracking_frequency"]
         self.tau_max = cfg["tau_max"]
         self.w_error, self.w_torque = cfg["w_error"], cfg["w_torque"]
+        #: (w_precision, precision_scale), or None without the term
+        self.precision = (
+            (cfg["w_precision"], cfg["precision_scale"]) if cfg["w_precision"] > 0 else None
+        )
         cap = cfg["error_cap"]
         self.error_cap_sq = math.inf if cap is None else cap * cap
         action_dt, sim_dt = cfg["action_dt"], cfg["sim_dt"]
@@ -487,8 +516,8 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             raise RuntimeError("ctrlgym: the FJR model's dofs are not (theta_i, phi_i) pairs")
         self._dofs = (slice(0, 2 * n, 2), slice(1, 2 * n, 2))
         self._neg_K = (-self.K).tolist()
-        # (obs, the reward's capped squared error) of the last _observe
-        self._err_sq = (None, 0.0)
+        # (obs, the reward's capped squared error, the uncapped one) of the last _observe
+        self._err_sq = (None, 0.0, 0.0)
 
     PLANT = {
         "link_masses": plant.Parameter("kg", "m_i, the link masses", *options.LINK_MASS_RANGE),
@@ -675,7 +704,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
             qpos[th], qpos[ph], qvel[th], qvel[ph], self._neg_K,
             self._reference_flat(self.data.time), self.tau_m, self._energy.tolist(), self.data.time,
         )  # fmt: skip
-        self._err_sq = (obs, capped_error_sq(err_sq, err, self.error_cap_sq))
+        self._err_sq = (obs, capped_error_sq(err_sq, err, self.error_cap_sq), err_sq)
         return obs, info
 
     def _bind(self) -> None:
@@ -734,13 +763,16 @@ class FlexibleJointArmEnv(MujocoControlEnv):
 
     def _reward_terms(self, obs, info, tau_m) -> dict[str, float]:
         if self._err_sq[0] is obs:  # the observation just made: its error, reused
-            capped = self._err_sq[1]
+            _, capped, err_sq = self._err_sq
         else:
             s = self.obs_slices
             err = list(map(_sub, obs[s["q"]].tolist(), obs[s["q_des"]].tolist()))
-            capped = capped_error_sq(dot(err, err), err, self.error_cap_sq)
+            err_sq = dot(err, err)
+            capped = capped_error_sq(err_sq, err, self.error_cap_sq)
         tau = tau_m.tolist()
-        return reward_terms(self.w_error, self.w_torque, capped, dot(tau, tau))
+        return reward_terms(
+            self.w_error, self.w_torque, capped, dot(tau, tau), self.precision, err_sq
+        )
 
     def _is_success(self, info) -> bool:
         return is_success(info["tracking_error"])

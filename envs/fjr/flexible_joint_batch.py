@@ -80,7 +80,16 @@ class FlexibleJointArmVectorEnv(BatchedEnv):
 
     def _reward_terms_batch(self, obs, info, tau_m) -> dict:
         env = self._env
-        return F.reward_terms(env.w_error, env.w_torque, self._err2_capped, (tau_m * tau_m).sum(1))
+        torque_sq = (tau_m * tau_m).sum(1)
+        return F.reward_terms(
+            env.w_error,
+            env.w_torque,
+            self._err2_capped,
+            torque_sq,
+            env.precision,
+            self._err2,
+            COLUMNS,
+        )
 
     def _is_success_batch(self, info) -> np.ndarray:
         return F.is_success(info["tracking_error"])
