@@ -526,6 +526,9 @@ def test_a_report_names_an_agent_by_its_recipe_and_a_zero_correction_as_no_impro
     r = recipe(full)
     assert r["backend"] == "sbx" and r["features"] == {"action_history": 8, "error_integral": True}
     assert r["train_env_kwargs"] == {"disturbance": (1.0, 0.01)}
+    shaped = rec(action_interface="pd-target", env_kwargs={"w_precision": 0.3})
+    assert agent_name(shaped) == "sbx-td3-pd-target [prec]"
+    assert agent_name(rec(env_kwargs={"w_precision": 0.0})) == "sbx-td3"  # no term
     assert no_improvement(rec("se3", selected=0))
     assert not no_improvement(rec("se3", selected=20000))
     assert not no_improvement(rec(None, selected=0))  # a plain agent has no zero correction

@@ -225,14 +225,15 @@ def agent_name(record: dict) -> str:
 
 
 #: the training env keywords that shape training (named in the recipe tag)
-SHAPING_ENV_KEYS = {"disturbance": "dist", "randomize": "rand"}
+SHAPING_ENV_KEYS = {"disturbance": "dist", "randomize": "rand", "w_precision": "prec"}
 
 
 def recipe_tag(record: dict) -> str:
     """The learner's features and training shaping, short: ``h<K>`` action
     history, ``o<H>`` observation history, ``I`` error integral, ``asym``
     asymmetric critic, ``cur`` reward curriculum, ``dist``/``rand`` a
-    per-episode disturbance or randomised plant in training.
+    per-episode disturbance or randomised plant in training, ``prec`` the
+    FJR's precision term in the training reward (``w_precision``).
 
     Args:
         record: the run record.

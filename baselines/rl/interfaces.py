@@ -110,8 +110,8 @@ INTERFACES = (
 PRIORITY = "-priority"
 #: ``pd-target``: the motor target's range about q_des at a learner action of ±1 [rad]:
 #: about twice the default arm's largest gravity offset (K⁻¹ + K_P⁻¹) g(q_des), 0.108 rad,
-#: so that the 10 mrad of the success test is 5 % of it (at 0.5 rad, 2 %: SAC's agents
-#: then ended 46 mrad off, 0-30 % success)
+#: so that the 10 mrad of the success test is 5 % of it. A run records the interface's
+#: name, not this number: changing it changes every pd-target agent
 PD_TARGET_RANGE = 0.2
 #: ``pd-target``: the PD loop's stiffness [N m/rad] and damping [N m s/rad]
 #: (``motor-pd``'s defaults)
