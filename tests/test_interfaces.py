@@ -507,4 +507,4 @@ def test_pd_target_rests_where_its_static_equilibrium_says(offset):
 
 def test_initial_action_neutral_is_refused_for_pd_target():
     with pytest.raises(C.ConfigError, match="pd-target"):
-        C.resolve("sbx-sac", FJR, {"action_interface": "pd-target", "initial_action": "neutral"})
+        C.resolve("sac", FJR, {"action_interface": "pd-target", "initial_action": "neutral"})

@@ -2,7 +2,7 @@
 before it becomes the env's action (the multirotors' rotor thrusts, the
 flexible-joint arm's motor torques).
 
-The env's action is always its rotor thrusts f_1..f_n [N]. Kaufmann,
+A multirotor's action is always its rotor thrusts f_1..f_n [N]. Kaufmann,
 Bauersfeld & Scaramuzza ("A Benchmark Comparison of Learned Control Policies
 for Agile Quadrotor Flight", ICRA 2022) found single-rotor thrusts the
 hardest action space to learn, and a collective thrust with body rates the
@@ -71,9 +71,10 @@ run directory records the interface), not of the env:
     the choice of action space matter?", SCA 2017, found such targets easier
     to learn than torques). At rest K (theta − q) = g(q) and
     PD_TARGET_KP (theta_ref − theta) = g(q), so holding q = q_des takes
-    theta_ref = q_des + (K⁻¹ + PD_TARGET_KP⁻¹) g(q_des) (docs/theory.md (135c)): the gravity offset
-    the learner has to find (the PD loop has no gravity term; ``motor-pd``
-    adds g(q_des) and K⁻¹ g(q_des) from its model, docs/theory.md (68)).
+    theta_ref = q_des + (K⁻¹ + PD_TARGET_KP⁻¹) g(q_des) (docs/theory.md
+    (135c)): the gravity offset the learner has to find (the PD loop has no
+    gravity term; ``motor-pd`` adds g(q_des) and K⁻¹ g(q_des) from its
+    model, docs/theory.md (68)).
     The loop is collocated, so stable for any positive gains without
     gravity (docs/theory.md (68)-(69)); it is a fixed part of the agent.
 
