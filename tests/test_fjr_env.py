@@ -443,11 +443,15 @@ def test_the_precision_term_is_a_gaussian_of_the_error_and_absent_by_default():
     assert 0.02 < e < 0.08  # the term is neither ~0.3 nor ~0 here
     assert info["reward_precision"] == pytest.approx(0.3 * math.exp(-((e / 0.04) ** 2)), rel=1e-14)
     assert r == info["reward_error"] + info["reward_torque"] + info["reward_precision"]
+    np32 = gym.make(ID, w_precision=np.float32(0.3), precision_scale=np.float64(0.04)).unwrapped
+    assert np32.precision == (pytest.approx(0.3), 0.04)  # numpy scalars are numbers
     assert (info["reward_error"], info["reward_torque"]) == (
         info0["reward_error"],
         info0["reward_torque"],
     )
-    for bad in ({"w_precision": -1.0}, {"precision_scale": 0.0}):
+    bad_values = [{"w_precision": v} for v in (-1.0, 1e300, math.nan, math.inf)]
+    bad_values += [{"precision_scale": v} for v in (0.0, 1e-300, 1e300, math.nan)]
+    for bad in bad_values:
         with pytest.raises(ValueError, match=next(iter(bad))):
             gym.make(ID, **bad)
 

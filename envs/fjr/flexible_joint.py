@@ -214,6 +214,9 @@ OBS_KEYS = (
 #: conditioning leave float64; the step count caps a stiff K by itself)
 B_RANGE = (1e-6, 1e3)
 K_RANGE = (1e-3, 1e12)
+#: the range of the precision term's width [rad] (below it s^2 leaves float64's
+#: normal range and the term's exponent divides by zero)
+PRECISION_SCALE_RANGE = (1e-6, 1e3)
 #: the largest viscous [N m s/rad] and Coulomb [N m] friction of a motor
 FRICTION_MAX = 1e4
 #: Largest tracking frequency [Hz] (its snap A (2 pi f)^4 is observed)
@@ -392,7 +395,13 @@ FJR_OPTIONS = (
         "weight of the precision term exp(-||q - q_des||^2 / s^2), a reward near the "
         "target (0: no term)",
     ),
-    O.Option("precision_scale", 0.05, "rad", O.positive(), "s, the precision term's width"),
+    O.Option(
+        "precision_scale",
+        0.05,
+        "rad",
+        O.real(*PRECISION_SCALE_RANGE),
+        "s, the precision term's width",
+    ),
 )
 
 
