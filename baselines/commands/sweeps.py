@@ -222,7 +222,6 @@ def cmd_tune(args) -> int:
     check_seed(args.seed)
     if args.name is not None:
         S.sweep_dir_for(args.name)  # a plain directory name
-    hpo.require_optuna()
     hpo.tune_hyperparams(
         args.env,
         args.algo,

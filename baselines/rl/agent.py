@@ -59,7 +59,7 @@ from ... import controllers
 from ...envs.registration import MOVED_ENTRY_POINTS
 from . import config as C
 from .features import FeatureMap, FeatureSpec, LearnerFeatures
-from .interfaces import INTERFACES, MultirotorInterface, PDTargetInterface, check_interface
+from .interfaces import INTERFACES, check_interface, interface_map
 from .rundir import ENV_SPEC, model_files, read_record, read_text, run_path
 
 #: the wrappers of a training env that are part of the agent (applied by AgentPolicy)
@@ -137,10 +137,7 @@ class ActionMap:
                     f"action_interface={interface!r} is for plain agents; a residual agent "
                     f"(on {residual!r}) corrects the controller's action directly"
                 )
-            if interface == "pd-target":
-                self.interface_map = PDTargetInterface(env, self.low, self.high)
-            else:
-                self.interface_map = MultirotorInterface(env, interface, self.low, self.high)
+            self.interface_map = interface_map(env, interface, self.low, self.high)
         if residual is not None:
             self.controller = controllers.make(residual, env, **dict(residual_gains or {}))
 

@@ -350,8 +350,6 @@ class PDTargetInterface:
     """The ``pd-target`` map of the flexible-joint arm (module docstring):
     learner action(s) -> the motor torques of a PD loop on the motor angles."""
 
-    name = "pd-target"
-
     def __init__(self, env, low, high):
         base = env.unwrapped
         slices = getattr(base, "obs_slices", {})
@@ -403,3 +401,24 @@ class PDTargetInterface:
             "torque maps to a target only given the state); its zero action already "
             "holds the motors at q_des"
         )
+
+
+def interface_map(env, name: str, low, high):
+    """The map of interface ``name`` on ``env`` with the action bounds
+    (low, high): a :class:`PDTargetInterface` or a :class:`MultirotorInterface`.
+
+    Args:
+        env: the env (its unwrapped observation slices and model are read).
+        name: one of :data:`INTERFACES` other than ``"direct"``.
+        low: the env action's lower bounds.
+        high: the env action's upper bounds.
+
+    Returns:
+        The map (``n_actions``, ``env_action(obs, a)``, ``learner_action(u)``).
+
+    Raises:
+        ValueError: for an unknown name, ``"direct"``, or an env the interface is not for.
+    """
+    if check_interface(name) == "pd-target":
+        return PDTargetInterface(env, low, high)
+    return MultirotorInterface(env, name, low, high)

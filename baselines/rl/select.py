@@ -135,8 +135,11 @@ class BestOnValidation(BaseCallback):
         if any(h["step"] == step for h in self.record["history"]):
             return  # this policy was scored (a resume starts where it stopped)
         returns, successes = validation_episodes(self.model, self.env, self.seeds)
-        score = {"step": step, "mean_return": float(np.mean(returns))}
-        score["success"] = float(np.mean(successes))
+        score = {
+            "step": step,
+            "mean_return": float(np.mean(returns)),
+            "success": float(np.mean(successes)),
+        }
         self.record["history"].append(score)
         self.record["select_on"] = self.select_on
         best = self.record["best"]
