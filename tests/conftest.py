@@ -12,6 +12,7 @@ at a time on the two cores. A group is handed out before the single tests,
 and tests marked ``starts_first`` lead the single ones (see
 :func:`pytest_collection_modifyitems`)."""
 
+import gc
 import math
 import os
 import subprocess
@@ -21,15 +22,8 @@ from pathlib import Path
 # Before MuJoCo is first imported: EGL renders without a display.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import torch  # noqa: E402
-
-# Two threads make SB3 13-20x slower on the 2-core test machine.
-torch.set_num_threads(1)
-
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-
-import ctrlgym  # noqa: E402,F401  (registers the envs)
 
 #: the repository's root and its tests folder (the plugins' home: pendulum_plugin)
 REPO = Path(__file__).resolve().parents[1]
@@ -94,3 +88,27 @@ def pytest_collection_modifyitems(config, items):
     test collected last would keep one worker busy after the other ran out
     of work; started first, the rest of the suite fills in beside it."""
     items.sort(key=lambda item: item.get_closest_marker("starts_first") is None)
+
+
+def pytest_configure(config):
+    """In a process that runs tests: one torch thread (two make SB3 13-20x
+    slower on the 2-core test machine) and the envs registered. The xdist
+    controller of ``-n 2`` runs none, and skips the 3 s of these imports."""
+    if config.getoption("numprocesses", None) and not hasattr(config, "workerinput"):
+        return
+    import torch
+
+    torch.set_num_threads(1)
+    import ctrlgym  # noqa: F401  (registers the envs)
+
+    gc.freeze()
+
+
+def pytest_collection_finish(session):
+    """Once the test modules are imported, their objects (torch's, JAX's,
+    MuJoCo's: a few million) are moved out of the garbage collector's view
+    (:func:`gc.freeze`). They live for the whole session anyway; a full
+    collection otherwise walks all of them, in every test that allocates
+    enough to trigger one, and five times when pytest's unraisable-exception
+    plugin cleans up at the session's end."""
+    gc.freeze()

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .config import ConfigError
+from .config import ConfigError, safe_load
 
 ENV_SPEC = "env_spec.json"
 
@@ -203,7 +203,7 @@ def read_record(run_dir: str | Path) -> dict:
         raise ConfigError(f"{run_dir} is not a run directory (no config.yaml)")
     text = read_text(path)
     try:
-        record = yaml.safe_load(text)
+        record = safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(_yaml_error(path, exc)) from None
     if not isinstance(record, dict):

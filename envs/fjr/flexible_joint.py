@@ -283,20 +283,20 @@ def stiffness_frequency(model: mujoco.MjModel, K) -> float:
     """
     n = len(K)
     data = mujoco.MjData(model)
-    full = np.zeros((model.nv, model.nv))
+    grid = np.linspace(-np.pi, np.pi, 73) if n > 1 else (0.0,)
+    full = np.zeros((len(grid), model.nv, model.nv))
     Kx = np.zeros((model.nv, model.nv))
     phi = theta_phi_dofs(n)[1]
     Kx[phi, phi] = K
-    omega = 0.0
-    for q2 in np.linspace(-np.pi, np.pi, 73) if n > 1 else (0.0,):
+    for i, q2 in enumerate(grid):
         data.qpos[:] = 0.0
         if n > 1:
             data.qpos[3] = q2
         mujoco.mj_fwdPosition(model, data)
-        mujoco.mj_fullM(model, data, full)
-        lam = np.linalg.eigvals(np.linalg.solve(full, Kx)).real.max()
-        omega = max(omega, math.sqrt(max(lam, 0.0)))
-    return omega
+        mujoco.mj_fullM(model, data, full[i])
+    # one batched solve and eigenvalue call over the grid (LAPACK per matrix)
+    lam = np.linalg.eigvals(np.linalg.solve(full, Kx)).real.max()
+    return math.sqrt(max(lam, 0.0))
 
 
 O = options
