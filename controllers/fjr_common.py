@@ -58,3 +58,16 @@ class FJRPolicy(ModelBasedPolicy):
             g(q) ``(n,)`` [N m].
         """
         return fjr_model.link_gravity(self.model, self.data, q)
+
+    def gravity_jacobian(self, q, step: float = 1e-6) -> np.ndarray:
+        """dg/dq(q) [N m/rad] of the nominal link side, by central differences
+        (error ~1e-12 relative at the default step).
+
+        Args:
+            q: link positions ``(n,)`` [rad].
+            step: the difference step [rad].
+
+        Returns:
+            The Jacobian ``(n, n)``: column j is dg/dq_j.
+        """
+        return fjr_model.gravity_jacobian(self.model, self.data, q, step)

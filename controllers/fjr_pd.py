@@ -17,7 +17,10 @@ nonlinear env (``tests/test_fjr_pd.py``): spectral radius per 10 ms step
 
 - link-pd (kp 100, kd 5): 0.88-0.97;
 - motor-pd (K_P 100, K_D 10): 0.80-0.94 (K_D T / B = 1; K_D >= 20 is
-  unstable at 100 Hz: K_D T / B >= 2);
+  unstable at 100 Hz: K_D T / B >= 2). On the 2-link arm at 100 Hz it
+  stays stable only up to K ~1.27 x the default: beyond, the elastic mode
+  nears the Nyquist frequency and the loop is unstable at some targets
+  (docs/theory.md (71a)-(71c); at 200 Hz it is stable up to x1.5);
 - inertia-shaping (B_theta 0.09, K_P 100, K_D 12): <= 0.95. The law feeds
   the sampled joint torque back with gain 1 - B/B_theta < 0, and at 100 Hz
   the 2-link loop is unstable for B_theta <= 0.07 kg m^2 whatever K_D
@@ -35,8 +38,6 @@ import numpy as np
 
 from .base import flag, gain, positive, validate_gains
 from .fjr_common import FJRPolicy
-
-_FD_STEP = 1e-6  # [rad] central-difference step of the gravity Jacobian (error ~1e-12 rel.)
 
 
 def stiffness_matrix(K, K_P) -> np.ndarray:
@@ -205,11 +206,7 @@ class MotorPD(FJRPolicy):
         mesh = np.meshgrid(*([grid] * self.n), indexing="ij")
         alpha = 0.0
         for q in np.stack([m.ravel() for m in mesh], axis=1):
-            J = np.empty((self.n, self.n))
-            for j in range(self.n):
-                dq = np.zeros(self.n)
-                dq[j] = _FD_STEP
-                J[:, j] = (self.gravity(q + dq) - self.gravity(q - dq)) / (2 * _FD_STEP)
+            J = self.gravity_jacobian(q)
             alpha = max(alpha, float(np.linalg.norm(J, 2)))
         return alpha
 

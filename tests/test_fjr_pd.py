@@ -64,6 +64,71 @@ def test_link_pd_routh_boundary():
 
 
 # --------------------------------------------------------------------------
+# motor-pd: the sampling limit of a stiffer joint, docs/theory.md (71a)-(71c)
+# --------------------------------------------------------------------------
+
+
+def test_the_linearisation_at_rest_is_mujocos_own():
+    """(71a) against MuJoCo's accelerations: central differences of qacc
+    about the rest point (theta*, q*) with the motor torque that holds it."""
+    from ctrlgym.envs.fjr import model as fm
+
+    env = gym.make(ENV, K=1500.0).unwrapped
+    m, d = env.model, mujoco.MjData(env.model)
+    q_star = np.array([0.4, -0.7])
+    theta_star = q_star + env.link_gravity(q_star) / env.K
+    tau_star = env.K * (theta_star - q_star)
+    M, _ = fm.link_terms(m, mujoco.MjData(m), q_star, np.zeros(2))
+    G = fm.gravity_jacobian(m, mujoco.MjData(m), q_star)
+    A, B_u = fm.linearised_at_rest(env.B, env.K, M, G)
+    th, ph = env.theta_dofs, env.phi_dofs
+
+    def accel(theta, q, tau):  # (theta_ddot, q_ddot) at rest; q = theta + phi
+        d.qpos[th], d.qpos[ph], d.qvel[:] = theta, q - theta, 0.0
+        d.ctrl[:] = tau
+        mujoco.mj_forward(m, d)
+        return np.concatenate([d.qacc[th], d.qacc[th] + d.qacc[ph]])
+
+    assert np.abs(accel(theta_star, q_star, tau_star)).max() < 1e-9  # it is a rest point
+    h = 1e-6
+    for j in range(4):  # dtheta_1, dtheta_2, dq_1, dq_2
+        dx = np.zeros(4)
+        dx[j] = h
+        col = (
+            accel(theta_star + dx[:2], q_star + dx[2:], tau_star)
+            - accel(theta_star - dx[:2], q_star - dx[2:], tau_star)
+        ) / (2 * h)
+        # K/B = 1.5e4 1/s^2: central differences leave ~1e-6 of it
+        np.testing.assert_allclose(col, A[4:, j], rtol=1e-6, atol=1e-3)
+    for j in range(2):
+        du = np.zeros(2)
+        du[j] = h
+        col = accel(theta_star, q_star, tau_star + du) - accel(theta_star, q_star, tau_star - du)
+        np.testing.assert_allclose(col / (2 * h), B_u[4:, j], rtol=1e-6, atol=1e-6)
+
+
+def test_motor_pd_at_100_hz_loses_a_stiffer_joint_to_sampling_and_200_hz_keeps_it():
+    """(71b): the exact sampled loop's radius predicts the measured growth of
+    the deflection on both sides of |rho| = 1; (71c): at 100 Hz the worst
+    target crosses it between K x1.25 and x1.3, and at 200 Hz no target
+    does up to x1.5."""
+    runs = X.motor_pd_sampling(cases=((1.0, 0.01), (1.5, 0.01), (1.5, 0.005)))
+    for case, stable in (((1.0, 0.01), True), ((1.5, 0.01), False), ((1.5, 0.005), True)):
+        r = runs[case]
+        assert (r["radius"] < 1.0) == stable, (case, r["radius"])
+        assert not r["diverged"]
+        # the envelope of theta_2 - q_2 vs ln(rho) / T: 10 % allows for the slower
+        # modes in the fit of a decaying run (measured 2-6 %; 0.1 % when unstable)
+        assert r["rate"] == pytest.approx(r["rate_zoh"], rel=0.10), case
+        if not stable:  # from 1e-6 rad: e^(8.3 / s * 1 s) ~ 4e3, still linear (< 1e-2 rad)
+            assert r["rate"] > 5.0
+    worst = X.sampling_boundary((1.25, 1.3), T=0.01, points=7)
+    assert worst[1.25]["radius"] < 1.0 < worst[1.3]["radius"]
+    worst = X.sampling_boundary((0.5, 1.5), T=0.005, points=7)
+    assert max(w["radius"] for w in worst.values()) < 1.0
+
+
+# --------------------------------------------------------------------------
 # motor-pd: docs/theory.md (68)-(69) (Tomei 1991)
 # --------------------------------------------------------------------------
 

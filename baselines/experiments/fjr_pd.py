@@ -28,12 +28,14 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq, fsolve
 
 from ...controllers import make
 from ...controllers.fjr_pd import lambda_min_KE
+from ...envs.fjr import model as fjr_model
 from ...envs.fjr.flexible_joint import FlexibleJointArmEnv
 from ..rollout import rollout
 
@@ -108,9 +110,30 @@ def routh_column(B, K, M, kp, kd) -> np.ndarray:
     return np.array([B * M / K, kd * M / K, M, kd * (1.0 - kp / K), kp])
 
 
+def sampled_loop_radius(A, B_u, F, T) -> float:
+    """Spectral radius of the sampled loop x+ = (Phi + Gamma F) x: the plant
+    x_dot = A x + B_u u under u = F x(kT) held over each period T (exact ZOH:
+    [[Phi, Gamma], [0, I]] = expm([[A, B_u], [0, 0]] T); docs/theory.md (71b)).
+
+    Args:
+        A: the plant matrix ``(N, N)``.
+        B_u: the input matrix ``(N, m)``.
+        F: the feedback gains ``(m, N)``.
+        T: the sampling period [s].
+
+    Returns:
+        The spectral radius (below 1: the sampled loop is stable).
+    """
+    N, m = B_u.shape
+    E = np.zeros((N + m, N + m))
+    E[:N, :N], E[:N, N:] = A, B_u
+    P = expm(E * T)
+    return float(max(abs(np.linalg.eigvals(P[:N, :N] + P[:N, N:] @ F))))
+
+
 def zoh_spectral_radius(B, K, M, T, F) -> float:
-    """Spectral radius of the sampled loop x+ = (Phi + Gamma F) x of one joint,
-    x = (theta, theta_dot, q, q_dot), exact ZOH of period T, tau = F x.
+    """:func:`sampled_loop_radius` of one joint without gravity, state
+    x = (theta, theta_dot, q, q_dot), tau = F x.
 
     Args:
         B: the motor inertia [kg m^2].
@@ -123,12 +146,9 @@ def zoh_spectral_radius(B, K, M, T, F) -> float:
     Returns:
         The spectral radius (below 1: the sampled loop is stable).
     """
-    A = np.array([[0, 1, 0, 0], [-K / B, 0, K / B, 0], [0, 0, 0, 1], [K / M, 0, -K / M, 0]])
-    E = np.zeros((5, 5))
-    E[:4, :4] = A
-    E[1, 4] = 1.0 / B
-    P = expm(E * T)
-    return float(max(abs(np.linalg.eigvals(P[:4, :4] + np.outer(P[:4, 4], F)))))
+    A, B_u = fjr_model.linearised_at_rest([B], [K], [[M]], [[0.0]])
+    F = np.asarray(F, float)[[0, 2, 1, 3]]  # to (theta, q, theta_dot, q_dot)
+    return sampled_loop_radius(A, B_u, F[None, :], T)
 
 
 def envelope_rate(t, x, window: float) -> float:
@@ -296,6 +316,111 @@ def gravity_offset(
         )
         runs.append(res)
     return {"runs": runs, "condition": pol.stability_condition(), "K": pol.K, "K_P": pol.gains.K_P}
+
+
+# --------------------------------------------------------------------------
+# motor-pd: the sampling limit of a stiffer joint
+# --------------------------------------------------------------------------
+
+
+def motor_pd_radius(env, q, T: float, K_P: float = 100.0, K_D: float = 10.0) -> float:
+    """Spectral radius per period T of motor-pd's loop on ``env``'s plant,
+    linearised at rest at the link angles ``q`` (docs/theory.md (71a)-(71b)).
+    The law's constant parts (g(q_des), the offset) set the rest point; its
+    linear part is tau = -K_P dtheta - K_D dtheta_dot.
+
+    Args:
+        env: a ``FlexibleJointArmEnv`` (its compiled model is the plant).
+        q: the link angles of the rest point ``(n,)`` [rad].
+        T: the sampling period (the policy's ``action_dt``) [s].
+        K_P: the motor stiffness gain [N m/rad].
+        K_D: the motor damping gain [N m s/rad].
+
+    Returns:
+        The spectral radius (below 1: the sampled loop is stable there).
+    """
+    model = env.model
+    data = mujoco.MjData(model)
+    q = np.asarray(q, float)
+    n = len(q)
+    M, _ = fjr_model.link_terms(model, data, q, np.zeros(n))
+    G = fjr_model.gravity_jacobian(model, data, q)
+    A, B_u = fjr_model.linearised_at_rest(
+        fjr_model.motor_inertia(model), fjr_model.joint_stiffness(model), M, G
+    )
+    Z, I = np.zeros((n, n)), np.eye(n)
+    return sampled_loop_radius(A, B_u, np.hstack([-K_P * I, Z, -K_D * I, Z]), T)
+
+
+def sampling_boundary(K_scales, T: float = 0.01, points: int = 13, **gains) -> dict:
+    """The worst :func:`motor_pd_radius` over the targets of the default task
+    (a ``points`` x ``points`` grid of q in ``q_range``^2) for the default
+    2-link arm with K scaled, sampled with period T.
+
+    Args:
+        K_scales: the factors of the default K = 1000 N m/rad.
+        T: the sampling period [s].
+        points: grid points per joint.
+        **gains: ``K_P``, ``K_D`` of :func:`motor_pd_radius`.
+
+    Returns:
+        {scale: {"radius": the worst radius, "q": where it is (2,) [rad],
+            "omega_T": the fastest elastic mode times T (stiffness_frequency)}}.
+    """
+    out = {}
+    for scale in K_scales:
+        env = FlexibleJointArmEnv(K=1000.0 * scale, action_dt=T)
+        grid = np.linspace(*env.q_range, points)
+        worst = max(
+            (motor_pd_radius(env, (q1, q2), T, **gains), (q1, q2)) for q1 in grid for q2 in grid
+        )
+        out[scale] = {"radius": worst[0], "q": np.array(worst[1]), "omega_T": env.omega * T}
+    return out
+
+
+def motor_pd_sampling(
+    cases=((1.0, 0.01), (1.5, 0.01), (1.5, 0.005)),
+    q_des=(0.0, 0.3),
+    dq0: float = 1e-6,
+    seconds: float = 1.0,
+) -> dict:
+    """motor-pd on the default 2-link arm with K scaled, from rest dq0 off
+    the target (springs pre-loaded), at the sampling period of each case;
+    ``tau_max`` 1e6 N m and ``max_qvel`` 1e9 rad/s so that neither clipping
+    nor the divergence guard hides a growth.
+
+    Args:
+        cases: ``(K scale, action_dt [s])`` pairs.
+        q_des: the target [rad].
+        dq0: the start's offset from the target on each joint [rad].
+        seconds: the length of each run [s].
+
+    Returns:
+        {case: the series of :func:`run` with ``radius`` (:func:`motor_pd_radius`
+            at q_des), ``rate_zoh`` (ln(radius) / action_dt [1/s]) and ``rate``
+            (the measured envelope growth of the outer joint's deflection
+            theta_2 - q_2 [1/s])}.
+    """
+    out = {}
+    for scale, dt in cases:
+        env = FlexibleJointArmEnv(
+            K=1000.0 * scale, action_dt=dt, tau_max=1e6, max_qvel=1e9, episode_seconds=seconds
+        )
+        pol = make("motor-pd", env)
+        q0 = np.asarray(q_des, float) + dq0
+        res = run(env, pol, seconds, options={"q": q0, "q_des": q_des})
+        radius = motor_pd_radius(env, q_des, dt, pol.gains.K_P, pol.gains.K_D)
+        # the deflection about its rest value K^-1 g(q_des), in windows of 4
+        # action steps: the sampled mode's envelope, not its samples
+        rest = pol.gravity(np.asarray(q_des, float))[-1] / pol.K[-1]
+        defl = (res["theta"] - res["q"])[:, -1] - rest
+        res.update(
+            radius=radius,
+            rate_zoh=math.log(radius) / dt,
+            rate=envelope_rate(res["t"], defl, 4 * dt),
+        )
+        out[(scale, dt)] = res
+    return out
 
 
 # --------------------------------------------------------------------------

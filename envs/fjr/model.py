@@ -158,3 +158,62 @@ def link_gravity(model, data, q) -> np.ndarray:
         g(q) ``(n,)`` [N m].
     """
     return link_terms(model, data, q, np.zeros(model.nv // 2))[1]
+
+
+def linearised_at_rest(B, K, M, G):
+    """The reduced model (52)-(53) linearised about a rest point
+    (theta*, q*), K (theta* - q*) = g(q*), without friction (docs/theory.md
+    (71a)): x = (dtheta, dq, dtheta_dot, dq_dot), x_dot = A x + B_u dtau_m.
+    At rest C(q, q_dot) q_dot is quadratic in q_dot and drops out, and
+    M(q) q_ddot is linear in q_ddot = 0, so only M(q*) and the gravity
+    Jacobian G = dg/dq(q*) remain.
+
+    Args:
+        B: the motor inertias ``(n,)`` [kg m^2].
+        K: the joint stiffnesses ``(n,)`` [N m/rad].
+        M: the link inertia M(q*) ``(n, n)`` [kg m^2].
+        G: the gravity Jacobian dg/dq at q* ``(n, n)`` [N m/rad].
+
+    Returns:
+        ``(A (4n, 4n) [1/s^2 and 1], B_u (4n, n) [1/(kg m^2)])``.
+    """
+    K = np.diag(np.atleast_1d(np.asarray(K, float)))
+    B_inv = np.diag(1.0 / np.atleast_1d(np.asarray(B, float)))
+    M_inv = np.linalg.inv(np.atleast_2d(np.asarray(M, float)))
+    G = np.atleast_2d(np.asarray(G, float))
+    n = len(K)
+    Z, I = np.zeros((n, n)), np.eye(n)
+    A = np.block(
+        [
+            [Z, Z, I, Z],
+            [Z, Z, Z, I],
+            [-B_inv @ K, B_inv @ K, Z, Z],
+            [M_inv @ K, -M_inv @ (K + G), Z, Z],
+        ]
+    )
+    return A, np.vstack([Z, Z, B_inv, Z])
+
+
+def gravity_jacobian(model, data, q, step: float = 1e-6) -> np.ndarray:
+    """dg/dq(q) [N m/rad] of :func:`link_gravity`, by central differences
+    (error ~1e-12 relative at the default step).
+
+    Args:
+        model: the compiled flexible-joint arm.
+        data: a scratch ``MjData`` of it (its state is overwritten).
+        q: the link angles ``(n,)`` [rad].
+        step: the difference step [rad].
+
+    Returns:
+        The Jacobian ``(n, n)``: column j is dg/dq_j.
+    """
+    q = np.asarray(q, float)
+    n = len(q)
+    J = np.empty((n, n))
+    for j in range(n):
+        dq = np.zeros(n)
+        dq[j] = step
+        J[:, j] = (link_gravity(model, data, q + dq) - link_gravity(model, data, q - dq)) / (
+            2 * step
+        )
+    return J
