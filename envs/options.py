@@ -37,6 +37,10 @@ MAX_ACTION = 1e12
 #: 1e10, beyond which it flags the step as diverged) every reward term stays
 #: finite.
 MAX_WEIGHT = 1e6
+#: the range of a precision term's width s (the FJR's [rad], the multirotors'
+#: [m]): below it s^2 leaves float64's normal range and the term's exponent
+#: divides by zero
+PRECISION_SCALE_RANGE = (1e-6, 1e3)
 #: Documented ranges of the links of the planar arms [m] and [kg]: outside
 #: them MuJoCo refuses the inertias (too small) or the kinematics loses the
 #: precision the reset's 1e-8 m tolerance needs (too large).

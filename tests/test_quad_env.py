@@ -603,3 +603,45 @@ def test_a_crash_costs_the_crash_states_reward_to_the_end(how):
     assert info["reward_crash"] == 0.0
     with pytest.raises(ValueError, match="crash_cost_to_go"):
         gym.make(ID, crash_cost_to_go=1)
+
+
+@pytest.mark.parametrize("env_id", [ID, "ctrlgym/Hexarotor-v0"])
+def test_the_precision_term_is_a_gaussian_of_the_position_error_and_absent_by_default(env_id):
+    """reward_precision = w exp(-||e_x||^2 / s^2) (module docstring), added to
+    the reward and to a crash's cost-to-go; the default (w_precision 0) has
+    no such term and the same terms as before the option existed."""
+    start = {"p": np.array([0.02, -0.03, 0.01]), "v": np.zeros(3), "omega": np.zeros(3)}
+    start["R"] = np.eye(3)
+    base = gym.make(env_id).unwrapped
+    base.reset(seed=0, options=start)
+    a = base.neutral_action()
+    _, r0, _, _, info0 = base.step(a)
+    assert "reward_precision" not in info0
+    env = gym.make(env_id, w_precision=0.3, precision_scale=0.04).unwrapped
+    env.reset(seed=0, options=start)
+    _, r, _, _, info = env.step(a)
+    e = info["pos_error"]
+    assert 0.02 < e < 0.08  # the term is neither ~0.3 nor ~0 here
+    # 1e-14: pos_error is the square root of the squared error the term uses
+    assert info["reward_precision"] == pytest.approx(0.3 * math.exp(-((e / 0.04) ** 2)), rel=1e-14)
+    assert r == pytest.approx(r0 + info["reward_precision"], rel=1e-15, abs=1e-15)
+    for k in ("pos", "vel", "att", "rate", "thrust", "crash"):
+        assert info[f"reward_{k}"] == info0[f"reward_{k}"]
+    np32 = gym.make(env_id, w_precision=np.float32(0.3), precision_scale=np.float64(0.04))
+    assert np32.unwrapped.precision == (pytest.approx(0.3), 0.04)  # numpy scalars are numbers
+    bad_values = [{"w_precision": v} for v in (-1.0, 1e300, math.nan, math.inf)]
+    bad_values += [{"precision_scale": v} for v in (0.0, 1e-300, 1e300, math.nan)]
+    for bad in bad_values:
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            gym.make(env_id, **bad)
+    # a crash (zero thrust to the floor) pays the term too, once per step left
+    env = gym.make(env_id, w_precision=0.3, precision_scale=3.0)  # wide: not ~0 at the floor
+    env.reset(seed=3, options={**start, "p": np.zeros(3)})
+    done, steps = False, 0
+    while not done:
+        _, _, term, trunc, info = env.step(np.zeros(env.action_space.shape))
+        done, steps = term or trunc, steps + 1
+    assert term and info["ground_contact"] and info["reward_precision"] > 0.1
+    own = sum(info[f"reward_{k}"] for k in ("pos", "vel", "att", "rate", "thrust", "precision"))
+    left = env.unwrapped.max_steps - steps
+    assert info["reward_crash"] == pytest.approx(left * own, rel=1e-14)

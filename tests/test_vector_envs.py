@@ -455,6 +455,15 @@ def test_the_fjr_precision_term_is_the_single_envs_in_the_batch():
     _drive(FJR_ID, {"w_precision": 0.1, "precision_scale": 0.5}, "NextStep", 40)
 
 
+@pytest.mark.parametrize("env_id", [QUAD_ID, HEXA_ID])
+def test_the_multirotor_precision_term_is_the_single_envs_in_the_batch(env_id):
+    """w_precision > 0 with a width the errors cross, and a box that worlds
+    leave (the term is in the crash's cost-to-go): rewards and the term in
+    info equal the single env's bit for bit."""
+    kw = {"w_precision": 0.2, "precision_scale": 0.3, "box": 0.55, "episode_seconds": 2.0}
+    assert _drive(env_id, kw, "NextStep", 120) >= 1
+
+
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
 def test_the_quadrotor_crash_cost_to_go_is_the_single_envs_in_the_batch(mode):
     """A box just larger than the hover start, so that worlds leave it (and

@@ -233,7 +233,7 @@ def recipe_tag(record: dict) -> str:
     history, ``o<H>`` observation history, ``I`` error integral, ``asym``
     asymmetric critic, ``cur`` reward curriculum, ``dist``/``rand`` a
     per-episode disturbance or randomised plant in training, ``prec`` the
-    FJR's precision term in the training reward (``w_precision``).
+    precision term in the training reward (``w_precision``).
 
     Args:
         record: the run record.

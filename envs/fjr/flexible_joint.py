@@ -214,9 +214,6 @@ OBS_KEYS = (
 #: conditioning leave float64; the step count caps a stiff K by itself)
 B_RANGE = (1e-6, 1e3)
 K_RANGE = (1e-3, 1e12)
-#: the range of the precision term's width [rad] (below it s^2 leaves float64's
-#: normal range and the term's exponent divides by zero)
-PRECISION_SCALE_RANGE = (1e-6, 1e3)
 #: the largest viscous [N m s/rad] and Coulomb [N m] friction of a motor
 FRICTION_MAX = 1e4
 #: Largest tracking frequency [Hz] (its snap A (2 pi f)^4 is observed)
@@ -399,7 +396,7 @@ FJR_OPTIONS = (
         "precision_scale",
         0.05,
         "rad",
-        O.real(*PRECISION_SCALE_RANGE),
+        O.real(*O.PRECISION_SCALE_RANGE),
         "s, the precision term's width",
     ),
 )

@@ -47,7 +47,11 @@ Reward (terms in ``info``): -w_pos ||e_x|| - w_vel ||e_v||^2 - w_att (1 -
 b3 . e3) - w_rate ||Omega||^2 - w_thrust ||(f - f_hover) / f_hover||^2. The
 position term is the distance, not its square, so that the last centimetres
 to the reference are still worth flying (a squared error makes a 0.2 m
-offset nearly free, and RL agents hovered there). Episodes end on ground
+offset nearly free, and RL agents hovered there). With ``w_precision`` > 0
+(default 0: no term) the reward also has + w_precision exp(-||e_x||^2 /
+s^2), s = ``precision_scale`` [m]: a reward that is steep within a few s
+of the reference, for training (``info["reward_precision"]``; the crash's
+cost-to-go counts it too). Episodes end on ground
 contact (``info["ground_contact"]``; with ``floor_ends_episode=False`` the
 hull rests on the floor instead and may take off again; docs/theory.md
 (123)), on leaving the box |p_i| <= ``box``
@@ -150,7 +154,17 @@ def crashed(ground_contact, out_of_box, floor_ends_episode: bool):
 
 
 def reward_terms(
-    weights, pos_error, vel_sq, attitude, rate_sq, thrust_sq, crash, crash_penalty, steps_left
+    weights,
+    pos_error,
+    vel_sq,
+    attitude,
+    rate_sq,
+    thrust_sq,
+    crash,
+    crash_penalty,
+    steps_left,
+    precision=None,
+    el: Elements = FLOATS,
 ) -> dict:
     """The reward terms of the module docstring, on floats or on arrays of
     worlds (the same operations in the same order: the same bits).
@@ -167,10 +181,15 @@ def reward_terms(
         crash_penalty: paid once by a crash step [-].
         steps_left: the steps the crash cuts off, each paid at this step's
             reward (``crash_cost_to_go``), or None.
+        precision: ``(w_precision, precision_scale)`` [-, m] of the term
+            w exp(-||e_x||^2 / s^2), or None (no term).
+        el: the items' kind (:mod:`ctrlgym.envs.columns`; read with
+            ``precision``).
 
     Returns:
-        ``{"pos", "vel", "att", "rate", "thrust", "crash"}``; ``crash`` is 0
-            where no crash happened.
+        ``{"pos", "vel", "att", "rate", "thrust", "crash"}``, and
+            ``"precision"`` with ``precision``; ``crash`` is 0 where no crash
+            happened.
     """
     terms = {
         "pos": -weights["w_pos"] * pos_error,
@@ -179,6 +198,9 @@ def reward_terms(
         "rate": -weights["w_rate"] * rate_sq,
         "thrust": -weights["w_thrust"] * thrust_sq,
     }
+    if precision is not None:
+        w, scale = precision
+        terms["precision"] = w * el.exp(-(pos_error * pos_error) / (scale * scale))
     if isinstance(crash, np.ndarray):  # a batch: every world's cost, kept where it crashed
         terms["crash"] = np.where(crash, _crash_cost(terms, crash_penalty, steps_left), 0.0)
     else:  # one env on Python floats: computed only on a crash step
@@ -191,6 +213,8 @@ def _crash_cost(terms, crash_penalty, steps_left):
     cost = -crash_penalty
     if steps_left is not None:
         r = terms["pos"] + terms["vel"] + terms["att"] + terms["rate"] + terms["thrust"]
+        if "precision" in terms:
+            r = r + terms["precision"]
         cost = cost + steps_left * r
     return cost
 
@@ -347,6 +371,15 @@ QUAD_OPTIONS = (
         "w_thrust", 0.01, "-", O.nonneg(O.MAX_WEIGHT), "weight of -||(f - f_hover) / f_hover||^2"
     ),
     O.Option(
+        "w_precision",
+        0.0,
+        "-",
+        O.nonneg(O.MAX_WEIGHT),
+        "weight of the precision term exp(-||e_x||^2 / s^2), a reward near the "
+        "reference (0: no term)",
+    ),
+    O.Option("precision_scale", 0.05, "m", O.real(*O.PRECISION_SCALE_RANGE), "s, its width"),
+    O.Option(
         "crash_penalty", 0.0, "-", O.nonneg(), "paid once on floor contact or leaving the box"
     ),
     O.Option(
@@ -433,6 +466,10 @@ class QuadrotorEnv(MujocoControlEnv):
             )
         self.recovery_angle = cfg["recovery_angle"]
         self.weights = {k: cfg[k] for k in ("w_pos", "w_vel", "w_att", "w_rate", "w_thrust")}
+        #: (w_precision, precision_scale), or None without the term
+        self.precision = (
+            (cfg["w_precision"], cfg["precision_scale"]) if cfg["w_precision"] > 0 else None
+        )
         self.crash_penalty = cfg["crash_penalty"]
         self.crash_cost_to_go = cfg["crash_cost_to_go"]
         self.floor_ends_episode = cfg["floor_ends_episode"]
@@ -764,6 +801,7 @@ class QuadrotorEnv(MujocoControlEnv):
             self._crashed(info),
             self.crash_penalty,
             left,
+            self.precision,
         )
 
     def neutral_action(self) -> np.ndarray:

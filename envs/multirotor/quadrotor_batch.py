@@ -190,6 +190,8 @@ class QuadrotorVectorEnv(BatchedEnv):
             self._crashed_batch(info),
             env.crash_penalty,
             left,
+            env.precision,
+            COLUMNS,
         )
 
     def _is_success_batch(self, info) -> np.ndarray:
