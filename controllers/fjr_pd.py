@@ -18,7 +18,7 @@ nonlinear env (``tests/test_fjr_pd.py``): spectral radius per 10 ms step
 - link-pd (kp 100, kd 5): 0.88-0.97;
 - motor-pd (K_P 100, K_D 10): 0.80-0.94 (K_D T / B = 1; K_D >= 20 is
   unstable at 100 Hz: K_D T / B >= 2). On the 2-link arm at 100 Hz it
-  stays stable only up to K ~1.27 x the default: beyond, the elastic mode
+  stays stable only up to K ~1.25 x the default: beyond, the elastic mode
   nears the Nyquist frequency and the loop is unstable at some targets
   (docs/theory.md (71a)-(71c); at 200 Hz it is stable up to x1.5);
 - inertia-shaping (B_theta 0.09, K_P 100, K_D 12): <= 0.95. The law feeds
