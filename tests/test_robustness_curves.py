@@ -231,13 +231,31 @@ def test_a_group_is_the_iqm_of_its_members_episodes_on_the_same_starts(tmp_path,
         groups={"pd": ["motor-pd", "online-gravity-pd"]},
     )
     assert r["policies"] == ["zero"] and r["groups"] == {"pd": ["motor-pd", "online-gravity-pd"]}
+    # success and the flags are 0/1 per episode: a group shows their pooled rate
+    assert {"success", "diverged"} <= set(r["group_rates"])
+    assert "return" not in r["group_rates"]
     for pt in r["sweeps"][0]["points"]:
         pooled = [e["return"] for s in ("motor-pd", "online-gravity-pd") for e in pt["episodes"][s]]
         lo, mid, hi = pt["groups"]["pd"]["return"]
         assert mid == pytest.approx(RB.iqm(pooled)) and lo <= mid <= hi
+        wins = [e["success"] for s in ("motor-pd", "online-gravity-pd") for e in pt["episodes"][s]]
+        assert pt["groups"]["pd"]["success"][1] == pytest.approx(np.mean(wins), abs=1e-15)
     files = RB.write(r, tmp_path)
     assert any(f.endswith("action_delay__return.png") for f in files)
-    assert "pd (IQM, 2 runs)" in RB.format_result(r)
+    assert "pd (2 runs)" in RB.format_result(r)
+    assert "a 0/1 outcome its pooled rate" in RB.format_result(r)
+
+
+def test_the_iqm_of_a_success_rate_would_overstate_it():
+    """Why a group's success is its pooled rate (module docstring): of 0/1
+    scores the IQM is (rate - 25 %) / 50 %, clipped; 75 % succeed -> 1."""
+    runs = np.zeros((4, 20))
+    runs[:, :15] = 1.0  # 75 % of every run's episodes succeed
+    assert RB.group_interval(runs, reps=200)[1] == 1.0
+    assert RB.group_interval(runs, reps=200, trim=0.0)[1] == 0.75
+    runs[:, 15:] = 0.0
+    runs[:, 10:15] = 0.0  # 50 %: the IQM equals the rate only here
+    assert RB.group_interval(runs, reps=200)[1] == 0.5
 
 
 @pytest.mark.parametrize(

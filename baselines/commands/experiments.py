@@ -149,7 +149,8 @@ def add_robustness(r) -> None:
         "SPEC",
         "one curve for several policies, e.g. the training seeds of one recipe: "
         "--group ppo-rand sb3:runs/a sb3:runs/b; drawn as the IQM of their episodes "
-        "pooled with a 95 %% stratified bootstrap interval (repeat for several)",
+        "pooled (the success rate: their pooled rate) with a 95 %% stratified "
+        "bootstrap interval (repeat for several)",
     )
     r.add_argument(
         "--vary",

@@ -14,8 +14,12 @@ one recipe) is drawn as one curve: at each point the interquartile mean
 (IQM) of every member's episodes pooled, with a 95 % stratified bootstrap
 interval (the members resampled, then each one's episodes; Agarwal et al.,
 "Deep RL at the edge of the statistical precipice", NeurIPS 2021:
-:func:`group_interval`). Its members run on the same seeded episodes as
-every other policy.
+:func:`group_interval`). A 0/1 outcome (``success``, a flag such as
+``diverged``) gets the pooled mean instead, the group's rate: the IQM of
+0/1 scores is (successes - 25 %) / 50 % clipped to [0, 1], 100 % once three
+episodes in four succeed. A metric is such an outcome when every episode of
+the run scored it 0 or 1 (``result["group_rates"]``). Its members run on the
+same seeded episodes as every other policy.
 
 PARAM names an env keyword, or one entry of it:
 
@@ -307,12 +311,15 @@ def robustness(
         jobs: the evaluations run at once (processes).
         gym_packages: modules each process imports first.
         progress: called with a line per evaluation done, or None.
-        groups: ``{name: [spec, ...]}`` drawn as one IQM curve each, or None.
+        groups: ``{name: [spec, ...]}`` drawn as one curve each (the IQM; a
+            0/1 outcome's pooled rate), or None.
 
     Returns:
         The result above; also ``"policies"`` (the requested specs),
-            ``"groups"``, each sweep's ``"unit"`` and each point's ``"groups":
-            {name: {metric: [lo, IQM, hi]}}``.
+            ``"groups"``, ``"group_rates"`` (the metrics whose every episode
+            scored 0 or 1: a group's estimate is their pooled mean), each
+            sweep's ``"unit"`` and each point's ``"groups": {name: {metric:
+            [lo, IQM or rate, hi]}}``.
 
     Raises:
         RobustnessError: for bad arguments, a bad grid point, or gains for no
@@ -368,6 +375,10 @@ def robustness(
     probe = env_class(env_id)(**env_kwargs)
     metric_units = {k: v[0] for k, v in metrics_for(probe).items()}
     probe.close()
+    # 0/1 outcomes: a group's estimate is their pooled rate, not the IQM
+    rates = {
+        m for m in metric_units if all(e[m] in (0.0, 1.0) for r in results for e in r["episodes"])
+    }
     sweeps = []
     for s, (param, values) in enumerate(varies):
         points = []
@@ -395,7 +406,11 @@ def robustness(
             by_spec = {w[1]: r["episodes"] for w, r in rows}
             points[-1]["groups"] = {
                 g: {
-                    m: group_interval([[e[m] for e in by_spec[spec]] for spec in specs], REPS)
+                    m: group_interval(
+                        [[e[m] for e in by_spec[spec]] for spec in specs],
+                        REPS,
+                        trim=0.0 if m in rates else 0.25,
+                    )
                     for m in metric_units
                 }
                 for g, specs in groups.items()
@@ -418,6 +433,7 @@ def robustness(
         "confidence": CONFIDENCE,
         "policies": list(requested),
         "groups": groups,
+        "group_rates": sorted(rates),
         "metrics": metric_units,
         "sweeps": sweeps,
     }
@@ -472,8 +488,9 @@ def write(result: dict, out: Path) -> list[str]:
             fig, ax = plt.subplots(figsize=(5.5, 3.6))
             means = []
             curves = [(spec, "policies", spec) for spec in result["policies"]]
+            stat = "rate" if metric in result.get("group_rates", ()) else "IQM"
             curves += [
-                (g, "groups", f"{g} (IQM of {len(specs)} runs)")
+                (g, "groups", f"{g} ({stat} of {len(specs)} runs)")
                 for g, specs in result.get("groups", {}).items()
             ]
             for key, table, label in curves:
@@ -503,7 +520,8 @@ def write(result: dict, out: Path) -> list[str]:
 
 def format_result(result: dict) -> str:
     """Per sweep, one line per (point, policy or group): return and
-    success, each mean (a group: IQM) [95 % CI].
+    success, each mean (a group: the IQM of the return, the pooled success
+    rate) [95 % CI].
 
     Args:
         result: a :func:`robustness` result.
@@ -516,11 +534,12 @@ def format_result(result: dict) -> str:
     for sweep in result["sweeps"]:
         lines.append(
             f"\n{result['env_id']}: {sweep['param']} (episodes {result['seed']}.."
-            f"{result['seed'] + result['episodes'] - 1}; mean [95 % CI])"
+            f"{result['seed'] + result['episodes'] - 1}; mean [95 % CI]"
+            + ("; a group: IQM, a 0/1 outcome its pooled rate)" if result.get("groups") else ")")
         )
         groups = result.get("groups", {})
         rows = [(s, "policies", s) for s in result["policies"]]
-        rows += [(g, "groups", f"{g} (IQM, {len(m)} runs)") for g, m in groups.items()]
+        rows += [(g, "groups", f"{g} ({len(m)} runs)") for g, m in groups.items()]
         width = max(len(label) for *_, label in rows)
         for pt in sweep["points"]:
             for key, table, label in rows:
