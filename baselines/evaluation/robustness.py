@@ -375,10 +375,6 @@ def robustness(
     probe = env_class(env_id)(**env_kwargs)
     metric_units = {k: v[0] for k, v in metrics_for(probe).items()}
     probe.close()
-    # 0/1 outcomes: a group's estimate is their pooled rate, not the IQM
-    rates = {
-        m for m in metric_units if all(e[m] in (0.0, 1.0) for r in results for e in r["episodes"])
-    }
     sweeps = []
     for s, (param, values) in enumerate(varies):
         points = []
@@ -403,18 +399,6 @@ def robustness(
                     "episodes": {w[1]: r["episodes"] for w, r in rows},
                 }
             )
-            by_spec = {w[1]: r["episodes"] for w, r in rows}
-            points[-1]["groups"] = {
-                g: {
-                    m: group_interval(
-                        [[e[m] for e in by_spec[spec]] for spec in specs],
-                        REPS,
-                        trim=0.0 if m in rates else 0.25,
-                    )
-                    for m in metric_units
-                }
-                for g, specs in groups.items()
-            }
         name, key, _ = _PARAM.match(param).groups()
         unit = _option(env_id, name).unit
         sweeps.append(
@@ -425,7 +409,7 @@ def robustness(
                 "points": points,
             }
         )
-    return {
+    result = {
         "env_id": env_id,
         "env_kwargs": env_kwargs,
         "episodes": episodes,
@@ -433,10 +417,46 @@ def robustness(
         "confidence": CONFIDENCE,
         "policies": list(requested),
         "groups": groups,
-        "group_rates": sorted(rates),
         "metrics": metric_units,
         "sweeps": sweeps,
     }
+    return regroup(result)
+
+
+def regroup(result: dict) -> dict:
+    """Fill in ``result``'s group curves from its points' episodes: each
+    point's ``"groups": {name: {metric: [lo, estimate, hi]}}`` and
+    ``"group_rates"``. The estimate is the IQM of the members' episodes
+    pooled, and for a 0/1 outcome (a metric that every episode of every
+    policy scored 0 or 1: success, a flag) their pooled rate
+    (:func:`group_interval`). :func:`robustness` ends with it; it also
+    re-aggregates a ``robustness.json`` written before the rate rule.
+
+    Args:
+        result: a :func:`robustness` result (``"groups"``, ``"metrics"`` and
+            each point's ``"episodes"`` are read).
+
+    Returns:
+        ``result``, updated in place.
+    """
+    metrics, groups = result["metrics"], result.get("groups") or {}
+    points = [pt for sweep in result["sweeps"] for pt in sweep["points"]]
+    episodes = [e for pt in points for eps in pt["episodes"].values() for e in eps]
+    rates = {m for m in metrics if all(e[m] in (0.0, 1.0) for e in episodes)}
+    for pt in points:
+        pt["groups"] = {
+            g: {
+                m: group_interval(
+                    [[e[m] for e in pt["episodes"][spec]] for spec in specs],
+                    REPS,
+                    trim=0.0 if m in rates else 0.25,
+                )
+                for m in metrics
+            }
+            for g, specs in groups.items()
+        }
+    result["group_rates"] = sorted(rates)
+    return result
 
 
 def _slug(text: str) -> str:
