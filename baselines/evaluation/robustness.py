@@ -16,9 +16,10 @@ interval (the members resampled, then each one's episodes; Agarwal et al.,
 "Deep RL at the edge of the statistical precipice", NeurIPS 2021:
 :func:`group_interval`). A 0/1 outcome (``success``, a flag such as
 ``diverged``) gets the pooled mean instead, the group's rate: the IQM of
-0/1 scores is (successes - 25 %) / 50 % clipped to [0, 1], 100 % once three
+0/1 scores is (rate - 25 %) / 50 % clipped to [0, 1], 100 % once three
 episodes in four succeed. A metric is such an outcome when every episode of
-the run scored it 0 or 1 (``result["group_rates"]``). Its members run on the
+every policy at every point scored it 0 or 1 (``result["group_rates"]``;
+:func:`regroup`). Its members run on the
 same seeded episodes as every other policy.
 
 PARAM names an env keyword, or one entry of it:

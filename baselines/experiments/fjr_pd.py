@@ -12,6 +12,10 @@ to.
 - :func:`link_pd_boundary`: one joint, no gravity, link-pd at k_p/K = 0.9 and
   1.1: Routh column, continuous roots, exact ZOH spectral radius, measured
   envelope growth rate.
+- :func:`motor_pd_sampling`: motor-pd on the 2-link arm with K scaled, at
+  100 and 200 Hz: the exact sampled loop's radius (:func:`motor_pd_radius`,
+  worst target :func:`sampling_boundary`) against the measured growth of the
+  deflection (docs/theory.md (71a)-(71c)).
 - :func:`gravity_offset`: motor-pd on the 2-link arm with and without the
   offset theta_des = q_des + K^-1 g(q_des); final error vs the static
   equilibrium.
