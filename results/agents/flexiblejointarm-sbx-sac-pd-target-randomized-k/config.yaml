@@ -1,6 +1,6 @@
 env_id: ctrlgym/FlexibleJointArm-v0
 algo: sbx-sac
-seed: 0
+seed: 4
 residual: null
 device: cpu
 threads: 1
@@ -35,7 +35,7 @@ hyperparams:
   integral_limit: 1.0
   asymmetric_critic: false
   curriculum: null
-  n_timesteps: 500000
+  n_timesteps: 1000000
   buffer_size: 1000000
   learning_starts: 10000
   batch_size: 256
@@ -44,15 +44,15 @@ hyperparams:
   gradient_steps: 8
   learning_rate: 0.0003
 status: done
-num_timesteps: 500000
-train_seconds: 560.8962523090013
+num_timesteps: 1000000
+train_seconds: 1172.4117901460013
 versions: {python: 3.11.7, numpy: 2.4.6, gymnasium: 1.4.0, mujoco: 4.2.0, stable_baselines3: 2.9.2,
   torch: 2.13.0+cpu, sbx: 0.28.0, jax: 0.10.2}
 action_bounds:
 - [-50.0, -50.0]
 - [50.0, 50.0]
-selected: {step: 500000, validation_return: -20.11372044123315, validation_success: 1.0,
-  final_step: 500000, final_validation_return: -20.11372044123315, validation_episodes: 20,
+selected: {step: 800000, validation_return: -19.980609528234393, validation_success: 1.0,
+  final_step: 1000000, final_validation_return: -19.99008425918063, validation_episodes: 20,
   validation_seed: 5000, select_on: success}
-train_mean_return: 108.68422477
+train_mean_return: 112.12861084000001
 eval_file: eval/eval.json
