@@ -728,6 +728,8 @@ def markdown_table(declared: tuple[Option, ...]) -> str:
         # "a | b" reads "a or b" in a table cell; an absolute value |x| stays, escaped
         text = o.check.text.replace("|x|", "\0").replace("|", "or").replace("\0", "\\|x\\|")
         rows.append(
-            f"| `{o.name}` | `{_fmt_default(o.default)}` | {o.unit or '-'} | {text} | {o.doc} |"
+            f"| `{o.name}` | `{_fmt_default(o.default)}` | {o.unit or '-'} | {text} | "
+            + o.doc.replace("|", "\\|")  # a norm ||e|| would split the cell
+            + " |"
         )
     return "\n".join(rows)

@@ -108,7 +108,10 @@ def env_page(env_id: str) -> str:
         "",
         "| metric | unit | reduction | meaning |",
         "|---|---|---|---|",
-        *(f"| `{m.name}` | {m.unit or '-'} | {m.reducer} | {m.doc} |" for m in cls.METRICS),
+        *(
+            f"| `{m.name}` | {m.unit or '-'} | {m.reducer} | " + m.doc.replace("|", "\\|") + " |"
+            for m in cls.METRICS
+        ),
         "",
         "## Variants",
         "",
