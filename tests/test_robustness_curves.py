@@ -292,3 +292,23 @@ def test_gains_keyed_by_the_full_spec_reach_every_evaluation():
     by_spec = returns("ctrl:motor-pd", {"ctrl:motor-pd": {"K_P": 40.0}})
     assert by_spec == by_name
     assert all(abs(a - b) > 1e-6 for a, b in zip(by_name, default))
+
+
+def test_regroup_gives_a_group_its_pooled_success_rate_and_the_iqm_otherwise():
+    """regroup on a synthetic result: two members, 75 % of whose episodes
+    succeed (the IQM would read 100 %), and a continuous metric whose IQM
+    differs from its mean."""
+    eps = lambda wins, errs: [{"success": w, "err": e} for w, e in zip(wins, errs)]  # noqa: E731
+    errs = [0.0, 1.0, 2.0, 100.0]
+    result = {
+        "metrics": {"success": "-", "err": "m"},
+        "groups": {"g": ["a", "b"]},
+        "sweeps": [
+            {"points": [{"episodes": {"a": eps([1, 1, 1, 0], errs), "b": eps([1, 0, 1, 1], errs)}}]}
+        ],
+    }
+    RB.regroup(result)
+    assert result["group_rates"] == ["success"]
+    g = result["sweeps"][0]["points"][0]["groups"]["g"]
+    assert g["success"][1] == 0.75
+    assert g["err"][1] == pytest.approx(RB.iqm(errs + errs))  # 1.5, not the mean 25.75
