@@ -113,6 +113,23 @@ COLUMNS = Elements(
 )
 
 
+def precision_term(precision, err_sq, el: Elements):
+    """w exp(-err_sq / s^2) of ``precision = (w, s)`` (an env's precision
+    term, :func:`ctrlgym.envs.options.precision_options`), on a float or a
+    column of worlds (``el.exp``: the same bits on both).
+
+    Args:
+        precision: ``(w, s)`` [-, the error's unit].
+        err_sq: the squared error norm, a float or ``(N,)``.
+        el: the items' kind (:data:`FLOATS` or :data:`COLUMNS`).
+
+    Returns:
+        The term, of ``err_sq``'s kind.
+    """
+    w, scale = precision
+    return w * el.exp(-err_sq / (scale * scale))
+
+
 def sum_sq(items: list):
     """sum_i x_i^2, added in order from 0.0 (a float, or a column: the same
     operations on both; the single env's :func:`ctrlgym.envs.base.dot` of x

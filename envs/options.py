@@ -608,6 +608,51 @@ def merge(*groups) -> tuple[Option, ...]:
     return tuple(out.values())
 
 
+def precision_options(unit: str, error: str, near: str) -> tuple[Option, Option]:
+    """``w_precision`` (default 0: no term) and ``precision_scale`` s [unit]
+    (default 0.05, inside :data:`PRECISION_SCALE_RANGE`) of a training-time
+    reward term w exp(-||e||^2 / s^2) (:func:`precision`).
+
+    Args:
+        unit: the error's unit (``"rad"``, ``"m"``).
+        error: the error's norm as the docs write it (``"||e_x||"``).
+        near: what the term rewards being near (``"target"``, ``"reference"``).
+
+    Returns:
+        The two options.
+    """
+    return (
+        Option(
+            "w_precision",
+            0.0,
+            "-",
+            nonneg(MAX_WEIGHT),
+            f"weight of the precision term exp(-{error}^2 / s^2), a reward near the "
+            f"{near} (0: no term)",
+        ),
+        Option(
+            "precision_scale",
+            0.05,
+            unit,
+            real(*PRECISION_SCALE_RANGE),
+            "s, the precision term's width",
+        ),
+    )
+
+
+def precision(cfg) -> tuple[float, float] | None:
+    """``(w_precision, precision_scale)`` of resolved options ``cfg``
+    (:func:`precision_options`), or None when the weight is 0 (no term).
+
+    Args:
+        cfg: the resolved options (a mapping).
+
+    Returns:
+        ``(w, s)`` or None.
+    """
+    return (cfg["w_precision"], cfg["precision_scale"]) if cfg["w_precision"] > 0 else None
+
+
 def link_options(length: float, count: str = "n_links") -> tuple[Option, Option]:
     """``link_lengths`` [m] and ``link_masses`` [kg] of a planar arm of
     uniform rods (default length ``length``, mass 1 kg), sized by the int
@@ -713,6 +758,19 @@ def docstring_table(declared: tuple[Option, ...]) -> str:
     return "\n".join(lines)
 
 
+def table_cell(text: str) -> str:
+    """``text`` for a Markdown table cell: its ``|`` escaped, so that a norm
+    such as ``||e_x||`` does not split the cell.
+
+    Args:
+        text: the cell's text.
+
+    Returns:
+        The escaped text.
+    """
+    return text.replace("|", "\\|")
+
+
 def markdown_table(declared: tuple[Option, ...]) -> str:
     """The documentation's table (docs/envs.md) of the options: keyword,
     default, unit, range, meaning.
@@ -729,7 +787,6 @@ def markdown_table(declared: tuple[Option, ...]) -> str:
         text = o.check.text.replace("|x|", "\0").replace("|", "or").replace("\0", "\\|x\\|")
         rows.append(
             f"| `{o.name}` | `{_fmt_default(o.default)}` | {o.unit or '-'} | {text} | "
-            + o.doc.replace("|", "\\|")  # a norm ||e|| would split the cell
-            + " |"
+            f"{table_cell(o.doc)} |"
         )
     return "\n".join(rows)

@@ -5,6 +5,8 @@ bound derived from the math, the sampled task loop's stability (docs/theory.md
 (14a)), checked on both sides of the boundary.
 """
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -52,6 +54,19 @@ from ctrlgym.envs.registration import ARM_ID, ENV_IDS, FJR_ID, HEXA_ID, QUAD_ID
 def test_inputs_that_escaped_the_first_pass_are_refused_by_name(env_id, kw, match):
     with pytest.raises(ValueError, match=match) as err:
         gym.make(env_id, **kw)
+    assert env_id in str(err.value)
+
+
+#: extreme values of the precision term's keywords (the FJR's and the multirotors')
+PRECISION_BAD = [("w_precision", v) for v in (-1.0, 1e300, math.nan, math.inf)]
+PRECISION_BAD += [("precision_scale", v) for v in (0.0, 1e-300, 1e300, math.nan)]
+
+
+@pytest.mark.parametrize("env_id", [FJR_ID, QUAD_ID, HEXA_ID])
+@pytest.mark.parametrize("key, value", PRECISION_BAD)
+def test_the_precision_terms_keywords_refuse_extreme_values_by_name(env_id, key, value):
+    with pytest.raises(ValueError, match=key) as err:
+        gym.make(env_id, **{key: value})
     assert env_id in str(err.value)
 
 

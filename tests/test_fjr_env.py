@@ -449,11 +449,7 @@ def test_the_precision_term_is_a_gaussian_of_the_error_and_absent_by_default():
         info0["reward_error"],
         info0["reward_torque"],
     )
-    bad_values = [{"w_precision": v} for v in (-1.0, 1e300, math.nan, math.inf)]
-    bad_values += [{"precision_scale": v} for v in (0.0, 1e-300, 1e300, math.nan)]
-    for bad in bad_values:
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            gym.make(ID, **bad)
+    # extreme values of both keywords: test_bad_input_envs.py
 
 
 @pytest.mark.slow  # fast tier: moved for its time (docs/contributing.md, "Test tiers")

@@ -629,11 +629,7 @@ def test_the_precision_term_is_a_gaussian_of_the_position_error_and_absent_by_de
         assert info[f"reward_{k}"] == info0[f"reward_{k}"]
     np32 = gym.make(env_id, w_precision=np.float32(0.3), precision_scale=np.float64(0.04))
     assert np32.unwrapped.precision == (pytest.approx(0.3), 0.04)  # numpy scalars are numbers
-    bad_values = [{"w_precision": v} for v in (-1.0, 1e300, math.nan, math.inf)]
-    bad_values += [{"precision_scale": v} for v in (0.0, 1e-300, 1e300, math.nan)]
-    for bad in bad_values:
-        with pytest.raises(ValueError, match=next(iter(bad))):
-            gym.make(env_id, **bad)
+    # extreme values of both keywords: test_bad_input_envs.py
     # a crash (zero thrust to the floor) pays the term too, once per step left
     env = gym.make(env_id, w_precision=0.3, precision_scale=3.0)  # wide: not ~0 at the floor
     env.reset(seed=3, options={**start, "p": np.zeros(3)})

@@ -109,7 +109,7 @@ def env_page(env_id: str) -> str:
         "| metric | unit | reduction | meaning |",
         "|---|---|---|---|",
         *(
-            f"| `{m.name}` | {m.unit or '-'} | {m.reducer} | " + m.doc.replace("|", "\\|") + " |"
+            f"| `{m.name}` | {m.unit or '-'} | {m.reducer} | {options.table_cell(m.doc)} |"
             for m in cls.METRICS
         ),
         "",

@@ -74,7 +74,7 @@ import numpy as np
 
 from .. import options, plant, registration
 from ..base import MAX_SUBSTEPS, Metric, MujocoControlEnv, dot
-from ..columns import FLOATS, Elements, sum_sq
+from ..columns import FLOATS, Elements, precision_term, sum_sq
 from .model import build_fjr_xml, link_gravity, theta_phi_dofs
 
 #: success: the tracking error ||q - q_des|| below this at the end [rad]
@@ -177,8 +177,7 @@ def reward_terms(
     """
     terms = {"error": -w_error * capped_err_sq, "torque": -w_torque * torque_sq}
     if precision is not None:
-        w, scale = precision
-        terms["precision"] = w * el.exp(-err_sq / (scale * scale))
+        terms["precision"] = precision_term(precision, err_sq, el)
     return terms
 
 
@@ -384,21 +383,7 @@ FJR_OPTIONS = (
         O.nonneg(O.MAX_WEIGHT),
         "weight of the torque term -||tau_m||^2",
     ),
-    O.Option(
-        "w_precision",
-        0.0,
-        "-",
-        O.nonneg(O.MAX_WEIGHT),
-        "weight of the precision term exp(-||q - q_des||^2 / s^2), a reward near the "
-        "target (0: no term)",
-    ),
-    O.Option(
-        "precision_scale",
-        0.05,
-        "rad",
-        O.real(*O.PRECISION_SCALE_RANGE),
-        "s, the precision term's width",
-    ),
+    *O.precision_options("rad", "||q - q_des||", "target"),
 )
 
 
@@ -457,9 +442,7 @@ class FlexibleJointArmEnv(MujocoControlEnv):
         self.tau_max = cfg["tau_max"]
         self.w_error, self.w_torque = cfg["w_error"], cfg["w_torque"]
         #: (w_precision, precision_scale), or None without the term
-        self.precision = (
-            (cfg["w_precision"], cfg["precision_scale"]) if cfg["w_precision"] > 0 else None
-        )
+        self.precision = O.precision(cfg)
         cap = cfg["error_cap"]
         self.error_cap_sq = math.inf if cap is None else cap * cap
         action_dt, sim_dt = cfg["action_dt"], cfg["sim_dt"]

@@ -97,7 +97,7 @@ import numpy as np
 
 from .. import disturbances, options, plant, registration
 from ..base import Metric, MujocoControlEnv, dot
-from ..columns import FLOATS, Elements, sum_sq
+from ..columns import FLOATS, Elements, precision_term, sum_sq
 from ..mjcf import load_asset
 from . import quad_reference as refs
 from .model import (
@@ -199,8 +199,7 @@ def reward_terms(
         "thrust": -weights["w_thrust"] * thrust_sq,
     }
     if precision is not None:
-        w, scale = precision
-        terms["precision"] = w * el.exp(-(pos_error * pos_error) / (scale * scale))
+        terms["precision"] = precision_term(precision, pos_error * pos_error, el)
     if isinstance(crash, np.ndarray):  # a batch: every world's cost, kept where it crashed
         terms["crash"] = np.where(crash, _crash_cost(terms, crash_penalty, steps_left), 0.0)
     else:  # one env on Python floats: computed only on a crash step
@@ -370,15 +369,7 @@ QUAD_OPTIONS = (
     O.Option(
         "w_thrust", 0.01, "-", O.nonneg(O.MAX_WEIGHT), "weight of -||(f - f_hover) / f_hover||^2"
     ),
-    O.Option(
-        "w_precision",
-        0.0,
-        "-",
-        O.nonneg(O.MAX_WEIGHT),
-        "weight of the precision term exp(-||e_x||^2 / s^2), a reward near the "
-        "reference (0: no term)",
-    ),
-    O.Option("precision_scale", 0.05, "m", O.real(*O.PRECISION_SCALE_RANGE), "s, its width"),
+    *O.precision_options("m", "||e_x||", "reference"),
     O.Option(
         "crash_penalty", 0.0, "-", O.nonneg(), "paid once on floor contact or leaving the box"
     ),
@@ -467,9 +458,7 @@ class QuadrotorEnv(MujocoControlEnv):
         self.recovery_angle = cfg["recovery_angle"]
         self.weights = {k: cfg[k] for k in ("w_pos", "w_vel", "w_att", "w_rate", "w_thrust")}
         #: (w_precision, precision_scale), or None without the term
-        self.precision = (
-            (cfg["w_precision"], cfg["precision_scale"]) if cfg["w_precision"] > 0 else None
-        )
+        self.precision = O.precision(cfg)
         self.crash_penalty = cfg["crash_penalty"]
         self.crash_cost_to_go = cfg["crash_cost_to_go"]
         self.floor_ends_episode = cfg["floor_ends_episode"]
