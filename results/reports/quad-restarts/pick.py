@@ -1,20 +1,25 @@
-"""Best of four restarts: for run r = 0..4, of the four training runs with
-seeds r, r + 5, r + 10 and r + 15, print the directory of the one whose
-selected checkpoint ranks highest on its validation episodes (seeds
+"""Best of K restarts (K = 4 by default): for run r = 0..4, of the K training
+runs with seeds r, r + 5, ..., r + 5 (K - 1), print the directory of the one
+whose selected checkpoint ranks highest on its validation episodes (seeds
 5000-5019): the success rate first, then the mean return, as
 ``select_on: success`` ranks checkpoints within a run. Only validation
 scores are read; the evaluation episodes (1000-1019) play no part.
 
     python results/reports/quad-restarts/pick.py runs/q43
     python results/reports/quad-restarts/pick.py results/reports/quad-restarts/seeds
+    python results/reports/quad-restarts/pick.py runs/qspd 2 D   # 2 restarts, dirs D0..D9
 
-(a run directory keeps its record in best/best.json; the copies committed
-here keep it as best.json).
+Arguments: the folder of the runs, K, and the prefix of the run folders
+before the seed (``seed``: ``seed0``, ``seed1``, ...). A run directory keeps
+its record in best/best.json; the copies committed under results/ keep it
+as best.json.
 """
 
 import json
 import sys
 from pathlib import Path
+
+RUNS = 5
 
 
 def best(run: Path) -> dict:
@@ -22,12 +27,13 @@ def best(run: Path) -> dict:
     return json.loads((path if path.exists() else run / "best.json").read_text())["best"]
 
 
-def picks(top: Path) -> list[tuple[int, dict]]:
+def picks(top: Path, restarts: int = 4, prefix: str = "seed") -> list[tuple[int, dict]]:
+    """Per run r: (the picked seed, {seed: (validation success, return)})."""
     out = []
-    for r in range(5):
+    for r in range(RUNS):
         scores = {}
-        for seed in (r, r + 5, r + 10, r + 15):
-            b = best(top / f"seed{seed}")
+        for seed in range(r, r + RUNS * restarts, RUNS):
+            b = best(top / f"{prefix}{seed}")
             scores[seed] = (b["success"], b["mean_return"])
         out.append((max(scores, key=scores.get), scores))
     return out
@@ -35,6 +41,8 @@ def picks(top: Path) -> list[tuple[int, dict]]:
 
 if __name__ == "__main__":
     top = Path(sys.argv[1])
-    for r, (seed, scores) in enumerate(picks(top)):
+    restarts = int(sys.argv[2]) if len(sys.argv) > 2 else 4
+    prefix = sys.argv[3] if len(sys.argv) > 3 else "seed"
+    for r, (seed, scores) in enumerate(picks(top, restarts, prefix)):
         shown = {s: (round(a, 2), round(b, 1)) for s, (a, b) in scores.items()}
-        print(top / f"seed{seed}", "  # run", r, "(validation success, return):", shown)
+        print(top / f"{prefix}{seed}", "  # run", r, "(validation success, return):", shown)
