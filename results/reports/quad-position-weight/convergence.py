@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import ctrlgym
+from ctrlgym.baselines.rollout import rollout
 
 TIMES = (2.0, 5.0, 10.0, 15.0, 20.0)  # [s]
 SEEDS = range(1000, 1020)
@@ -24,22 +25,15 @@ def profile(run: str) -> np.ndarray:
     """|p - p_des| [m] at each of TIMES, per episode (inf once crashed)."""
     env = gym.make("ctrlgym/Quadrotor-v0", episode_seconds=max(TIMES))
     agent = ctrlgym.load_agent(run, env=env)
-    dt = env.unwrapped.action_dt
-    marks = [round(t / dt) for t in TIMES]
+    marks = [round(t / env.unwrapped.action_dt) for t in TIMES]
     out = np.full((len(SEEDS), len(TIMES)), np.inf)
     for i, seed in enumerate(SEEDS):
-        obs, _ = env.reset(seed=seed)
-        state, start = None, True
-        for k in range(1, marks[-1] + 1):
-            u, state = agent.predict(obs, state=state, episode_start=np.array([start]))
-            start = False
-            obs, _, terminated, truncated, info = env.step(u)
-            if terminated:
-                break
-            if k in marks:
-                out[i, marks.index(k)] = info["pos_error"]
-            if truncated:
-                break
+        trace = rollout(env, agent, seed=seed, record=("pos_error",))
+        # step k's error is row k; a step that crashed (terminated) does not count
+        flying = trace.steps - (1 if trace.terminated else 0)
+        for j, k in enumerate(marks):
+            if k <= flying:
+                out[i, j] = trace.info["pos_error"][k]
     return out
 
 

@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 import ctrlgym
+from ctrlgym.baselines.rollout import rollout
 
 MASSES = (0.7, 1.0, 1.3)  # times the model's
 
@@ -21,26 +22,12 @@ def main(run: str) -> None:
         env = gym.make("ctrlgym/Quadrotor-v0", plant={"mass": scale})
         agent = ctrlgym.load_agent(run, env=env)
         low, high = env.action_space.low, env.action_space.high
-        at_low = at_high = count = 0
-        collective = []
-        for seed in range(1000, 1005):
-            obs, _ = env.reset(seed=seed)
-            state, start = None, True
-            while True:
-                u, state = agent.predict(obs, state=state, episode_start=np.array([start]))
-                start = False
-                at_low += int(np.sum(u <= low))
-                at_high += int(np.sum(u >= high))
-                count += u.size
-                collective.append(float(u.sum()))
-                obs, _, terminated, truncated, _ = env.step(u)
-                if terminated or truncated:
-                    break
+        u = np.concatenate([rollout(env, agent, seed=seed).actions for seed in range(1000, 1005)])
         weight = env.unwrapped.model.body_subtreemass[1] * ctrlgym.envs.multirotor.model.G
         print(
             f"mass x{scale}: rotor commands at 0 N / at the maximum {high[0]:.1f} N: "
-            f"{100 * at_low / count:.0f} / {100 * at_high / count:.0f} %, mean collective "
-            f"thrust {np.mean(collective):.1f} N (weight {weight:.1f} N)"
+            f"{100 * np.mean(u <= low):.0f} / {100 * np.mean(u >= high):.0f} %, mean collective "
+            f"thrust {np.mean(u.sum(axis=1)):.1f} N (weight {weight:.1f} N)"
         )
 
 
