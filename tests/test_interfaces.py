@@ -30,7 +30,14 @@ from ctrlgym.envs.multirotor.model import allocation_matrix, wrench_matrix
 
 ARM, FJR, QUAD, HEXA = list(ENV_IDS)[:4]
 MULTIROTORS = [QUAD, HEXA]
-INTERFACES = ["wrench", "rates", "wrench-priority", "rates-priority"]
+INTERFACES = [
+    "wrench",
+    "rates",
+    "wrench-priority",
+    "rates-priority",
+    "wrench-yaw-last",
+    "rates-yaw-last",
+]
 
 
 def _model(env):
@@ -95,17 +102,18 @@ def test_learner_action_inverts_the_map_at_hover(env_id, interface):
     np.testing.assert_allclose(amap(obs, a0)[0], hover, rtol=1e-13)
 
 
+@pytest.mark.parametrize("suffix", ["-priority", "-yaw-last"])
 @pytest.mark.parametrize("kind", ["wrench", "rates"])
 @pytest.mark.parametrize("env_id", MULTIROTORS)
-def test_the_priority_allocation_is_the_plain_one_inside_the_limits(env_id, kind):
+def test_the_priority_allocation_is_the_plain_one_inside_the_limits(env_id, kind, suffix):
     """Where the thrusts B [f, M] of the demand are inside the box,
-    ``-priority`` allocates them unchanged (desaturation only acts on a
-    demand that does not fit): ``wrench-priority`` is ``wrench`` there, bit
-    for bit; ``rates-priority``, whose rate loop has its own time constants,
-    gives B times its own demand."""
+    ``-priority`` and ``-yaw-last`` allocate them unchanged (desaturation
+    only acts on a demand that does not fit): ``wrench-priority`` is
+    ``wrench`` there, bit for bit; ``rates-priority``, whose rate loop has
+    its own time constants, gives B times its own demand."""
     env = gym.make(env_id)
     obs = np.tile(env.reset(seed=0)[0], (300, 1))
-    prio = ActionMap(env, interface=f"{kind}-priority")
+    prio = ActionMap(env, interface=f"{kind}{suffix}")
     mr = prio.interface_map
     a = np.random.default_rng(1).uniform(-0.6, 0.6, (300, 4))
     a[:, 0] += prio.learner_action(env.unwrapped.neutral_action())[0]
@@ -116,23 +124,25 @@ def test_the_priority_allocation_is_the_plain_one_inside_the_limits(env_id, kind
     u = prio(obs, a)[0]
     np.testing.assert_allclose(u[inside], u_demand[inside], rtol=0, atol=1e-12)
     assert not np.allclose(u[~inside], np.clip(u_demand[~inside], prio.low, prio.high))
-    if kind == "wrench":
+    if kind == "wrench" or suffix == "-yaw-last":
         plain = ActionMap(env, interface=kind)
         np.testing.assert_array_equal(u[inside], plain(obs, a)[0][inside])
 
 
+@pytest.mark.parametrize("interface", ["wrench-priority", "wrench-yaw-last"])
 @pytest.mark.parametrize("env_id", MULTIROTORS)
-def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
+def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id, interface):
     """A full yaw demand with a roll and pitch demand that fit at M3 = 0:
-    ``wrench-priority``'s thrusts deliver f, M1 and M2 exactly (A u, the
-    allocation (94)) and the largest yaw moment of the demand's sign that
-    the box leaves (a rotor on its limit); plain ``wrench`` clips the
+    ``wrench-priority``'s and ``wrench-yaw-last``'s thrusts deliver f, M1
+    and M2 exactly (A u, the allocation (94)) and the largest yaw moment of
+    the demand's sign that the box leaves (a rotor on its limit); plain
+    ``wrench`` clips the
     thrusts of the whole demand and loses part of the roll and pitch. This
     is the clip that let a learned hover on two rotors fall (at RATE_TAU, a
     yaw-rate error of 0.012 rad/s saturates Lee's vehicle's yaw)."""
     env = gym.make(env_id)
     A = allocation_matrix(_model(env))
-    prio, plain = ActionMap(env, interface="wrench-priority"), ActionMap(env, interface="wrench")
+    prio, plain = ActionMap(env, interface=interface), ActionMap(env, interface="wrench")
     mr = prio.interface_map
     a = prio.learner_action(env.unwrapped.neutral_action())
     a[1:] = (0.3, -0.2, 1.0)
@@ -144,6 +154,38 @@ def test_the_priority_allocation_gives_roll_and_pitch_before_yaw(env_id):
     assert np.minimum(u - prio.low, prio.high - u).min() == pytest.approx(0.0, abs=1e-12)
     lost = np.abs(A @ plain(None, a)[0] - demand)[1:3] / np.abs(demand[1:3])
     assert lost.max() > 0.1
+
+
+@pytest.mark.parametrize("scale", [0.7, 1.0, 1.3])
+def test_a_clipped_yaw_demand_raises_the_collective_below_the_nominal_hover(scale):
+    """Plain ``wrench``'s yaw margin h_M3 is the nominal hover's: a full yaw
+    demand asks rotors 1 and 3 for f/4 - f_h and rotors 2 and 4 for f/4 + f_h
+    (f_h = m g / 4 the nominal hover thrust per rotor). Below the nominal
+    collective, f = 4 s f_h with s < 1, the clip lifts the first pair from
+    f_h (s - 1) to 0 and adds 2 f_h (1 - s) to the collective: 6.4 N, 21 % of
+    the weight, on a vehicle flying at x0.7 its mass (at or above x1.0 the
+    clip leaves the collective alone, the upper limit being 2.5 f_h).
+    ``wrench-priority`` and ``wrench-yaw-last`` keep the collective and give
+    up yaw instead: the largest yaw moment that fits, a pair of rotors at
+    0 N and the other at 2 s f_h. This is how the plain-``rates`` hover
+    agents lose light vehicles."""
+    env = gym.make(QUAD)
+    A = allocation_matrix(_model(env))
+    f_h = env.unwrapped.hover_thrust
+    added = 2 * f_h * max(1.0 - scale, 0.0)
+    for interface, expected in (
+        ("wrench", added),
+        ("wrench-priority", 0.0),
+        ("wrench-yaw-last", 0.0),
+    ):
+        m = ActionMap(env, interface=interface)
+        a = m.learner_action(np.full(4, scale * f_h))
+        a[3] = 1.0
+        u = m(None, a)[0]
+        got = A @ u
+        assert got[0] - 4 * scale * f_h == pytest.approx(expected, abs=1e-9), interface
+        if interface != "wrench" and scale <= 1.0:
+            np.testing.assert_allclose(u, 2 * scale * f_h * np.array([0, 1, 0, 1]), atol=1e-9)
 
 
 @pytest.mark.parametrize(

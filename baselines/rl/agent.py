@@ -13,7 +13,8 @@ action the agent's is added to:
 or, for the multirotors, through a learner-side interface (``interface``:
 ``"wrench"`` collective thrust and body moments, ``"rates"`` collective
 thrust and body rates, each also ``"-priority"``, allocated as ``se3``'s
-thrusts are; :mod:`.interfaces`) that ends in the same thrusts.
+thrusts are, and ``"-yaw-last"``; :mod:`.interfaces`) that ends in the same
+thrusts.
 
 ``LearnerAction`` applies it inside a training env; ``AgentPolicy`` applies
 the same map around a trained model at evaluation time, so an agent and an
@@ -109,7 +110,7 @@ class ActionMap:
         training time (its env may have had other action bounds than ``env``);
         default: ``env``'s action Box. ``interface``: ``"direct"`` (the
         affine map above), ``"wrench"``, ``"rates"``, their ``"-priority"``
-        forms, ``"wrench6"``, ``"rates6"`` (multirotors) or ``"pd-target"``
+        and ``"-yaw-last"`` forms, ``"wrench6"``, ``"rates6"`` (multirotors) or ``"pd-target"``
         (the flexible-joint arm); plain mode only (:mod:`.interfaces`)."""
         space = env.unwrapped.action_space
         if (

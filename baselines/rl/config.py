@@ -122,8 +122,9 @@ META_KEYS = {
     "residual_gains": "residual mode: gains of the analytic controller",
     "action_interface": "direct: the agent's [-1, 1] action is the env's action Box; "
     "multirotors also wrench (collective thrust, body moments) or rates (collective "
-    "thrust, body rates through a rate loop), each plain (thrusts clipped) or -priority "
-    "(a demand that does not fit desaturated as se3's, yaw last): interfaces.py",
+    "thrust, body rates through a rate loop), each plain (thrusts clipped), -priority "
+    "(a demand that does not fit desaturated as se3's, yaw last) or -yaw-last (only "
+    "the yaw moment limited to what fits): interfaces.py",
     "checkpoint_freq": "env steps between checkpoints (default: n_timesteps / 10)",
     "eval_episodes": "seeded episodes of the evaluation at the end of training",
     "eval_env_kwargs": "keyword arguments of that evaluation's env (default: none, the default env)",

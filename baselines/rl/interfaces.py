@@ -50,7 +50,11 @@ run directory records the interface), not of the env:
     roll and pitch first, then the collective (only lowered), the yaw moment
     last. Plain ``wrench`` and ``rates`` clip each moment to its hover
     margin and then the thrusts, so that a yaw demand takes the thrust
-    differences that roll and pitch need.
+    differences that roll and pitch need; and the margins are the nominal
+    hover's, so that below the nominal collective (a lighter vehicle) a
+    full yaw demand's clip adds up to 2 f_h (1 - s) to the collective at
+    s times the hover collective (f_h = m g / 4), 21 % of the weight at
+    s = 0.7.
 
     ``rates-priority``'s rate loop is also limited by each axis's authority:
     M = J ((Ω_cmd − Ω) ⊘ τ) + Ω × J Ω with τ_j = max(RATE_TAU, J_jj RATE_MAX
@@ -60,6 +64,16 @@ run directory records the interface), not of the env:
     J_33 = 0.138 kg m², so at RATE_TAU its yaw loop saturates at a yaw-rate
     error of 0.012 rad/s and every yaw command is bang-bang, with two rotors
     at zero (τ_3 = 12 s instead; roll and pitch keep RATE_TAU).
+
+``wrench-yaw-last``, ``rates-yaw-last``
+    ``wrench`` and ``rates`` (RATE_TAU on every axis) whose yaw moment
+    alone is limited, to the interval that keeps every rotor inside its
+    limits given f, M1 and M2 (``desaturate``'s ``"yaw-last"``, docs/theory.md
+    (109)); then the thrusts are clipped as plain ``wrench``'s. Inside the
+    limits this is plain ``wrench``; where a yaw demand is what leaves them,
+    the yaw moment gives way, not the collective and the roll and pitch
+    moments (unlike ``-priority``, roll, pitch and the collective are not
+    desaturated, and the rate loop keeps RATE_TAU on every axis).
 
 ``pd-target`` (the flexible-joint arm: a motor-angle target for a fixed PD loop)
     theta_ref = q_des + PD_TARGET_RANGE a [rad], a ∈ [-1, 1]^n, and
@@ -97,7 +111,8 @@ from ...envs.multirotor.model import (
     wrench_rank,
 )
 
-#: the plain names allocate by clipping; "-priority" desaturates as ``se3`` does
+#: the plain names allocate by clipping; "-priority" desaturates as ``se3`` does,
+#: "-yaw-last" limits only the yaw moment
 INTERFACES = (
     "direct",
     "wrench",
@@ -106,9 +121,12 @@ INTERFACES = (
     "rates6",
     "wrench-priority",
     "rates-priority",
+    "wrench-yaw-last",
+    "rates-yaw-last",
     "pd-target",
 )
 PRIORITY = "-priority"
+YAW_LAST = "-yaw-last"
 #: ``pd-target``: the motor target's range about q_des at a learner action of ±1 [rad]:
 #: about twice the default arm's largest gravity offset (K⁻¹ + K_P⁻¹) g(q_des), 0.108 rad,
 #: so that the 10 mrad of the success test is 5 % of it. A run records the interface's
@@ -201,8 +219,15 @@ class MultirotorInterface:
     def __init__(self, env, name: str, low, high):
         self.name = check_interface(name)
         #: "wrench", "rates", "wrench6" or "rates6", and how the thrusts are allocated
-        self.kind = name.removesuffix(PRIORITY)
-        self.allocation = "priority" if name.endswith(PRIORITY) else "clip"
+        self.kind = name.removesuffix(PRIORITY).removesuffix(YAW_LAST)
+        #: how a demand that leaves the limits is allocated (model.desaturate's names)
+        self.allocation = (
+            "priority"
+            if name.endswith(PRIORITY)
+            else "yaw-last"
+            if name.endswith(YAW_LAST)
+            else "clip"
+        )
         if name in ("direct", "pd-target"):
             raise ValueError("MultirotorInterface is for 'wrench' or 'rates'")
         base = env.unwrapped
@@ -318,11 +343,12 @@ class MultirotorInterface:
         """
         w = self.wrench(obs, a)
         u = _apply(self.B, w)
-        if self.allocation == "priority":  # desaturate the demands that do not fit
+        if self.allocation != "clip":  # desaturate the demands that do not fit
             out = np.any((u < self.low) | (u > self.high), axis=-1)
             if np.any(out):
                 w2, u2, out2 = np.atleast_2d(w), np.atleast_2d(u).copy(), np.atleast_1d(out)
-                u2[out2] = _apply(self.B, desaturate(w2[out2], self.B, self.low, self.high))
+                w_fit = desaturate(w2[out2], self.B, self.low, self.high, self.allocation)
+                u2[out2] = _apply(self.B, w_fit)
                 u = u2.reshape(u.shape)
         return np.clip(u, self.low, self.high)
 
