@@ -110,8 +110,9 @@ class ActionMap:
         training time (its env may have had other action bounds than ``env``);
         default: ``env``'s action Box. ``interface``: ``"direct"`` (the
         affine map above), ``"wrench"``, ``"rates"``, their ``"-priority"``
-        and ``"-yaw-last"`` forms, ``"wrench6"``, ``"rates6"`` (multirotors) or ``"pd-target"``
-        (the flexible-joint arm); plain mode only (:mod:`.interfaces`)."""
+        and ``"-yaw-last"`` forms, ``"wrench6"``, ``"rates6"`` (multirotors)
+        or ``"pd-target"`` (the flexible-joint arm); plain mode only
+        (:mod:`.interfaces`)."""
         space = env.unwrapped.action_space
         if (
             not isinstance(space, gym.spaces.Box)

@@ -54,7 +54,7 @@ run directory records the interface), not of the env:
     hover's, so that below the nominal collective (a lighter vehicle) a
     full yaw demand's clip adds up to 2 f_h (1 - s) to the collective at
     s times the hover collective (f_h = m g / 4), 21 % of the weight at
-    s = 0.7.
+    s = 0.7 (docs/theory.md (134b)).
 
     ``rates-priority``'s rate loop is also limited by each axis's authority:
     M = J ((Ω_cmd − Ω) ⊘ τ) + Ω × J Ω with τ_j = max(RATE_TAU, J_jj RATE_MAX
@@ -127,6 +127,8 @@ INTERFACES = (
 )
 PRIORITY = "-priority"
 YAW_LAST = "-yaw-last"
+#: an interface name's suffix -> its allocation (:func:`~.model.desaturate`'s names)
+SUFFIX_ALLOCATION = {"": "clip", PRIORITY: "priority", YAW_LAST: "yaw-last"}
 #: ``pd-target``: the motor target's range about q_des at a learner action of ±1 [rad]:
 #: about twice the default arm's largest gravity offset (K⁻¹ + K_P⁻¹) g(q_des), 0.108 rad,
 #: so that the 10 mrad of the success test is 5 % of it. A run records the interface's
@@ -219,15 +221,10 @@ class MultirotorInterface:
     def __init__(self, env, name: str, low, high):
         self.name = check_interface(name)
         #: "wrench", "rates", "wrench6" or "rates6", and how the thrusts are allocated
-        self.kind = name.removesuffix(PRIORITY).removesuffix(YAW_LAST)
+        suffix = next((x for x in SUFFIX_ALLOCATION if x and name.endswith(x)), "")
+        self.kind = name.removesuffix(suffix) if suffix else name
         #: how a demand that leaves the limits is allocated (model.desaturate's names)
-        self.allocation = (
-            "priority"
-            if name.endswith(PRIORITY)
-            else "yaw-last"
-            if name.endswith(YAW_LAST)
-            else "clip"
-        )
+        self.allocation = SUFFIX_ALLOCATION[suffix]
         if name in ("direct", "pd-target"):
             raise ValueError("MultirotorInterface is for 'wrench' or 'rates'")
         base = env.unwrapped
