@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 REPORT = Path(__file__).resolve().parents[1] / "results" / "reports" / "quad-yaw-last"
@@ -23,10 +24,11 @@ def _table_module():
     return module
 
 
-def test_the_committed_table_is_the_stored_episodes():
+@pytest.mark.parametrize("folder", ["robustness-mass", "robustness-axes"])
+def test_the_committed_table_is_the_stored_episodes(folder):
     """table.md is table.py's output on robustness.json, line for line."""
-    result = json.loads((MASS / "robustness.json").read_text())
-    assert _table_module().table(result) == (MASS / "table.md").read_text()
+    result = json.loads((REPORT / folder / "robustness.json").read_text())
+    assert _table_module().table(result) == (REPORT / folder / "table.md").read_text()
 
 
 def test_the_validation_pick_is_the_shipped_agent_and_meets_the_mass_target():
