@@ -24,7 +24,9 @@ def _table_module():
     return module
 
 
-@pytest.mark.parametrize("folder", ["robustness-mass", "robustness-axes"])
+@pytest.mark.parametrize(
+    "folder", ["robustness-mass", "robustness-axes", "residual-mass", "delay-probe"]
+)
 def test_the_committed_table_is_the_stored_episodes(folder):
     """table.md is table.py's output on robustness.json, line for line."""
     result = json.loads((REPORT / folder / "robustness.json").read_text())
