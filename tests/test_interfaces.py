@@ -163,8 +163,9 @@ def test_a_clipped_yaw_demand_raises_the_collective_below_the_nominal_hover(scal
     (f_h = m g / 4 the nominal hover thrust per rotor). Below the nominal
     collective, f = 4 s f_h with s < 1, the clip lifts the first pair from
     f_h (s - 1) to 0 and adds 2 f_h (1 - s) to the collective: 6.4 N, 21 % of
-    the weight, on a vehicle flying at x0.7 its mass (at or above x1.0 the
-    clip leaves the collective alone, the upper limit being 2.5 f_h).
+    the weight, on a vehicle flying at x0.7 its mass (from x1.0 to x1.5 the
+    clip leaves the collective alone: the other pair's (s + 1) f_h stays
+    within the upper limit 2.5 f_h).
     ``wrench-priority`` and ``wrench-yaw-last`` keep the collective and give
     up yaw instead: the largest yaw moment that fits, a pair of rotors at
     0 N and the other at 2 s f_h. This is how the plain-``rates`` hover
