@@ -15,8 +15,10 @@ and tests marked ``starts_first`` lead the single ones (see
 import gc
 import math
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 # Before MuJoCo is first imported: EGL renders without a display.
@@ -96,12 +98,23 @@ def pytest_configure(config):
     controller of ``-n 2`` runs none, and skips the 3 s of these imports."""
     if config.getoption("numprocesses", None) and not hasattr(config, "workerinput"):
         return
+    # a learn() without a logger of its own makes an empty SB3-<time> folder in the
+    # temporary directory (SB3's configure); the tests' all go into one, removed at the end
+    if "SB3_LOGDIR" not in os.environ:
+        config._sb3_logdir = os.environ["SB3_LOGDIR"] = tempfile.mkdtemp(prefix="ctrlgym-sb3-")
     import torch
 
     torch.set_num_threads(1)
     import ctrlgym  # noqa: F401  (registers the envs)
 
     gc.freeze()
+
+
+def pytest_unconfigure(config):
+    """Remove the SB3 log folder :func:`pytest_configure` made, if it did."""
+    folder = getattr(config, "_sb3_logdir", None)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def pytest_collection_finish(session):

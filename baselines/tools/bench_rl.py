@@ -85,6 +85,8 @@ def _env_fps(venv, steps: int) -> float:
 
 
 def _measure(env_id: str, algo: str, cfg: dict, steps: int, run_dir: Path, native: bool) -> dict:
+    from stable_baselines3.common.logger import Logger  # heavy: imported where it is used
+
     venv = _venv(env_id, cfg, run_dir, native)
     try:
         env_fps = _env_fps(venv, steps)
@@ -96,6 +98,9 @@ def _measure(env_id: str, algo: str, cfg: dict, steps: int, run_dir: Path, nativ
             verbose=0,
             **C.algo_kwargs(algo, cfg, venv.action_space.shape[0]),
         )
+        # no output: without a logger of its own, SB3 makes an empty SB3-<time> folder
+        # in the temporary directory at every learn()
+        model.set_logger(Logger(None, []))
         # untimed: off-policy, fill the buffer past learning_starts; every
         # learner, one round of updates (SBX compiles its jitted update there)
         if C.is_off_policy(algo):
