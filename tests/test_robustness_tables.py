@@ -17,11 +17,15 @@ REPORT = Path(__file__).resolve().parents[1] / "results" / "reports" / "quad-yaw
 MASS = REPORT / "robustness-mass"
 
 
-def _table_module():
-    spec = importlib.util.spec_from_file_location("quad_yaw_last_table", REPORT / "table.py")
+def _module(name: str, path: Path):
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _table_module():
+    return _module("quad_yaw_last_table", REPORT / "table.py")
 
 
 @pytest.mark.parametrize(
@@ -39,11 +43,14 @@ def test_the_validation_pick_is_the_shipped_agent_and_meets_the_mass_target():
     read) is YR0, the shipped agent's run; on the test episodes 1000-1019
     it succeeds in >= 95 % at every mass x0.7-1.3 with a median final
     error <= 2 cm (the issue's target)."""
+    # the ranking of the best-of-restarts picks (quad-restarts/pick.py), over these five runs
+    best = _module("pick", REPORT.parent / "quad-restarts" / "pick.py").best
     selected = {}
     for run in sorted((REPORT / "seeds").glob("YR*")):
         sel = yaml.safe_load((run / "config.yaml").read_text())["selected"]
         assert sel["validation_seed"] == 5000 and sel["select_on"] == "success"
-        selected[run.name] = (sel["validation_success"], sel["validation_return"])
+        record = best(run)
+        selected[run.name] = (record["success"], record["mean_return"])
     assert len(selected) == 5
     pick = max(selected, key=selected.get)
     assert pick == "YR0"

@@ -222,7 +222,7 @@ class MultirotorInterface:
         self.name = check_interface(name)
         #: "wrench", "rates", "wrench6" or "rates6", and how the thrusts are allocated
         suffix = next((x for x in SUFFIX_ALLOCATION if x and name.endswith(x)), "")
-        self.kind = name.removesuffix(suffix) if suffix else name
+        self.kind = name.removesuffix(suffix)
         #: how a demand that leaves the limits is allocated (model.desaturate's names)
         self.allocation = SUFFIX_ALLOCATION[suffix]
         if name in ("direct", "pd-target"):
